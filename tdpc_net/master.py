@@ -1,0 +1,202 @@
+"""The master core: operator + master device + the whole predictive TDPC.
+
+One call of :meth:`MasterCore.step` is one master tick n (DESIGN §1.2, §2.1):
+
+1. sample the device, ``v_m(n)``;
+2. fold in the backward packets that arrived: the displayed force
+   ``f_md(n)`` is the newest measured ``f_s``; each new slot updates the
+   Kalman estimator with the pair the slave really applied (eq. 18);
+3. predict ``f̂_s(n)`` k steps ahead from the newest measured slot, saturated;
+4. observe ``W(n)`` (eq. 20), choose the Table I row, guard, filter α_s,
+   cap, and book the correction *as applied* into ``W⁺(n)``;
+5. display ``f_m = f_md + f_PC`` (eq. 23) and send packet n with
+   ``v_PC(n) = α_s(n)·f̂_s(n)`` (eq. 24);
+6. advance the device to tick n+1.
+
+No clock and no network: the caller gives ``n`` and the inbox.
+"""
+
+from __future__ import annotations
+
+from typing import Iterable, NamedTuple
+
+import numpy as np
+
+from .estimator import RandomWalkKalman
+from .history import SlotHistory, next_pow2
+from .lowpass import FirstOrderLowPass
+from .master_plant import MasterPlant
+from .messages import BackwardPacket, ForwardPacket
+from .observer import PassivityObserver
+from .predictor import ArxPredictor
+from .scenario import Scenario
+from .table1 import alphas, table1
+
+
+class MasterTick(NamedTuple):
+    """Everything worth logging about one master tick (SI units in the names)."""
+
+    n: int
+    t_s: float
+    v_cmd_mps: float
+    x_m_m: float
+    v_m_mps: float
+    f_h_N: float
+    f_md_N: float
+    f_hat_N: float            #: saturated prediction f̂_s(n)
+    f_hat_raw_N: float        #: before saturation
+    horizon: int              #: k = n − newest measured slot
+    P_m_W: float
+    P_s_W: float
+    W_J: float                #: W(n), before the correction
+    W_plus_J: float           #: W⁺(n), after the correction as applied
+    W_table_J: float          #: what the Table I row alone would leave (no guard/filter/cap)
+    case: int                 #: Table I row 1..6, 0 none, −1 W < 0 and no row
+    clipped: bool             #: the row asked for α < 0
+    guarded: bool             #: a denominator guard vetoed an action
+    alpha_m: float            #: applied α_m [N·s/m]
+    alpha_s_req: float        #: α_s asked by the row, before the low-pass
+    alpha_s: float            #: applied α_s [m/(N·s)] after filter and cap
+    f_pc_N: float
+    v_pc_mps: float
+    v_sd_mps: float           #: v_m − v_PC, the command sent in packet n
+    f_m_N: float              #: force displayed on the device, f_md + f_PC
+    E_m_cont_J: float         #: ∫ f_m v_m dt up to t_n
+    E_m_J: float              #: ΔT·Σ_{i≤n} f_m(i)·v_m(i), packet-indexed master-port energy
+    W_true_J: float           #: confirmed network energy up to slot ``W_true_n``
+    W_true_n: int
+    th_b1: float
+    th_b2: float
+    th_b3: float
+    th_g1: float
+    th_g2: float
+    th_g3: float
+
+
+MASTER_FIELDS = MasterTick._fields
+
+
+class MasterCore:
+    """Master side of the teleoperator; see the module docstring for one tick.
+
+    Parameters
+    ----------
+    scenario : the validated scenario (controller, estimator, plants, ΔT).
+    """
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+        self.dt_s = scenario.timing.dt_s
+        self.variant = scenario.controller.name
+        c = scenario.controller
+        self.eps_v2, self.eps_f2 = c.eps_v2, c.eps_f2
+        self.f_pc_max_N, self.v_pc_max_mps = c.f_pc_max_N, c.v_pc_max_mps
+        self.plant = MasterPlant(scenario.operator, scenario.master, self.dt_s)
+        e = scenario.estimator
+        self.kf = RandomWalkKalman(e.theta0, e.P0, e.R1, e.R2)
+        self.predictor = ArxPredictor(scenario.predictor.f_max_N)
+        self.observer = PassivityObserver(self.dt_s)
+        self.alpha_s_filter = FirstOrderLowPass(c.alpha_s_cutoff_hz, self.dt_s)
+        cap = next_pow2(scenario.predictor.history_ticks)
+        self.f_hist = SlotHistory(cap)      # best-known f_s per slot
+        self.v_hist = SlotHistory(cap)      # best-known applied v_sd per slot
+        self.E_m_hist = SlotHistory(cap)    # master-port energy through slot j
+        self._measured = bytearray(cap)     # 1 where f_hist holds a measurement
+        self._mask = cap - 1
+        self.max_horizon = cap - 4
+        self._psi = np.zeros(6)
+        self.newest_n = -1                  # newest measured slot; slots < 0 are rest
+        self.f_md_N = 0.0
+        self.E_m_J = 0.0
+        self.W_true_J = 0.0
+        self.W_true_n = -1
+        self.n_stale = 0                    # backward packets older than the newest
+        self.n_truncated = 0                # ticks whose horizon exceeded the history
+
+    # -- backward packets -------------------------------------------------------------
+    def _measured_at(self, j: int) -> bool:
+        return j < 0 or self._measured[j & self._mask] == 1
+
+    def ingest(self, pkt: BackwardPacket) -> None:
+        """Fold one backward packet into the history, estimator and W_true."""
+        j = pkt.n
+        if j <= self.newest_n:
+            self.n_stale += 1
+            return
+        f, v = self.f_hist, self.v_hist
+        f[j] = pkt.f_s_N
+        self._measured[j & self._mask] = 1
+        v[j - 1] = pkt.prev_v_sd_mps
+        if self._measured_at(j - 1) and self._measured_at(j - 2) and self._measured_at(j - 3):
+            psi = self._psi                           # ψ(j), eq. (9)
+            psi[0], psi[1], psi[2] = -f[j - 1], -f[j - 2], -f[j - 3]
+            psi[3], psi[4], psi[5] = v[j - 1], v[j - 2], v[j - 3]
+            self.kf.update(psi, pkt.f_s_N)
+        self.newest_n = j
+        self.f_md_N = pkt.f_s_N
+        self.W_true_J = self.E_m_hist[j - 1] - pkt.E_s_J
+        self.W_true_n = j - 1
+
+    # -- one tick -----------------------------------------------------------------------
+    def step(self, n: int, inbox: Iterable[BackwardPacket] = ()) -> tuple[ForwardPacket, MasterTick]:
+        """Run master tick ``n`` with the backward packets that arrived since the last."""
+        dt = self.dt_s
+        plant = self.plant
+        t_s = n * dt
+        x_m, v_m = plant.x_m, plant.v_m
+        v_cmd, x_cmd = plant.command(t_s)
+        f_h = plant.B_h * (v_cmd - v_m) + plant.K_h * (x_cmd - x_m)
+
+        for pkt in sorted(inbox):
+            self.ingest(pkt)
+        f_md = self.f_md_N
+
+        # k-step prediction from the newest measured slot (Section III-B)
+        j0 = self.newest_n
+        if n - j0 > self.max_horizon:
+            j0 = n - self.max_horizon
+            self.n_truncated += 1
+        theta = self.kf.theta.tolist()
+        f_raw = self.predictor.predict_raw(theta, self.f_hist, self.v_hist, j0, n)
+        f_hat = self.predictor.saturate(f_raw)
+
+        # observer, eq. (20) with into-network powers (DESIGN §1.1)
+        P_m = f_md * v_m                           # (25)
+        P_s = -f_hat * v_m                         # (26), into the network, before correction
+        Wp = self.observer.W_plus_J
+        W = self.observer.observe(P_m, P_s)
+
+        # Table I, guards, α_s filter, caps
+        row = table1(self.variant, W, Wp, P_m, P_s, dt)
+        v_m2, f2 = v_m * v_m, f_hat * f_hat
+        a_m, a_s_req, guarded = alphas(row, v_m2, f2, dt, self.eps_v2, self.eps_f2)
+        a_s = self.alpha_s_filter.step(a_s_req)
+        f_pc = _clamp(a_m * v_m, self.f_pc_max_N)          # (23)
+        v_pc = _clamp(a_s * f_hat, self.v_pc_max_mps)      # (24)
+        if f_pc != a_m * v_m:
+            a_m = f_pc / v_m
+        if v_pc != a_s * f_hat:
+            a_s = v_pc / f_hat
+        W_plus = self.observer.correct(W, f_pc * v_m + v_pc * f_hat)
+
+        f_m = f_md + f_pc
+        v_sd = v_m - v_pc
+        if n > self.newest_n:                      # expectations until the slave reports
+            self.f_hist[n] = f_hat
+            self._measured[n & self._mask] = 0
+        self.v_hist[n] = v_sd
+        E_m_cont = plant.E_m_cont_J
+        self.E_m_J += dt * f_m * v_m
+        self.E_m_hist[n] = self.E_m_J
+
+        plant.advance(t_s, f_m)
+        record = MasterTick(
+            n, t_s, v_cmd, x_m, v_m, f_h, f_md, f_hat, f_raw, n - j0, P_m, P_s,
+            W, W_plus, W + row.E_m_J + row.E_s_J, row.case, row.clipped, guarded,
+            a_m, a_s_req, a_s, f_pc, v_pc, v_sd, f_m, E_m_cont, self.E_m_J,
+            self.W_true_J, self.W_true_n, *theta)
+        return ForwardPacket(n, v_m, v_pc), record
+
+
+def _clamp(x: float, lim: float) -> float:
+    return lim if x > lim else -lim if x < -lim else x

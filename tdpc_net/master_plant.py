@@ -1,0 +1,77 @@
+"""Operator hand + master haptic device, discretised exactly (DESIGN §1.5).
+
+Continuous model, with the displayed force ``f_m`` held over each tick (ZOH, the
+force command of a sampled haptic device)::
+
+    v_cmd(t) = a·sin(ωt),   x_cmd(t) = (a/ω)(1 − cos ωt)
+    f_h      = B_h (v_cmd − v_m) + K_h (x_cmd − x_m)
+    m_m v̇_m  = f_h − f_m
+
+The state ``[x_m, v_m]`` is augmented with the exogenous ``[sin ωt, cos ωt, 1]``
+and the held ``f_m``; one matrix exponential gives the exact map over ΔT, so a
+tick costs a dozen multiplications.  The network's master-port energy
+``∫ f_m v_m dt = f_m·(x_m(n+1) − x_m(n))`` is then exact as well.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.linalg import expm
+
+from .scenario import MasterConfig, OperatorConfig
+
+
+class MasterPlant:
+    """Operator + master device with its continuous-time port energy.
+
+    Parameters
+    ----------
+    operator, master : the scenario sections.
+    dt_s : sample time ΔT.
+    """
+
+    def __init__(self, operator: OperatorConfig, master: MasterConfig, dt_s: float):
+        self.amplitude_mps = operator.amplitude_mps
+        self.omega_rps = 2.0 * math.pi * operator.frequency_hz
+        self.B_h = operator.B_h
+        self.K_h = operator.K_h
+        self.dt_s = dt_s
+        m, a, w = master.mass_kg, self.amplitude_mps, self.omega_rps
+        # z = [x_m, v_m, sin ωt, cos ωt, 1, f_m]
+        A = np.zeros((6, 6))
+        A[0, 1] = 1.0
+        A[1] = [-self.K_h / m, -self.B_h / m, self.B_h * a / m,
+                -self.K_h * a / (w * m), self.K_h * a / (w * m), -1.0 / m]
+        A[2, 3] = w
+        A[3, 2] = -w
+        phi = expm(A * dt_s)
+        self._row_x = tuple(float(c) for c in phi[0])
+        self._row_v = tuple(float(c) for c in phi[1])
+        self.x_m = 0.0
+        self.v_m = 0.0
+        self.E_m_cont_J = 0.0
+
+    def command(self, t_s: float) -> tuple[float, float]:
+        """(v_cmd, x_cmd) at time ``t_s``."""
+        a, w = self.amplitude_mps, self.omega_rps
+        return a * math.sin(w * t_s), a / w * (1.0 - math.cos(w * t_s))
+
+    def hand_force(self, t_s: float) -> float:
+        """f_h at time ``t_s`` for the current state."""
+        v_cmd, x_cmd = self.command(t_s)
+        return self.B_h * (v_cmd - self.v_m) + self.K_h * (x_cmd - self.x_m)
+
+    def advance(self, t_s: float, f_m_N: float) -> None:
+        """Integrate exactly from ``t_s`` to ``t_s + ΔT`` with ``f_m`` held.
+
+        Adds the master-port energy ``∫ f_m v_m dt`` of the tick to ``E_m_cont_J``.
+        """
+        s, c = math.sin(self.omega_rps * t_s), math.cos(self.omega_rps * t_s)
+        x, v = self.x_m, self.v_m
+        rx, rv = self._row_x, self._row_v
+        x1 = rx[0] * x + rx[1] * v + rx[2] * s + rx[3] * c + rx[4] + rx[5] * f_m_N
+        v1 = rv[0] * x + rv[1] * v + rv[2] * s + rv[3] * c + rv[4] + rv[5] * f_m_N
+        self.E_m_cont_J += f_m_N * (x1 - x)
+        self.x_m, self.v_m = x1, v1

@@ -1,0 +1,40 @@
+"""The two packets that cross the network, as the cores see them (DESIGN §1.2).
+
+Everything is indexed by the master sample index ``n``.  Transport adds its own
+envelope (session, sequence number, stamps); the cores need only these fields.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+
+class ForwardPacket(NamedTuple):
+    """Master → slave, sent at master tick ``n``; the slave applies ``v_m − v_pc``."""
+
+    n: int
+    v_m_mps: float
+    v_pc_mps: float
+
+
+class BackwardPacket(NamedTuple):
+    """Slave → master for slot ``n`` (the slave tick at which packet n is due).
+
+    ``f_s_N`` and ``v_s_mps`` are measured at the start of slot n, before packet n
+    is applied, so they depend on v_sd up to slot n−1 only (the strictly causal
+    ARX model of eq. (9)).  Because the measurement is sent before packet n is
+    applied, the message reports what the slave *applied* over the previous slot:
+    ``prev_applied_n`` (the packet index whose value was used there, a held older
+    one after a late packet, −1 before the first) and ``prev_v_sd_mps``.
+    ``E_s_J`` is the slave's packet-indexed port energy ΔT·Σ f_s(i)·v_sd(i) over
+    slots i ≤ n−1, and ``E_s_cont_J`` its continuous-time port energy so far:
+    with them the master's confirmed W_true survives lost messages.
+    """
+
+    n: int
+    f_s_N: float
+    v_s_mps: float
+    prev_applied_n: int
+    prev_v_sd_mps: float
+    E_s_J: float
+    E_s_cont_J: float

@@ -1,0 +1,75 @@
+"""k-step-ahead ARX force predictor with saturation (Sections III-A, III-B).
+
+From the newest measured slot ``j0`` the ARX(3,3) model of eq. (9), with the
+current θ, is run forward over the known inputs ``v_sd(j0 … n−1)`` to give
+f̂_s(n), the force the slave will meet when it applies the packet being sent
+now (DESIGN §1.2–1.3).  The horizon ``k = n − j0`` is whatever the echoed
+indices say: (Tf + Tb)/ΔT under constant delays.
+
+The recursion is a linear filter with initial conditions, so it runs in C
+(``scipy.signal.lfilter``, direct form II transposed) rather than a Python loop;
+:func:`predict_plain` is the plain recursion it must equal.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import lfilter
+
+from .history import SlotHistory
+
+#: Below this horizon the plain recursion is cheaper than a call into scipy.
+_PLAIN_MAX_HORIZON = 12
+
+
+def predict_plain(theta, f: SlotHistory, v: SlotHistory, j0: int, n: int) -> float:
+    """Plain eq. (9) recursion: f̂(j) = −Σβ_i f̂(j−i) + Σγ_i v(j−i), j = j0+1 … n."""
+    b1, b2, b3, g1, g2, g3 = theta
+    y1, y2, y3 = f[j0], f[j0 - 1], f[j0 - 2]
+    x1, x2 = v[j0 - 1], v[j0 - 2]
+    for j in range(j0 + 1, n + 1):
+        x0 = v[j - 1]
+        y = -b1 * y1 - b2 * y2 - b3 * y3 + g1 * x0 + g2 * x1 + g3 * x2
+        y3, y2, y1 = y2, y1, y
+        x2, x1 = x1, x0
+    return y1
+
+
+class ArxPredictor:
+    """k-step predictor; ``predict`` returns the saturated f̂_s(n) and the raw value.
+
+    Parameters
+    ----------
+    f_max_N : saturation bound, |f̂_s| ≤ f_max_N ("restricting f_s to a certain bound").
+    """
+
+    def __init__(self, f_max_N: float):
+        self.f_max_N = f_max_N
+        self._b = np.zeros(4)
+        self._a = np.array([1.0, 0.0, 0.0, 0.0])
+        self._zi = np.zeros(3)
+
+    def predict_raw(self, theta, f: SlotHistory, v: SlotHistory, j0: int, n: int) -> float:
+        """Unsaturated f̂_s(n) from the measurement at slot ``j0`` (``theta`` a 6-sequence)."""
+        h = n - j0
+        if h <= _PLAIN_MAX_HORIZON:
+            return f[j0] if h <= 0 else predict_plain(theta, f, v, j0, n)
+        b1, b2, b3, g1, g2, g3 = theta
+        y1, y2, y3 = f[j0], f[j0 - 1], f[j0 - 2]
+        x1, x2 = v[j0 - 1], v[j0 - 2]
+        # Filter v(j0 … n−1) → f(j0+1 … n): b = [γ1 γ2 γ3 0], a = [1 β1 β2 β3], with
+        # the DF-II-transposed state that reproduces the measured past exactly.
+        self._b[0], self._b[1], self._b[2] = g1, g2, g3
+        self._a[1], self._a[2], self._a[3] = b1, b2, b3
+        zi = self._zi
+        zi[0] = g2 * x1 + g3 * x2 - b1 * y1 - b2 * y2 - b3 * y3
+        zi[1] = g3 * x1 - b2 * y1 - b3 * y2
+        zi[2] = -b3 * y1
+        y, _ = lfilter(self._b, self._a, v.window(j0, h), zi=zi)
+        return float(y[-1])
+
+    def saturate(self, f_N: float) -> float:
+        lim = self.f_max_N
+        if f_N != f_N:  # NaN from a diverged model: predict nothing rather than poison W
+            return 0.0
+        return lim if f_N > lim else -lim if f_N < -lim else f_N

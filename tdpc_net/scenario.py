@@ -1,0 +1,357 @@
+"""The scenario: every physical and controller parameter of a run, validated once.
+
+A :class:`Scenario` is a tree of frozen dataclasses, one per section of a TOML
+file (``[operator]``, ``[master]``, ``[slave]``, ``[environment]``,
+``[estimator]``, ``[predictor]``, ``[controller]``, ``[timing]``, ``[delay]``,
+``[metrics]``).  The defaults are the paper scenario of DESIGN §1.5 and the
+reference controller settings of DESIGN §1.3–1.4; ``tdpc_net/scenarios/paper.toml``
+spells them out.
+
+Every field carries its unit and its admissible range in ``metadata``; the
+range is checked in ``__post_init__`` so that a scenario that exists is a
+valid one.  Errors name the dotted key (``slave.mass_kg``) and the file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any, Mapping
+
+CONTROLLERS = ("none", "tdpa", "ptdpc", "ptdpc-deriv")
+
+
+class ScenarioError(ValueError):
+    """A scenario file, key or value is not acceptable."""
+
+
+def _num(default: float, unit: str, *, min: float | None = None,
+         max: float | None = None, strict_min: bool = False,
+         allow_inf: bool = False, doc: str = "") -> Any:
+    return field(default=default, metadata=dict(
+        unit=unit, min=min, max=max, strict_min=strict_min,
+        allow_inf=allow_inf, doc=doc))
+
+
+def _check_number(key: str, value: Any, meta: Mapping[str, Any], want_int: bool) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"{key}: expected a number, got {value!r}")
+    if want_int and not isinstance(value, int):
+        raise ScenarioError(f"{key}: expected an integer, got {value!r}")
+    if math.isnan(value):
+        raise ScenarioError(f"{key}: NaN is not allowed")
+    if math.isinf(value) and not (meta.get("allow_inf") and value > 0):
+        raise ScenarioError(f"{key}: {value} is not allowed (must be finite)")
+    lo, hi = meta.get("min"), meta.get("max")
+    if lo is not None:
+        if meta.get("strict_min") and not value > lo:
+            raise ScenarioError(f"{key}: must be > {lo}, got {value!r}")
+        if not value >= lo:
+            raise ScenarioError(f"{key}: must be >= {lo}, got {value!r}")
+    if hi is not None and not value <= hi:
+        raise ScenarioError(f"{key}: must be <= {hi}, got {value!r}")
+
+
+class _Section:
+    """Mixin: validate every field of a section against its metadata."""
+
+    _section: str = ""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):  # type: ignore[arg-type]
+            value = getattr(self, f.name)
+            key = f"{self._section}.{f.name}"
+            if f.type in ("float", "int"):
+                _check_number(key, value, f.metadata, f.type == "int")
+                if f.type == "float" and isinstance(value, int):
+                    object.__setattr__(self, f.name, float(value))
+            elif f.type == "int | None":
+                if value is not None:
+                    _check_number(key, value, f.metadata, True)
+            elif f.type == "bool":
+                if not isinstance(value, bool):
+                    raise ScenarioError(f"{key}: expected true or false, got {value!r}")
+            elif f.type == "str":
+                if not isinstance(value, str):
+                    raise ScenarioError(f"{key}: expected a string, got {value!r}")
+            elif f.type == "tuple[float, ...]":
+                if not isinstance(value, (list, tuple)):
+                    raise ScenarioError(f"{key}: expected a list of numbers, got {value!r}")
+                for i, v in enumerate(value):
+                    _check_number(f"{key}[{i}]", v, f.metadata, False)
+                object.__setattr__(self, f.name, tuple(float(v) for v in value))
+            else:  # pragma: no cover - a programming error, not input
+                raise TypeError(f"unsupported field type {f.type} for {key}")
+        self._validate()
+
+    def _validate(self) -> None:
+        """Cross-field checks of a section; override where needed."""
+
+
+@dataclass(frozen=True)
+class OperatorConfig(_Section):
+    """Operator hand: a PD tracking the command ``v_cmd = a·sin(2πft)`` (DESIGN §1.5)."""
+
+    _section = "operator"
+    amplitude_mps: float = _num(0.24, "m/s", min=0.0, doc="command velocity amplitude a")
+    frequency_hz: float = _num(2.0, "Hz", min=0.0, strict_min=True, doc="command frequency f")
+    B_h: float = _num(0.6, "N·s/m", min=0.0, doc="hand damping")
+    K_h: float = _num(10.0, "N/m", min=0.0, doc="hand stiffness")
+
+
+@dataclass(frozen=True)
+class MasterConfig(_Section):
+    """Master haptic device: a point mass driven by hand and displayed force."""
+
+    _section = "master"
+    mass_kg: float = _num(0.2, "kg", min=0.0, strict_min=True, doc="device mass m_m")
+
+
+@dataclass(frozen=True)
+class SlaveConfig(_Section):
+    """Slave arm: a point mass with a PI velocity loop on the held command v_sd."""
+
+    _section = "slave"
+    mass_kg: float = _num(0.5, "kg", min=0.0, strict_min=True, doc="arm mass m_s")
+    Kp: float = _num(30.0, "N·s/m", min=0.0, doc="velocity loop proportional gain")
+    Ki: float = _num(300.0, "N/m", min=0.0, doc="velocity loop integral gain")
+
+
+@dataclass(frozen=True)
+class EnvironmentConfig(_Section):
+    """Environment in permanent contact: ``f_s = K·x_s + B·v_s``."""
+
+    _section = "environment"
+    K: float = _num(5.0, "N/m", min=0.0, doc="environment stiffness")
+    B: float = _num(0.5, "N·s/m", min=0.0, doc="environment damping")
+
+
+@dataclass(frozen=True)
+class EstimatorConfig(_Section):
+    """Random-walk Kalman filter of the ARX(3,3) parameters, eqs. (16)–(17)."""
+
+    _section = "estimator"
+    P0: float = _num(100.0, "-", min=0.0, strict_min=True, doc="initial covariance P0 = P0·I")
+    R1: float = _num(1e-7, "-", min=0.0, doc="random-walk covariance R1 = R1·I")
+    R2: float = _num(1e-6, "N²", min=0.0, strict_min=True, doc="measurement noise variance")
+    theta0: tuple[float, ...] = field(
+        default=(0.0,) * 6,
+        metadata=dict(unit="-", doc="initial θ = [β1 β2 β3 γ1 γ2 γ3]"))
+
+    def _validate(self) -> None:
+        if len(self.theta0) != 6:
+            raise ScenarioError(
+                f"estimator.theta0: expected 6 numbers [β1 β2 β3 γ1 γ2 γ3], got {len(self.theta0)}")
+
+
+@dataclass(frozen=True)
+class PredictorConfig(_Section):
+    """k-step ARX predictor with saturation (Section III-A)."""
+
+    _section = "predictor"
+    f_max_N: float = _num(2.0, "N", min=0.0, strict_min=True, doc="saturation of the predicted force")
+    history_ticks: int = _num(4096, "ticks", min=16,
+                              doc="slot history kept by the master; bounds the prediction horizon")
+
+
+@dataclass(frozen=True)
+class ControllerConfig(_Section):
+    """Passivity controllers (Table I) with guards, caps and the α_s filter (DESIGN §1.4)."""
+
+    _section = "controller"
+    name: str = field(default="ptdpc-deriv", metadata=dict(
+        unit="-", doc="one of " + ", ".join(CONTROLLERS)))
+    eps_v2: float = _num(1e-8, "m²/s²", min=0.0,
+                         doc="guard: no master action when v_m² < eps_v2")
+    eps_f2: float = _num(1e-6, "N²", min=0.0,
+                         doc="guard: no slave action when f̂_s² < eps_f2")
+    f_pc_max_N: float = _num(2.0, "N", min=0.0, strict_min=True, allow_inf=True,
+                             doc="cap on |f_PC|")
+    v_pc_max_mps: float = _num(0.5, "m/s", min=0.0, strict_min=True, allow_inf=True,
+                               doc="cap on |v_PC|")
+    alpha_s_cutoff_hz: float = _num(10.0, "Hz", min=0.0, strict_min=True, allow_inf=True,
+                                    doc="first-order low-pass on α_s; inf = unfiltered")
+
+    def _validate(self) -> None:
+        if self.name not in CONTROLLERS:
+            raise ScenarioError(
+                f"controller.name: unknown controller {self.name!r}; choose one of {', '.join(CONTROLLERS)}")
+
+
+@dataclass(frozen=True)
+class TimingConfig(_Section):
+    """Sample time and run length."""
+
+    _section = "timing"
+    dt_s: float = _num(0.01, "s", min=1e-5, max=1.0, doc="sample time ΔT")
+    duration_s: float = _num(20.0, "s", min=0.0, strict_min=True, doc="run length")
+
+
+@dataclass(frozen=True)
+class DelayConfig(_Section):
+    """Constant one-way delays and the slave's playout buffer (DESIGN §1.2)."""
+
+    _section = "delay"
+    tf_s: float = _num(0.2, "s", min=0.0, max=60.0, doc="forward delay master→slave")
+    tb_s: float = _num(0.3, "s", min=0.0, max=60.0, doc="backward delay slave→master")
+    playout_ticks: int | None = field(default=None, metadata=dict(
+        unit="ticks", min=0, doc="slave applies packet n at its tick n + D; default ceil(Tf/ΔT)"))
+
+
+@dataclass(frozen=True)
+class MetricsConfig(_Section):
+    """Thresholds of the ``stable`` verdict (docs/metrics.md)."""
+
+    _section = "metrics"
+    stable_v_factor: float = _num(
+        2.0, "-", min=0.0, strict_min=True,
+        doc="stable only if max |v_m|, |v_s| ≤ factor · command amplitude (+ stable_v_floor_mps)")
+    stable_v_floor_mps: float = _num(0.05, "m/s", min=0.0, doc="absolute slack of the velocity bound")
+    stable_energy_J: float = _num(1.0, "J", min=0.0, strict_min=True,
+                                  doc="stable only if min W_true ≥ −stable_energy_J")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A whole run: plants, controller, timing and constant delays."""
+
+    operator: OperatorConfig = field(default_factory=OperatorConfig)
+    master: MasterConfig = field(default_factory=MasterConfig)
+    slave: SlaveConfig = field(default_factory=SlaveConfig)
+    environment: EnvironmentConfig = field(default_factory=EnvironmentConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    predictor: PredictorConfig = field(default_factory=PredictorConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    timing: TimingConfig = field(default_factory=TimingConfig)
+    delay: DelayConfig = field(default_factory=DelayConfig)
+    metrics: MetricsConfig = field(default_factory=MetricsConfig)
+
+    # -- derived integer timing (all time on the grid is integer nanoseconds) --
+    @property
+    def dt_ns(self) -> int:
+        return round(self.timing.dt_s * 1e9)
+
+    @property
+    def n_ticks(self) -> int:
+        """Number of ticks in the run, ``round(duration / ΔT)``."""
+        return max(1, round(self.timing.duration_s / self.timing.dt_s))
+
+    @property
+    def playout_ticks(self) -> int:
+        """D: the slave applies packet n at its tick n + D (DESIGN §1.2)."""
+        if self.delay.playout_ticks is not None:
+            return self.delay.playout_ticks
+        return ceil_ticks(self.delay.tf_s, self.dt_ns)
+
+    @property
+    def round_trip_ticks(self) -> int:
+        """k = D + ceil(Tb/ΔT): the prediction horizon under constant delays."""
+        return self.playout_ticks + ceil_ticks(self.delay.tb_s, self.dt_ns)
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> "Scenario":
+        """Return a copy with dotted keys (``slave.Kp``) replaced, validated."""
+        data = to_dict(self)
+        for key, value in overrides.items():
+            section, _, name = key.partition(".")
+            if section not in data or not name:
+                raise ScenarioError(f"unknown key {key!r}: sections are {', '.join(data)}")
+            if name not in data[section]:
+                raise ScenarioError(
+                    f"unknown key {key!r}: [{section}] has {', '.join(data[section])}")
+            data[section][name] = value
+        return from_dict(data)
+
+
+def ceil_ticks(duration_s: float, dt_ns: int) -> int:
+    """Whole ticks needed to cover a duration, robust to float noise (0.2/0.01)."""
+    d_ns = round(duration_s * 1e9)
+    return -(-d_ns // dt_ns)
+
+
+_SECTIONS = {f.name: f.default_factory for f in fields(Scenario)}  # type: ignore[misc]
+
+
+def to_dict(scenario: Scenario) -> dict[str, dict[str, Any]]:
+    """The scenario as nested plain data (TOML/JSON-ready)."""
+    return {name: {f.name: getattr(getattr(scenario, name), f.name)
+                   for f in fields(getattr(scenario, name))}
+            for name in _SECTIONS}
+
+
+def from_dict(data: Mapping[str, Any], *, source: str = "scenario") -> Scenario:
+    """Build a validated scenario from nested data; missing keys keep defaults."""
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f"{source}: expected a table of sections")
+    sections = {}
+    for name, value in data.items():
+        if name not in _SECTIONS:
+            raise ScenarioError(
+                f"{source}: unknown section [{name}]; sections are {', '.join(_SECTIONS)}")
+        if not isinstance(value, Mapping):
+            raise ScenarioError(f"{source}: [{name}] must be a table, got {value!r}")
+        cls = _SECTIONS[name]
+        known = {f.name for f in fields(cls)}
+        for key in value:
+            if key not in known:
+                raise ScenarioError(
+                    f"{source}: unknown key '{name}.{key}'; [{name}] has {', '.join(sorted(known))}")
+        try:
+            sections[name] = cls(**value)
+        except ScenarioError as exc:
+            raise ScenarioError(f"{source}: {exc}") from None
+    return Scenario(**sections)
+
+
+def load(path: str | Path) -> Scenario:
+    """Load a scenario TOML file; errors name the file and the key."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read scenario file: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    return from_dict(data, source=str(path))
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Parse one ``section.key=value`` command-line override.
+
+    The value is read as a TOML value (``40``, ``1e-3``, ``inf``, ``true``,
+    ``[0, 0, 0, 0, 0, 0]``, ``"tdpa"``); a bare word that is not TOML is taken
+    as a string, so ``controller.name=tdpa`` works unquoted.
+    """
+    key, sep, raw = text.partition("=")
+    key, raw = key.strip(), raw.strip()
+    if not sep or not key or not raw:
+        raise ScenarioError(f"--set {text!r}: expected section.key=value")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key, value
+
+
+def paper_default_path() -> Path:
+    """The shipped scenario file that spells out the defaults."""
+    return Path(__file__).with_name("scenarios") / "paper.toml"
+
+
+def describe() -> list[tuple[str, Any, str, str]]:
+    """(key, default, unit, doc) for every field: the docs' parameter table."""
+    rows = []
+    for name, cls in _SECTIONS.items():
+        for f in fields(cls):
+            default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+            rows.append((f"{name}.{f.name}", default, f.metadata.get("unit", ""),
+                         f.metadata.get("doc", "")))
+    return rows
+
+
+__all__ = ["Scenario", "ScenarioError", "CONTROLLERS", "load", "from_dict", "to_dict",
+           "parse_override", "paper_default_path", "describe", "ceil_ticks", "replace"]

@@ -1,0 +1,91 @@
+"""Offline simulator: both cores in lockstep through two delay lines, on a virtual clock.
+
+Master and slave run on one tick grid ``t_m = m·ΔT`` (integer nanoseconds).  One
+tick is, in this order::
+
+    slave.measure(m)      → backward packet for slot m − D, sent at t_m
+    deliver backward      → master inbox: every packet due ≤ t_m
+    master.step(m, inbox) → forward packet m, sent at t_m
+    deliver forward       → slave inbox: every packet due ≤ t_m
+    slave.actuate(m, ...) → apply slot m − D, advance
+
+so a zero delay is a true zero (the master sees f_s(n) at tick n) and a delay
+of d ticks is exactly d ticks.  The delay lines take any delay model
+(:mod:`tdpc_net.delay`), so netem-style profiles plug in unchanged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .delay import ConstantDelay, DelayLine, DelayModel
+from .master import MASTER_FIELDS, MasterCore
+from .scenario import Scenario
+from .slave import SLAVE_FIELDS, SlaveCore
+
+_INT_FIELDS = {"n", "m", "horizon", "case", "W_true_n", "applied_n"}
+_BOOL_FIELDS = {"clipped", "guarded", "missed"}
+
+
+def _columns(rows: list[tuple], names: tuple[str, ...]) -> dict[str, np.ndarray]:
+    table = np.array(rows, dtype=float).reshape(len(rows), len(names))
+    cols = {}
+    for i, name in enumerate(names):
+        col = table[:, i]
+        if name in _INT_FIELDS:
+            col = col.astype(np.int64)
+        elif name in _BOOL_FIELDS:
+            col = col.astype(bool)
+        cols[name] = col
+    return cols
+
+
+@dataclass
+class SimResult:
+    """Per-tick columns of both sides, final energies and message counts."""
+
+    scenario: Scenario
+    master: dict[str, np.ndarray]
+    slave: dict[str, np.ndarray]
+    final_E_m_cont_J: float
+    final_E_s_cont_J: float
+    counts: dict[str, int] = field(default_factory=dict)
+
+
+def simulate(scenario: Scenario, *, forward: DelayModel | None = None,
+             backward: DelayModel | None = None) -> SimResult:
+    """Run the scenario for ``scenario.n_ticks`` ticks.
+
+    Parameters
+    ----------
+    scenario : validated scenario.
+    forward, backward : delay models; default the scenario's constant Tf and Tb.
+    """
+    master = MasterCore(scenario)
+    slave = SlaveCore(scenario)
+    fwd = DelayLine(forward or ConstantDelay(scenario.delay.tf_s))
+    bwd = DelayLine(backward or ConstantDelay(scenario.delay.tb_s))
+    dt_ns = scenario.dt_ns
+    m_rows: list[tuple] = []
+    s_rows: list[tuple] = []
+    m_append, s_append = m_rows.append, s_rows.append
+    measure, actuate, step = slave.measure, slave.actuate, master.step
+    for m in range(scenario.n_ticks):
+        now = m * dt_ns
+        back = measure(m)
+        if back is not None:
+            bwd.send(back, now)
+        pkt, rec = step(m, bwd.deliver(now))
+        m_append(rec)
+        fwd.send(pkt, now)
+        s_append(actuate(m, fwd.deliver(now)))
+    counts = dict(
+        fwd_sent=fwd.n_sent, fwd_delivered=fwd.n_delivered, fwd_dropped=fwd.n_dropped,
+        fwd_in_flight=len(fwd), bwd_sent=bwd.n_sent, bwd_delivered=bwd.n_delivered,
+        bwd_dropped=bwd.n_dropped, bwd_in_flight=len(bwd), slave_late=slave.n_late,
+        slave_duplicate=slave.n_duplicate, slave_missed=slave.n_missed,
+        master_stale=master.n_stale, master_truncated=master.n_truncated)
+    return SimResult(scenario, _columns(m_rows, MASTER_FIELDS), _columns(s_rows, SLAVE_FIELDS),
+                     master.plant.E_m_cont_J, slave.plant.E_s_cont_J, counts)
