@@ -23,23 +23,24 @@ class SlotHistory:
         if capacity < 8 or capacity & (capacity - 1):
             raise ValueError(f"history capacity must be a power of two >= 8, got {capacity}")
         self.capacity = capacity
-        self._mask = capacity - 1
-        self._buf = array("d", bytes(16 * capacity))
-        self._np = np.frombuffer(self._buf, dtype=float)
+        #: slot j lives at ``buf[j & mask]``; hot loops read it directly
+        self.mask = capacity - 1
+        self.buf = array("d", bytes(16 * capacity))
+        self._np = np.frombuffer(self.buf, dtype=float)
 
     def __getitem__(self, j: int) -> float:
-        return self._buf[j & self._mask]
+        return self.buf[j & self.mask]
 
     def __setitem__(self, j: int, value: float) -> None:
-        i = j & self._mask
-        self._buf[i] = value
-        self._buf[i + self.capacity] = value
+        i = j & self.mask
+        self.buf[i] = value
+        self.buf[i + self.capacity] = value
 
     def window(self, first: int, length: int) -> np.ndarray:
-        """Slots ``first … first+length−1`` as a contiguous read-only-by-convention view."""
+        """Slots ``first … first+length−1`` as one contiguous view (do not write to it)."""
         if length > self.capacity:
             raise ValueError(f"window of {length} slots exceeds history capacity {self.capacity}")
-        i = first & self._mask
+        i = first & self.mask
         return self._np[i:i + length]
 
 

@@ -18,9 +18,7 @@ No clock and no network: the caller gives ``n`` and the inbox.
 
 from __future__ import annotations
 
-from typing import Iterable, NamedTuple
-
-import numpy as np
+from typing import NamedTuple, Sequence
 
 from .estimator import RandomWalkKalman
 from .history import SlotHistory, next_pow2
@@ -104,7 +102,6 @@ class MasterCore:
         self._measured = bytearray(cap)     # 1 where f_hist holds a measurement
         self._mask = cap - 1
         self.max_horizon = cap - 4
-        self._psi = np.zeros(6)
         self.newest_n = -1                  # newest measured slot; slots < 0 are rest
         self.f_md_N = 0.0
         self.E_m_J = 0.0
@@ -114,41 +111,41 @@ class MasterCore:
         self.n_truncated = 0                # ticks whose horizon exceeded the history
 
     # -- backward packets -------------------------------------------------------------
-    def _measured_at(self, j: int) -> bool:
-        return j < 0 or self._measured[j & self._mask] == 1
-
     def ingest(self, pkt: BackwardPacket) -> None:
         """Fold one backward packet into the history, estimator and W_true."""
         j = pkt.n
         if j <= self.newest_n:
             self.n_stale += 1
             return
-        f, v = self.f_hist, self.v_hist
-        f[j] = pkt.f_s_N
-        self._measured[j & self._mask] = 1
-        v[j - 1] = pkt.prev_v_sd_mps
-        if self._measured_at(j - 1) and self._measured_at(j - 2) and self._measured_at(j - 3):
-            psi = self._psi                           # ψ(j), eq. (9)
-            psi[0], psi[1], psi[2] = -f[j - 1], -f[j - 2], -f[j - 3]
-            psi[3], psi[4], psi[5] = v[j - 1], v[j - 2], v[j - 3]
-            self.kf.update(psi, pkt.f_s_N)
+        f_s = pkt.f_s_N
+        self.f_hist[j] = f_s
+        self.v_hist[j - 1] = pkt.prev_v_sd_mps
+        mask, meas = self._mask, self._measured
+        meas[j & mask] = 1
+        if ((j < 1 or meas[(j - 1) & mask]) and (j < 2 or meas[(j - 2) & mask])
+                and (j < 3 or meas[(j - 3) & mask])):
+            fb, vb = self.f_hist.buf, self.v_hist.buf
+            i1, i2, i3 = (j - 1) & mask, (j - 2) & mask, (j - 3) & mask
+            psi = (-fb[i1], -fb[i2], -fb[i3], vb[i1], vb[i2], vb[i3])   # ψ(j), eq. (9)
+            self.kf.update(psi, f_s)
         self.newest_n = j
-        self.f_md_N = pkt.f_s_N
+        self.f_md_N = f_s
         self.W_true_J = self.E_m_hist[j - 1] - pkt.E_s_J
         self.W_true_n = j - 1
 
     # -- one tick -----------------------------------------------------------------------
-    def step(self, n: int, inbox: Iterable[BackwardPacket] = ()) -> tuple[ForwardPacket, MasterTick]:
+    def step(self, n: int, inbox: Sequence[BackwardPacket] = ()) -> tuple[ForwardPacket, MasterTick]:
         """Run master tick ``n`` with the backward packets that arrived since the last."""
         dt = self.dt_s
         plant = self.plant
         t_s = n * dt
         x_m, v_m = plant.x_m, plant.v_m
-        v_cmd, x_cmd = plant.command(t_s)
+        v_cmd, x_cmd = plant.sample(t_s)
         f_h = plant.B_h * (v_cmd - v_m) + plant.K_h * (x_cmd - x_m)
 
-        for pkt in sorted(inbox):
-            self.ingest(pkt)
+        if inbox:
+            for pkt in (sorted(inbox) if len(inbox) > 1 else inbox):
+                self.ingest(pkt)
         f_md = self.f_md_N
 
         # k-step prediction from the newest measured slot (Section III-B)
@@ -156,7 +153,7 @@ class MasterCore:
         if n - j0 > self.max_horizon:
             j0 = n - self.max_horizon
             self.n_truncated += 1
-        theta = self.kf.theta.tolist()
+        theta = self.kf.theta
         f_raw = self.predictor.predict_raw(theta, self.f_hist, self.v_hist, j0, n)
         f_hat = self.predictor.saturate(f_raw)
 
@@ -189,7 +186,7 @@ class MasterCore:
         self.E_m_J += dt * f_m * v_m
         self.E_m_hist[n] = self.E_m_J
 
-        plant.advance(t_s, f_m)
+        plant.advance(f_m)
         record = MasterTick(
             n, t_s, v_cmd, x_m, v_m, f_h, f_md, f_hat, f_raw, n - j0, P_m, P_s,
             W, W_plus, W + row.E_m_J + row.E_s_J, row.case, row.clipped, guarded,

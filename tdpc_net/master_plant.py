@@ -52,23 +52,20 @@ class MasterPlant:
         self.x_m = 0.0
         self.v_m = 0.0
         self.E_m_cont_J = 0.0
+        self._sin, self._cos = 0.0, 1.0      # sin ωt, cos ωt at the current tick
 
-    def command(self, t_s: float) -> tuple[float, float]:
-        """(v_cmd, x_cmd) at time ``t_s``."""
+    def sample(self, t_s: float) -> tuple[float, float]:
+        """Start the tick at ``t_s``: return the command (v_cmd, x_cmd) there."""
         a, w = self.amplitude_mps, self.omega_rps
-        return a * math.sin(w * t_s), a / w * (1.0 - math.cos(w * t_s))
+        self._sin, self._cos = math.sin(w * t_s), math.cos(w * t_s)
+        return a * self._sin, a / w * (1.0 - self._cos)
 
-    def hand_force(self, t_s: float) -> float:
-        """f_h at time ``t_s`` for the current state."""
-        v_cmd, x_cmd = self.command(t_s)
-        return self.B_h * (v_cmd - self.v_m) + self.K_h * (x_cmd - self.x_m)
-
-    def advance(self, t_s: float, f_m_N: float) -> None:
-        """Integrate exactly from ``t_s`` to ``t_s + ΔT`` with ``f_m`` held.
+    def advance(self, f_m_N: float) -> None:
+        """Integrate exactly over the tick begun by :meth:`sample`, ``f_m`` held.
 
         Adds the master-port energy ``∫ f_m v_m dt`` of the tick to ``E_m_cont_J``.
         """
-        s, c = math.sin(self.omega_rps * t_s), math.cos(self.omega_rps * t_s)
+        s, c = self._sin, self._cos
         x, v = self.x_m, self.v_m
         rx, rv = self._row_x, self._row_v
         x1 = rx[0] * x + rx[1] * v + rx[2] * s + rx[3] * c + rx[4] + rx[5] * f_m_N

@@ -7,14 +7,22 @@ now (DESIGN §1.2–1.3).  The horizon ``k = n − j0`` is whatever the echoed
 indices say: (Tf + Tb)/ΔT under constant delays.
 
 The recursion is a linear filter with initial conditions, so it runs in C
-(``scipy.signal.lfilter``, direct form II transposed) rather than a Python loop;
-:func:`predict_plain` is the plain recursion it must equal.
+(direct form II transposed) rather than a Python loop; :func:`predict_plain` is
+the plain recursion it must equal.  The filter is scipy's own C routine behind
+``scipy.signal.lfilter``, called directly where it exists: the public wrapper's
+argument handling costs more than filtering 500 samples.  Where a scipy
+release moves it, the public ``lfilter`` is used, with the same result.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from scipy.signal import lfilter
+
+try:  # the C core of lfilter: same algorithm, without the wrapper's overhead
+    from scipy.signal._sigtools import _linear_filter
+except ImportError:  # pragma: no cover - depends on the scipy release
+    _linear_filter = None
 
 from .history import SlotHistory
 
@@ -55,8 +63,9 @@ class ArxPredictor:
         if h <= _PLAIN_MAX_HORIZON:
             return f[j0] if h <= 0 else predict_plain(theta, f, v, j0, n)
         b1, b2, b3, g1, g2, g3 = theta
-        y1, y2, y3 = f[j0], f[j0 - 1], f[j0 - 2]
-        x1, x2 = v[j0 - 1], v[j0 - 2]
+        fb, vb, mask = f.buf, v.buf, f.mask
+        y1, y2, y3 = fb[j0 & mask], fb[(j0 - 1) & mask], fb[(j0 - 2) & mask]
+        x1, x2 = vb[(j0 - 1) & mask], vb[(j0 - 2) & mask]
         # Filter v(j0 … n−1) → f(j0+1 … n): b = [γ1 γ2 γ3 0], a = [1 β1 β2 β3], with
         # the DF-II-transposed state that reproduces the measured past exactly.
         self._b[0], self._b[1], self._b[2] = g1, g2, g3
@@ -65,7 +74,11 @@ class ArxPredictor:
         zi[0] = g2 * x1 + g3 * x2 - b1 * y1 - b2 * y2 - b3 * y3
         zi[1] = g3 * x1 - b2 * y1 - b3 * y2
         zi[2] = -b3 * y1
-        y, _ = lfilter(self._b, self._a, v.window(j0, h), zi=zi)
+        x = v.window(j0, h)
+        if _linear_filter is not None:
+            y, _ = _linear_filter(self._b, self._a, x, -1, zi)
+        else:  # pragma: no cover
+            y, _ = lfilter(self._b, self._a, x, zi=zi)
         return float(y[-1])
 
     def saturate(self, f_N: float) -> float:
