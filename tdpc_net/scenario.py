@@ -48,11 +48,11 @@ def _check_number(key: str, value: Any, meta: Mapping[str, Any], want_int: bool)
     lo, hi = meta.get("min"), meta.get("max")
     if lo is not None:
         if meta.get("strict_min") and not value > lo:
-            raise ScenarioError(f"{key}: must be > {lo}, got {value!r}")
+            raise ScenarioError(f"{key}: must be > {lo:g}, got {value!r}")
         if not value >= lo:
-            raise ScenarioError(f"{key}: must be >= {lo}, got {value!r}")
+            raise ScenarioError(f"{key}: must be >= {lo:g}, got {value!r}")
     if hi is not None and not value <= hi:
-        raise ScenarioError(f"{key}: must be <= {hi}, got {value!r}")
+        raise ScenarioError(f"{key}: must be <= {hi:g}, got {value!r}")
 
 
 class _Section:
@@ -210,8 +210,8 @@ class MetricsConfig(_Section):
         2.0, "-", min=0.0, strict_min=True,
         doc="stable only if max |v_m|, |v_s| ≤ factor · command amplitude (+ stable_v_floor_mps)")
     stable_v_floor_mps: float = _num(0.05, "m/s", min=0.0, doc="absolute slack of the velocity bound")
-    stable_energy_J: float = _num(1.0, "J", min=0.0, strict_min=True,
-                                  doc="stable only if min W_true ≥ −stable_energy_J")
+    settle_s: float = _num(5.0, "s", min=0.0,
+                           doc="start-up excluded from the *_settled metrics")
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,7 @@ of d ticks is exactly d ticks.  The delay lines take any delay model
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -52,16 +53,21 @@ class SimResult:
     final_E_m_cont_J: float
     final_E_s_cont_J: float
     counts: dict[str, int] = field(default_factory=dict)
+    #: duration of every master step [ns], when ``simulate`` was given a clock
+    master_step_ns: np.ndarray | None = None
 
 
 def simulate(scenario: Scenario, *, forward: DelayModel | None = None,
-             backward: DelayModel | None = None) -> SimResult:
+             backward: DelayModel | None = None,
+             clock_ns: Callable[[], int] | None = None) -> SimResult:
     """Run the scenario for ``scenario.n_ticks`` ticks.
 
     Parameters
     ----------
     scenario : validated scenario.
     forward, backward : delay models; default the scenario's constant Tf and Tb.
+    clock_ns : optional clock (e.g. ``time.perf_counter_ns``) given by a benchmark
+        to time each master step; the simulation itself never reads a clock.
     """
     master = MasterCore(scenario)
     slave = SlaveCore(scenario)
@@ -72,12 +78,19 @@ def simulate(scenario: Scenario, *, forward: DelayModel | None = None,
     s_rows: list[tuple] = []
     m_append, s_append = m_rows.append, s_rows.append
     measure, actuate, step = slave.measure, slave.actuate, master.step
+    step_ns: list[int] = []
     for m in range(scenario.n_ticks):
         now = m * dt_ns
         back = measure(m)
         if back is not None:
             bwd.send(back, now)
-        pkt, rec = step(m, bwd.deliver(now))
+        inbox = bwd.deliver(now)
+        if clock_ns is None:
+            pkt, rec = step(m, inbox)
+        else:
+            t0 = clock_ns()
+            pkt, rec = step(m, inbox)
+            step_ns.append(clock_ns() - t0)
         m_append(rec)
         fwd.send(pkt, now)
         s_append(actuate(m, fwd.deliver(now)))
@@ -88,4 +101,5 @@ def simulate(scenario: Scenario, *, forward: DelayModel | None = None,
         slave_duplicate=slave.n_duplicate, slave_missed=slave.n_missed,
         master_stale=master.n_stale, master_truncated=master.n_truncated)
     return SimResult(scenario, _columns(m_rows, MASTER_FIELDS), _columns(s_rows, SLAVE_FIELDS),
-                     master.plant.E_m_cont_J, slave.plant.E_s_cont_J, counts)
+                     master.plant.E_m_cont_J, slave.plant.E_s_cont_J, counts,
+                     np.array(step_ns, dtype=np.int64) if clock_ns is not None else None)

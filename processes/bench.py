@@ -1,0 +1,64 @@
+"""``tdpc-net bench``: the figures issue 2 names, measured, as one JSON object.
+
+* master step time, median and p99, at k = 50 (ΔT = 10 ms) and k = 500
+  (ΔT = 1 ms, the same 0.5 s round trip): every ``MasterCore.step`` of a full
+  closed-loop run is timed, so the inputs and the horizon are the real ones.
+  The step is the observer + estimator update + k-step prediction + Table I
+  controller, plus the device's exact one-tick update and the log record;
+* the offline simulator's real-time factor (simulated s / wall s) at 10 ms and
+  1 ms, median of ``repeats`` runs (min and max reported too).
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import time
+from typing import Any
+
+import numpy as np
+
+from tdpc_net.scenario import Scenario
+from tdpc_net.simulator import simulate
+
+TARGETS = {"master_step_median_us_max": 30.0, "rtf_10ms_min": 300.0, "rtf_1ms_min": 30.0}
+
+
+def _step_stats(dt_s: float, duration_s: float) -> dict[str, Any]:
+    sc = Scenario().with_overrides({"timing.dt_s": dt_s, "timing.duration_s": duration_s})
+    res = simulate(sc, clock_ns=time.perf_counter_ns)
+    us = res.master_step_ns[sc.round_trip_ticks:] / 1e3  # steady state: full horizon
+    return {"k": sc.round_trip_ticks, "dt_s": dt_s, "steps": int(us.size),
+            "median_us": float(np.median(us)), "p99_us": float(np.percentile(us, 99)),
+            "max_us": float(us.max())}
+
+
+def _rtf(dt_s: float, duration_s: float, repeats: int) -> dict[str, Any]:
+    sc = Scenario().with_overrides({"timing.dt_s": dt_s, "timing.duration_s": duration_s})
+    factors = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        simulate(sc)
+        factors.append(duration_s / (time.perf_counter() - t0))
+    return {"dt_s": dt_s, "simulated_s": duration_s, "runs": repeats,
+            "median": statistics.median(factors), "min": min(factors), "max": max(factors)}
+
+
+def run(*, repeats: int = 5, duration_s: float = 20.0) -> dict[str, Any]:
+    k50 = _step_stats(0.01, duration_s)
+    k500 = _step_stats(0.001, duration_s)
+    rtf10 = _rtf(0.01, duration_s, repeats)
+    rtf1 = _rtf(0.001, duration_s, repeats)
+    return {
+        "master_step": {"k50": k50, "k500": k500},
+        "simulator_real_time_factor": {"dt_10ms": rtf10, "dt_1ms": rtf1},
+        "targets": TARGETS,
+        "meets_targets": bool(
+            k50["median_us"] <= TARGETS["master_step_median_us_max"]
+            and k500["median_us"] <= TARGETS["master_step_median_us_max"]
+            and rtf10["median"] >= TARGETS["rtf_10ms_min"]
+            and rtf1["median"] >= TARGETS["rtf_1ms_min"]),
+        "machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
+                    "numpy": np.__version__, "platform": platform.platform()},
+    }

@@ -1,0 +1,158 @@
+"""The ``tdpc-net`` command: simulate, paper, bench.
+
+Results go to stdout (with ``--json`` exactly one JSON object); progress,
+warnings and errors go to stderr.  Bad input exits with status 2 and a message
+that names the file, key and value.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+from tdpc_net import metrics, paper
+from tdpc_net.scenario import CONTROLLERS, Scenario, ScenarioError, load, parse_override
+from tdpc_net.simulator import simulate
+
+
+def run_timed(scenario: Scenario) -> dict[str, Any]:
+    """Simulate and summarise; ``wall_s`` is the simulation's own wall time."""
+    t0 = time.perf_counter()
+    result = simulate(scenario)
+    wall = time.perf_counter() - t0
+    out = metrics.compute(result)
+    out["wall_s"] = wall
+    out["real_time_factor"] = out["duration_s"] / wall if wall > 0 else math.inf
+    return out
+
+
+def _scenario_from_args(args: argparse.Namespace) -> Scenario:
+    base = load(args.scenario) if args.scenario else Scenario()
+    overrides = dict(parse_override(s) for s in args.set)
+    for key, attr in (("controller.name", "controller"), ("delay.tf_s", "tf"),
+                      ("delay.tb_s", "tb"), ("timing.dt_s", "dt"),
+                      ("timing.duration_s", "duration")):
+        value = getattr(args, attr, None)
+        if value is not None:
+            overrides[key] = value
+    return base.with_overrides(overrides)
+
+
+def _add_scenario_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", metavar="FILE", type=Path,
+                   help="scenario TOML file (default: the paper scenario)")
+    p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[],
+                   help="override one scenario key, e.g. --set slave.Kp=40 (repeatable)")
+
+
+def _json_default(o: Any) -> Any:
+    raise TypeError(f"not JSON serialisable: {o!r}")
+
+
+def _dump(obj: Any) -> str:
+    # JSON has no inf/nan: report them as strings rather than emit invalid JSON
+    def clean(x: Any) -> Any:
+        if isinstance(x, float) and not math.isfinite(x):
+            return str(x)
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [clean(v) for v in x]
+        return x
+    return json.dumps(clean(obj), default=_json_default)
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    scenario = _scenario_from_args(args)
+    print(f"simulating {scenario.controller.name}, Tf/Tb = {scenario.delay.tf_s:g}/"
+          f"{scenario.delay.tb_s:g} s, ΔT = {scenario.timing.dt_s * 1e3:g} ms, "
+          f"{scenario.n_ticks} ticks", file=sys.stderr)
+    m = run_timed(scenario)
+    if args.json:
+        print(_dump(m))
+        return 0
+    cc = m["case_counts"]
+    print(f"controller      {m['controller']}   (k = {m['round_trip_ticks']} ticks)")
+    print(f"stable          {'yes' if m['stable'] else 'NO'}  (peak |v_m| {m['peak_v_m_mps']:.3f}, "
+          f"|v_s| {m['peak_v_s_mps']:.3f}, bound {m['stable_v_bound_mps']:.3f} m/s)")
+    print(f"observer W⁺     min {m['min_W_J']:.5f} J, final {m['final_W_J']:.5f} J")
+    print(f"true W          min {m['min_W_true_J']:.5f} J, final {m['final_W_true_J']:.5f} J")
+    print(f"continuous E    final {m['final_E_cont_J']:.5f} J "
+          f"(master port {m['final_E_m_cont_J']:.4f}, slave port {m['final_E_s_cont_J']:.4f})")
+    print(f"tracking        rms {m['rms_track_mps']:.4f} m/s "
+          f"({m['rms_track_settled_mps']:.4f} after start-up)")
+    print(f"prediction      rms {m['rms_f_pred_N']:.4f} N ({m['rms_f_pred_settled_N']:.4f} after start-up)")
+    print(f"corrections     peak f_PC {m['peak_f_pc_N']:.3f} N, peak v_PC {m['peak_v_pc_mps']:.3f} m/s, "
+          f"{m['pc_activations']} ticks")
+    print("Table I         " + ", ".join(f"case {c}: {cc[c]}" for c in "123456")
+          + f"; clipped α: {cc['clipped_negative_alpha']}; W<0 no row: {cc['unmatched_negative_W']};"
+          f" guarded: {cc['guarded']}")
+    print(f"wall            {m['wall_s']:.3f} s ({m['real_time_factor']:.0f}× real time)")
+    return 0
+
+
+def cmd_paper(args: argparse.Namespace) -> int:
+    base = load(args.scenario) if args.scenario else Scenario()
+    base = base.with_overrides(dict(parse_override(s) for s in args.set))
+    rows = []
+    exps = paper.experiments()
+    for i, exp in enumerate(exps, 1):
+        print(f"[{i}/{len(exps)}] {exp.label} {exp.controller} Tf/Tb {exp.tf_s:g}/{exp.tb_s:g} s "
+              f"ΔT {exp.dt_s * 1e3:g} ms", file=sys.stderr)
+        rows.append((exp, run_timed(exp.scenario(base))))
+    if args.json:
+        print(_dump([{"label": e.label, **m} for e, m in rows]))
+    else:
+        print(paper.table(rows, markdown=args.markdown))
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from processes import bench
+    print(_dump(bench.run(repeats=args.repeats, duration_s=args.duration)))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="tdpc-net", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("simulate", help="offline run of one scenario through constant delays")
+    p.add_argument("--controller", choices=CONTROLLERS, help="passivity controller (default ptdpc-deriv)")
+    p.add_argument("--tf", type=float, metavar="S", help="forward delay master→slave [s]")
+    p.add_argument("--tb", type=float, metavar="S", help="backward delay slave→master [s]")
+    p.add_argument("--dt", type=float, metavar="S", help="sample time ΔT [s]")
+    p.add_argument("--duration", type=float, metavar="S", help="run length [s]")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    _add_scenario_args(p)
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("paper", help="run the paper's experiments (Figs. 3–6) and print one table")
+    p.add_argument("--markdown", action="store_true", help="Markdown table")
+    p.add_argument("--json", action="store_true", help="one JSON array of the runs' metrics")
+    _add_scenario_args(p)
+    p.set_defaults(func=cmd_paper)
+
+    p = sub.add_parser("bench", help="timing figures as one JSON object")
+    p.add_argument("--repeats", type=int, default=5, help="simulator runs per ΔT (median reported)")
+    p.add_argument("--duration", type=float, default=20.0, help="simulated seconds per run")
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ScenarioError as exc:
+        print(f"tdpc-net: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,97 @@
+"""Metrics of a run, computed from the per-tick columns of both sides.
+
+Everything is packet-indexed (slot n on both sides, DESIGN §1.2) except the
+continuous-time energies, which each side integrates on its own clock.  The
+definitions are in ``docs/metrics.md``; in short:
+
+* ``W_true(n) = ΔT·Σ_{i≤n} [f_m(i)·v_m(i) − f_s(i)·v_sd(i)]`` with the *measured*
+  f_s and the v_sd the slave really applied, over the slots it applied;
+* ``E_cont = ∫ f_m v_m dt − ∫ f_s v_sd dt`` at the end of the run;
+* ``stable``: every signal finite and ``max(|v_m|, |v_s|) ≤ stable_v_factor ·
+  amplitude + stable_v_floor_mps``: the motion stayed bounded by a small
+  multiple of the command.  It says nothing about passivity; the energies do.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .simulator import SimResult
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else 0.0
+
+
+def _peak(x: np.ndarray) -> float:
+    return float(np.max(np.abs(x))) if x.size else 0.0
+
+
+def network_energy(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
+    """(slots, W_true) for every slot the slave applied within the run."""
+    M, S = result.master, result.slave
+    dt = result.scenario.timing.dt_s
+    served = S["n"] >= 0
+    slots = S["n"][served]
+    E_s = dt * np.cumsum(S["f_s_N"][served] * S["v_sd_mps"][served])
+    E_m = dt * np.cumsum(M["f_m_N"][slots] * M["v_m_mps"][slots])
+    return slots, E_m - E_s
+
+
+def compute(result: SimResult) -> dict[str, Any]:
+    """The summary of ``tdpc-net simulate --json`` (without ``wall_s``)."""
+    sc = result.scenario
+    M, S = result.master, result.slave
+    slots, W_true = network_energy(result)
+    served = S["n"] >= 0
+    v_s, f_s = S["v_s_mps"][served], S["f_s_N"][served]
+    v_m_at, f_hat_at = M["v_m_mps"][slots], M["f_hat_N"][slots]
+    settled = slots * sc.timing.dt_s >= sc.metrics.settle_s
+
+    case = M["case"]
+    fired = (case >= 1)
+    case_counts: dict[str, int] = {str(c): int(np.sum(case == c)) for c in range(1, 7)}
+    case_counts["clipped_negative_alpha"] = int(np.sum(M["clipped"]))
+    case_counts["unmatched_negative_W"] = int(np.sum(case == -1))
+    case_counts["guarded"] = int(np.sum(M["guarded"]))
+    residual = {str(c): (float(np.min(M["W_table_J"][case == c])) if np.any(case == c) else None)
+                for c in range(1, 7)}
+
+    peak_v_m, peak_v_s = _peak(M["v_m_mps"]), _peak(S["v_s_mps"])
+    bound = sc.metrics.stable_v_factor * sc.operator.amplitude_mps + sc.metrics.stable_v_floor_mps
+    finite = all(bool(np.all(np.isfinite(col))) for col in (*M.values(), *S.values()))
+    final_E_cont = result.final_E_m_cont_J - result.final_E_s_cont_J
+    stable = finite and math.isfinite(final_E_cont) and max(peak_v_m, peak_v_s) <= bound
+
+    return {
+        "controller": sc.controller.name,
+        "dt_s": sc.timing.dt_s,
+        "tf_s": sc.delay.tf_s,
+        "tb_s": sc.delay.tb_s,
+        "duration_s": sc.n_ticks * sc.timing.dt_s,
+        "round_trip_ticks": sc.round_trip_ticks,
+        "stable": bool(stable),
+        "peak_v_m_mps": peak_v_m,
+        "peak_v_s_mps": peak_v_s,
+        "stable_v_bound_mps": bound,
+        "min_W_J": float(min(0.0, np.min(M["W_plus_J"]))),
+        "final_W_J": float(M["W_plus_J"][-1]),
+        "min_W_true_J": float(min(0.0, np.min(W_true))) if W_true.size else 0.0,
+        "final_W_true_J": float(W_true[-1]) if W_true.size else 0.0,
+        "final_E_cont_J": float(final_E_cont),
+        "final_E_m_cont_J": float(result.final_E_m_cont_J),
+        "final_E_s_cont_J": float(result.final_E_s_cont_J),
+        "rms_track_mps": _rms(v_s - v_m_at),
+        "rms_track_settled_mps": _rms((v_s - v_m_at)[settled]),
+        "rms_f_pred_N": _rms(f_hat_at - f_s),
+        "rms_f_pred_settled_N": _rms((f_hat_at - f_s)[settled]),
+        "peak_f_pc_N": _peak(M["f_pc_N"]),
+        "peak_v_pc_mps": _peak(M["v_pc_mps"]),
+        "pc_activations": int(np.sum(fired)),
+        "case_counts": case_counts,
+        "case_min_residual_W_J": residual,
+        "network": dict(result.counts),
+    }

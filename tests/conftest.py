@@ -1,0 +1,8 @@
+import pytest
+
+from tdpc_net.scenario import Scenario
+
+
+@pytest.fixture
+def paper() -> Scenario:
+    return Scenario()

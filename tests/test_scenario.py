@@ -1,0 +1,99 @@
+import math
+
+import pytest
+
+from tdpc_net import scenario as sc
+from tdpc_net.scenario import Scenario, ScenarioError
+
+
+def test_shipped_paper_file_is_the_defaults():
+    assert sc.load(sc.paper_default_path()) == Scenario()
+
+
+def test_defaults_are_the_design_scenario():
+    s = Scenario()
+    assert (s.operator.amplitude_mps, s.operator.frequency_hz) == (0.24, 2.0)
+    assert (s.environment.K, s.environment.B) == (5.0, 0.5)
+    assert (s.master.mass_kg, s.slave.mass_kg, s.slave.Kp, s.slave.Ki) == (0.2, 0.5, 30.0, 300.0)
+    assert (s.operator.B_h, s.operator.K_h) == (0.6, 10.0)
+    assert (s.timing.dt_s, s.delay.tf_s, s.delay.tb_s) == (0.01, 0.2, 0.3)
+    assert s.controller.name == "ptdpc-deriv"
+
+
+def test_integer_timing_is_robust_to_float_noise():
+    s = Scenario()  # 0.2 / 0.01 = 20.000000000000004 in floats
+    assert s.playout_ticks == 20 and s.round_trip_ticks == 50 and s.n_ticks == 2000
+    s = s.with_overrides({"timing.dt_s": 0.001})
+    assert s.playout_ticks == 200 and s.round_trip_ticks == 500 and s.n_ticks == 20000
+    assert s.with_overrides({"delay.tf_s": 0.205}).playout_ticks == 205
+    assert Scenario().with_overrides({"delay.tf_s": 0.205}).playout_ticks == 21
+
+
+def test_override_replaces_and_validates():
+    s = Scenario().with_overrides({"slave.Kp": 40, "controller.name": "tdpa"})
+    assert s.slave.Kp == 40.0 and isinstance(s.slave.Kp, float)
+    assert s.controller.name == "tdpa"
+    assert Scenario().slave.Kp == 30.0  # frozen: the default is untouched
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("slave.Kp=40", ("slave.Kp", 40)),
+    ("controller.eps_f2=1e-3", ("controller.eps_f2", 1e-3)),
+    ("controller.v_pc_max_mps=inf", ("controller.v_pc_max_mps", math.inf)),
+    ("controller.name=tdpa", ("controller.name", "tdpa")),
+    ('controller.name="ptdpc"', ("controller.name", "ptdpc")),
+    ("estimator.theta0=[0,0,0,1,0,0]", ("estimator.theta0", [0, 0, 0, 1, 0, 0])),
+])
+def test_parse_override(text, expected):
+    assert sc.parse_override(text) == expected
+
+
+@pytest.mark.parametrize("overrides, match", [
+    ({"slave.Kq": 1}, r"unknown key 'slave\.Kq'.*\[slave\] has mass_kg, Kp, Ki"),
+    ({"nosuch.x": 1}, r"unknown key 'nosuch\.x'"),
+    ({"slave.mass_kg": -0.5}, r"slave\.mass_kg: must be > 0"),
+    ({"master.mass_kg": 0}, r"master\.mass_kg: must be > 0"),
+    ({"slave.Kp": "high"}, r"slave\.Kp: expected a number, got 'high'"),
+    ({"slave.Kp": True}, r"slave\.Kp: expected a number"),
+    ({"slave.Kp": math.nan}, r"slave\.Kp: NaN is not allowed"),
+    ({"environment.K": math.inf}, r"environment\.K: inf is not allowed"),
+    ({"controller.v_pc_max_mps": -math.inf}, r"controller\.v_pc_max_mps: -inf is not allowed"),
+    ({"controller.name": "wave"}, r"controller\.name: unknown controller 'wave'"),
+    ({"predictor.history_ticks": 100.5}, r"predictor\.history_ticks: expected an integer"),
+    ({"estimator.theta0": [0, 0]}, r"estimator\.theta0: expected 6 numbers"),
+    ({"delay.tf_s": -0.1}, r"delay\.tf_s: must be >= 0"),
+])
+def test_bad_values_name_the_key(overrides, match):
+    with pytest.raises(ScenarioError, match=match):
+        Scenario().with_overrides(overrides)
+
+
+def test_file_errors_name_the_file_and_key(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[slave]\nmass_kg = -1.0\n")
+    with pytest.raises(ScenarioError, match=r"bad\.toml: slave\.mass_kg: must be > 0, got -1\.0"):
+        sc.load(bad)
+    bad.write_text("[slave]\nmass = 1.0\n")
+    with pytest.raises(ScenarioError, match=r"bad\.toml: unknown key 'slave\.mass'"):
+        sc.load(bad)
+    bad.write_text("[robot]\nmass_kg = 1.0\n")
+    with pytest.raises(ScenarioError, match=r"bad\.toml: unknown section \[robot\]"):
+        sc.load(bad)
+    bad.write_text("[slave\n")
+    with pytest.raises(ScenarioError, match=r"bad\.toml: not valid TOML"):
+        sc.load(bad)
+    with pytest.raises(ScenarioError, match=r"missing\.toml: cannot read scenario file"):
+        sc.load(tmp_path / "missing.toml")
+
+
+def test_partial_file_keeps_other_defaults(tmp_path):
+    f = tmp_path / "soft.toml"
+    f.write_text("[environment]\nK = 50\n")
+    s = sc.load(f)
+    assert s.environment.K == 50.0 and s.environment.B == 0.5 and s.slave == Scenario().slave
+
+
+def test_describe_lists_every_key_with_unit():
+    keys = {row[0] for row in sc.describe()}
+    assert {"slave.Kp", "controller.eps_f2", "delay.playout_ticks"} <= keys
+    assert all(row[2] for row in sc.describe())

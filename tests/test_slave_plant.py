@@ -1,0 +1,54 @@
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from tdpc_net.scenario import EnvironmentConfig, SlaveConfig
+from tdpc_net.slave_plant import SlavePlant
+
+
+def reference(sl: SlaveConfig, env: EnvironmentConfig, dt: float, commands):
+    z = np.zeros(4)  # x, v, ξ, E
+    out = []
+    for u in commands:
+        def rhs(t, z):
+            x, v, xi, _ = z
+            f_s = env.K * x + env.B * v
+            return [v, (sl.Kp * (u - v) + sl.Ki * xi - f_s) / sl.mass_kg, u - v, f_s * u]
+        z = solve_ivp(rhs, (0, dt), z, rtol=1e-12, atol=1e-14, method="DOP853").y[:, -1]
+        out.append(z.copy())
+    return np.array(out)
+
+
+@pytest.mark.parametrize("dt", [0.01, 0.001])
+def test_exact_discretisation_matches_ode(dt):
+    sl, env = SlaveConfig(), EnvironmentConfig()
+    commands = list(np.random.default_rng(2).normal(0, 0.2, 60))
+    ref = reference(sl, env, dt, commands)
+    p = SlavePlant(sl, env, dt)
+    got = []
+    for u in commands:
+        p.advance(u)
+        got.append((p.x_s, p.v_s, p.xi, p.E_s_cont_J))
+    np.testing.assert_allclose(np.array(got), ref, rtol=1e-8, atol=1e-12)
+
+
+def test_constant_command_against_the_spring_closed_form():
+    # the spring force grows as a ramp, so the PI loop keeps a constant velocity
+    # error: Ki·e = K·v_s, i.e. v_s → v_sd·Ki/(Ki + K)
+    p = SlavePlant(SlaveConfig(), EnvironmentConfig(), 0.01)
+    for _ in range(500):
+        p.advance(0.1)
+    assert p.v_s == pytest.approx(0.1 * 300.0 / 305.0, rel=1e-9)
+    assert p.f_s_N == pytest.approx(5.0 * p.x_s + 0.5 * p.v_s)
+
+
+def test_sampled_model_is_third_order():
+    # the ZOH map v_sd → f_s has three poles, the ARX order of eq. (9): one at
+    # z = 1 (position is the integral of the commanded velocity), two stable
+    from scipy.linalg import expm
+    sl, env = SlaveConfig(), EnvironmentConfig()
+    m, kp, ki = sl.mass_kg, sl.Kp, sl.Ki
+    A = np.array([[0, 1, 0], [-env.K / m, -(kp + env.B) / m, ki / m], [0, -1, 0]])
+    poles = np.linalg.eigvals(expm(A * 0.01))
+    poles = sorted(np.abs(poles))
+    assert len(poles) == 3 and poles[1] < 1 and poles[2] == pytest.approx(1.0, abs=1e-12)
