@@ -1,0 +1,82 @@
+import numpy as np
+import pytest
+
+from tdpc_net.messages import BackwardPacket
+from tdpc_net.master import MasterCore
+from tdpc_net.scenario import Scenario
+from tdpc_net.simulator import simulate
+
+
+def bp(n, f=0.1, v_prev=0.0, E_s=0.0):
+    return BackwardPacket(n, f, 0.0, n - 1, v_prev, E_s, 0.0)
+
+
+def test_zero_delay_prediction_is_the_measurement_and_W_stays_zero():
+    m = MasterCore(Scenario().with_overrides({"delay.tf_s": 0.0, "delay.tb_s": 0.0}))
+    for n in range(5):
+        pkt, rec = m.step(n, [bp(n, f=0.1 * n)])
+        assert rec.horizon == 0 and rec.f_hat_N == rec.f_md_N == 0.1 * n
+        assert rec.W_J == 0.0 and rec.W_plus_J == 0.0 and rec.case == 0
+
+
+def test_horizon_follows_the_newest_measured_slot():
+    m = MasterCore(Scenario())
+    assert m.step(0)[1].horizon == 1       # nothing yet: slot −1, the plant at rest
+    for n in range(1, 30):
+        m.step(n)
+    _, rec = m.step(30, [bp(3), bp(5), bp(4)])   # out of order: sorted, newest wins
+    assert rec.horizon == 25 and rec.f_md_N == 0.1
+    assert m.n_stale == 0
+    m.ingest(bp(4))
+    assert m.n_stale == 1
+
+
+def test_estimator_skips_regressors_with_a_lost_slot():
+    m = MasterCore(Scenario())
+    for j in range(5):
+        m.ingest(bp(j))
+    assert m.kf.n_updates == 5
+    m.ingest(bp(7))      # slot 6 lost: ψ(7) would hold a guess, not a measurement
+    m.ingest(bp(8))      # ψ(8) needs slots 5, 6, 7: still incomplete
+    m.ingest(bp(9))
+    assert m.kf.n_updates == 5
+    m.ingest(bp(10))     # 7, 8, 9 measured again
+    assert m.kf.n_updates == 6
+
+
+def test_W_true_uses_the_slave_energy_it_reports():
+    m = MasterCore(Scenario())
+    for n in range(10):
+        m.step(n)
+    m.ingest(bp(5, E_s=0.25))
+    assert m.W_true_n == 4
+    assert m.W_true_J == pytest.approx(m.E_m_hist[4] - 0.25)
+
+
+@pytest.mark.parametrize("controller", ["tdpa", "ptdpc", "ptdpc-deriv"])
+def test_corrections_are_charged_once_as_applied(controller):
+    sc = Scenario().with_overrides({"controller.name": controller})
+    M = simulate(sc).master
+    dt = sc.timing.dt_s
+    W_prev = np.concatenate([[0.0], M["W_plus_J"][:-1]])
+    # W(n) = W⁺(n−1) + ΔT(P_m + P_s), with P_s taken before the correction
+    np.testing.assert_allclose(M["W_J"], W_prev + dt * (M["P_m_W"] + M["P_s_W"]), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(M["P_s_W"], -M["f_hat_N"] * M["v_m_mps"], rtol=0, atol=0)
+    # W⁺ = W + ΔT(f_PC v_m + v_PC f̂): what was applied after filter and caps
+    applied = dt * (M["f_pc_N"] * M["v_m_mps"] + M["v_pc_mps"] * M["f_hat_N"])
+    np.testing.assert_allclose(M["W_plus_J"], M["W_J"] + applied, rtol=0, atol=1e-15)
+    assert np.all(applied >= 0.0)
+    assert np.all(M["alpha_m"] >= 0) and np.all(M["alpha_s"] >= 0)
+    assert np.max(np.abs(M["v_pc_mps"])) <= sc.controller.v_pc_max_mps
+    assert np.max(np.abs(M["f_pc_N"])) <= sc.controller.f_pc_max_N
+    np.testing.assert_allclose(M["f_pc_N"], M["alpha_m"] * M["v_m_mps"], atol=1e-12)
+    np.testing.assert_allclose(M["v_pc_mps"], M["alpha_s"] * M["f_hat_N"], atol=1e-12)
+    np.testing.assert_array_equal(M["f_m_N"], M["f_md_N"] + M["f_pc_N"])
+    np.testing.assert_array_equal(M["v_sd_mps"], M["v_m_mps"] - M["v_pc_mps"])
+    assert np.all(np.abs(M["f_hat_N"]) <= sc.predictor.f_max_N)
+
+
+def test_observe_only_controller_never_acts():
+    M = simulate(Scenario().with_overrides({"controller.name": "none"})).master
+    assert not np.any(M["f_pc_N"]) and not np.any(M["v_pc_mps"])
+    assert np.all(M["case"] <= 0)

@@ -1,0 +1,62 @@
+import numpy as np
+import pytest
+
+from tdpc_net import metrics
+from tdpc_net.master import MASTER_FIELDS
+from tdpc_net.scenario import Scenario
+from tdpc_net.simulator import SimResult
+from tdpc_net.slave import SLAVE_FIELDS
+
+
+def synthetic():
+    """Three master ticks, slave with D = 1: slots 0 and 1 served."""
+    sc = Scenario().with_overrides({"delay.playout_ticks": 1, "timing.duration_s": 0.03})
+    M = {k: np.zeros(3) for k in MASTER_FIELDS}
+    S = {k: np.zeros(3) for k in SLAVE_FIELDS}
+    M["n"] = np.arange(3)
+    M["case"] = np.array([0, 2, 6])
+    M["clipped"] = np.array([False, True, False])
+    M["guarded"] = np.zeros(3, bool)
+    M["f_m_N"] = np.array([1.0, 2.0, 3.0])
+    M["v_m_mps"] = np.array([0.5, 0.5, 0.5])
+    M["f_hat_N"] = np.array([0.9, 2.2, 0.0])
+    M["W_plus_J"] = np.array([0.0, -0.001, 0.002])
+    M["W_table_J"] = np.array([0.0, 0.0, 0.002])
+    M["v_pc_mps"] = np.array([0.0, -0.3, 0.1])
+    S["n"] = np.array([-1, 0, 1])
+    S["f_s_N"] = np.array([0.0, 1.0, 2.0])
+    S["v_sd_mps"] = np.array([0.0, 0.4, 0.6])
+    S["v_s_mps"] = np.array([0.0, 0.3, 0.5])
+    return SimResult(sc, M, S, 0.02, 0.015, {"fwd_sent": 3})
+
+
+def test_network_energy_by_hand():
+    slots, W = metrics.network_energy(synthetic())
+    np.testing.assert_array_equal(slots, [0, 1])
+    # ΔT·[f_m v_m − f_s v_sd]: 0.01·(0.5 − 0.4) = 0.001, then + 0.01·(1.0 − 1.2)
+    np.testing.assert_allclose(W, [0.001, -0.001])
+
+
+def test_summary_by_hand():
+    m = metrics.compute(synthetic())
+    assert m["min_W_true_J"] == pytest.approx(-0.001) and m["final_W_true_J"] == pytest.approx(-0.001)
+    assert m["min_W_J"] == pytest.approx(-0.001) and m["final_W_J"] == pytest.approx(0.002)
+    assert m["final_E_cont_J"] == pytest.approx(0.005)
+    assert m["rms_track_mps"] == pytest.approx(np.sqrt((0.2**2 + 0.0**2) / 2))
+    assert m["rms_f_pred_N"] == pytest.approx(np.sqrt((0.1**2 + 0.2**2) / 2))
+    assert m["peak_v_pc_mps"] == pytest.approx(0.3)
+    assert m["pc_activations"] == 2
+    assert m["case_counts"] == {"1": 0, "2": 1, "3": 0, "4": 0, "5": 0, "6": 1,
+                                "clipped_negative_alpha": 1, "unmatched_negative_W": 0, "guarded": 0}
+    assert m["case_min_residual_W_J"]["6"] == pytest.approx(0.002)
+    assert m["case_min_residual_W_J"]["1"] is None
+    assert m["stable"] and m["network"] == {"fwd_sent": 3}
+
+
+def test_unbounded_or_non_finite_motion_is_not_stable():
+    r = synthetic()
+    r.slave["v_s_mps"][2] = 0.6          # above 2·0.24 + 0.05
+    assert not metrics.compute(r)["stable"]
+    r = synthetic()
+    r.master["W_J"][1] = np.nan
+    assert not metrics.compute(r)["stable"]
