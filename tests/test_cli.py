@@ -1,0 +1,76 @@
+"""The ``tdpc-net`` command as users run it: a real subprocess, stdout vs stderr."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+REQUIRED = {"controller", "dt_s", "tf_s", "tb_s", "duration_s", "stable", "min_W_J", "final_W_J",
+            "min_W_true_J", "final_E_cont_J", "rms_track_mps", "rms_f_pred_N", "peak_f_pc_N",
+            "peak_v_pc_mps", "pc_activations", "case_counts", "wall_s"}
+
+
+def tdpc(*args, timeout=120):
+    exe = shutil.which("tdpc-net", path=os.path.dirname(sys.executable))
+    cmd = [exe] if exe else [sys.executable, "-m", "processes.cli"]
+    return subprocess.run([*cmd, *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_simulate_json_is_exactly_one_object():
+    p = tdpc("simulate", "--controller", "ptdpc", "--tf", "0.2", "--tb", "0.3", "--dt", "0.01",
+             "--duration", "5", "--set", "slave.Kp=40", "--json")
+    assert p.returncode == 0, p.stderr
+    m = json.loads(p.stdout)            # the whole of stdout is one JSON document
+    assert isinstance(m, dict) and REQUIRED <= m.keys()
+    assert (m["controller"], m["dt_s"], m["tf_s"], m["tb_s"], m["duration_s"]) == ("ptdpc", 0.01, 0.2, 0.3, 5.0)
+    assert set("123456") <= m["case_counts"].keys()
+    assert {"clipped_negative_alpha", "unmatched_negative_W"} <= m["case_counts"].keys()
+    assert isinstance(m["stable"], bool) and m["wall_s"] > 0
+    assert "simulating" in p.stderr
+
+
+def test_simulate_summary_and_scenario_file(tmp_path):
+    f = tmp_path / "stiff.toml"
+    f.write_text('[environment]\nK = 20.0\n[controller]\nname = "tdpa"\n')
+    p = tdpc("simulate", "--scenario", str(f), "--duration", "2")
+    assert p.returncode == 0, p.stderr
+    assert "controller      tdpa" in p.stdout and "Table I" in p.stdout
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--set", "slave.Kq=1"], "unknown key 'slave.Kq'"),
+    (["--set", "slave.mass_kg=-1"], "slave.mass_kg: must be > 0, got -1"),
+    (["--set", "environment.K=nan"], "environment.K: NaN is not allowed"),
+    (["--set", "novalue"], "expected section.key=value"),
+    (["--scenario", "/nonexistent/x.toml"], "x.toml: cannot read scenario file"),
+])
+def test_bad_input_is_a_clear_error(args, message):
+    p = tdpc("simulate", "--json", *args)
+    assert p.returncode == 2
+    assert p.stdout == ""
+    assert message in p.stderr
+
+
+def test_paper_prints_one_table():
+    p = tdpc("paper", "--markdown", timeout=300)
+    assert p.returncode == 0, p.stderr
+    lines = [line for line in p.stdout.splitlines() if line.startswith("|")]
+    assert len(lines) == 2 + 18        # header, rule, 9 experiments at each ΔT
+    assert sum("Fig. 6" in line for line in lines) == 4
+    assert "NO" in p.stdout             # Fig. 4 is unstable
+
+
+def test_bench_reports_the_figures():
+    p = tdpc("bench", "--repeats", "1", "--duration", "1")
+    assert p.returncode == 0, p.stderr
+    b = json.loads(p.stdout)
+    for k in ("k50", "k500"):
+        s = b["master_step"][k]
+        assert s["median_us"] > 0 and s["p99_us"] >= s["median_us"]
+    assert b["master_step"]["k50"]["k"] == 50 and b["master_step"]["k500"]["k"] == 500
+    for k in ("dt_10ms", "dt_1ms"):
+        assert b["simulator_real_time_factor"][k]["median"] > 0
+    assert isinstance(b["meets_targets"], bool)
