@@ -46,6 +46,7 @@ def _rtf(dt_s: float, duration_s: float, repeats: int) -> dict[str, Any]:
 
 
 def run(*, repeats: int = 5, duration_s: float = 20.0) -> dict[str, Any]:
+    simulate(Scenario().with_overrides({"timing.duration_s": 2.0}))   # warm caches and clocks
     k50 = _step_stats(0.01, duration_s)
     k500 = _step_stats(0.001, duration_s)
     rtf10 = _rtf(0.01, duration_s, repeats)

@@ -16,8 +16,10 @@ of d ticks is exactly d ticks.  The delay lines take any delay model
 
 from __future__ import annotations
 
+import gc
+from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -41,6 +43,23 @@ def _columns(rows: list[tuple], names: tuple[str, ...]) -> dict[str, np.ndarray]
             col = col.astype(bool)
         cols[name] = col
     return cols
+
+
+@contextmanager
+def _gc_paused() -> Iterator[None]:
+    """Pause the cyclic garbage collector around the tick loop.
+
+    The loop allocates two small records per tick and no reference cycles;
+    left on, the collector re-scans the growing record lists and costs ~15 %
+    of a 1 kHz run.  Reference counting still frees everything.
+    """
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
 
 
 @dataclass
@@ -76,24 +95,25 @@ def simulate(scenario: Scenario, *, forward: DelayModel | None = None,
     dt_ns = scenario.dt_ns
     m_rows: list[tuple] = []
     s_rows: list[tuple] = []
+    step_ns: list[int] = []
     m_append, s_append = m_rows.append, s_rows.append
     measure, actuate, step = slave.measure, slave.actuate, master.step
-    step_ns: list[int] = []
-    for m in range(scenario.n_ticks):
-        now = m * dt_ns
-        back = measure(m)
-        if back is not None:
-            bwd.send(back, now)
-        inbox = bwd.deliver(now)
-        if clock_ns is None:
-            pkt, rec = step(m, inbox)
-        else:
-            t0 = clock_ns()
-            pkt, rec = step(m, inbox)
-            step_ns.append(clock_ns() - t0)
-        m_append(rec)
-        fwd.send(pkt, now)
-        s_append(actuate(m, fwd.deliver(now)))
+    with _gc_paused():
+        for m in range(scenario.n_ticks):
+            now = m * dt_ns
+            back = measure(m)
+            if back is not None:
+                bwd.send(back, now)
+            inbox = bwd.deliver(now)
+            if clock_ns is None:
+                pkt, rec = step(m, inbox)
+            else:
+                t0 = clock_ns()
+                pkt, rec = step(m, inbox)
+                step_ns.append(clock_ns() - t0)
+            m_append(rec)
+            fwd.send(pkt, now)
+            s_append(actuate(m, fwd.deliver(now)))
     counts = dict(
         fwd_sent=fwd.n_sent, fwd_delivered=fwd.n_delivered, fwd_dropped=fwd.n_dropped,
         fwd_in_flight=len(fwd), bwd_sent=bwd.n_sent, bwd_delivered=bwd.n_delivered,
@@ -103,3 +123,4 @@ def simulate(scenario: Scenario, *, forward: DelayModel | None = None,
     return SimResult(scenario, _columns(m_rows, MASTER_FIELDS), _columns(s_rows, SLAVE_FIELDS),
                      master.plant.E_m_cont_J, slave.plant.E_s_cont_J, counts,
                      np.array(step_ns, dtype=np.int64) if clock_ns is not None else None)
+
