@@ -15,15 +15,16 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-from tdpc_net import metrics, paper
+from tdpc_net import metrics, paper, profiles
+from tdpc_net.profiles import Profile, ProfileError
 from tdpc_net.scenario import CONTROLLERS, Scenario, ScenarioError, load, parse_override
 from tdpc_net.simulator import simulate
 
 
-def run_timed(scenario: Scenario) -> dict[str, Any]:
+def run_timed(scenario: Scenario, profile: Profile | None = None) -> dict[str, Any]:
     """Simulate and summarise; ``wall_s`` is the simulation's own wall time."""
     t0 = time.perf_counter()
-    result = simulate(scenario)
+    result = simulate(scenario, profile=profile)
     wall = time.perf_counter() - t0
     out = metrics.compute(result)
     out["wall_s"] = wall
@@ -67,17 +68,29 @@ def _dump(obj: Any) -> str:
     return json.dumps(clean(obj), default=_json_default)
 
 
+def with_profile(scenario: Scenario, name: str | None) -> tuple[Scenario, Profile | None]:
+    """Load a profile and record its initial base delays as the scenario's Tf, Tb."""
+    if name is None:
+        return scenario, None
+    prof = profiles.load(name)
+    return scenario.with_overrides({
+        "delay.tf_s": prof.forward.base_delay_ms(0.0) / 1e3,
+        "delay.tb_s": prof.backward.base_delay_ms(0.0) / 1e3}), prof
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
-    scenario = _scenario_from_args(args)
-    print(f"simulating {scenario.controller.name}, Tf/Tb = {scenario.delay.tf_s:g}/"
-          f"{scenario.delay.tb_s:g} s, ΔT = {scenario.timing.dt_s * 1e3:g} ms, "
+    scenario, prof = with_profile(_scenario_from_args(args), args.profile)
+    channel = (f"profile {prof.name}" if prof else
+               f"Tf/Tb = {scenario.delay.tf_s:g}/{scenario.delay.tb_s:g} s")
+    print(f"simulating {scenario.controller.name}, {channel}, ΔT = {scenario.timing.dt_s * 1e3:g} ms, "
           f"{scenario.n_ticks} ticks", file=sys.stderr)
-    m = run_timed(scenario)
+    m = run_timed(scenario, prof)
     if args.json:
         print(_dump(m))
         return 0
     cc = m["case_counts"]
-    print(f"controller      {m['controller']}   (k = {m['round_trip_ticks']} ticks)")
+    print(f"controller      {m['controller']}   (k = {m['round_trip_ticks']} ticks, "
+          f"playout D = {m['playout_ticks']})")
     print(f"stable          {'yes' if m['stable'] else 'NO'}  (peak |v_m| {m['peak_v_m_mps']:.3f}, "
           f"|v_s| {m['peak_v_s_mps']:.3f}, bound {m['stable_v_bound_mps']:.3f} m/s)")
     print(f"observer W⁺     min {m['min_W_J']:.5f} J, final {m['final_W_J']:.5f} J")
@@ -112,6 +125,19 @@ def cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_profiles(args: argparse.Namespace) -> int:
+    if args.action == "check":
+        if not args.file:
+            raise ProfileError("profiles check: give a profile FILE (or a shipped name)")
+        prof = profiles.load(args.file)
+        print(f"{prof.path}: ok")
+        print(profiles.summary_line(prof))
+        return 0
+    for name in profiles.shipped():
+        print(profiles.summary_line(profiles.load(name)))
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from processes import bench
     print(_dump(bench.run(repeats=args.repeats, duration_s=args.duration)))
@@ -128,9 +154,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tb", type=float, metavar="S", help="backward delay slave→master [s]")
     p.add_argument("--dt", type=float, metavar="S", help="sample time ΔT [s]")
     p.add_argument("--duration", type=float, metavar="S", help="run length [s]")
+    p.add_argument("--profile", metavar="NAME|FILE",
+                   help="netem-style delay profile instead of constant --tf/--tb (see `tdpc-net profiles`)")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")
     _add_scenario_args(p)
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("profiles", help="list the shipped delay profiles, or check one")
+    p.add_argument("action", nargs="?", choices=["list", "check"], default="list")
+    p.add_argument("file", nargs="?", help="profile file (or shipped name) to check")
+    p.set_defaults(func=cmd_profiles)
 
     p = sub.add_parser("paper", help="run the paper's experiments (Figs. 3–6) and print one table")
     p.add_argument("--markdown", action="store_true", help="Markdown table")
@@ -149,7 +182,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except ScenarioError as exc:
+    except (ScenarioError, ProfileError) as exc:
         print(f"tdpc-net: error: {exc}", file=sys.stderr)
         return 2
 

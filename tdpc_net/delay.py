@@ -1,11 +1,14 @@
 """Delay line of one network direction, on integer-nanosecond time.
 
-A *delay model* maps a message's send stamp to the delays of its delivered
-copies: ``()`` drops it, one value delays it, several duplicate it.  The line
-keeps messages in a heap ordered by due time (then by send order) and
-delivers, at each tick, all that are due.  :class:`ConstantDelay` is the
-paper's channel; the netem-style profiles of ``netem_profiles/`` are further
-delay models with the same ``sample`` method.
+A *delay model* maps a message's send stamp to its delivered copies, each
+``(delay_ns, corrupt)``: ``()`` drops the message, one copy delays it, two
+duplicate it; ``corrupt`` ≠ 0 means a bit of the copy is flipped in transit.
+The line keeps messages in a heap ordered by due time (then by send order) and
+delivers, at each tick, all that are due.  A corrupted copy is counted as
+invalid and not delivered: the receivers' CRC (:mod:`tdpc_net.wire`) rejects
+every single-bit flip, so this is exactly what a real receiver does with it.
+:class:`ConstantDelay` is the paper's channel; the samplers of
+:mod:`tdpc_net.profiles` are the netem-style ones.
 """
 
 from __future__ import annotations
@@ -15,8 +18,8 @@ from typing import Any, Protocol
 
 
 class DelayModel(Protocol):
-    def sample(self, stamp_ns: int) -> tuple[int, ...]:
-        """Delays [ns] of the copies delivered for a message sent at ``stamp_ns``."""
+    def sample(self, stamp_ns: int) -> tuple[tuple[int, int], ...]:
+        """(delay_ns, corrupt) of each copy delivered for a message sent at ``stamp_ns``."""
 
 
 class ConstantDelay:
@@ -25,10 +28,10 @@ class ConstantDelay:
     def __init__(self, delay_s: float):
         if not delay_s >= 0.0:
             raise ValueError(f"delay must be >= 0 s, got {delay_s!r}")
-        self._delays = (round(delay_s * 1e9),)
+        self._copies = ((round(delay_s * 1e9), 0),)
 
-    def sample(self, stamp_ns: int) -> tuple[int, ...]:
-        return self._delays
+    def sample(self, stamp_ns: int) -> tuple[tuple[int, int], ...]:
+        return self._copies
 
 
 class DelayLine:
@@ -40,15 +43,19 @@ class DelayLine:
         self._seq = 0
         self.n_sent = 0
         self.n_dropped = 0
+        self.n_duplicated = 0
+        self.n_invalid = 0
         self.n_delivered = 0
 
     def send(self, msg: Any, stamp_ns: int) -> None:
         self.n_sent += 1
-        delays = self.model.sample(stamp_ns)
-        if not delays:
+        copies = self.model.sample(stamp_ns)
+        if not copies:
             self.n_dropped += 1
-        for d in delays:
-            heapq.heappush(self._heap, (stamp_ns + d, self._seq, msg))
+        elif len(copies) > 1:
+            self.n_duplicated += len(copies) - 1
+        for delay_ns, corrupt in copies:
+            heapq.heappush(self._heap, (stamp_ns + delay_ns, self._seq, None if corrupt else msg))
             self._seq += 1
 
     def deliver(self, now_ns: int) -> list[Any]:
@@ -56,7 +63,11 @@ class DelayLine:
         heap = self._heap
         out = []
         while heap and heap[0][0] <= now_ns:
-            out.append(heapq.heappop(heap)[2])
+            msg = heapq.heappop(heap)[2]
+            if msg is None:
+                self.n_invalid += 1
+            else:
+                out.append(msg)
         self.n_delivered += len(out)
         return out
 

@@ -7,9 +7,11 @@ definitions are in ``docs/metrics.md``; in short:
 * ``W_true(n) = ΔT·Σ_{i≤n} [f_m(i)·v_m(i) − f_s(i)·v_sd(i)]`` with the *measured*
   f_s and the v_sd the slave really applied, over the slots it applied;
 * ``E_cont = ∫ f_m v_m dt − ∫ f_s v_sd dt`` at the end of the run;
-* ``stable``: every signal finite and ``max(|v_m|, |v_s|) ≤ stable_v_factor ·
-  amplitude + stable_v_floor_mps``: the motion stayed bounded by a small
-  multiple of the command.  It says nothing about passivity; the energies do.
+* ``stable``: bounded and not growing: every signal finite, ``max(|v_m|, |v_s|)
+  ≤ stable_v_factor · amplitude + stable_v_floor_mps`` over the run, and the
+  peak of |v_m|, |v_s| over the last quarter of the run at most
+  ``stable_growth_max`` times that over the second quarter (the first quarter
+  is start-up).  It says nothing about passivity; the energies do.
 """
 
 from __future__ import annotations
@@ -41,6 +43,15 @@ def network_energy(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
     return slots, E_m - E_s
 
 
+def _quarter_peaks(*cols: np.ndarray) -> tuple[float, float]:
+    """Peak of |x| over the second and over the last quarter of the run."""
+    n = min(len(c) for c in cols)
+    q = max(n // 4, 1)
+    second = max(_peak(c[q:2 * q]) for c in cols)
+    last = max(_peak(c[n - q:n]) for c in cols)
+    return second, last
+
+
 def compute(result: SimResult) -> dict[str, Any]:
     """The summary of ``tdpc-net simulate --json`` (without ``wall_s``)."""
     sc = result.scenario
@@ -64,7 +75,10 @@ def compute(result: SimResult) -> dict[str, Any]:
     bound = sc.metrics.stable_v_factor * sc.operator.amplitude_mps + sc.metrics.stable_v_floor_mps
     finite = all(bool(np.all(np.isfinite(col))) for col in (*M.values(), *S.values()))
     final_E_cont = result.final_E_m_cont_J - result.final_E_s_cont_J
-    stable = finite and math.isfinite(final_E_cont) and max(peak_v_m, peak_v_s) <= bound
+    second, last = _quarter_peaks(M["v_m_mps"], S["v_s_mps"])
+    growth = last / max(second, sc.operator.amplitude_mps, 1e-12)
+    stable = (finite and math.isfinite(final_E_cont) and max(peak_v_m, peak_v_s) <= bound
+              and growth <= sc.metrics.stable_growth_max)
 
     return {
         "controller": sc.controller.name,
@@ -72,11 +86,14 @@ def compute(result: SimResult) -> dict[str, Any]:
         "tf_s": sc.delay.tf_s,
         "tb_s": sc.delay.tb_s,
         "duration_s": sc.n_ticks * sc.timing.dt_s,
-        "round_trip_ticks": sc.round_trip_ticks,
+        "profile": result.profile,
+        "playout_ticks": result.playout_ticks,
+        "round_trip_ticks": int(np.median(M["horizon"][len(M["horizon"]) // 2:])),
         "stable": bool(stable),
         "peak_v_m_mps": peak_v_m,
         "peak_v_s_mps": peak_v_s,
         "stable_v_bound_mps": bound,
+        "v_growth_last_vs_second_quarter": float(growth),
         "min_W_J": float(min(0.0, np.min(M["W_plus_J"]))),
         "final_W_J": float(M["W_plus_J"][-1]),
         "min_W_true_J": float(min(0.0, np.min(W_true))) if W_true.size else 0.0,

@@ -207,9 +207,12 @@ class MetricsConfig(_Section):
 
     _section = "metrics"
     stable_v_factor: float = _num(
-        2.0, "-", min=0.0, strict_min=True,
+        10.0, "-", min=0.0, strict_min=True,
         doc="stable only if max |v_m|, |v_s| ≤ factor · command amplitude (+ stable_v_floor_mps)")
     stable_v_floor_mps: float = _num(0.05, "m/s", min=0.0, doc="absolute slack of the velocity bound")
+    stable_growth_max: float = _num(
+        1.5, "-", min=1.0,
+        doc="stable only if the peak |v| of the last quarter ≤ this · the peak of the second quarter")
     settle_s: float = _num(5.0, "s", min=0.0,
                            doc="start-up excluded from the *_settled metrics")
 

@@ -23,8 +23,10 @@ from typing import Callable, Iterator
 
 import numpy as np
 
+from . import profiles as _profiles
 from .delay import ConstantDelay, DelayLine, DelayModel
 from .master import MASTER_FIELDS, MasterCore
+from .profiles import Profile
 from .scenario import Scenario
 from .slave import SLAVE_FIELDS, SlaveCore
 
@@ -72,24 +74,37 @@ class SimResult:
     final_E_m_cont_J: float
     final_E_s_cont_J: float
     counts: dict[str, int] = field(default_factory=dict)
+    playout_ticks: int = 0
+    profile: str | None = None
     #: duration of every master step [ns], when ``simulate`` was given a clock
     master_step_ns: np.ndarray | None = None
 
 
-def simulate(scenario: Scenario, *, forward: DelayModel | None = None,
-             backward: DelayModel | None = None,
+def simulate(scenario: Scenario, *, profile: Profile | None = None,
+             forward: DelayModel | None = None, backward: DelayModel | None = None,
+             playout_ticks: int | None = None,
              clock_ns: Callable[[], int] | None = None) -> SimResult:
     """Run the scenario for ``scenario.n_ticks`` ticks.
 
     Parameters
     ----------
     scenario : validated scenario.
-    forward, backward : delay models; default the scenario's constant Tf and Tb.
+    profile : a netem-style delay profile; it gives both delay models and the
+        playout delay (:func:`tdpc_net.profiles.playout_ticks`), exactly as the
+        real-time relay and slave use them.
+    forward, backward : delay models; default the profile's, else the scenario's
+        constant Tf and Tb.
+    playout_ticks : the slave's D; default from the profile, else the scenario.
     clock_ns : optional clock (e.g. ``time.perf_counter_ns``) given by a benchmark
         to time each master step; the simulation itself never reads a clock.
     """
+    if profile is not None:
+        forward = forward or profile.sampler("forward")
+        backward = backward or profile.sampler("backward")
+        if playout_ticks is None:
+            playout_ticks = _profiles.playout_ticks(profile, scenario.dt_ns)
     master = MasterCore(scenario)
-    slave = SlaveCore(scenario)
+    slave = SlaveCore(scenario, playout_ticks)
     fwd = DelayLine(forward or ConstantDelay(scenario.delay.tf_s))
     bwd = DelayLine(backward or ConstantDelay(scenario.delay.tb_s))
     dt_ns = scenario.dt_ns
@@ -114,13 +129,16 @@ def simulate(scenario: Scenario, *, forward: DelayModel | None = None,
             m_append(rec)
             fwd.send(pkt, now)
             s_append(actuate(m, fwd.deliver(now)))
-    counts = dict(
-        fwd_sent=fwd.n_sent, fwd_delivered=fwd.n_delivered, fwd_dropped=fwd.n_dropped,
-        fwd_in_flight=len(fwd), bwd_sent=bwd.n_sent, bwd_delivered=bwd.n_delivered,
-        bwd_dropped=bwd.n_dropped, bwd_in_flight=len(bwd), slave_late=slave.n_late,
-        slave_duplicate=slave.n_duplicate, slave_missed=slave.n_missed,
-        master_stale=master.n_stale, master_truncated=master.n_truncated)
+    counts = {}
+    for name, line in (("fwd", fwd), ("bwd", bwd)):
+        counts.update({f"{name}_sent": line.n_sent, f"{name}_delivered": line.n_delivered,
+                       f"{name}_dropped": line.n_dropped, f"{name}_duplicated": line.n_duplicated,
+                       f"{name}_invalid": line.n_invalid, f"{name}_in_flight": len(line)})
+    counts.update(slave_late=slave.n_late, slave_duplicate=slave.n_duplicate,
+                  slave_missed=slave.n_missed, master_stale=master.n_stale,
+                  master_truncated=master.n_truncated)
     return SimResult(scenario, _columns(m_rows, MASTER_FIELDS), _columns(s_rows, SLAVE_FIELDS),
                      master.plant.E_m_cont_J, slave.plant.E_s_cont_J, counts,
+                     slave.playout_ticks, profile.name if profile else None,
                      np.array(step_ns, dtype=np.int64) if clock_ns is not None else None)
 

@@ -49,11 +49,12 @@ class SlaveCore:
     Parameters
     ----------
     scenario : the validated scenario (plants, ΔT, playout D).
+    playout_ticks : D, overriding the scenario's (e.g. chosen from a delay profile).
     """
 
-    def __init__(self, scenario: Scenario):
+    def __init__(self, scenario: Scenario, playout_ticks: int | None = None):
         self.dt_s = scenario.timing.dt_s
-        self.playout_ticks = scenario.playout_ticks
+        self.playout_ticks = scenario.playout_ticks if playout_ticks is None else playout_ticks
         self.plant = SlavePlant(scenario.slave, scenario.environment, self.dt_s)
         self._buffer: dict[int, ForwardPacket] = {}
         self.applied_n = -1

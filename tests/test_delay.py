@@ -16,17 +16,17 @@ def test_constant_delay_delivers_exactly_when_due():
 def test_any_model_drops_duplicates_and_reorders():
     class Model:
         def __init__(self):
-            self.plan = [(), (5, 7), (1,)]
+            self.plan = [(), ((5, 0), (7, 0)), ((1, 0),), ((2, 99),)]
 
         def sample(self, stamp_ns):
             return self.plan.pop(0)
 
     line = DelayLine(Model())
-    for i, msg in enumerate("xyz"):
+    for i, msg in enumerate("xyzw"):
         line.send(msg, i)
-    # x dropped; y at 6 and 8; z at 3: delivered in due order
+    # x dropped; y at 6 and 8; z at 3: delivered in due order; w corrupted: invalid
     assert line.deliver(100) == ["z", "y", "y"]
-    assert (line.n_sent, line.n_dropped, line.n_delivered) == (3, 1, 3)
+    assert (line.n_sent, line.n_dropped, line.n_duplicated, line.n_invalid, line.n_delivered) == (4, 1, 1, 1, 3)
 
 
 def test_negative_delay_is_rejected():

@@ -55,8 +55,22 @@ def test_summary_by_hand():
 
 def test_unbounded_or_non_finite_motion_is_not_stable():
     r = synthetic()
-    r.slave["v_s_mps"][2] = 0.6          # above 2·0.24 + 0.05
+    r.slave["v_s_mps"][1] = 2.5          # above 10·0.24 + 0.05
     assert not metrics.compute(r)["stable"]
     r = synthetic()
     r.master["W_J"][1] = np.nan
     assert not metrics.compute(r)["stable"]
+
+
+def test_growing_motion_is_not_stable_a_bounded_burst_is():
+    r = synthetic()
+    r.slave["v_s_mps"] = np.array([0.0, 0.3, 0.3])
+    r.master["v_m_mps"] = np.array([0.2, 0.3, 0.44])   # second quarter 0.3, last 0.44
+    m = metrics.compute(r)
+    assert m["v_growth_last_vs_second_quarter"] == pytest.approx(0.44 / 0.3)
+    assert m["stable"]                                  # 1.47 ≤ 1.5
+    r.master["v_m_mps"][2] = 0.46
+    assert not metrics.compute(r)["stable"]             # 1.53 > 1.5
+    r = synthetic()
+    r.slave["v_s_mps"] = np.array([2.0, 0.2, 0.2])      # a start-up burst, then calm
+    assert metrics.compute(r)["stable"]

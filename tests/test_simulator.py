@@ -102,7 +102,7 @@ def test_any_delay_model_plugs_in():
 
         def sample(self, stamp_ns):
             self.k += 1
-            return () if self.k % 2 else (300_000_000,)
+            return () if self.k % 2 else ((300_000_000, 0),)
 
     sc = Scenario().with_overrides({"timing.duration_s": 2.0})
     result = simulate(sc, backward=EveryOtherDropped())

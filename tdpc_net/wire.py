@@ -1,0 +1,135 @@
+"""Wire format: msgpack frames with a versioned schema per message kind and a CRC.
+
+A frame is ``msgpack([kind, version, session, seq, stamp_ns, *fields]) + crc32``
+(4 bytes, big-endian, over the msgpack part).  ``docs/wire.md`` lists every
+kind and field.  :func:`decode` validates everything — integrity, kind,
+version, session, types, finiteness and ranges — and raises
+:class:`InvalidMessage` naming what was wrong; receivers drop and count such a
+message, never act on it.  The CRC is what catches the relay's bit flips
+(``corrupt_pct``): a flipped mantissa bit would otherwise be a valid float.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from typing import Any, NamedTuple
+
+import msgpack
+
+from .messages import BackwardPacket, ForwardPacket
+
+#: physical sanity bounds of the validated fields (far above the scenario's range)
+V_MAX_MPS = 1e3
+F_MAX_N = 1e6
+E_MAX_J = 1e12
+N_MAX = 1 << 53
+
+
+class InvalidMessage(ValueError):
+    """A received frame that fails validation; the text says why."""
+
+
+class Envelope(NamedTuple):
+    kind: str
+    session: str
+    seq: int
+    stamp_ns: int
+    body: Any       #: ForwardPacket, BackwardPacket or a control dict
+
+
+def _int(name: str, v: Any, lo: int, hi: int = N_MAX) -> int:
+    if type(v) is not int:
+        raise InvalidMessage(f"{name}: expected an integer, got {type(v).__name__}")
+    if not lo <= v <= hi:
+        raise InvalidMessage(f"{name} = {v} out of range [{lo}, {hi}]")
+    return v
+
+
+def _float(name: str, v: Any, bound: float) -> float:
+    if type(v) is not float:
+        if type(v) is int:
+            v = float(v)
+        else:
+            raise InvalidMessage(f"{name}: expected a number, got {type(v).__name__}")
+    if not math.isfinite(v) or abs(v) > bound:
+        raise InvalidMessage(f"{name} = {v!r} not finite or beyond ±{bound:g}")
+    return v
+
+
+def _fwd(f: list) -> ForwardPacket:
+    if len(f) != 3:
+        raise InvalidMessage(f"fwd: expected 3 fields, got {len(f)}")
+    return ForwardPacket(_int("n", f[0], 0), _float("v_m_mps", f[1], V_MAX_MPS),
+                         _float("v_pc_mps", f[2], V_MAX_MPS))
+
+
+def _bwd(f: list) -> BackwardPacket:
+    if len(f) != 7:
+        raise InvalidMessage(f"bwd: expected 7 fields, got {len(f)}")
+    n = _int("n", f[0], 0)
+    return BackwardPacket(n, _float("f_s_N", f[1], F_MAX_N), _float("v_s_mps", f[2], V_MAX_MPS),
+                          _int("prev_applied_n", f[3], -1, n), _float("prev_v_sd_mps", f[4], V_MAX_MPS),
+                          _float("E_s_J", f[5], E_MAX_J), _float("E_s_cont_J", f[6], E_MAX_J))
+
+
+def _ctl(f: list) -> dict:
+    if len(f) != 1 or not isinstance(f[0], dict):
+        raise InvalidMessage("ctl: expected one map")
+    body = f[0]
+    if not all(isinstance(k, str) for k in body):
+        raise InvalidMessage("ctl: keys must be strings")
+    return body
+
+
+#: kind → (schema version, field encoder, field decoder)
+SCHEMAS = {
+    "fwd": (1, lambda b: [b.n, b.v_m_mps, b.v_pc_mps], _fwd),
+    "bwd": (1, lambda b: [b.n, b.f_s_N, b.v_s_mps, b.prev_applied_n, b.prev_v_sd_mps,
+                          b.E_s_J, b.E_s_cont_J], _bwd),
+    "ctl": (1, lambda b: [b], _ctl),
+}
+
+
+def encode(kind: str, session: str, seq: int, stamp_ns: int, body: Any) -> bytes:
+    """One frame; ``body`` is a ForwardPacket, BackwardPacket or (ctl) a dict."""
+    version, fields, _ = SCHEMAS[kind]
+    payload = msgpack.packb([kind, version, session, seq, stamp_ns, *fields(body)],
+                            use_bin_type=True)
+    return payload + zlib.crc32(payload).to_bytes(4, "big")
+
+
+def decode(frame: bytes, *, session: str | None = None, kind: str | None = None) -> Envelope:
+    """Validate and decode one frame; raise :class:`InvalidMessage` if anything is off."""
+    if len(frame) < 5:
+        raise InvalidMessage(f"frame of {len(frame)} bytes is too short")
+    payload, crc = frame[:-4], frame[-4:]
+    if zlib.crc32(payload).to_bytes(4, "big") != crc:
+        raise InvalidMessage("CRC mismatch (corrupted in transit)")
+    try:
+        items = msgpack.unpackb(payload, raw=False, strict_map_key=True)
+    except Exception as exc:  # msgpack raises several types for malformed input
+        raise InvalidMessage(f"not msgpack: {exc}") from None
+    if not isinstance(items, list) or len(items) < 5:
+        raise InvalidMessage("not a tdpc-net frame (expected an array header)")
+    k, version, sess, seq, stamp = items[:5]
+    if k not in SCHEMAS:
+        raise InvalidMessage(f"unknown kind {k!r}")
+    if kind is not None and k != kind:
+        raise InvalidMessage(f"kind {k!r} where {kind!r} was expected")
+    if version != SCHEMAS[k][0]:
+        raise InvalidMessage(f"{k} schema version {version!r}, this build speaks {SCHEMAS[k][0]}")
+    if not isinstance(sess, str):
+        raise InvalidMessage("session: expected a string")
+    if session is not None and sess != session:
+        raise InvalidMessage(f"session {sess!r}, expected {session!r}")
+    return Envelope(k, sess, _int("seq", seq, 0), _int("stamp_ns", stamp, 0, 1 << 63),
+                    SCHEMAS[k][2](items[5:]))
+
+
+def flip_bit(frame: bytes, token: int) -> bytes:
+    """The relay's corruption: flip bit ``token mod (8·len)`` of the frame."""
+    bit = token % (8 * len(frame))
+    out = bytearray(frame)
+    out[bit // 8] ^= 1 << (bit % 8)
+    return bytes(out)
