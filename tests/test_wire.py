@@ -1,0 +1,78 @@
+import math
+
+import msgpack
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tdpc_net import wire
+from tdpc_net.messages import BackwardPacket, ForwardPacket
+from tdpc_net.wire import InvalidMessage
+
+FWD = ForwardPacket(12, 0.125, -0.02)
+BWD = BackwardPacket(7, 0.3, -0.1, 6, 0.11, 0.02, 0.021)
+
+
+def test_round_trip_of_every_kind():
+    for kind, body in (("fwd", FWD), ("bwd", BWD), ("ctl", {"cmd": "start", "t0_ns": 5})):
+        env = wire.decode(wire.encode(kind, "s1", 3, 99, body), session="s1", kind=kind)
+        assert (env.kind, env.session, env.seq, env.stamp_ns, env.body) == (kind, "s1", 3, 99, body)
+
+
+def test_every_single_bit_flip_is_caught():
+    frame = wire.encode("bwd", "s1", 3, 99, BWD)
+    for bit in range(8 * len(frame)):
+        with pytest.raises(InvalidMessage):
+            wire.decode(wire.flip_bit(frame, bit), session="s1")
+
+
+def frame_of(items):
+    payload = msgpack.packb(items, use_bin_type=True)
+    import zlib
+    return payload + zlib.crc32(payload).to_bytes(4, "big")
+
+
+@pytest.mark.parametrize("items, match", [
+    (["fwd", 2, "s", 0, 0, 1, 0.0, 0.0], r"fwd schema version 2, this build speaks 1"),
+    (["xyz", 1, "s", 0, 0], r"unknown kind 'xyz'"),
+    (["fwd", 1, "other", 0, 0, 1, 0.0, 0.0], r"session 'other', expected 's'"),
+    (["fwd", 1, "s", -1, 0, 1, 0.0, 0.0], r"seq = -1 out of range"),
+    (["fwd", 1, "s", 0, 0, 1, math.nan, 0.0], r"v_m_mps = nan not finite"),
+    (["fwd", 1, "s", 0, 0, 1, 1e9, 0.0], r"v_m_mps = 1000000000.0 not finite or beyond"),
+    (["fwd", 1, "s", 0, 0, "1", 0.0, 0.0], r"n: expected an integer, got str"),
+    (["fwd", 1, "s", 0, 0, 1, 0.0], r"fwd: expected 3 fields, got 2"),
+    (["bwd", 1, "s", 0, 0, 4, 0.1, 0.0, 5, 0.0, 0.0, 0.0], r"prev_applied_n = 5 out of range \[-1, 4\]"),
+    ({"a": 1}, r"not a tdpc-net frame"),
+    (["fwd", 1, "s", 0, 0, True, 0.0, 0.0], r"n: expected an integer, got bool"),
+])
+def test_invalid_content_is_named(items, match):
+    with pytest.raises(InvalidMessage, match=match):
+        wire.decode(frame_of(items), session="s")
+
+
+def test_wrong_kind_short_frame_and_garbage():
+    with pytest.raises(InvalidMessage, match="kind 'fwd' where 'bwd' was expected"):
+        wire.decode(wire.encode("fwd", "s", 0, 0, FWD), kind="bwd")
+    with pytest.raises(InvalidMessage, match="too short"):
+        wire.decode(b"\x01\x02")
+    with pytest.raises(InvalidMessage, match="CRC mismatch"):
+        wire.decode(b"\x00" * 40)
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.binary(min_size=0, max_size=80))
+def test_arbitrary_bytes_never_crash_the_decoder(data):
+    try:
+        wire.decode(data)
+    except InvalidMessage:
+        pass
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.one_of(st.integers(-(1 << 63), (1 << 64) - 1), st.floats(), st.text(max_size=5), st.none(),
+                          st.binary(max_size=5)), max_size=10))
+def test_arbitrary_valid_msgpack_never_crashes_the_decoder(items):
+    try:
+        wire.decode(frame_of(items))
+    except InvalidMessage:
+        pass
