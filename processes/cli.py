@@ -138,6 +138,27 @@ def cmd_profiles(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_endpoint(args: argparse.Namespace) -> int:
+    from processes import endpoint
+    if not args.session:
+        raise ScenarioError(f"{args.command}: --session is required (the launcher's session name)")
+    return endpoint.run(args.command, _scenario_from_args(args), args)
+
+
+def cmd_relay(args: argparse.Namespace) -> int:
+    from processes import relay
+    if not args.session:
+        raise ScenarioError("relay: --session is required (the launcher's session name)")
+    return relay.run(args)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from processes import demo
+    scenario = _scenario_from_args(args)
+    profiles.load(args.profile)          # validate before anything starts
+    return demo.run(args, scenario)
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from processes import bench
     print(_dump(bench.run(repeats=args.repeats, duration_s=args.duration)))
@@ -171,6 +192,41 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scenario_args(p)
     p.set_defaults(func=cmd_paper)
 
+    from processes import common
+
+    for role in ("master", "slave"):
+        p = sub.add_parser(role, help=f"run the {role} process (normally started by `tdpc-net demo`)")
+        p.add_argument("--controller", choices=CONTROLLERS)
+        p.add_argument("--dt", type=float, metavar="S", help="sample time ΔT [s]")
+        p.add_argument("--out", default=".", metavar="DIR", help="where to write the run's records")
+        p.add_argument("--start-timeout", type=float, default=30.0, metavar="S",
+                       help="give up when no start message comes within S seconds")
+        p.add_argument("--drain-s", type=float, default=0.2, metavar="S",
+                       help="after the last tick, keep counting arrivals for S seconds")
+        _add_scenario_args(p)
+        common.add_zenoh_args(p)
+        p.set_defaults(func=cmd_endpoint)
+
+    p = sub.add_parser("relay", help="run the delay relay (normally started by `tdpc-net demo`)")
+    p.add_argument("--profile", default="paper", metavar="NAME|FILE")
+    p.add_argument("--out", default=".", metavar="DIR")
+    p.add_argument("--start-timeout", type=float, default=30.0, metavar="S")
+    common.add_zenoh_args(p)
+    p.set_defaults(func=cmd_relay)
+
+    p = sub.add_parser("demo", help="master, slave and relay as three processes over Zenoh, one run")
+    p.add_argument("--profile", default="paper", metavar="NAME|FILE", help="delay profile (default paper)")
+    p.add_argument("--controller", choices=CONTROLLERS, help="passivity controller (default ptdpc-deriv)")
+    p.add_argument("--dt", type=float, metavar="S", help="sample time ΔT [s] (default 0.01)")
+    p.add_argument("--duration", type=float, default=20.0, metavar="S", help="run length [s]")
+    p.add_argument("--session", help="session name (default: unique per launch)")
+    p.add_argument("--out", metavar="DIR", help="keep the processes' records in DIR")
+    p.add_argument("--start-timeout", type=float, default=20.0, metavar="S",
+                   help="how long the processes may take to come up")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    _add_scenario_args(p)
+    p.set_defaults(func=cmd_demo)
+
     p = sub.add_parser("bench", help="timing figures as one JSON object")
     p.add_argument("--repeats", type=int, default=5, help="simulator runs per ΔT (median reported)")
     p.add_argument("--duration", type=float, default=20.0, help="simulated seconds per run")
@@ -182,7 +238,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ScenarioError, ProfileError) as exc:
+    except (ScenarioError, ProfileError, FileNotFoundError, ValueError) as exc:
         print(f"tdpc-net: error: {exc}", file=sys.stderr)
         return 2
 

@@ -69,6 +69,7 @@ class MasterTick(NamedTuple):
     th_g1: float
     th_g2: float
     th_g3: float
+    skipped: bool             #: a missed deadline: no packet sent, no correction (see ``skip``)
 
 
 MASTER_FIELDS = MasterTick._fields
@@ -109,6 +110,8 @@ class MasterCore:
         self.W_true_n = -1
         self.n_stale = 0                    # backward packets older than the newest
         self.n_truncated = 0                # ticks whose horizon exceeded the history
+        self.n_skipped = 0                  # missed deadlines (see ``skip``)
+        self._last = (0.0, 0.0, 0.0)        # f̂_s, f_m, v_sd of the last full step
 
     # -- backward packets -------------------------------------------------------------
     def ingest(self, pkt: BackwardPacket) -> None:
@@ -191,8 +194,43 @@ class MasterCore:
             n, t_s, v_cmd, x_m, v_m, f_h, f_md, f_hat, f_raw, n - j0, P_m, P_s,
             W, W_plus, W + row.E_m_J + row.E_s_J, row.case, row.clipped, guarded,
             a_m, a_s_req, a_s, f_pc, v_pc, v_sd, f_m, E_m_cont, self.E_m_J,
-            self.W_true_J, self.W_true_n, *theta)
+            self.W_true_J, self.W_true_n, *theta, False)
+        self._last = (f_hat, f_m, v_sd)
         return ForwardPacket(n, v_m, v_pc), record
+
+    def skip(self, n: int) -> MasterTick:
+        """Tick ``n`` whose deadline the process missed: no packet goes out.
+
+        The device keeps its last force command over the tick and the slave will
+        hold its last velocity command for slot n, so the observer books exactly
+        that — ``ΔT·(f_m·v_m − f̂_s·v_sd)`` with the held values and no
+        correction — and nothing is charged for a dissipation that never happened.
+        """
+        dt = self.dt_s
+        plant = self.plant
+        t_s = n * dt
+        x_m, v_m = plant.x_m, plant.v_m
+        v_cmd, x_cmd = plant.sample(t_s)
+        f_h = plant.B_h * (v_cmd - v_m) + plant.K_h * (x_cmd - x_m)
+        f_hat, f_m, v_sd = self._last
+        P_m, P_s = f_m * v_m, -f_hat * v_sd
+        W = self.observer.observe(P_m, P_s)
+        self.observer.correct(W, 0.0)
+        if n > self.newest_n:
+            self.f_hist[n] = f_hat
+            self._measured[n & self._mask] = 0
+        self.v_hist[n] = v_sd
+        E_m_cont = plant.E_m_cont_J
+        self.E_m_J += dt * f_m * v_m
+        self.E_m_hist[n] = self.E_m_J
+        plant.advance(f_m)
+        self.n_skipped += 1
+        # the held command is logged whole as displayed force, so the record keeps
+        # f_m = f_md + f_PC and P_m = f_md·v_m with f_PC = 0
+        return MasterTick(
+            n, t_s, v_cmd, x_m, v_m, f_h, f_m, f_hat, f_hat, n - self.newest_n, P_m, P_s,
+            W, W, W, 0, False, False, 0.0, 0.0, 0.0, 0.0, 0.0, v_sd, f_m, E_m_cont,
+            self.E_m_J, self.W_true_J, self.W_true_n, *self.kf.theta, True)
 
 
 def _clamp(x: float, lim: float) -> float:

@@ -32,11 +32,17 @@ def _peak(x: np.ndarray) -> float:
     return float(np.max(np.abs(x))) if x.size else 0.0
 
 
+def _served(result: SimResult) -> np.ndarray:
+    """Slave ticks that served a slot the master had produced (a stopped run may differ)."""
+    n = result.slave["n"]
+    return (n >= 0) & (n < len(result.master["n"]))
+
+
 def network_energy(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
     """(slots, W_true) for every slot the slave applied within the run."""
     M, S = result.master, result.slave
     dt = result.scenario.timing.dt_s
-    served = S["n"] >= 0
+    served = _served(result)
     slots = S["n"][served]
     E_s = dt * np.cumsum(S["f_s_N"][served] * S["v_sd_mps"][served])
     E_m = dt * np.cumsum(M["f_m_N"][slots] * M["v_m_mps"][slots])
@@ -57,7 +63,7 @@ def compute(result: SimResult) -> dict[str, Any]:
     sc = result.scenario
     M, S = result.master, result.slave
     slots, W_true = network_energy(result)
-    served = S["n"] >= 0
+    served = _served(result)
     v_s, f_s = S["v_s_mps"][served], S["f_s_N"][served]
     v_m_at, f_hat_at = M["v_m_mps"][slots], M["f_hat_N"][slots]
     settled = slots * sc.timing.dt_s >= sc.metrics.settle_s

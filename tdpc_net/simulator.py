@@ -31,10 +31,11 @@ from .scenario import Scenario
 from .slave import SLAVE_FIELDS, SlaveCore
 
 _INT_FIELDS = {"n", "m", "horizon", "case", "W_true_n", "applied_n"}
-_BOOL_FIELDS = {"clipped", "guarded", "missed"}
+_BOOL_FIELDS = {"clipped", "guarded", "missed", "skipped"}
 
 
-def _columns(rows: list[tuple], names: tuple[str, ...]) -> dict[str, np.ndarray]:
+def records_to_columns(rows: list[tuple], names: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """Per-tick records (NamedTuples) as one typed column per field."""
     table = np.array(rows, dtype=float).reshape(len(rows), len(names))
     cols = {}
     for i, name in enumerate(names):
@@ -137,7 +138,7 @@ def simulate(scenario: Scenario, *, profile: Profile | None = None,
     counts.update(slave_late=slave.n_late, slave_duplicate=slave.n_duplicate,
                   slave_missed=slave.n_missed, master_stale=master.n_stale,
                   master_truncated=master.n_truncated)
-    return SimResult(scenario, _columns(m_rows, MASTER_FIELDS), _columns(s_rows, SLAVE_FIELDS),
+    return SimResult(scenario, records_to_columns(m_rows, MASTER_FIELDS), records_to_columns(s_rows, SLAVE_FIELDS),
                      master.plant.E_m_cont_J, slave.plant.E_s_cont_J, counts,
                      slave.playout_ticks, profile.name if profile else None,
                      np.array(step_ns, dtype=np.int64) if clock_ns is not None else None)

@@ -80,3 +80,21 @@ def test_observe_only_controller_never_acts():
     M = simulate(Scenario().with_overrides({"controller.name": "none"})).master
     assert not np.any(M["f_pc_N"]) and not np.any(M["v_pc_mps"])
     assert np.all(M["case"] <= 0)
+
+
+def test_a_skipped_tick_books_the_held_commands_and_no_correction():
+    sc = Scenario()
+    m = MasterCore(sc)
+    for n in range(60):
+        m.step(n, [bp(n - 50, f=0.2, v_prev=0.05)] if n >= 50 else [])
+    _, last = m.step(60, [bp(10, f=0.2, v_prev=0.05)])
+    W_before = m.observer.W_plus_J
+    rec = m.skip(61)
+    assert rec.skipped and rec.case == 0 and rec.f_pc_N == 0.0 and rec.v_pc_mps == 0.0
+    assert rec.f_m_N == last.f_m_N and rec.v_sd_mps == last.v_sd_mps and rec.f_hat_N == last.f_hat_N
+    dt = sc.timing.dt_s
+    assert rec.W_plus_J == rec.W_J == pytest.approx(
+        W_before + dt * (last.f_m_N * rec.v_m_mps - last.f_hat_N * last.v_sd_mps))
+    assert m.v_hist[61] == last.v_sd_mps and m.n_skipped == 1
+    _, after = m.step(62)
+    assert not after.skipped and after.n == 62

@@ -1,0 +1,239 @@
+"""What the three processes and the launcher share: Zenoh set-up, keys, clocks, pacing.
+
+* Zenoh: peer mode, multicast scouting off, explicit endpoints on 127.0.0.1 by
+  default (``--connect``, ``--listen``, ``--mode``, ``--zenoh-config FILE.json5``).
+* Keys (DESIGN §2.2): ``tdpc/<session>/{fwd,bwd}/{tx,rx}``, liveliness tokens
+  ``tdpc/<session>/alive/<role>``, control under ``tdpc/<session>/ctl/…``.
+* Clocks: the launcher fixes the grid start ``t0`` on the realtime clock (so
+  that hosts synchronised by NTP/PTP share it); each process maps it once to
+  its monotonic clock and paces on absolute deadlines ``t0 + n·ΔT``.
+* Callbacks only hand the payload to a queue; the tick loop does the work.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import queue
+import signal
+import threading
+import time
+from array import array
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+ROLES = ("master", "slave", "relay")
+
+
+class Keys:
+    """Key expressions of one session (DESIGN §2.2)."""
+
+    def __init__(self, session: str):
+        if not session or any(c in session for c in "/*$?#"):
+            raise ValueError(f"session name {session!r} must be non-empty and free of / * $ ? #")
+        base = f"tdpc/{session}"
+        self.session = session
+        self.fwd_tx, self.fwd_rx = f"{base}/fwd/tx", f"{base}/fwd/rx"
+        self.bwd_tx, self.bwd_rx = f"{base}/bwd/tx", f"{base}/bwd/rx"
+        self.alive_prefix = f"{base}/alive"
+        self.ctl_start, self.ctl_stop = f"{base}/ctl/start", f"{base}/ctl/stop"
+        self.ctl_done = f"{base}/ctl/done"
+
+    def alive(self, role: str) -> str:
+        return f"{self.alive_prefix}/{role}"
+
+
+# -- Zenoh ----------------------------------------------------------------------------------
+
+def add_zenoh_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("Zenoh")
+    g.add_argument("--session", help="session name scoping every key (default: unique per launch)")
+    g.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                   help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)")
+    g.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
+                   help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:0 (repeatable)")
+    g.add_argument("--mode", choices=["peer", "client", "router"], default="peer")
+    g.add_argument("--zenoh-config", metavar="FILE.json5", type=Path,
+                   help="a Zenoh configuration file (TLS, access control, …); "
+                        "--mode/--connect/--listen given on the command line override it")
+
+
+def zenoh_config(args: argparse.Namespace, *, default_listen: list[str] | None = None):
+    """A zenoh.Config: file (if any), then mode, endpoints, multicast scouting off."""
+    import zenoh
+    if args.zenoh_config is not None:
+        if not args.zenoh_config.exists():
+            raise FileNotFoundError(f"--zenoh-config {args.zenoh_config}: no such file")
+        conf = zenoh.Config.from_file(str(args.zenoh_config))
+    else:
+        conf = zenoh.Config()
+        conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("mode", json.dumps(args.mode))
+    listen = args.listen or (default_listen if args.zenoh_config is None else None)
+    if listen:
+        conf.insert_json5("listen/endpoints", json.dumps(listen))
+    if args.connect:
+        conf.insert_json5("connect/endpoints", json.dumps(args.connect))
+    return conf
+
+
+class Inbox:
+    """Zenoh callback → tick loop hand-off: the callback only enqueues bytes."""
+
+    def __init__(self) -> None:
+        self._q: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+
+    def callback(self, sample: Any) -> None:
+        self._q.put(sample.payload.to_bytes())
+
+    def drain(self) -> list[bytes]:
+        out = []
+        get = self._q.get_nowait
+        try:
+            while True:
+                out.append(get())
+        except queue.Empty:
+            return out
+
+    def get(self, timeout: float) -> bytes | None:
+        try:
+            return self._q.get(timeout=max(timeout, 0.0))
+        except queue.Empty:
+            return None
+
+
+def publisher(session: Any, key: str):
+    """A publisher that never drops silently: congestion control BLOCK."""
+    import zenoh
+    return session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK,
+                                      express=True)
+
+
+# -- clocks and pacing ----------------------------------------------------------------------
+
+def realtime_offset_ns() -> int:
+    """realtime − monotonic, sampled tightly (the smallest of a few bracketed reads)."""
+    best, offset = None, 0
+    for _ in range(5):
+        a = time.monotonic_ns()
+        r = time.time_ns()
+        b = time.monotonic_ns()
+        if best is None or b - a < best:
+            best, offset = b - a, r - (a + b) // 2
+    return offset
+
+
+class Pacer:
+    """Absolute-deadline pacing on the monotonic clock.
+
+    ``next()`` sleeps until the deadline ``t0 + n·ΔT`` of the next tick and
+    returns ``(n, skipped)``: when the loop overran by one or more whole
+    periods, the missed deadlines are skipped (counted, never run in a burst)
+    and ``skipped`` lists their indices.  Period error (lateness of the wake-up
+    against the deadline) and step time are recorded for every tick.
+    """
+
+    def __init__(self, t0_mono_ns: int, dt_ns: int, n_ticks: int, *,
+                 spin_ns: int = 150_000, stop: threading.Event | None = None):
+        self.t0, self.dt, self.n_ticks = t0_mono_ns, dt_ns, n_ticks
+        self.spin_ns = spin_ns
+        self.stop = stop or threading.Event()
+        self.n = 0
+        self.missed = 0
+        self.period_error_ns = array("q")
+        self.step_ns = array("q")
+        self._work_start = 0
+
+    def next(self) -> tuple[int, list[int]] | None:
+        """Wait for the next tick; ``None`` when the run is over or stopped."""
+        if self._work_start:
+            self.step_ns.append(time.monotonic_ns() - self._work_start)
+        if self.n >= self.n_ticks or self.stop.is_set():
+            return None
+        now = time.monotonic_ns()
+        skipped = []
+        deadline = self.t0 + self.n * self.dt
+        if now >= deadline + self.dt:                  # overran whole periods: skip them
+            late = (now - deadline) // self.dt
+            skipped = list(range(self.n, min(self.n + late, self.n_ticks)))
+            self.missed += len(skipped)
+            self.n += late
+            if self.n >= self.n_ticks:
+                return None
+            deadline = self.t0 + self.n * self.dt
+        remaining = deadline - now
+        if remaining > self.spin_ns:                   # sleep, then spin the last bit
+            if self.stop.wait((remaining - self.spin_ns) / 1e9):
+                return None
+        while time.monotonic_ns() < deadline:
+            pass
+        woke = time.monotonic_ns()
+        self.period_error_ns.append(woke - deadline)
+        self._work_start = woke
+        n = self.n
+        self.n += 1
+        return n, skipped
+
+    def summary(self) -> dict[str, Any]:
+        err = np.frombuffer(self.period_error_ns, dtype=np.int64) / 1e3 if self.period_error_ns else np.zeros(1)
+        step = np.frombuffer(self.step_ns, dtype=np.int64) / 1e3 if self.step_ns else np.zeros(1)
+        ticks = len(self.period_error_ns) + self.missed
+        return {
+            "ticks": ticks, "missed_deadlines": self.missed,
+            "missed_fraction": self.missed / ticks if ticks else 0.0,
+            "period_error_us": {"p50": float(np.percentile(err, 50)), "p99": float(np.percentile(err, 99)),
+                                "max": float(err.max())},
+            "step_us": {"p50": float(np.percentile(step, 50)), "p99": float(np.percentile(step, 99)),
+                        "max": float(step.max())},
+        }
+
+
+def install_stop_handlers(stop: threading.Event) -> None:
+    """SIGINT and SIGTERM set ``stop``; the loop ends at its next tick."""
+    def handler(signum, frame):
+        stop.set()
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+
+
+def wait_for_start(inbox: Inbox, session: str, stop: threading.Event, timeout_s: float,
+                   decode: Callable[..., Any]) -> dict | None:
+    """Block until a valid ``start`` control message (or stop / timeout)."""
+    deadline = time.monotonic() + timeout_s
+    while not stop.is_set() and time.monotonic() < deadline:
+        frame = inbox.get(0.05)
+        if frame is None:
+            continue
+        try:
+            env = decode(frame, session=session, kind="ctl")
+        except ValueError:
+            continue
+        body = env.body
+        if body.get("cmd") == "start":
+            return body
+    return None
+
+
+def write_json(path: Path, obj: Any) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(obj, default=_json_default), encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    raise TypeError(repr(o))
+
+
+def percentiles(values_us: np.ndarray) -> dict[str, float]:
+    if values_us.size == 0:
+        return {"p50": math.nan, "p99": math.nan, "max": math.nan}
+    return {"p50": float(np.percentile(values_us, 50)), "p99": float(np.percentile(values_us, 99)),
+            "max": float(np.max(values_us))}

@@ -1,0 +1,151 @@
+"""The master and slave processes: a core on the wall clock, over Zenoh.
+
+Both run the same loop around their core (``tdpc_net.master`` /
+``tdpc_net.slave``; no control logic here):
+
+1. open a Zenoh session, declare the subscriber of the incoming direction,
+   the publisher of the outgoing one and the liveliness token
+   ``tdpc/<session>/alive/<role>``;
+2. wait for the launcher's ``start`` (grid start t0 on the realtime clock,
+   ΔT, tick count, the slave's playout delay);
+3. pace on absolute deadlines; per tick decode and validate everything that
+   arrived (an invalid frame is dropped and counted), step the core, publish;
+4. at the end, or on SIGINT/SIGTERM, write ``<out>/<role>.npz`` (the core's
+   per-tick records) and ``<out>/<role>.json`` (timing, message counts).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tdpc_net import wire
+from tdpc_net.master import MASTER_FIELDS, MasterCore
+from tdpc_net.scenario import Scenario
+from tdpc_net.simulator import records_to_columns
+from tdpc_net.slave import SLAVE_FIELDS, SlaveCore
+
+from . import common
+
+
+class RxCounter:
+    """Per-direction receive accounting: valid, invalid (with reasons), seq gaps, duplicates."""
+
+    def __init__(self) -> None:
+        self.received = self.invalid = self.duplicates = 0
+        self.reasons: dict[str, int] = {}
+        self._seen: set[int] = set()
+        self.max_seq = -1
+
+    def accept(self, frame: bytes, session: str, kind: str) -> wire.Envelope | None:
+        try:
+            env = wire.decode(frame, session=session, kind=kind)
+        except wire.InvalidMessage as exc:
+            self.invalid += 1
+            reason = str(exc).split(":")[0][:40]
+            self.reasons[reason] = self.reasons.get(reason, 0) + 1
+            return None
+        if env.seq in self._seen:
+            self.duplicates += 1
+            return None
+        self._seen.add(env.seq)
+        if len(self._seen) > 8192:            # bounded memory: forget far-old sequence numbers
+            floor = env.seq - 4096
+            self._seen = {s for s in self._seen if s > floor}
+        self.received += 1
+        self.max_seq = max(self.max_seq, env.seq)
+        return env
+
+    def summary(self) -> dict[str, Any]:
+        return {"received": self.received, "invalid": self.invalid, "duplicates": self.duplicates,
+                "invalid_reasons": self.reasons}
+
+
+def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
+    import zenoh
+
+    keys = common.Keys(args.session)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stop = threading.Event()
+    common.install_stop_handlers(stop)
+    rx_key, tx_key, kind_in, kind_out = (
+        (keys.bwd_rx, keys.fwd_tx, "bwd", "fwd") if role == "master" else
+        (keys.fwd_rx, keys.bwd_tx, "fwd", "bwd"))
+    inbox, ctl = common.Inbox(), common.Inbox()
+    rx = RxCounter()
+    rows: list[tuple] = []
+    report: dict[str, Any] = {"role": role, "session": args.session, "pid": os.getpid()}
+    with zenoh.open(common.zenoh_config(args)) as session:
+        sub = session.declare_subscriber(rx_key, inbox.callback)
+        ctl_sub = session.declare_subscriber(keys.ctl_start, ctl.callback)
+        pub = common.publisher(session, tx_key)
+        token = session.liveliness().declare_token(keys.alive(role))
+        start = common.wait_for_start(ctl, args.session, stop, args.start_timeout, wire.decode)
+        if start is None:
+            report["error"] = "no start message" if not stop.is_set() else "stopped before start"
+            common.write_json(out / f"{role}.json", report)
+            token.undeclare()
+            return 0 if stop.is_set() else 3
+        dt_ns = int(start["dt_ns"])
+        if dt_ns != scenario.dt_ns:
+            report["error"] = f"start says ΔT = {dt_ns} ns, this process was given {scenario.dt_ns} ns"
+            common.write_json(out / f"{role}.json", report)
+            return 2
+        offset = common.realtime_offset_ns()
+        pacer = common.Pacer(int(start["t0_ns"]) - offset, dt_ns, int(start["n_ticks"]), stop=stop)
+        sent = 0
+        if role == "master":
+            core: Any = MasterCore(scenario)
+            fields = MASTER_FIELDS
+            while (tick := pacer.next()) is not None:
+                n, skipped = tick
+                for i in skipped:
+                    rows.append(core.skip(i))
+                pkts = [env.body for f in inbox.drain()
+                        if (env := rx.accept(f, args.session, kind_in)) is not None]
+                pkt, rec = core.step(n, pkts)
+                pub.put(wire.encode(kind_out, args.session, sent, time.monotonic_ns() + offset, pkt))
+                sent += 1
+                rows.append(rec)
+            report["core"] = {"stale": core.n_stale, "truncated": core.n_truncated,
+                              "skipped": core.n_skipped}
+        else:
+            core = SlaveCore(scenario, int(start["playout_ticks"]))
+            fields = SLAVE_FIELDS
+            while (tick := pacer.next()) is not None:
+                m, skipped = tick
+                for i in skipped:             # a missed tick: hold, no backward packet
+                    rows.append(core.actuate(i, []))
+                back = core.measure(m)
+                if back is not None:
+                    pub.put(wire.encode(kind_out, args.session, sent, time.monotonic_ns() + offset, back))
+                    sent += 1
+                pkts = [env.body for f in inbox.drain()
+                        if (env := rx.accept(f, args.session, kind_in)) is not None]
+                rows.append(core.actuate(m, pkts))
+            report["core"] = {"late": core.n_late, "duplicate": core.n_duplicate,
+                              "missed": core.n_missed, "playout_ticks": core.playout_ticks}
+        # what the relay published before the end may still be in transit: drain for a
+        # moment so that every delivered message is counted (received, unused)
+        grace_end = time.monotonic() + args.drain_s
+        while (left := grace_end - time.monotonic()) > 0:
+            frame = inbox.get(left)
+            if frame is not None:
+                rx.accept(frame, args.session, kind_in)
+        report.update(stopped_early=stop.is_set(), sent=sent, rx=rx.summary(),
+                      timing=pacer.summary(), t0_ns=int(start["t0_ns"]), dt_ns=dt_ns,
+                      final_E_cont_J=core.plant.E_m_cont_J if role == "master" else core.plant.E_s_cont_J)
+        if rows:
+            np.savez(out / f"{role}.npz", **records_to_columns(rows, fields))
+        common.write_json(out / f"{role}.json", report)
+        token.undeclare()
+        sub.undeclare()
+        ctl_sub.undeclare()
+    return 0
