@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from tdpc_net import metrics, profiles, wire
-from tdpc_net.scenario import Scenario
+from tdpc_net.scenario import Scenario, check_history
 from tdpc_net.simulator import SimResult
 
 from . import common
@@ -115,7 +115,8 @@ def summarize(scenario: Scenario, profile: profiles.Profile, out: Path, playout_
                        f"{d}_invalid": x["invalid"], f"{d}_in_flight": x["in_flight_at_end"]})
     counts.update(slave_late=srep["core"]["late"], slave_duplicate=srep["core"]["duplicate"],
                   slave_missed=srep["core"]["missed"], master_stale=mrep["core"]["stale"],
-                  master_truncated=mrep["core"]["truncated"], master_skipped=mrep["core"]["skipped"])
+                  master_truncated=mrep["core"]["truncated"], master_skipped=mrep["core"]["skipped"],
+                  master_too_old=mrep["core"]["too_old"], master_rebooked=mrep["core"]["rebooked"])
     result = SimResult(scenario, M, S, mrep["final_E_cont_J"], srep["final_E_cont_J"], counts,
                        playout_ticks, profile.name)
     summary = metrics.compute(result)
@@ -135,6 +136,7 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
     session = args.session or f"demo-{os.getpid()}-{secrets.token_hex(3)}"
     keys = common.Keys(session)
     playout = profiles.playout_ticks(profile, scenario.dt_ns)
+    check_history(scenario, profiles.max_round_trip_ticks(profile, scenario.dt_ns))
     tmp = None
     if args.out:
         out = Path(args.out)

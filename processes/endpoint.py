@@ -115,7 +115,8 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
                 sent += 1
                 rows.append(rec)
             report["core"] = {"stale": core.n_stale, "truncated": core.n_truncated,
-                              "skipped": core.n_skipped}
+                              "skipped": core.n_skipped, "too_old": core.n_too_old,
+                              "rebooked": core.n_rebooked}
         else:
             core = SlaveCore(scenario, int(start["playout_ticks"]))
             fields = SLAVE_FIELDS

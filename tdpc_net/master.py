@@ -111,17 +111,28 @@ class MasterCore:
         self.n_stale = 0                    # backward packets older than the newest
         self.n_truncated = 0                # ticks whose horizon exceeded the history
         self.n_skipped = 0                  # missed deadlines (see ``skip``)
+        self.n_too_old = 0                  # backward packets older than the history
+        self.n_rebooked = 0                 # slots the slave applied differently than booked
+        self.fhat_hist = SlotHistory(cap)   # f̂_s(n) as booked by the observer
+        self._tick = 0
         self._last = (0.0, 0.0, 0.0)        # f̂_s, f_m, v_sd of the last full step
 
     # -- backward packets -------------------------------------------------------------
     def ingest(self, pkt: BackwardPacket) -> None:
-        """Fold one backward packet into the history, estimator and W_true."""
+        """Fold one backward packet into the history, estimator, observer and W_true."""
         j = pkt.n
         if j <= self.newest_n:
             self.n_stale += 1
             return
+        if self._tick - j > self.max_horizon:       # older than the history: cannot be placed
+            self.n_too_old += 1
+            return
         f_s = pkt.f_s_N
         self.f_hist[j] = f_s
+        booked = self.v_hist[j - 1]
+        if j >= 1 and pkt.prev_v_sd_mps != booked:  # the slave held another command there
+            self.observer.rebook(self.fhat_hist[j - 1], booked, pkt.prev_v_sd_mps)
+            self.n_rebooked += 1
         self.v_hist[j - 1] = pkt.prev_v_sd_mps
         mask, meas = self._mask, self._measured
         meas[j & mask] = 1
@@ -146,6 +157,7 @@ class MasterCore:
         v_cmd, x_cmd = plant.sample(t_s)
         f_h = plant.B_h * (v_cmd - v_m) + plant.K_h * (x_cmd - x_m)
 
+        self._tick = n
         if inbox:
             for pkt in (sorted(inbox) if len(inbox) > 1 else inbox):
                 self.ingest(pkt)
@@ -185,6 +197,7 @@ class MasterCore:
             self.f_hist[n] = f_hat
             self._measured[n & self._mask] = 0
         self.v_hist[n] = v_sd
+        self.fhat_hist[n] = f_hat
         E_m_cont = plant.E_m_cont_J
         self.E_m_J += dt * f_m * v_m
         self.E_m_hist[n] = self.E_m_J
@@ -220,6 +233,8 @@ class MasterCore:
             self.f_hist[n] = f_hat
             self._measured[n & self._mask] = 0
         self.v_hist[n] = v_sd
+        self.fhat_hist[n] = f_hat
+        self._tick = n
         E_m_cont = plant.E_m_cont_J
         self.E_m_J += dt * f_m * v_m
         self.E_m_hist[n] = self.E_m_J

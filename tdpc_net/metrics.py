@@ -25,7 +25,13 @@ from .simulator import SimResult
 
 
 def _rms(x: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(np.square(x)))) if x.size else 0.0
+    """RMS; NaN for an empty window (e.g. a run shorter than ``settle_s``)."""
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else math.nan
+
+
+def _min0(x: np.ndarray) -> float:
+    """Minimum over the run with the initial 0 included; NaN propagates."""
+    return float(np.min(x, initial=0.0)) if x.size else 0.0
 
 
 def _peak(x: np.ndarray) -> float:
@@ -100,9 +106,9 @@ def compute(result: SimResult) -> dict[str, Any]:
         "peak_v_s_mps": peak_v_s,
         "stable_v_bound_mps": bound,
         "v_growth_last_vs_second_quarter": float(growth),
-        "min_W_J": float(min(0.0, np.min(M["W_plus_J"]))),
+        "min_W_J": _min0(M["W_plus_J"]),
         "final_W_J": float(M["W_plus_J"][-1]),
-        "min_W_true_J": float(min(0.0, np.min(W_true))) if W_true.size else 0.0,
+        "min_W_true_J": _min0(W_true),
         "final_W_true_J": float(W_true[-1]) if W_true.size else 0.0,
         "final_E_cont_J": float(final_E_cont),
         "final_E_m_cont_J": float(result.final_E_m_cont_J),

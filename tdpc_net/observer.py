@@ -27,3 +27,11 @@ class PassivityObserver:
         """W⁺(n) = W(n) + ΔT·(α_m v_m² + α_s f̂_s²); ``dissipated_W`` is that bracket."""
         self.W_plus_J = W_J + self.dt_s * dissipated_W
         return self.W_plus_J
+
+    def rebook(self, f_hat_N: float, v_sd_booked_mps: float, v_sd_applied_mps: float) -> None:
+        """The slave applied another command than the one booked for a past slot.
+
+        Replace that slot's slave-port term −ΔT·f̂·v_sd(booked) by −ΔT·f̂·v_sd(applied):
+        the observer books what really happened at the port (DESIGN §1.2).
+        """
+        self.W_plus_J -= self.dt_s * f_hat_N * (v_sd_applied_mps - v_sd_booked_mps)

@@ -294,6 +294,8 @@ def load(path_or_name: str | Path) -> Profile:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ProfileError(f"{path}: cannot read profile: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ProfileError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -309,6 +311,13 @@ PLAYOUT_MARGIN_MS = 2.0
 def playout_ticks(profile: Profile, dt_ns: int, margin_ms: float = PLAYOUT_MARGIN_MS) -> int:
     """D = ceil((playout + margin)/ΔT): the slave applies packet n at its tick n + D."""
     return -(-round((profile.playout_delay_ms + margin_ms) * 1e6) // dt_ns)
+
+
+def max_round_trip_ticks(profile: Profile, dt_ns: int) -> int:
+    """The longest horizon the master can meet: playout + the largest backward delay."""
+    b = profile.backward
+    worst_ms = b.max_base_delay_ms() + 4.0 * b.jitter_ms + PLAYOUT_MARGIN_MS
+    return playout_ticks(profile, dt_ns) + -(-round(worst_ms * 1e6) // dt_ns)
 
 
 def shipped() -> list[str]:

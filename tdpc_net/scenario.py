@@ -22,6 +22,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 CONTROLLERS = ("none", "tdpa", "ptdpc", "ptdpc-deriv")
+#: the records of a run live in memory (~300 B per tick): a bound that fails early
+MAX_TICKS = 20_000_000
 
 
 class ScenarioError(ValueError):
@@ -97,7 +99,7 @@ class OperatorConfig(_Section):
 
     _section = "operator"
     amplitude_mps: float = _num(0.24, "m/s", min=0.0, doc="command velocity amplitude a")
-    frequency_hz: float = _num(2.0, "Hz", min=0.0, strict_min=True, doc="command frequency f")
+    frequency_hz: float = _num(2.0, "Hz", min=0.0, strict_min=True, max=1000.0, doc="command frequency f")
     B_h: float = _num(0.6, "N·s/m", min=0.0, doc="hand damping")
     K_h: float = _num(10.0, "N/m", min=0.0, doc="hand stiffness")
 
@@ -153,7 +155,7 @@ class PredictorConfig(_Section):
 
     _section = "predictor"
     f_max_N: float = _num(2.0, "N", min=0.0, strict_min=True, doc="saturation of the predicted force")
-    history_ticks: int = _num(4096, "ticks", min=16,
+    history_ticks: int = _num(4096, "ticks", min=16, max=1 << 22,
                               doc="slot history kept by the master; bounds the prediction horizon")
 
 
@@ -232,6 +234,19 @@ class Scenario:
     delay: DelayConfig = field(default_factory=DelayConfig)
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
 
+    def __post_init__(self) -> None:
+        n = round(self.timing.duration_s / self.timing.dt_s)
+        if n > MAX_TICKS:
+            raise ScenarioError(
+                f"timing.duration_s: {self.timing.duration_s:g} s at ΔT = {self.timing.dt_s:g} s is "
+                f"{n} ticks, more than {MAX_TICKS}")
+        need = ceil_ticks(self.delay.tf_s, self.dt_ns)
+        if self.delay.playout_ticks is not None and self.delay.playout_ticks < need:
+            raise ScenarioError(
+                f"delay.playout_ticks = {self.delay.playout_ticks} is less than Tf/ΔT = {need}: "
+                f"every packet would arrive after its slot")
+        check_history(self, self.round_trip_ticks)
+
     # -- derived integer timing (all time on the grid is integer nanoseconds) --
     @property
     def dt_ns(self) -> int:
@@ -266,6 +281,15 @@ class Scenario:
                     f"unknown key {key!r}: [{section}] has {', '.join(data[section])}")
             data[section][name] = value
         return from_dict(data)
+
+
+def check_history(scenario: Scenario, round_trip_ticks: int) -> None:
+    """Raise if the master's slot history cannot hold a round trip of that many ticks."""
+    need = round_trip_ticks + 8
+    if need > scenario.predictor.history_ticks:
+        raise ScenarioError(
+            f"predictor.history_ticks = {scenario.predictor.history_ticks} is too short for a round "
+            f"trip of {round_trip_ticks} ticks at ΔT = {scenario.timing.dt_s:g} s; set it to at least {need}")
 
 
 def ceil_ticks(duration_s: float, dt_ns: int) -> int:
@@ -315,6 +339,8 @@ def load(path: str | Path) -> Scenario:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read scenario file: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

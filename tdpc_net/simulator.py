@@ -27,7 +27,7 @@ from . import profiles as _profiles
 from .delay import ConstantDelay, DelayLine, DelayModel
 from .master import MASTER_FIELDS, MasterCore
 from .profiles import Profile
-from .scenario import Scenario
+from .scenario import Scenario, check_history
 from .slave import SLAVE_FIELDS, SlaveCore
 
 _INT_FIELDS = {"n", "m", "horizon", "case", "W_true_n", "applied_n"}
@@ -104,6 +104,7 @@ def simulate(scenario: Scenario, *, profile: Profile | None = None,
         backward = backward or profile.sampler("backward")
         if playout_ticks is None:
             playout_ticks = _profiles.playout_ticks(profile, scenario.dt_ns)
+        check_history(scenario, _profiles.max_round_trip_ticks(profile, scenario.dt_ns))
     master = MasterCore(scenario)
     slave = SlaveCore(scenario, playout_ticks)
     fwd = DelayLine(forward or ConstantDelay(scenario.delay.tf_s))
@@ -137,7 +138,8 @@ def simulate(scenario: Scenario, *, profile: Profile | None = None,
                        f"{name}_invalid": line.n_invalid, f"{name}_in_flight": len(line)})
     counts.update(slave_late=slave.n_late, slave_duplicate=slave.n_duplicate,
                   slave_missed=slave.n_missed, master_stale=master.n_stale,
-                  master_truncated=master.n_truncated)
+                  master_truncated=master.n_truncated, master_too_old=master.n_too_old,
+                  master_rebooked=master.n_rebooked)
     return SimResult(scenario, records_to_columns(m_rows, MASTER_FIELDS), records_to_columns(s_rows, SLAVE_FIELDS),
                      master.plant.E_m_cont_J, slave.plant.E_s_cont_J, counts,
                      slave.playout_ticks, profile.name if profile else None,

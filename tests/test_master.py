@@ -13,10 +13,12 @@ def bp(n, f=0.1, v_prev=0.0, E_s=0.0):
 
 def test_zero_delay_prediction_is_the_measurement_and_W_stays_zero():
     m = MasterCore(Scenario().with_overrides({"delay.tf_s": 0.0, "delay.tb_s": 0.0}))
+    v_prev = 0.0
     for n in range(5):
-        pkt, rec = m.step(n, [bp(n, f=0.1 * n)])
+        pkt, rec = m.step(n, [bp(n, f=0.1 * n, v_prev=v_prev)])
         assert rec.horizon == 0 and rec.f_hat_N == rec.f_md_N == 0.1 * n
         assert rec.W_J == 0.0 and rec.W_plus_J == 0.0 and rec.case == 0
+        v_prev = rec.v_sd_mps
 
 
 def test_horizon_follows_the_newest_measured_slot():
@@ -24,8 +26,8 @@ def test_horizon_follows_the_newest_measured_slot():
     assert m.step(0)[1].horizon == 1       # nothing yet: slot −1, the plant at rest
     for n in range(1, 30):
         m.step(n)
-    _, rec = m.step(30, [bp(3), bp(5), bp(4)])   # out of order: sorted, newest wins
-    assert rec.horizon == 25 and rec.f_md_N == 0.1
+    _, rec = m.step(30, [bp(3, f=0.3), bp(5, f=0.5), bp(4, f=0.4)])   # out of order: sorted, newest wins
+    assert rec.horizon == 25 and rec.f_md_N == 0.5
     assert m.n_stale == 0
     m.ingest(bp(4))
     assert m.n_stale == 1
@@ -98,3 +100,50 @@ def test_a_skipped_tick_books_the_held_commands_and_no_correction():
     assert m.v_hist[61] == last.v_sd_mps and m.n_skipped == 1
     _, after = m.step(62)
     assert not after.skipped and after.n == 62
+
+
+def test_a_held_slot_is_rebooked_with_what_the_slave_applied():
+    sc = Scenario()
+    m = MasterCore(sc)
+    recs = [m.step(n)[1] for n in range(10)]
+    W_before = m.observer.W_plus_J
+    # slot 4 reported applied with another command than the one booked (a held value)
+    m.ingest(bp(5, f=0.2, v_prev=recs[4].v_sd_mps + 0.1))
+    assert m.n_rebooked == 1
+    assert m.v_hist[4] == pytest.approx(recs[4].v_sd_mps + 0.1)
+    assert m.observer.W_plus_J == pytest.approx(W_before - sc.timing.dt_s * recs[4].f_hat_N * 0.1)
+    m.ingest(bp(6, f=0.2, v_prev=recs[5].v_sd_mps))     # applied as booked: nothing to do
+    assert m.n_rebooked == 1
+
+
+def test_a_packet_older_than_the_history_is_dropped_and_counted():
+    sc = Scenario().with_overrides({"predictor.history_ticks": 64})
+    m = MasterCore(sc)
+    for n in range(200):
+        m.step(n)
+    m.step(200, [bp(100)])
+    assert m.n_too_old == 1 and m.newest_n == -1
+
+
+def test_forward_loss_is_held_at_the_slave_and_rebooked_at_the_master():
+    class DropEveryTenth:
+        def __init__(self):
+            self.k = 0
+
+        def sample(self, stamp_ns):
+            self.k += 1
+            return () if self.k % 10 == 0 else ((200_000_000, 0),)
+
+    result = simulate(Scenario(), forward=DropEveryTenth())
+    c = result.counts
+    assert c["fwd_dropped"] == 200 and c["slave_missed"] == 198       # 2 were still in flight
+    # every held slot whose report came back within the run was rebooked
+    S, M = result.slave, result.master
+    newest = M["W_true_n"][-1] + 1
+    reported_missed = int(np.sum(S["missed"] & (S["n"] + 1 <= newest)))
+    assert reported_missed > 150 and c["master_rebooked"] == reported_missed
+    from tdpc_net import metrics
+    slots, W_true = metrics.network_energy(result)
+    M = result.master
+    ok = M["W_true_n"] >= 0
+    np.testing.assert_allclose(M["W_true_J"][ok], W_true[M["W_true_n"][ok]], rtol=1e-9, atol=1e-12)

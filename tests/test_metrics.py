@@ -10,7 +10,8 @@ from tdpc_net.slave import SLAVE_FIELDS
 
 def synthetic():
     """Three master ticks, slave with D = 1: slots 0 and 1 served."""
-    sc = Scenario().with_overrides({"delay.playout_ticks": 1, "timing.duration_s": 0.03})
+    sc = Scenario().with_overrides({"delay.tf_s": 0.01, "delay.playout_ticks": 1,
+                                    "timing.duration_s": 0.03})
     M = {k: np.zeros(3) for k in MASTER_FIELDS}
     S = {k: np.zeros(3) for k in SLAVE_FIELDS}
     M["n"] = np.arange(3)
@@ -74,3 +75,12 @@ def test_growing_motion_is_not_stable_a_bounded_burst_is():
     r = synthetic()
     r.slave["v_s_mps"] = np.array([2.0, 0.2, 0.2])      # a start-up burst, then calm
     assert metrics.compute(r)["stable"]
+
+
+def test_nan_propagates_and_empty_windows_are_nan():
+    r = synthetic()
+    r.master["W_plus_J"][1] = np.nan
+    m = metrics.compute(r)
+    assert np.isnan(m["min_W_J"]) and not m["stable"]
+    # the synthetic run is 30 ms long: nothing after the 5 s start-up
+    assert np.isnan(metrics.compute(synthetic())["rms_track_settled_mps"])

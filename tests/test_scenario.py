@@ -97,3 +97,20 @@ def test_describe_lists_every_key_with_unit():
     keys = {row[0] for row in sc.describe()}
     assert {"slave.Kp", "controller.eps_f2", "delay.playout_ticks"} <= keys
     assert all(row[2] for row in sc.describe())
+
+
+def test_cross_checks_of_timing_playout_and_history(tmp_path):
+    with pytest.raises(ScenarioError, match=r"delay\.playout_ticks = 5 is less than Tf/ΔT = 20"):
+        Scenario().with_overrides({"delay.playout_ticks": 5})
+    with pytest.raises(ScenarioError, match=r"predictor\.history_ticks = 4096 is too short for a round "
+                                            r"trip of 5000 ticks.*at least 5008"):
+        Scenario().with_overrides({"timing.dt_s": 0.0001})
+    assert Scenario().with_overrides({"timing.dt_s": 0.0001, "predictor.history_ticks": 5008})
+    with pytest.raises(ScenarioError, match=r"timing\.duration_s: 1e\+07 s at ΔT = 0\.01 s is 1000000000 ticks"):
+        Scenario().with_overrides({"timing.duration_s": 1e7})
+    with pytest.raises(ScenarioError, match=r"operator\.frequency_hz: must be <= 1000"):
+        Scenario().with_overrides({"operator.frequency_hz": 1e308})
+    bad = tmp_path / "latin1.toml"
+    bad.write_bytes("[slave]\n# caf\xe9\n".encode("latin-1"))
+    with pytest.raises(ScenarioError, match=r"latin1\.toml: not UTF-8 text"):
+        sc.load(bad)

@@ -6,7 +6,7 @@ from tdpc_net.slave import SlaveCore
 
 
 def core(D=2):
-    return SlaveCore(Scenario().with_overrides({"delay.playout_ticks": D}))
+    return SlaveCore(Scenario().with_overrides({"delay.tf_s": 0.01 * D, "delay.playout_ticks": D}))
 
 
 def test_playout_applies_packet_n_at_tick_n_plus_D():
@@ -51,3 +51,12 @@ def test_energy_counters():
     # continuous-time port energy: v_sd·∫f_s dt, larger than the left-point sum
     # because f_s grows during each tick
     assert s.plant.E_s_cont_J > expected > 0
+
+
+def test_the_logged_sample_is_the_one_sent_back():
+    s = core(D=1)
+    for m in range(30):
+        back = s.measure(m)
+        rec = s.actuate(m, [ForwardPacket(m, 0.1 * (m % 3), 0.0)])
+        if back is not None:
+            assert (rec.n, rec.f_s_N, rec.v_s_mps) == (back.n, back.f_s_N, back.v_s_mps)

@@ -42,13 +42,24 @@ def test_constant_command_against_the_spring_closed_form():
     assert p.f_s_N == pytest.approx(5.0 * p.x_s + 0.5 * p.v_s)
 
 
-def test_sampled_model_is_third_order():
-    # the ZOH map v_sd → f_s has three poles, the ARX order of eq. (9): one at
-    # z = 1 (position is the integral of the commanded velocity), two stable
-    from scipy.linalg import expm
-    sl, env = SlaveConfig(), EnvironmentConfig()
-    m, kp, ki = sl.mass_kg, sl.Kp, sl.Ki
-    A = np.array([[0, 1, 0], [-env.K / m, -(kp + env.B) / m, ki / m], [0, -1, 0]])
-    poles = np.linalg.eigvals(expm(A * 0.01))
-    poles = sorted(np.abs(poles))
-    assert len(poles) == 3 and poles[1] < 1 and poles[2] == pytest.approx(1.0, abs=1e-12)
+def test_sampled_model_is_exactly_arx_3_3():
+    # the plant's sampled map v_sd → f_s is an exact ARX(3,3), the order of eq. (9):
+    # a least-squares fit of its own samples leaves nothing; ARX(2,2) does not fit
+    p = SlavePlant(SlaveConfig(), EnvironmentConfig(), 0.01)
+    u = np.random.default_rng(5).normal(0, 0.2, 300)
+    f = []
+    for uk in u:
+        f.append(p.f_s_N)
+        p.advance(uk)
+    f = np.array(f)
+
+    def residual(order):
+        rows = [np.r_[-f[j - order:j][::-1], u[j - order:j][::-1]] for j in range(order, len(f))]
+        A, y = np.array(rows), f[order:]
+        theta, *_ = np.linalg.lstsq(A, y, rcond=None)
+        return np.max(np.abs(A @ theta - y)), theta
+    r3, theta = residual(3)
+    r2, _ = residual(2)
+    assert r3 < 1e-12 * np.max(np.abs(f)) and r2 > 1e-4 * np.max(np.abs(f))
+    # one pole at z = 1: position integrates the commanded velocity, so 1 + Σβ_i = 0
+    assert 1 + theta[:3].sum() == pytest.approx(0.0, abs=1e-9)

@@ -118,7 +118,7 @@ def test_alphas_never_negative_and_cases_1_to_3_restore_passivity(variant, Wp, P
     assert math.isfinite(a_m) and math.isfinite(a_s)
     if r.case in (1, 2, 3):
         scale = abs(Wp) + dt * (abs(P_m) + abs(P_s))
-        assert W + r.E_m_J + r.E_s_J >= -1e-12 * scale
+        assert W + r.E_m_J + r.E_s_J >= -(1e-12 * scale + 1e-300)   # rounding (subnormals too)
         if not guarded:   # the α's, applied, dissipate exactly what the row asked
             assert dt * (a_m * v_m2 + a_s * f2) == pytest.approx(r.E_m_J + r.E_s_J, rel=1e-9, abs=1e-18)
     if r.case == 6:
