@@ -161,6 +161,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     from processes import bench
+    if args.repeats < 1:
+        raise ScenarioError(f"bench: --repeats {args.repeats}: need at least 1 run")
+    if args.duration < 1.0:
+        raise ScenarioError(f"bench: --duration {args.duration:g}: need at least 1 s (the round trip is 0.5 s)")
     print(_dump(bench.run(repeats=args.repeats, duration_s=args.duration)))
     return 0
 
