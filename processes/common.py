@@ -138,7 +138,7 @@ class Pacer:
     """
 
     def __init__(self, t0_mono_ns: int, dt_ns: int, n_ticks: int, *,
-                 spin_ns: int = 150_000, stop: threading.Event | None = None):
+                 spin_ns: int = 0, stop: threading.Event | None = None):
         self.t0, self.dt, self.n_ticks = t0_mono_ns, dt_ns, n_ticks
         self.spin_ns = spin_ns
         self.stop = stop or threading.Event()
@@ -216,6 +216,13 @@ def wait_for_start(inbox: Inbox, session: str, stop: threading.Event, timeout_s:
         if body.get("cmd") == "start":
             return body
     return None
+
+
+def cpu_usage() -> dict[str, float]:
+    """This process's CPU seconds and peak RSS so far."""
+    import resource
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return {"cpu_user_s": r.ru_utime, "cpu_sys_s": r.ru_stime, "max_rss_mib": r.ru_maxrss / 1024}
 
 
 def write_json(path: Path, obj: Any) -> None:

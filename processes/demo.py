@@ -1,10 +1,12 @@
 """``tdpc-net demo``: master, slave and relay as three child processes, one run.
 
-Topology: the launcher's own Zenoh session runs in *router* mode on
-``tcp/127.0.0.1:<free port>``; the three children are peers that connect to
-it, so every message can be routed whatever links the peers open between
-themselves.  (A peer does not forward between two peers that are connected
-only through it; a router does.)  Multicast scouting is off everywhere.
+Topology: every process is a Zenoh peer listening on its own free port of
+127.0.0.1.  Master and slave connect to the relay — the only process they
+exchange data with — and the launcher connects to all three for liveliness
+and control.  A peer does not forward between two peers connected only
+through it, and none needs to here: every pair that talks has its own link,
+and no router sits in the data path (at 1 kHz a router hop cost ~12 % of a
+core).  Multicast scouting is off everywhere.
 
 Sequence: validate scenario and profile (a bad one stops here) → start the
 router → spawn the children → wait for their liveliness tokens → publish
@@ -49,10 +51,12 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def child_command(role: str, args: argparse.Namespace, session: str, endpoint: str,
+def child_command(role: str, args: argparse.Namespace, session: str, endpoints: dict[str, str],
                   out: Path) -> list[str]:
     cmd = [sys.executable, "-m", "processes.cli", role, "--session", session,
-           "--connect", endpoint, "--out", str(out), "--start-timeout", str(args.start_timeout)]
+           "--listen", endpoints[role], "--out", str(out), "--start-timeout", str(args.start_timeout)]
+    if role != "relay":
+        cmd += ["--connect", endpoints["relay"]]
     if role == "relay":
         cmd += ["--profile", args.profile]
     else:
@@ -99,11 +103,14 @@ def summarize(scenario: Scenario, profile: profiles.Profile, out: Path, playout_
             "invalid": r.get("invalid", 0) + c.get("invalid", 0),
         }
         x = dirs[d]
+        # sender → relay → receiver; the receivers' CRC rejects every corrupted copy, and
+        # anything else they find invalid came from outside the run (still counted)
         x["accounted"] = bool(
             x["sent"] == x["relay_received"] + c.get("invalid", 0)
             and x["relay_received"] - x["dropped_by_profile"] + x["duplicated"]
             == x["delivered"] + x["in_flight_at_end"]
-            and x["delivered"] == x["received"] + r.get("invalid", 0) + x["duplicates_at_receiver"])
+            and x["received"] + x["duplicates_at_receiver"] == x["delivered"] - x["corrupted"]
+            and r.get("invalid", 0) >= x["corrupted"])
     dirs["fwd"]["late_at_slave"] = srep["core"]["late"]
     dirs["fwd"]["missed_slots_at_slave"] = srep["core"]["missed"]
     dirs["bwd"]["stale_at_master"] = mrep["core"]["stale"]
@@ -125,6 +132,7 @@ def summarize(scenario: Scenario, profile: profiles.Profile, out: Path, playout_
         realtime=True, wall_s=wall_s,
         stopped_early=any(rep.get("stopped_early") for rep in (mrep, srep, rrep)),
         timing={role: rep.get("timing") for role, rep in (("master", mrep), ("slave", srep))},
+        usage={role: rep.get("usage") for role, rep in (("master", mrep), ("slave", srep), ("relay", rrep))},
         relay_delay_error_us=rrep.get("delay_error_us"), network_directions=dirs, events=events)
     return summary
 
@@ -146,11 +154,13 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
         out = Path(tmp.name)
     stop = threading.Event()
     common.install_stop_handlers(stop)
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoints = {role: f"tcp/127.0.0.1:{free_port()}" for role in common.ROLES}
     conf = zenoh.Config()
-    conf.insert_json5("mode", '"router"')
+    conf.insert_json5("mode", '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("listen/endpoints", json.dumps([endpoint]))
+    conf.insert_json5("connect/endpoints", json.dumps(list(endpoints.values())))
+    # the children may come up after the launcher: keep retrying the connections
+    conf.insert_json5("connect/timeout_ms", "-1")
     events: list[str] = []
     alive_q: queue.SimpleQueue = queue.SimpleQueue()
     children: dict[str, subprocess.Popen] = {}
@@ -162,9 +172,9 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
                 lambda s: alive_q.put((str(s.key_expr).rsplit("/", 1)[-1], s.kind)), history=True)
             start_pub = common.publisher(z, keys.ctl_start)
             for role in common.ROLES:
-                children[role] = subprocess.Popen(child_command(role, args, session, endpoint, out),
+                children[role] = subprocess.Popen(child_command(role, args, session, endpoints, out),
                                                   stdout=sys.stderr, stdin=subprocess.DEVNULL)
-            print(f"demo {session}: router {endpoint}, profile {profile.name}, "
+            print(f"demo {session}: relay {endpoints['relay']}, profile {profile.name}, "
                   f"{scenario.controller.name}, ΔT {scenario.timing.dt_s * 1e3:g} ms, "
                   f"{scenario.timing.duration_s:g} s", file=sys.stderr)
             alive: set[str] = set()
@@ -204,6 +214,8 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
         _stop_children(children, events)
     wall = time.monotonic() - t_start
     summary = summarize(scenario, profile, out, playout, wall, events)
+    if "usage" in summary:
+        summary["usage"]["launcher"] = common.cpu_usage()
     if args.json:
         print(json.dumps(_clean(summary)))
     else:

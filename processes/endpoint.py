@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from tdpc_net import wire
+from tdpc_net.gc_pause import paused_gc
 from tdpc_net.master import MASTER_FIELDS, MasterCore
 from tdpc_net.scenario import Scenario
 from tdpc_net.simulator import records_to_columns
@@ -67,6 +68,46 @@ class RxCounter:
                 "invalid_reasons": self.reasons}
 
 
+class _Link:
+    """The process's side of the network: decode what arrived, encode and publish."""
+
+    def __init__(self, pub: Any, rx: RxCounter, inbox: common.Inbox, session: str,
+                 kind_in: str, kind_out: str, offset_ns: int):
+        self.pub, self.rx, self.inbox, self.session = pub, rx, inbox, session
+        self.kind_in, self.kind_out, self.offset_ns = kind_in, kind_out, offset_ns
+        self.sent = 0
+
+    def received(self) -> list:
+        accept, session, kind = self.rx.accept, self.session, self.kind_in
+        return [env.body for f in self.inbox.drain() if (env := accept(f, session, kind)) is not None]
+
+    def send(self, body: Any) -> None:
+        stamp = time.monotonic_ns() + self.offset_ns
+        self.pub.put(wire.encode(self.kind_out, self.session, self.sent, stamp, body))
+        self.sent += 1
+
+
+def _master_loop(core: MasterCore, pacer: common.Pacer, link: _Link, rows: list) -> None:
+    while (tick := pacer.next()) is not None:
+        n, skipped = tick
+        for i in skipped:                 # missed deadlines: no packet, nothing charged
+            rows.append(core.skip(i))
+        pkt, rec = core.step(n, link.received())
+        link.send(pkt)
+        rows.append(rec)
+
+
+def _slave_loop(core: SlaveCore, pacer: common.Pacer, link: _Link, rows: list) -> None:
+    while (tick := pacer.next()) is not None:
+        m, skipped = tick
+        for i in skipped:                 # missed deadlines: hold, no backward packet
+            rows.append(core.actuate(i, []))
+        back = core.measure(m)
+        if back is not None:
+            link.send(back)
+        rows.append(core.actuate(m, link.received()))
+
+
 def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
     import zenoh
 
@@ -100,39 +141,22 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
             return 2
         offset = common.realtime_offset_ns()
         pacer = common.Pacer(int(start["t0_ns"]) - offset, dt_ns, int(start["n_ticks"]), stop=stop)
-        sent = 0
-        if role == "master":
-            core: Any = MasterCore(scenario)
-            fields = MASTER_FIELDS
-            while (tick := pacer.next()) is not None:
-                n, skipped = tick
-                for i in skipped:
-                    rows.append(core.skip(i))
-                pkts = [env.body for f in inbox.drain()
-                        if (env := rx.accept(f, args.session, kind_in)) is not None]
-                pkt, rec = core.step(n, pkts)
-                pub.put(wire.encode(kind_out, args.session, sent, time.monotonic_ns() + offset, pkt))
-                sent += 1
-                rows.append(rec)
-            report["core"] = {"stale": core.n_stale, "truncated": core.n_truncated,
-                              "skipped": core.n_skipped, "too_old": core.n_too_old,
-                              "rebooked": core.n_rebooked}
-        else:
-            core = SlaveCore(scenario, int(start["playout_ticks"]))
-            fields = SLAVE_FIELDS
-            while (tick := pacer.next()) is not None:
-                m, skipped = tick
-                for i in skipped:             # a missed tick: hold, no backward packet
-                    rows.append(core.actuate(i, []))
-                back = core.measure(m)
-                if back is not None:
-                    pub.put(wire.encode(kind_out, args.session, sent, time.monotonic_ns() + offset, back))
-                    sent += 1
-                pkts = [env.body for f in inbox.drain()
-                        if (env := rx.accept(f, args.session, kind_in)) is not None]
-                rows.append(core.actuate(m, pkts))
-            report["core"] = {"late": core.n_late, "duplicate": core.n_duplicate,
-                              "missed": core.n_missed, "playout_ticks": core.playout_ticks}
+        link = _Link(pub, rx, inbox, args.session, kind_in, kind_out, offset)
+        with paused_gc():
+            if role == "master":
+                core: Any = MasterCore(scenario)
+                fields = MASTER_FIELDS
+                _master_loop(core, pacer, link, rows)
+                report["core"] = {"stale": core.n_stale, "truncated": core.n_truncated,
+                                  "skipped": core.n_skipped, "too_old": core.n_too_old,
+                                  "rebooked": core.n_rebooked}
+            else:
+                core = SlaveCore(scenario, int(start["playout_ticks"]))
+                fields = SLAVE_FIELDS
+                _slave_loop(core, pacer, link, rows)
+                report["core"] = {"late": core.n_late, "duplicate": core.n_duplicate,
+                                  "missed": core.n_missed, "playout_ticks": core.playout_ticks}
+        sent = link.sent
         # what the relay published before the end may still be in transit: drain for a
         # moment so that every delivered message is counted (received, unused)
         grace_end = time.monotonic() + args.drain_s
@@ -140,7 +164,7 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
             frame = inbox.get(left)
             if frame is not None:
                 rx.accept(frame, args.session, kind_in)
-        report.update(stopped_early=stop.is_set(), sent=sent, rx=rx.summary(),
+        report.update(stopped_early=stop.is_set(), sent=sent, rx=rx.summary(), usage=common.cpu_usage(),
                       timing=pacer.summary(), t0_ns=int(start["t0_ns"]), dt_ns=dt_ns,
                       final_E_cont_J=core.plant.E_m_cont_J if role == "master" else core.plant.E_s_cont_J)
         if rows:

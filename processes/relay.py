@@ -25,10 +25,12 @@ from typing import Any
 import numpy as np
 
 from tdpc_net import profiles, wire
+from tdpc_net.gc_pause import paused_gc
 
 from . import common
 
 DIRECTIONS = ("fwd", "bwd")
+_LOG_FIELDS = ("seq", "stamp_ns", "profile_delay_ns", "applied_delay_ns", "corrupt")
 
 
 class _Tagged:
@@ -39,6 +41,91 @@ class _Tagged:
 
     def __call__(self, sample: Any) -> None:
         self.q.put((self.direction, sample.payload.to_bytes()))
+
+
+class Relay:
+    """Scheduling and accounting of both directions; Zenoh and clocks are given."""
+
+    def __init__(self, profile: profiles.Profile, session: str, t0_ns: int, pubs: list, offset_ns: int):
+        self.session, self.t0_ns, self.pubs, self.offset_ns = session, t0_ns, pubs, offset_ns
+        self.samplers = [profile.sampler("forward"), profile.sampler("backward")]
+        self.counts = {d: dict(received=0, invalid=0, dropped=0, duplicated=0, reordered=0,
+                               corrupted=0, delivered=0, in_flight_at_end=0) for d in DIRECTIONS}
+        self.log = {d: {k: array("q") for k in _LOG_FIELDS} for d in DIRECTIONS}
+        self.heap: list[tuple] = []
+        self._order = 0
+
+    def now_real_ns(self) -> int:
+        return time.monotonic_ns() + self.offset_ns
+
+    def schedule(self, d: int, frame: bytes) -> None:
+        """Validate the envelope and queue each copy the profile lets through."""
+        c = self.counts[DIRECTIONS[d]]
+        try:
+            env = wire.decode(frame, session=self.session, kind=DIRECTIONS[d])
+        except wire.InvalidMessage:
+            c["invalid"] += 1
+            return
+        c["received"] += 1
+        sampler = self.samplers[d]
+        reordered = sampler.n_reordered
+        copies = sampler.sample(env.stamp_ns - self.t0_ns)
+        c["reordered"] += sampler.n_reordered - reordered
+        if not copies:
+            c["dropped"] += 1
+            return
+        c["duplicated"] += len(copies) - 1
+        for delay_ns, corrupt in copies:
+            out = wire.flip_bit(frame, corrupt) if corrupt else frame
+            heapq.heappush(self.heap, (env.stamp_ns + delay_ns, self._order, d, out, env.seq,
+                                       env.stamp_ns, delay_ns, corrupt))
+            self._order += 1
+
+    def publish_due(self) -> None:
+        heap = self.heap
+        while heap and heap[0][0] <= self.now_real_ns():
+            _, _, d, frame, seq, stamp, pdelay, corrupt = heapq.heappop(heap)
+            self.pubs[d].put(frame)
+            applied = self.now_real_ns() - stamp
+            c, L = self.counts[DIRECTIONS[d]], self.log[DIRECTIONS[d]]
+            c["delivered"] += 1
+            c["corrupted"] += 1 if corrupt else 0
+            for k, v in zip(_LOG_FIELDS, (seq, stamp, pdelay, applied, 1 if corrupt else 0)):
+                L[k].append(v)
+
+    def run(self, q: queue.SimpleQueue, end_real_ns: int, stop: threading.Event,
+            spin_ns: int = 100_000) -> None:
+        """Until the grid's end: publish what is due, wait for the next arrival or due time."""
+        while not stop.is_set():
+            self.publish_due()
+            now = self.now_real_ns()
+            if now >= end_real_ns:
+                return
+            wait_ns = min(self.heap[0][0] if self.heap else end_real_ns, end_real_ns) - now
+            try:
+                item = q.get(timeout=(wait_ns - spin_ns) / 1e9) if wait_ns > spin_ns else q.get_nowait()
+            except queue.Empty:
+                continue
+            self.schedule(*item)
+
+    def finish(self, q: queue.SimpleQueue) -> dict[str, Any]:
+        """Count what is left (in flight; received but never scheduled) and summarise."""
+        for item in self.heap:
+            self.counts[DIRECTIONS[item[2]]]["in_flight_at_end"] += 1
+        try:
+            while True:
+                d, _ = q.get_nowait()
+                self.counts[DIRECTIONS[d]]["received"] += 1
+                self.counts[DIRECTIONS[d]]["in_flight_at_end"] += 1
+        except queue.Empty:
+            pass
+        delay_error, arrays = {}, {}
+        for d in DIRECTIONS:
+            L = {k: np.frombuffer(v, dtype=np.int64) if len(v) else np.zeros(0, np.int64)
+                 for k, v in self.log[d].items()}
+            delay_error[d] = common.percentiles(np.abs(L["applied_delay_ns"] - L["profile_delay_ns"]) / 1e3)
+            arrays.update({f"{d}_{k}": v for k, v in L.items()})
+        return {"counts": self.counts, "delay_error_us": delay_error, "arrays": arrays}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,16 +139,12 @@ def run(args: argparse.Namespace) -> int:
     common.install_stop_handlers(stop)
     q: queue.SimpleQueue = queue.SimpleQueue()
     ctl = common.Inbox()
-    counts = {d: dict(received=0, invalid=0, dropped=0, duplicated=0, reordered=0, corrupted=0,
-                      delivered=0, in_flight_at_end=0) for d in DIRECTIONS}
-    log = {d: {k: array("q") for k in ("seq", "stamp_ns", "profile_delay_ns", "applied_delay_ns", "corrupt")}
-           for d in DIRECTIONS}
     report: dict[str, Any] = {"role": "relay", "session": args.session, "pid": os.getpid(),
                               "profile": profile.name}
     with zenoh.open(common.zenoh_config(args)) as session:
         subs = [session.declare_subscriber(keys.fwd_tx, _Tagged(q, 0)),
-                session.declare_subscriber(keys.bwd_tx, _Tagged(q, 1))]
-        ctl_sub = session.declare_subscriber(keys.ctl_start, ctl.callback)
+                session.declare_subscriber(keys.bwd_tx, _Tagged(q, 1)),
+                session.declare_subscriber(keys.ctl_start, ctl.callback)]
         pubs = [common.publisher(session, keys.fwd_rx), common.publisher(session, keys.bwd_rx)]
         token = session.liveliness().declare_token(keys.alive("relay"))
         start = common.wait_for_start(ctl, args.session, stop, args.start_timeout, wire.decode)
@@ -70,89 +153,15 @@ def run(args: argparse.Namespace) -> int:
             common.write_json(out / "relay.json", report)
             return 0 if stop.is_set() else 3
         t0_ns = int(start["t0_ns"])
-        end_real_ns = t0_ns + int(start["n_ticks"]) * int(start["dt_ns"])
-        offset = common.realtime_offset_ns()
-        samplers = [profile.sampler("forward"), profile.sampler("backward")]
-        heap: list[tuple[int, int, int, bytes, int, int, int, int]] = []
-        order = 0
-        spin_ns = 100_000
-        while not stop.is_set():
-            now_real = time.monotonic_ns() + offset
-            if now_real >= end_real_ns:
-                break
-            # publish everything that is due
-            while heap and heap[0][0] <= now_real:
-                due, _, d, frame, seq, stamp, pdelay, corrupt = heapq.heappop(heap)
-                pubs[d].put(frame)
-                applied = time.monotonic_ns() + offset - stamp
-                c = counts[DIRECTIONS[d]]
-                c["delivered"] += 1
-                L = log[DIRECTIONS[d]]
-                L["seq"].append(seq)
-                L["stamp_ns"].append(stamp)
-                L["profile_delay_ns"].append(pdelay)
-                L["applied_delay_ns"].append(applied)
-                L["corrupt"].append(1 if corrupt else 0)
-            # wait for a message or for the next due time, whichever is first
-            wait_ns = (heap[0][0] if heap else end_real_ns) - (time.monotonic_ns() + offset)
-            if wait_ns > spin_ns:
-                try:
-                    item = q.get(timeout=(wait_ns - spin_ns) / 1e9)
-                except queue.Empty:
-                    continue
-            else:
-                try:
-                    item = q.get_nowait()
-                except queue.Empty:
-                    continue
-            d, frame = item
-            c = counts[DIRECTIONS[d]]
-            try:
-                env = wire.decode(frame, session=args.session, kind=DIRECTIONS[d])
-            except wire.InvalidMessage:
-                c["invalid"] += 1
-                continue
-            c["received"] += 1
-            sampler = samplers[d]
-            reordered = sampler.n_reordered
-            copies = sampler.sample(env.stamp_ns - t0_ns)
-            c["reordered"] += sampler.n_reordered - reordered
-            if not copies:
-                c["dropped"] += 1
-                continue
-            if len(copies) > 1:
-                c["duplicated"] += len(copies) - 1
-            for delay_ns, corrupt in copies:
-                out_frame = frame
-                if corrupt:
-                    out_frame = wire.flip_bit(frame, corrupt)
-                    c["corrupted"] += 1
-                heapq.heappush(heap, (env.stamp_ns + delay_ns, order, d, out_frame, env.seq,
-                                      env.stamp_ns, delay_ns, corrupt))
-                order += 1
-        for item in heap:
-            counts[DIRECTIONS[item[2]]]["in_flight_at_end"] += 1
-        # messages still queued at the end were received but never scheduled
-        try:
-            while True:
-                d, _ = q.get_nowait()
-                counts[DIRECTIONS[d]]["received"] += 1
-                counts[DIRECTIONS[d]]["in_flight_at_end"] += 1
-        except queue.Empty:
-            pass
-        delay_error = {}
-        arrays = {}
-        for d in DIRECTIONS:
-            L = {k: np.frombuffer(v, dtype=np.int64) if len(v) else np.zeros(0, np.int64)
-                 for k, v in log[d].items()}
-            err_us = np.abs(L["applied_delay_ns"] - L["profile_delay_ns"]) / 1e3
-            delay_error[d] = common.percentiles(err_us)
-            arrays.update({f"{d}_{k}": v for k, v in L.items()})
-        report.update(stopped_early=stop.is_set(), counts=counts, delay_error_us=delay_error)
-        np.savez(out / "relay.npz", **arrays)
+        relay = Relay(profile, args.session, t0_ns, pubs, common.realtime_offset_ns())
+        with paused_gc():
+            relay.run(q, t0_ns + int(start["n_ticks"]) * int(start["dt_ns"]), stop)
+        result = relay.finish(q)
+        report.update(stopped_early=stop.is_set(), counts=result["counts"], usage=common.cpu_usage(),
+                      delay_error_us=result["delay_error_us"])
+        np.savez(out / "relay.npz", **result["arrays"])
         common.write_json(out / "relay.json", report)
         token.undeclare()
         for s in subs:
             s.undeclare()
-        ctl_sub.undeclare()
     return 0

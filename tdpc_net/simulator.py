@@ -16,15 +16,14 @@ of d ticks is exactly d ticks.  The delay lines take any delay model
 
 from __future__ import annotations
 
-import gc
-from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Callable, Iterator
+from typing import Callable
 
 import numpy as np
 
 from . import profiles as _profiles
 from .delay import ConstantDelay, DelayLine, DelayModel
+from .gc_pause import paused_gc
 from .master import MASTER_FIELDS, MasterCore
 from .profiles import Profile
 from .scenario import Scenario, check_history
@@ -46,23 +45,6 @@ def records_to_columns(rows: list[tuple], names: tuple[str, ...]) -> dict[str, n
             col = col.astype(bool)
         cols[name] = col
     return cols
-
-
-@contextmanager
-def _gc_paused() -> Iterator[None]:
-    """Pause the cyclic garbage collector around the tick loop.
-
-    The loop allocates two small records per tick and no reference cycles;
-    left on, the collector re-scans the growing record lists and costs ~15 %
-    of a 1 kHz run.  Reference counting still frees everything.
-    """
-    was_enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if was_enabled:
-            gc.enable()
 
 
 @dataclass
@@ -115,7 +97,7 @@ def simulate(scenario: Scenario, *, profile: Profile | None = None,
     step_ns: list[int] = []
     m_append, s_append = m_rows.append, s_rows.append
     measure, actuate, step = slave.measure, slave.actuate, master.step
-    with _gc_paused():
+    with paused_gc():
         for m in range(scenario.n_ticks):
             now = m * dt_ns
             back = measure(m)
