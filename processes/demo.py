@@ -96,17 +96,18 @@ def summarize(scenario: Scenario, profile: profiles.Profile, out: Path, playout_
         r = rx.get("rx", {})
         dirs[d] = {
             "sent": tx.get("sent", 0), "relay_received": c.get("received", 0),
+            "relay_invalid": c.get("invalid", 0),
             "dropped_by_profile": c.get("dropped", 0), "duplicated": c.get("duplicated", 0),
             "reordered": c.get("reordered", 0), "corrupted": c.get("corrupted", 0),
             "delivered": c.get("delivered", 0), "in_flight_at_end": c.get("in_flight_at_end", 0),
             "received": r.get("received", 0), "duplicates_at_receiver": r.get("duplicates", 0),
-            "invalid": r.get("invalid", 0) + c.get("invalid", 0),
+            "invalid": r.get("invalid", 0),
         }
         x = dirs[d]
         # sender → relay → receiver; the receivers' CRC rejects every corrupted copy, and
         # anything else they find invalid came from outside the run (still counted)
         x["accounted"] = bool(
-            x["sent"] == x["relay_received"] + c.get("invalid", 0)
+            x["sent"] == x["relay_received"]
             and x["relay_received"] - x["dropped_by_profile"] + x["duplicated"]
             == x["delivered"] + x["in_flight_at_end"]
             and x["received"] + x["duplicates_at_receiver"] == x["delivered"] - x["corrupted"]
@@ -124,6 +125,9 @@ def summarize(scenario: Scenario, profile: profiles.Profile, out: Path, playout_
                   slave_missed=srep["core"]["missed"], master_stale=mrep["core"]["stale"],
                   master_truncated=mrep["core"]["truncated"], master_skipped=mrep["core"]["skipped"],
                   master_too_old=mrep["core"]["too_old"], master_rebooked=mrep["core"]["rebooked"])
+    if len(M["n"]) == 0 or len(S["n"]) == 0:
+        return {"error": "stopped early, before the first tick", "events": events,
+                "network_directions": dirs, "network": counts}
     result = SimResult(scenario, M, S, mrep["final_E_cont_J"], srep["final_E_cont_J"], counts,
                        playout_ticks, profile.name)
     summary = metrics.compute(result)
@@ -174,6 +178,7 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
             for role in common.ROLES:
                 children[role] = subprocess.Popen(child_command(role, args, session, endpoints, out),
                                                   stdout=sys.stderr, stdin=subprocess.DEVNULL)
+                print(f"{role} pid {children[role].pid} on {endpoints[role]}", file=sys.stderr, flush=True)
             print(f"demo {session}: relay {endpoints['relay']}, profile {profile.name}, "
                   f"{scenario.controller.name}, ΔT {scenario.timing.dt_s * 1e3:g} ms, "
                   f"{scenario.timing.duration_s:g} s", file=sys.stderr)
@@ -198,8 +203,9 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
                         "n_ticks": scenario.n_ticks, "playout_ticks": playout}
                 for i in range(3):  # idempotent: a child takes the first it sees
                     start_pub.put(wire.encode("ctl", session, i, time.time_ns(), body))
-                run_end = time.monotonic() + START_MARGIN_S + scenario.timing.duration_s
                 events.append(f"started all three, t0 = {t0}")
+                print(f"running: t0 = {t0} ns (realtime), {scenario.n_ticks} ticks", file=sys.stderr,
+                      flush=True)
             # wait for the children to finish (or for a stop)
             while not stop.is_set() and any(p.poll() is None for p in children.values()):
                 stop.wait(0.05)

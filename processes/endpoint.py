@@ -167,8 +167,7 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
         report.update(stopped_early=stop.is_set(), sent=sent, rx=rx.summary(), usage=common.cpu_usage(),
                       timing=pacer.summary(), t0_ns=int(start["t0_ns"]), dt_ns=dt_ns,
                       final_E_cont_J=core.plant.E_m_cont_J if role == "master" else core.plant.E_s_cont_J)
-        if rows:
-            np.savez(out / f"{role}.npz", **records_to_columns(rows, fields))
+        np.savez(out / f"{role}.npz", **records_to_columns(rows, fields))
         common.write_json(out / f"{role}.json", report)
         token.undeclare()
         sub.undeclare()

@@ -109,6 +109,7 @@ def compute(result: SimResult) -> dict[str, Any]:
         "min_W_J": _min0(M["W_plus_J"]),
         "final_W_J": float(M["W_plus_J"][-1]),
         "min_W_true_J": _min0(W_true),
+        "passive": bool(_min0(W_true) >= -sc.metrics.passive_tolerance_J),
         "final_W_true_J": float(W_true[-1]) if W_true.size else 0.0,
         "final_E_cont_J": float(final_E_cont),
         "final_E_m_cont_J": float(result.final_E_m_cont_J),

@@ -1,0 +1,224 @@
+"""Real processes over real Zenoh on loopback: the demo as users run it.
+
+Every test starts the launcher in its own process group and kills that group
+in the end, whatever happened; waits are on conditions (a line on stderr, a
+process exit) with timeouts, never sleeps.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from tdpc_net import wire
+
+REQUIRED = {"controller", "dt_s", "tf_s", "tb_s", "duration_s", "stable", "min_W_J", "final_W_J",
+            "min_W_true_J", "final_E_cont_J", "rms_track_mps", "rms_f_pred_N", "peak_f_pc_N",
+            "peak_v_pc_mps", "pc_activations", "case_counts", "wall_s"}
+
+
+class Demo:
+    """``tdpc-net demo`` as a child process group, with its stderr read line by line."""
+
+    def __init__(self, *args: str):
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "processes.cli", "demo", *args], stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE, text=True, start_new_session=True)
+        self.lines: list[str] = []
+        self._cond = threading.Condition()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        for line in self.proc.stderr:
+            with self._cond:
+                self.lines.append(line.rstrip("\n"))
+                self._cond.notify_all()
+        with self._cond:
+            self._cond.notify_all()
+
+    def wait_line(self, pattern: str, timeout: float = 30.0) -> re.Match:
+        rx = re.compile(pattern)
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while True:
+                for line in self.lines:
+                    if (m := rx.search(line)):
+                        return m
+                left = deadline - time.monotonic()
+                if left <= 0 or (self.proc.poll() is not None and not self._reader.is_alive()):
+                    raise AssertionError(f"no line matching {pattern!r}; stderr:\n" + "\n".join(self.lines))
+                self._cond.wait(min(left, 0.5))
+
+    def child_pids(self) -> dict[str, int]:
+        return {m.group(1): int(m.group(2)) for line in self.lines
+                if (m := re.match(r"(master|slave|relay) pid (\d+)", line))}
+
+    def finish(self, timeout: float = 120.0) -> tuple[int, str]:
+        out, _ = self.proc.communicate(timeout=timeout)
+        self._reader.join(timeout=5)
+        return self.proc.returncode, out
+
+    def kill(self) -> None:
+        try:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        self.proc.wait(timeout=10)
+
+
+@pytest.fixture
+def demo():
+    started: list[Demo] = []
+
+    def start(*args: str) -> Demo:
+        d = Demo(*args)
+        started.append(d)
+        return d
+    yield start
+    for d in started:
+        d.kill()
+
+
+def gone(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    # a zombie is gone for our purpose only once reaped; the launcher reaps its children
+    return Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z"
+
+
+def test_demo_runs_end_to_end_and_prints_one_json_object(demo):
+    d = demo("--duration", "4", "--json")
+    rc, out = d.finish()
+    assert rc == 0, "\n".join(d.lines)
+    m = json.loads(out)
+    assert REQUIRED <= m.keys() and m["realtime"] and m["profile"] == "paper"
+    assert m["stable"] and m["passive"]
+    for direction in ("fwd", "bwd"):
+        x = m["network_directions"][direction]
+        assert x["accounted"], x
+        assert x["sent"] > 300 and x["invalid"] == 0
+    for role in ("master", "slave"):
+        t = m["timing"][role]
+        assert t["ticks"] == 400 and {"p50", "p99", "max"} <= t["period_error_us"].keys()
+    assert all(gone(pid) for pid in d.child_pids().values())
+
+
+def test_realtime_agrees_with_the_offline_simulation(demo):
+    d = demo("--duration", "10", "--json")
+    rc, out = d.finish()
+    assert rc == 0, "\n".join(d.lines)
+    rt = json.loads(out)
+    p = subprocess.run([sys.executable, "-m", "processes.cli", "simulate", "--profile", "paper",
+                        "--duration", "10", "--json"], capture_output=True, text=True, timeout=60)
+    off = json.loads(p.stdout)
+    assert rt["stable"] and off["stable"]
+    assert rt["passive"] == off["passive"]
+    assert rt["rms_track_mps"] == pytest.approx(off["rms_track_mps"], rel=0.2)
+    # the real round trip is the offline one plus the transport (≤ 2 ticks at 10 ms)
+    assert 0 <= rt["round_trip_ticks"] - off["round_trip_ticks"] <= 2
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_mid_run_stops_all_three_within_a_second(demo, sig):
+    d = demo("--duration", "60")
+    d.wait_line(r"^running:")
+    pids = d.child_pids()
+    assert set(pids) == {"master", "slave", "relay"}
+    t0 = time.monotonic()
+    d.proc.send_signal(sig)
+    rc, out = d.finish(timeout=10)
+    elapsed = time.monotonic() - t0
+    assert all(gone(pid) for pid in pids.values())
+    assert elapsed < 3.0            # children stop within a tick; the launcher then reports
+    assert rc == 1 and "stopped early" in out
+
+
+def test_a_signal_during_start_up_leaves_nothing_behind(demo):
+    d = demo("--duration", "60")
+    d.wait_line(r"^relay pid")
+    pids = d.child_pids()
+    d.proc.send_signal(signal.SIGTERM)
+    d.finish(timeout=10)
+    assert pids and all(gone(pid) for pid in pids.values())
+
+
+def test_a_bad_profile_stops_the_demo_before_it_starts(demo, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[forward]\ndelay_ms = -3\n[backward]\n")
+    d = demo("--profile", str(bad), "--duration", "5")
+    rc, out = d.finish(timeout=30)
+    assert rc == 2 and out == ""
+    assert any("bad.toml: [forward]: delay_ms = -3: must be >= 0" in line for line in d.lines)
+    assert d.child_pids() == {}
+
+
+def test_every_message_is_accounted_for_through_loss_duplicates_reorder_and_corruption(demo, tmp_path):
+    chaos = tmp_path / "chaos.toml"
+    chaos.write_text("""
+seed = 7
+playout_ms = 140
+[forward]
+delay_ms = 100
+jitter_ms = 5
+loss_pct = 5
+duplicate_pct = 5
+reorder_pct = 5
+corrupt_pct = 3
+[backward]
+delay_ms = 100
+jitter_ms = 5
+[backward.gemodel]
+p_pct = 2
+r_pct = 30
+""")
+    d = demo("--profile", str(chaos), "--duration", "4", "--json")
+    rc, out = d.finish()
+    m = json.loads(out)
+    f, b = m["network_directions"]["fwd"], m["network_directions"]["bwd"]
+    assert f["accounted"] and b["accounted"], (f, b)
+    assert f["dropped_by_profile"] > 0 and f["duplicated"] > 0 and f["reordered"] > 0
+    assert f["corrupted"] > 0 and f["invalid"] >= f["corrupted"]
+    assert b["dropped_by_profile"] > 0
+    assert m["network"]["slave_duplicate"] + f["duplicates_at_receiver"] > 0
+    assert rc == 0 and m["stable"]
+
+
+def test_garbage_on_the_session_keys_is_dropped_and_counted(demo):
+    import zenoh
+
+    session = "garbage-test-" + os.urandom(3).hex()
+    d = demo("--duration", "4", "--json", "--session", session)
+    relay = d.wait_line(r"^relay pid \d+ on (tcp/\S+)").group(1)
+    d.wait_line(r"^running:")
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("connect/endpoints", json.dumps([relay]))
+    injected = 0
+    with zenoh.open(conf) as z:
+        pubs = [z.declare_publisher(f"tdpc/{session}/{k}") for k in ("fwd/rx", "bwd/rx", "fwd/tx")]
+        bogus = [b"", b"\x00" * 30, wire.encode("fwd", "other-session", 0, 0, wire.ForwardPacket(1, 0.1, 0.0)),
+                 wire.encode("bwd", session, 0, 0, wire.BackwardPacket(5, 1e9, 0, 4, 0, 0, 0))[:-1] + b"\x00"]
+        for _ in range(5):
+            for frame in bogus:
+                for p in pubs:
+                    p.put(frame)
+                    injected += 1
+    rc, out = d.finish()
+    m = json.loads(out)
+    assert rc == 0 and m["stable"]
+    f, b = m["network_directions"]["fwd"], m["network_directions"]["bwd"]
+    assert f["invalid"] > 0 and b["invalid"] > 0 and f["relay_invalid"] > 0
+    assert f["accounted"] and b["accounted"]       # the run's own messages are all there
