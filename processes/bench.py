@@ -11,9 +11,12 @@
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import statistics
+import subprocess
+import sys
 import time
 from typing import Any
 
@@ -63,3 +66,37 @@ def run(*, repeats: int = 5, duration_s: float = 20.0) -> dict[str, Any]:
         "machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
                     "numpy": np.__version__, "platform": platform.platform()},
     }
+
+
+REALTIME_TARGETS = {"relay_delay_error_p99_us_max": 1000.0, "period_error_p99_us_max_1ms": 500.0,
+                    "missed_fraction_max_1ms": 0.001, "missed_deadlines_max_10ms": 0}
+
+
+def _demo(dt_s: float, duration_s: float) -> dict[str, Any]:
+    p = subprocess.run([sys.executable, "-m", "processes.cli", "demo", "--dt", repr(dt_s),
+                        "--duration", repr(duration_s), "--json"],
+                       capture_output=True, text=True, timeout=duration_s + 120)
+    if p.returncode != 0:
+        raise RuntimeError(f"demo at ΔT = {dt_s} s failed ({p.returncode}):\n{p.stderr[-2000:]}")
+    m = json.loads(p.stdout)
+    return {
+        "dt_s": dt_s, "duration_s": duration_s, "stable": m["stable"],
+        "timing": m["timing"], "relay_delay_error_us": m["relay_delay_error_us"],
+        "cpu_s": {r: round(u["cpu_user_s"] + u["cpu_sys_s"], 2) for r, u in m["usage"].items()},
+        "accounted": all(x["accounted"] for x in m["network_directions"].values()),
+    }
+
+
+def run_realtime(*, duration_1ms_s: float = 20.0, duration_10ms_s: float = 60.0) -> dict[str, Any]:
+    """Relay accuracy and pacing of real demos (1 kHz, then 100 Hz), as one object."""
+    fast = _demo(0.001, duration_1ms_s)
+    slow = _demo(0.01, duration_10ms_s)
+    t = REALTIME_TARGETS
+    relay_ok = all(v["p99"] <= t["relay_delay_error_p99_us_max"]
+                   for run in (fast, slow) for v in run["relay_delay_error_us"].values())
+    fast_ok = all(x["period_error_us"]["p99"] <= t["period_error_p99_us_max_1ms"]
+                  and x["missed_fraction"] <= t["missed_fraction_max_1ms"] for x in fast["timing"].values())
+    slow_ok = all(x["missed_deadlines"] <= t["missed_deadlines_max_10ms"] for x in slow["timing"].values())
+    return {"demo_1ms": fast, "demo_10ms": slow, "targets": t,
+            "meets_targets": {"relay_accuracy": relay_ok, "pacing_1ms": fast_ok, "pacing_10ms": slow_ok},
+            "machine": {"python": platform.python_version(), "cpus": os.cpu_count()}}

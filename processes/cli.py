@@ -165,6 +165,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
         raise ScenarioError(f"bench: --repeats {args.repeats}: need at least 1 run")
     if args.duration < 1.0:
         raise ScenarioError(f"bench: --duration {args.duration:g}: need at least 1 s (the round trip is 0.5 s)")
+    if args.realtime:
+        print(_dump(bench.run_realtime(duration_1ms_s=args.duration_1ms, duration_10ms_s=args.duration_10ms)))
+        return 0
     print(_dump(bench.run(repeats=args.repeats, duration_s=args.duration)))
     return 0
 
@@ -234,6 +237,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="timing figures as one JSON object")
     p.add_argument("--repeats", type=int, default=5, help="simulator runs per ΔT (median reported)")
     p.add_argument("--duration", type=float, default=20.0, help="simulated seconds per run")
+    p.add_argument("--realtime", action="store_true",
+                   help="instead: relay accuracy and pacing of real demos at 1 ms and 10 ms")
+    p.add_argument("--duration-1ms", type=float, default=20.0, metavar="S", help="1 kHz demo length")
+    p.add_argument("--duration-10ms", type=float, default=60.0, metavar="S", help="100 Hz demo length")
     p.set_defaults(func=cmd_bench)
     return parser
 

@@ -76,7 +76,7 @@ def _load(out: Path, role: str) -> tuple[dict[str, Any] | None, dict[str, np.nda
     cols = None
     if (out / f"{role}.npz").exists():
         with np.load(out / f"{role}.npz") as z:
-            cols = {k: z[k] for k in z.files}
+            cols = {k: z[k] for k in z.files if not k.startswith("pacer_")}
     return report, cols
 
 

@@ -167,7 +167,9 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
         report.update(stopped_early=stop.is_set(), sent=sent, rx=rx.summary(), usage=common.cpu_usage(),
                       timing=pacer.summary(), t0_ns=int(start["t0_ns"]), dt_ns=dt_ns,
                       final_E_cont_J=core.plant.E_m_cont_J if role == "master" else core.plant.E_s_cont_J)
-        np.savez(out / f"{role}.npz", **records_to_columns(rows, fields))
+        np.savez(out / f"{role}.npz", **records_to_columns(rows, fields),
+                 pacer_period_error_ns=np.frombuffer(pacer.period_error_ns, dtype=np.int64),
+                 pacer_step_ns=np.frombuffer(pacer.step_ns, dtype=np.int64))
         common.write_json(out / f"{role}.json", report)
         token.undeclare()
         sub.undeclare()
