@@ -94,14 +94,17 @@ class Relay:
                 L[k].append(v)
 
     def run(self, q: queue.SimpleQueue, end_real_ns: int, stop: threading.Event,
-            spin_ns: int = 100_000) -> None:
-        """Until the grid's end: publish what is due, wait for the next arrival or due time."""
+            spin_ns: int = 100_000, poll_ns: int = 50_000_000) -> None:
+        """Until the grid's end: publish what is due, wait for the next arrival or due time.
+
+        The wait never exceeds ``poll_ns``, so that a stop is seen within 50 ms.
+        """
         while not stop.is_set():
             self.publish_due()
             now = self.now_real_ns()
             if now >= end_real_ns:
                 return
-            wait_ns = min(self.heap[0][0] if self.heap else end_real_ns, end_real_ns) - now
+            wait_ns = min(self.heap[0][0] if self.heap else end_real_ns, end_real_ns, now + poll_ns) - now
             try:
                 item = q.get(timeout=(wait_ns - spin_ns) / 1e9) if wait_ns > spin_ns else q.get_nowait()
             except queue.Empty:

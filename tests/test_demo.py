@@ -64,7 +64,10 @@ class Demo:
                 if (m := re.match(r"(master|slave|relay) pid (\d+)", line))}
 
     def finish(self, timeout: float = 120.0) -> tuple[int, str]:
-        out, _ = self.proc.communicate(timeout=timeout)
+        # stderr belongs to the reader thread; the summary on stdout is a few kB,
+        # well inside the pipe's buffer, so it can be read after the exit
+        self.proc.wait(timeout=timeout)
+        out = self.proc.stdout.read()
         self._reader.join(timeout=5)
         return self.proc.returncode, out
 
