@@ -9,7 +9,7 @@ def test_ci_runs_the_readme_test_command():
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     commands = [line.strip() for line in readme.splitlines() if line.startswith("    python3 -m venv")]
     assert len(commands) == 2, commands
-    assert commands[0].endswith("tdpc-net paper")
+    assert commands[0].endswith("tdpc-net demo")
     assert commands[1].endswith("pytest -q")
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
     assert commands[1] in ci.splitlines()
