@@ -161,6 +161,7 @@ def run(args: argparse.Namespace) -> int:
             relay.run(q, t0_ns + int(start["n_ticks"]) * int(start["dt_ns"]), stop)
         result = relay.finish(q)
         report.update(stopped_early=stop.is_set(), counts=result["counts"], usage=common.cpu_usage(),
+                      t0_ns=t0_ns,
                       delay_error_us=result["delay_error_us"])
         np.savez(out / "relay.npz", **result["arrays"])
         common.write_json(out / "relay.json", report)

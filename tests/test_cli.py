@@ -74,3 +74,25 @@ def test_bench_reports_the_figures():
     for k in ("dt_10ms", "dt_1ms"):
         assert b["simulator_real_time_factor"][k]["median"] > 0
     assert isinstance(b["meets_targets"], bool)
+
+
+def test_profiles_lists_one_line_each_and_checks_a_file(tmp_path):
+    from tdpc_net import profiles
+    p = tdpc("profiles")
+    assert p.returncode == 0
+    lines = p.stdout.strip().splitlines()
+    assert len(lines) == len(profiles.shipped()) and any(line.startswith("paper ") for line in lines)
+    p = tdpc("profiles", "check", str(profiles.PROFILE_DIR / "lossy.toml"))
+    assert p.returncode == 0 and "lossy.toml: ok" in p.stdout
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[forward]\nloss_pct = 101\n[backward]\n")
+    p = tdpc("profiles", "check", str(bad))
+    assert p.returncode == 2 and "bad.toml: [forward]: loss_pct = 101: must be <= 100" in p.stderr
+
+
+def test_simulate_with_a_profile():
+    p = tdpc("simulate", "--profile", "lossy", "--duration", "5", "--json")
+    assert p.returncode == 0, p.stderr
+    m = json.loads(p.stdout)
+    assert m["profile"] == "lossy" and m["network"]["fwd_dropped"] > 0
+    assert (m["tf_s"], m["tb_s"], m["playout_ticks"]) == (0.2, 0.3, 21)

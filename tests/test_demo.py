@@ -225,3 +225,24 @@ def test_garbage_on_the_session_keys_is_dropped_and_counted(demo):
     f, b = m["network_directions"]["fwd"], m["network_directions"]["bwd"]
     assert f["invalid"] > 0 and b["invalid"] > 0 and f["relay_invalid"] > 0
     assert f["accounted"] and b["accounted"]       # the run's own messages are all there
+
+
+def test_the_relay_applies_the_delays_the_offline_sampler_draws(demo, tmp_path):
+    import numpy as np
+
+    from tdpc_net import profiles
+
+    d = demo("--profile", "jitter", "--duration", "3", "--json", "--out", str(tmp_path))
+    rc, out = d.finish()
+    assert rc == 0, "\n".join(d.lines)
+    t0 = json.loads((tmp_path / "relay.json").read_text())["t0_ns"]
+    log = np.load(tmp_path / "relay.npz")
+    prof = profiles.load("jitter")
+    for direction, name in (("fwd", "forward"), ("bwd", "backward")):
+        order = np.argsort(log[f"{direction}_seq"], kind="stable")   # the order they were sent in
+        stamps = log[f"{direction}_stamp_ns"][order] - t0
+        sampler = prof.sampler(name)
+        expected = [sampler.sample(int(s))[0][0] for s in stamps]
+        np.testing.assert_array_equal(log[f"{direction}_profile_delay_ns"][order], expected)
+        applied = log[f"{direction}_applied_delay_ns"][order]
+        assert np.median(np.abs(applied - expected)) < 1_000_000      # within 1 ms, typically
