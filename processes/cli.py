@@ -218,6 +218,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--profile", default="paper", metavar="NAME|FILE")
     p.add_argument("--out", default=".", metavar="DIR")
     p.add_argument("--start-timeout", type=float, default=30.0, metavar="S")
+    p.add_argument("--drain-s", type=float, default=0.3, metavar="S",
+                   help="after the end, keep counting the senders' last messages for S seconds")
     common.add_zenoh_args(p)
     p.set_defaults(func=cmd_relay)
 

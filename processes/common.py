@@ -138,7 +138,7 @@ class Pacer:
     """
 
     def __init__(self, t0_mono_ns: int, dt_ns: int, n_ticks: int, *,
-                 spin_ns: int = 0, stop: threading.Event | None = None):
+                 spin_ns: int = 200_000, stop: threading.Event | None = None):
         self.t0, self.dt, self.n_ticks = t0_mono_ns, dt_ns, n_ticks
         self.spin_ns = spin_ns
         self.stop = stop or threading.Event()

@@ -111,17 +111,28 @@ class Relay:
                 continue
             self.schedule(*item)
 
-    def finish(self, q: queue.SimpleQueue) -> dict[str, Any]:
-        """Count what is left (in flight; received but never scheduled) and summarise."""
+    def finish(self, q: queue.SimpleQueue, drain_s: float) -> dict[str, Any]:
+        """Count what is left and summarise.
+
+        Still in flight: the copies not yet due, and whatever the senders' last
+        ticks publish until ``drain_s`` after the end (received, never scheduled).
+        """
         for item in self.heap:
             self.counts[DIRECTIONS[item[2]]]["in_flight_at_end"] += 1
-        try:
-            while True:
-                d, _ = q.get_nowait()
-                self.counts[DIRECTIONS[d]]["received"] += 1
-                self.counts[DIRECTIONS[d]]["in_flight_at_end"] += 1
-        except queue.Empty:
-            pass
+        deadline = time.monotonic() + drain_s
+        while (left := deadline - time.monotonic()) > 0:
+            try:
+                d, frame = q.get(timeout=left)
+            except queue.Empty:
+                break
+            c = self.counts[DIRECTIONS[d]]
+            try:
+                wire.decode(frame, session=self.session, kind=DIRECTIONS[d])
+            except wire.InvalidMessage:
+                c["invalid"] += 1
+                continue
+            c["received"] += 1
+            c["in_flight_at_end"] += 1
         delay_error, arrays = {}, {}
         for d in DIRECTIONS:
             L = {k: np.frombuffer(v, dtype=np.int64) if len(v) else np.zeros(0, np.int64)
@@ -159,7 +170,7 @@ def run(args: argparse.Namespace) -> int:
         relay = Relay(profile, args.session, t0_ns, pubs, common.realtime_offset_ns())
         with paused_gc():
             relay.run(q, t0_ns + int(start["n_ticks"]) * int(start["dt_ns"]), stop)
-        result = relay.finish(q)
+        result = relay.finish(q, args.drain_s)
         report.update(stopped_early=stop.is_set(), counts=result["counts"], usage=common.cpu_usage(),
                       t0_ns=t0_ns,
                       delay_error_us=result["delay_error_us"])
