@@ -142,7 +142,7 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
         offset = common.realtime_offset_ns()
         pacer = common.Pacer(int(start["t0_ns"]) - offset, dt_ns, int(start["n_ticks"]), stop=stop)
         link = _Link(pub, rx, inbox, args.session, kind_in, kind_out, offset)
-        with paused_gc():
+        with paused_gc(collect_first=True):
             if role == "master":
                 core: Any = MasterCore(scenario)
                 fields = MASTER_FIELDS

@@ -168,7 +168,7 @@ def run(args: argparse.Namespace) -> int:
             return 0 if stop.is_set() else 3
         t0_ns = int(start["t0_ns"])
         relay = Relay(profile, args.session, t0_ns, pubs, common.realtime_offset_ns())
-        with paused_gc():
+        with paused_gc(collect_first=True):
             relay.run(q, t0_ns + int(start["n_ticks"]) * int(start["dt_ns"]), stop)
         result = relay.finish(q, args.drain_s)
         report.update(stopped_early=stop.is_set(), counts=result["counts"], usage=common.cpu_usage(),

@@ -14,9 +14,16 @@ from typing import Iterator
 
 
 @contextmanager
-def paused_gc() -> Iterator[None]:
+def paused_gc(*, collect_first: bool = False) -> Iterator[None]:
+    """Disable the collector inside the block; optionally collect once before.
+
+    A real-time process collects first (its set-up garbage goes before the
+    first deadline); the offline simulator does not (a full collection can take
+    longer than a whole 10 ms run).
+    """
     was_enabled = gc.isenabled()
-    gc.collect()
+    if collect_first:
+        gc.collect()
     gc.disable()
     try:
         yield
