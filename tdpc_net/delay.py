@@ -14,6 +14,7 @@ every single-bit flip, so this is exactly what a real receiver does with it.
 from __future__ import annotations
 
 import heapq
+from collections import deque
 from typing import Any, Protocol
 
 
@@ -24,6 +25,9 @@ class DelayModel(Protocol):
 
 class ConstantDelay:
     """Every message is delivered once, ``delay_s`` after it was sent."""
+
+    #: due times increase with send times: a FIFO queue suffices (see DelayLine)
+    fifo = True
 
     def __init__(self, delay_s: float):
         if not delay_s >= 0.0:
@@ -40,6 +44,8 @@ class DelayLine:
     def __init__(self, model: DelayModel):
         self.model = model
         self._heap: list[tuple[int, int, Any]] = []
+        # a model that promises one intact copy, due in send order, needs no heap
+        self._fifo: deque[tuple[int, Any]] | None = deque() if getattr(model, "fifo", False) else None
         self._seq = 0
         self.n_sent = 0
         self.n_dropped = 0
@@ -50,6 +56,9 @@ class DelayLine:
     def send(self, msg: Any, stamp_ns: int) -> None:
         self.n_sent += 1
         copies = self.model.sample(stamp_ns)
+        if self._fifo is not None:
+            self._fifo.append((stamp_ns + copies[0][0], msg))
+            return
         if not copies:
             self.n_dropped += 1
         elif len(copies) > 1:
@@ -60,6 +69,12 @@ class DelayLine:
 
     def deliver(self, now_ns: int) -> list[Any]:
         """Pop every message due at or before ``now_ns``, in due order."""
+        if self._fifo is not None:
+            q, out = self._fifo, []
+            while q and q[0][0] <= now_ns:
+                out.append(q.popleft()[1])
+            self.n_delivered += len(out)
+            return out
         heap = self._heap
         out = []
         while heap and heap[0][0] <= now_ns:
@@ -72,4 +87,4 @@ class DelayLine:
         return out
 
     def __len__(self) -> int:
-        return len(self._heap)
+        return len(self._fifo) if self._fifo is not None else len(self._heap)

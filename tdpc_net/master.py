@@ -99,7 +99,8 @@ class MasterCore:
         cap = next_pow2(scenario.predictor.history_ticks)
         self.f_hist = SlotHistory(cap)      # best-known f_s per slot
         self.v_hist = SlotHistory(cap)      # best-known applied v_sd per slot
-        self.E_m_hist = SlotHistory(cap)    # master-port energy through slot j
+        self._E_m_ring = [0.0] * cap        # master-port energy through slot j (no windows needed)
+        self._fhat_ring = [0.0] * cap       # f̂_s(j) as booked by the observer
         self._measured = bytearray(cap)     # 1 where f_hist holds a measurement
         self._mask = cap - 1
         self.max_horizon = cap - 4
@@ -113,7 +114,6 @@ class MasterCore:
         self.n_skipped = 0                  # missed deadlines (see ``skip``)
         self.n_too_old = 0                  # backward packets older than the history
         self.n_rebooked = 0                 # slots the slave applied differently than booked
-        self.fhat_hist = SlotHistory(cap)   # f̂_s(n) as booked by the observer
         self._tick = 0
         self._last = (0.0, 0.0, 0.0)        # f̂_s, f_m, v_sd of the last full step
 
@@ -131,7 +131,7 @@ class MasterCore:
         self.f_hist[j] = f_s
         booked = self.v_hist[j - 1]
         if j >= 1 and pkt.prev_v_sd_mps != booked:  # the slave held another command there
-            self.observer.rebook(self.fhat_hist[j - 1], booked, pkt.prev_v_sd_mps)
+            self.observer.rebook(self._fhat_ring[(j - 1) & self._mask], booked, pkt.prev_v_sd_mps)
             self.n_rebooked += 1
         self.v_hist[j - 1] = pkt.prev_v_sd_mps
         mask, meas = self._mask, self._measured
@@ -144,8 +144,21 @@ class MasterCore:
             self.kf.update(psi, f_s)
         self.newest_n = j
         self.f_md_N = f_s
-        self.W_true_J = self.E_m_hist[j - 1] - pkt.E_s_J
+        self.W_true_J = (self._E_m_ring[(j - 1) & self._mask] if j >= 1 else 0.0) - pkt.E_s_J
         self.W_true_n = j - 1
+
+    def _book(self, n: int, f_hat: float, v_sd: float, dE_m_J: float) -> None:
+        """Slot n's expectations (until the slave reports) and the master-port energy."""
+        i, cap = n & self._mask, self._mask + 1
+        if n > self.newest_n:
+            fb = self.f_hist.buf
+            fb[i] = fb[i + cap] = f_hat
+            self._measured[i] = 0
+        vb = self.v_hist.buf
+        vb[i] = vb[i + cap] = v_sd
+        self._fhat_ring[i] = f_hat
+        self.E_m_J += dE_m_J
+        self._E_m_ring[i] = self.E_m_J
 
     # -- one tick -----------------------------------------------------------------------
     def step(self, n: int, inbox: Sequence[BackwardPacket] = ()) -> tuple[ForwardPacket, MasterTick]:
@@ -193,14 +206,8 @@ class MasterCore:
 
         f_m = f_md + f_pc
         v_sd = v_m - v_pc
-        if n > self.newest_n:                      # expectations until the slave reports
-            self.f_hist[n] = f_hat
-            self._measured[n & self._mask] = 0
-        self.v_hist[n] = v_sd
-        self.fhat_hist[n] = f_hat
+        self._book(n, f_hat, v_sd, dt * f_m * v_m)
         E_m_cont = plant.E_m_cont_J
-        self.E_m_J += dt * f_m * v_m
-        self.E_m_hist[n] = self.E_m_J
 
         plant.advance(f_m)
         record = MasterTick(
@@ -229,15 +236,9 @@ class MasterCore:
         P_m, P_s = f_m * v_m, -f_hat * v_sd
         W = self.observer.observe(P_m, P_s)
         self.observer.correct(W, 0.0)
-        if n > self.newest_n:
-            self.f_hist[n] = f_hat
-            self._measured[n & self._mask] = 0
-        self.v_hist[n] = v_sd
-        self.fhat_hist[n] = f_hat
         self._tick = n
+        self._book(n, f_hat, v_sd, dt * f_m * v_m)
         E_m_cont = plant.E_m_cont_J
-        self.E_m_J += dt * f_m * v_m
-        self.E_m_hist[n] = self.E_m_J
         plant.advance(f_m)
         self.n_skipped += 1
         # the held command is logged whole as displayed force, so the record keeps

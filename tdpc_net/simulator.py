@@ -113,6 +113,11 @@ def simulate(scenario: Scenario, *, profile: Profile | None = None,
             m_append(rec)
             fwd.send(pkt, now)
             s_append(actuate(m, fwd.deliver(now)))
+        # still paused: turn the records into columns and free them by reference
+        # counting, so that the re-enabled collector never scans 2 × n_ticks tuples
+        m_cols = records_to_columns(m_rows, MASTER_FIELDS)
+        s_cols = records_to_columns(s_rows, SLAVE_FIELDS)
+        del m_rows, s_rows, m_append, s_append, rec
     counts = {}
     for name, line in (("fwd", fwd), ("bwd", bwd)):
         counts.update({f"{name}_sent": line.n_sent, f"{name}_delivered": line.n_delivered,
@@ -122,7 +127,7 @@ def simulate(scenario: Scenario, *, profile: Profile | None = None,
                   slave_missed=slave.n_missed, master_stale=master.n_stale,
                   master_truncated=master.n_truncated, master_too_old=master.n_too_old,
                   master_rebooked=master.n_rebooked)
-    return SimResult(scenario, records_to_columns(m_rows, MASTER_FIELDS), records_to_columns(s_rows, SLAVE_FIELDS),
+    return SimResult(scenario, m_cols, s_cols,
                      master.plant.E_m_cont_J, slave.plant.E_s_cont_J, counts,
                      slave.playout_ticks, profile.name if profile else None,
                      np.array(step_ns, dtype=np.int64) if clock_ns is not None else None)

@@ -52,7 +52,7 @@ def test_W_true_uses_the_slave_energy_it_reports():
         m.step(n)
     m.ingest(bp(5, E_s=0.25))
     assert m.W_true_n == 4
-    assert m.W_true_J == pytest.approx(m.E_m_hist[4] - 0.25)
+    assert m.W_true_J == pytest.approx(m._E_m_ring[4] - 0.25)
 
 
 @pytest.mark.parametrize("controller", ["tdpa", "ptdpc", "ptdpc-deriv"])
