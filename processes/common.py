@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import math
 import os
 import queue
@@ -62,18 +63,29 @@ def add_zenoh_args(p: argparse.ArgumentParser) -> None:
                         "--mode/--connect/--listen given on the command line override it")
 
 
-def zenoh_config(args: argparse.Namespace, *, default_listen: list[str] | None = None):
-    """A zenoh.Config: file (if any), then mode, endpoints, multicast scouting off."""
+DEFAULT_LISTEN = ["tcp/127.0.0.1:0"]
+
+
+def zenoh_config(args: argparse.Namespace):
+    """A zenoh.Config: the file (if any), then mode and endpoints; multicast scouting off.
+
+    Without ``--listen`` (and without a file that says where to listen) a process
+    listens on an ephemeral port of 127.0.0.1 only, never on all interfaces.
+    """
     import zenoh
     if args.zenoh_config is not None:
         if not args.zenoh_config.exists():
             raise FileNotFoundError(f"--zenoh-config {args.zenoh_config}: no such file")
         conf = zenoh.Config.from_file(str(args.zenoh_config))
+        # Zenoh's own default listens on all interfaces: keep the file's endpoints
+        # only when the file names some
+        file_listens = re.search(r"\blisten\b", args.zenoh_config.read_text(encoding="utf-8")) is not None
     else:
         conf = zenoh.Config()
-        conf.insert_json5("scouting/multicast/enabled", "false")
+        file_listens = False
+    conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("mode", json.dumps(args.mode))
-    listen = args.listen or (default_listen if args.zenoh_config is None else None)
+    listen = args.listen or (None if file_listens else DEFAULT_LISTEN)
     if listen:
         conf.insert_json5("listen/endpoints", json.dumps(listen))
     if args.connect:
@@ -131,9 +143,9 @@ class Pacer:
     """Absolute-deadline pacing on the monotonic clock.
 
     ``next()`` sleeps until the deadline ``t0 + n·ΔT`` of the next tick and
-    returns ``(n, skipped)``: when the loop overran by one or more whole
-    periods, the missed deadlines are skipped (counted, never run in a burst)
-    and ``skipped`` lists their indices.  Period error (lateness of the wake-up
+    returns ``(n, skipped)``: a tick that could only start more than half a
+    period after its deadline is skipped — counted as a missed deadline, never
+    run late in a burst with the next — and ``skipped`` lists the indices.  Period error (lateness of the wake-up
     against the deadline) and step time are recorded for every tick.
     """
 
@@ -157,8 +169,8 @@ class Pacer:
         now = time.monotonic_ns()
         skipped = []
         deadline = self.t0 + self.n * self.dt
-        if now >= deadline + self.dt:                  # overran whole periods: skip them
-            late = (now - deadline) // self.dt
+        if now > deadline + self.dt // 2:              # too late for this tick: skip to the next
+            late = (now - deadline - self.dt // 2) // self.dt + 1
             skipped = list(range(self.n, min(self.n + late, self.n_ticks)))
             self.missed += len(skipped)
             self.n += late
@@ -223,6 +235,17 @@ def cpu_usage() -> dict[str, float]:
     import resource
     r = resource.getrusage(resource.RUSAGE_SELF)
     return {"cpu_user_s": r.ru_utime, "cpu_sys_s": r.ru_stime, "max_rss_mib": r.ru_maxrss / 1024}
+
+
+#: a frame may be stamped this much before the grid start (clock reads, start margin)
+STAMP_SLACK_NS = 2_000_000_000
+
+
+def write_npz(path: Path, **arrays: Any) -> None:
+    """Write atomically: a reader never sees a half-written file."""
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
 
 
 def write_json(path: Path, obj: Any) -> None:

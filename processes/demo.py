@@ -8,8 +8,8 @@ through it, and none needs to here: every pair that talks has its own link,
 and no router sits in the data path (at 1 kHz a router hop cost ~12 % of a
 core).  Multicast scouting is off everywhere.
 
-Sequence: validate scenario and profile (a bad one stops here) → start the
-router → spawn the children → wait for their liveliness tokens → publish
+Sequence: validate scenario and profile (a bad one stops here) → open the
+launcher's session → spawn the children → wait for their liveliness tokens → publish
 ``start`` with a grid start ``t0`` a moment ahead → wait for the children to
 finish → read their outputs → one summary, with the metric names of
 ``tdpc-net simulate --json``.  SIGINT/SIGTERM at any moment: the children are
@@ -30,6 +30,7 @@ import sys
 import tempfile
 import threading
 import time
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -43,12 +44,19 @@ from . import common
 
 START_MARGIN_S = 0.5
 STOP_GRACE_S = 1.0
+WATCHDOG_S = 15.0
 
 
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+def free_ports(n: int) -> list[int]:
+    """n distinct free TCP ports of 127.0.0.1 (held open together while chosen)."""
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_STREAM) for _ in range(n)]
+    try:
+        for s in socks:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in socks]
+    finally:
+        for s in socks:
+            s.close()
 
 
 def child_command(role: str, args: argparse.Namespace, session: str, endpoints: dict[str, str],
@@ -71,22 +79,30 @@ def child_command(role: str, args: argparse.Namespace, session: str, endpoints: 
     return cmd
 
 
-def _load(out: Path, role: str) -> tuple[dict[str, Any] | None, dict[str, np.ndarray] | None]:
-    report = json.loads((out / f"{role}.json").read_text()) if (out / f"{role}.json").exists() else None
-    cols = None
-    if (out / f"{role}.npz").exists():
+def _load(out: Path, role: str, session: str) -> tuple[dict[str, Any] | None, dict[str, np.ndarray] | None]:
+    """A child's report and records, if it wrote them for this session."""
+    try:
+        report = json.loads((out / f"{role}.json").read_text())
+    except (OSError, ValueError):
+        return None, None
+    if report.get("session") != session:
+        return None, None
+    try:
         with np.load(out / f"{role}.npz") as z:
             cols = {k: z[k] for k in z.files if not k.startswith("pacer_")}
+    except (OSError, ValueError, zipfile.BadZipFile):
+        cols = None
     return report, cols
 
 
 def summarize(scenario: Scenario, profile: profiles.Profile, out: Path, playout_ticks: int,
-              wall_s: float, events: list[str]) -> dict[str, Any]:
+              wall_s: float, events: list[str], session: str) -> dict[str, Any]:
     """The run's summary from the children's outputs (see module docstring)."""
-    mrep, M = _load(out, "master")
-    srep, S = _load(out, "slave")
-    rrep, _ = _load(out, "relay")
-    if not (mrep and srep and rrep and M is not None and S is not None):
+    mrep, M = _load(out, "master", session)
+    srep, S = _load(out, "slave", session)
+    rrep, _ = _load(out, "relay", session)
+    if not (mrep and srep and rrep and M is not None and S is not None and "core" in mrep
+            and "core" in srep):
         missing = [r for r, rep in (("master", mrep), ("slave", srep), ("relay", rrep)) if not rep]
         return {"error": f"no output from {', '.join(missing) or 'a process'}", "events": events}
     rc = rrep.get("counts", {})
@@ -100,6 +116,7 @@ def summarize(scenario: Scenario, profile: profiles.Profile, out: Path, playout_
             "dropped_by_profile": c.get("dropped", 0), "duplicated": c.get("duplicated", 0),
             "reordered": c.get("reordered", 0), "corrupted": c.get("corrupted", 0),
             "delivered": c.get("delivered", 0), "in_flight_at_end": c.get("in_flight_at_end", 0),
+            "out_of_order": c.get("out_of_order", 0),
             "received": r.get("received", 0), "duplicates_at_receiver": r.get("duplicates", 0),
             "invalid": r.get("invalid", 0),
         }
@@ -124,7 +141,8 @@ def summarize(scenario: Scenario, profile: profiles.Profile, out: Path, playout_
     counts.update(slave_late=srep["core"]["late"], slave_duplicate=srep["core"]["duplicate"],
                   slave_missed=srep["core"]["missed"], master_stale=mrep["core"]["stale"],
                   master_truncated=mrep["core"]["truncated"], master_skipped=mrep["core"]["skipped"],
-                  master_too_old=mrep["core"]["too_old"], master_rebooked=mrep["core"]["rebooked"])
+                  master_too_old=mrep["core"]["too_old"], master_rebooked=mrep["core"]["rebooked"],
+                  master_from_future=mrep["core"]["from_future"], slave_from_future=srep["core"]["from_future"])
     if len(M["n"]) == 0 or len(S["n"]) == 0:
         return {"error": "stopped early, before the first tick", "events": events,
                 "network_directions": dirs, "network": counts}
@@ -153,12 +171,15 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
+        for role in common.ROLES:                  # never report an earlier run's files
+            for suffix in (".json", ".npz"):
+                (out / f"{role}{suffix}").unlink(missing_ok=True)
     else:
         tmp = tempfile.TemporaryDirectory(prefix=f"tdpc-{session}-")
         out = Path(tmp.name)
     stop = threading.Event()
     common.install_stop_handlers(stop)
-    endpoints = {role: f"tcp/127.0.0.1:{free_port()}" for role in common.ROLES}
+    endpoints = {role: f"tcp/127.0.0.1:{port}" for role, port in zip(common.ROLES, free_ports(3))}
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
@@ -186,9 +207,9 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
             deadline = time.monotonic() + args.start_timeout
             while alive != set(common.ROLES) and not stop.is_set():
                 if time.monotonic() > deadline or any(p.poll() is not None for p in children.values()):
-                    events.append("a process did not come up: "
-                                  + ", ".join(f"{r} exit {p.poll()}" for r, p in children.items()
-                                              if p.poll() is not None) or "timeout")
+                    exited = ", ".join(f"{r} exit {p.poll()}" for r, p in children.items()
+                                       if p.poll() is not None)
+                    events.append(f"a process did not come up: {exited or 'timeout'}")
                     stop.set()
                     break
                 try:
@@ -206,9 +227,13 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
                 events.append(f"started all three, t0 = {t0}")
                 print(f"running: t0 = {t0} ns (realtime), {scenario.n_ticks} ticks", file=sys.stderr,
                       flush=True)
-            # wait for the children to finish (or for a stop)
+            # wait for the children to finish (or for a stop); a watchdog ends a wedged run
+            watchdog = time.monotonic() + START_MARGIN_S + scenario.timing.duration_s + WATCHDOG_S
             while not stop.is_set() and any(p.poll() is None for p in children.values()):
                 stop.wait(0.05)
+                if time.monotonic() > watchdog:
+                    events.append(f"watchdog: the run did not end {WATCHDOG_S:g} s after its end")
+                    stop.set()
                 for role, p in children.items():
                     if p.poll() not in (None, 0):
                         events.append(f"{role} exited with status {p.returncode}")
@@ -219,7 +244,7 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
     finally:
         _stop_children(children, events)
     wall = time.monotonic() - t_start
-    summary = summarize(scenario, profile, out, playout, wall, events)
+    summary = summarize(scenario, profile, out, playout, wall, events, session)
     if "usage" in summary:
         summary["usage"]["launcher"] = common.cpu_usage()
     if args.json:
@@ -228,8 +253,9 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
         print_summary(summary)
     if tmp is not None:
         tmp.cleanup()
-    ok = "error" not in summary and not summary.get("stopped_early") and \
-        all(p.returncode == 0 for p in children.values())
+    ok = ("error" not in summary and not summary.get("stopped_early")
+          and all(p.returncode == 0 for p in children.values())
+          and all(x["accounted"] for x in summary["network_directions"].values()))
     return 0 if ok else 1
 
 

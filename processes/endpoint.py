@@ -38,19 +38,26 @@ from . import common
 class RxCounter:
     """Per-direction receive accounting: valid, invalid (with reasons), seq gaps, duplicates."""
 
-    def __init__(self) -> None:
-        self.received = self.invalid = self.duplicates = 0
+    def __init__(self, not_before_ns: int = 0) -> None:
+        self.received = self.invalid = self.duplicates = self.out_of_order = 0
         self.reasons: dict[str, int] = {}
         self._seen: set[int] = set()
         self.max_seq = -1
+        #: frames stamped before this (a process of an earlier run on the same session) are invalid
+        self.not_before_ns = not_before_ns
+
+    def _reject(self, reason: str) -> None:
+        self.invalid += 1
+        self.reasons[reason] = self.reasons.get(reason, 0) + 1
 
     def accept(self, frame: bytes, session: str, kind: str) -> wire.Envelope | None:
         try:
             env = wire.decode(frame, session=session, kind=kind)
         except wire.InvalidMessage as exc:
-            self.invalid += 1
-            reason = str(exc).split(":")[0][:40]
-            self.reasons[reason] = self.reasons.get(reason, 0) + 1
+            self._reject(str(exc).split(":")[0][:40])
+            return None
+        if env.stamp_ns < self.not_before_ns:
+            self._reject("stamped before this run")
             return None
         if env.seq in self._seen:
             self.duplicates += 1
@@ -60,12 +67,14 @@ class RxCounter:
             floor = env.seq - 4096
             self._seen = {s for s in self._seen if s > floor}
         self.received += 1
+        if env.seq < self.max_seq:
+            self.out_of_order += 1
         self.max_seq = max(self.max_seq, env.seq)
         return env
 
     def summary(self) -> dict[str, Any]:
         return {"received": self.received, "invalid": self.invalid, "duplicates": self.duplicates,
-                "invalid_reasons": self.reasons}
+                "out_of_order": self.out_of_order, "invalid_reasons": self.reasons}
 
 
 class _Link:
@@ -108,6 +117,18 @@ def _slave_loop(core: SlaveCore, pacer: common.Pacer, link: _Link, rows: list) -
         rows.append(core.actuate(m, link.received()))
 
 
+def _port_energy(core: MasterCore | SlaveCore) -> float:
+    return core.plant.E_m_cont_J if isinstance(core, MasterCore) else core.plant.E_s_cont_J
+
+
+def _core_counts(core: MasterCore | SlaveCore) -> dict[str, int]:
+    if isinstance(core, MasterCore):
+        return {"stale": core.n_stale, "truncated": core.n_truncated, "skipped": core.n_skipped,
+                "too_old": core.n_too_old, "rebooked": core.n_rebooked, "from_future": core.n_from_future}
+    return {"late": core.n_late, "duplicate": core.n_duplicate, "missed": core.n_missed,
+            "from_future": core.n_from_future, "playout_ticks": core.playout_ticks}
+
+
 def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
     import zenoh
 
@@ -120,7 +141,6 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
         (keys.bwd_rx, keys.fwd_tx, "bwd", "fwd") if role == "master" else
         (keys.fwd_rx, keys.bwd_tx, "fwd", "bwd"))
     inbox, ctl = common.Inbox(), common.Inbox()
-    rx = RxCounter()
     rows: list[tuple] = []
     report: dict[str, Any] = {"role": role, "session": args.session, "pid": os.getpid()}
     with zenoh.open(common.zenoh_config(args)) as session:
@@ -140,37 +160,36 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
             common.write_json(out / f"{role}.json", report)
             return 2
         offset = common.realtime_offset_ns()
+        rx = RxCounter(not_before_ns=int(start["t0_ns"]) - common.STAMP_SLACK_NS)
         pacer = common.Pacer(int(start["t0_ns"]) - offset, dt_ns, int(start["n_ticks"]), stop=stop)
         link = _Link(pub, rx, inbox, args.session, kind_in, kind_out, offset)
-        with paused_gc(collect_first=True):
-            if role == "master":
-                core: Any = MasterCore(scenario)
-                fields = MASTER_FIELDS
-                _master_loop(core, pacer, link, rows)
-                report["core"] = {"stale": core.n_stale, "truncated": core.n_truncated,
-                                  "skipped": core.n_skipped, "too_old": core.n_too_old,
-                                  "rebooked": core.n_rebooked}
-            else:
-                core = SlaveCore(scenario, int(start["playout_ticks"]))
-                fields = SLAVE_FIELDS
-                _slave_loop(core, pacer, link, rows)
-                report["core"] = {"late": core.n_late, "duplicate": core.n_duplicate,
-                                  "missed": core.n_missed, "playout_ticks": core.playout_ticks}
-        sent = link.sent
-        # what the relay published before the end may still be in transit: drain for a
-        # moment so that every delivered message is counted (received, unused)
-        grace_end = time.monotonic() + args.drain_s
-        while (left := grace_end - time.monotonic()) > 0:
-            frame = inbox.get(left)
-            if frame is not None:
-                rx.accept(frame, args.session, kind_in)
-        report.update(stopped_early=stop.is_set(), sent=sent, rx=rx.summary(), usage=common.cpu_usage(),
-                      timing=pacer.summary(), t0_ns=int(start["t0_ns"]), dt_ns=dt_ns,
-                      final_E_cont_J=core.plant.E_m_cont_J if role == "master" else core.plant.E_s_cont_J)
-        np.savez(out / f"{role}.npz", **records_to_columns(rows, fields),
-                 pacer_period_error_ns=np.frombuffer(pacer.period_error_ns, dtype=np.int64),
-                 pacer_step_ns=np.frombuffer(pacer.step_ns, dtype=np.int64))
-        common.write_json(out / f"{role}.json", report)
+        if role == "master":
+            core: Any = MasterCore(scenario)
+            fields, loop = MASTER_FIELDS, _master_loop
+        else:
+            core = SlaveCore(scenario, int(start["playout_ticks"]))
+            fields, loop = SLAVE_FIELDS, _slave_loop
+        try:
+            with paused_gc(collect_first=True):
+                loop(core, pacer, link, rows)
+        except Exception as exc:        # still write what the run produced, then fail
+            report["error"] = f"{type(exc).__name__}: {exc}"
+            raise
+        finally:
+            # what the relay published before the end may still be in transit: drain for a
+            # moment so that every delivered message is counted (received, unused)
+            grace_end = time.monotonic() + args.drain_s
+            while (left := grace_end - time.monotonic()) > 0:
+                frame = inbox.get(left)
+                if frame is not None:
+                    rx.accept(frame, args.session, kind_in)
+            report.update(core=_core_counts(core), stopped_early=stop.is_set(), sent=link.sent,
+                          rx=rx.summary(), usage=common.cpu_usage(), timing=pacer.summary(),
+                          t0_ns=int(start["t0_ns"]), dt_ns=dt_ns, final_E_cont_J=_port_energy(core))
+            common.write_json(out / f"{role}.json", report)
+            common.write_npz(out / f"{role}.npz", **records_to_columns(rows, fields),
+                             pacer_period_error_ns=np.frombuffer(pacer.period_error_ns, dtype=np.int64),
+                             pacer_step_ns=np.frombuffer(pacer.step_ns, dtype=np.int64))
         token.undeclare()
         sub.undeclare()
         ctl_sub.undeclare()

@@ -50,7 +50,9 @@ class Relay:
         self.session, self.t0_ns, self.pubs, self.offset_ns = session, t0_ns, pubs, offset_ns
         self.samplers = [profile.sampler("forward"), profile.sampler("backward")]
         self.counts = {d: dict(received=0, invalid=0, dropped=0, duplicated=0, reordered=0,
-                               corrupted=0, delivered=0, in_flight_at_end=0) for d in DIRECTIONS}
+                               out_of_order=0, corrupted=0, delivered=0, in_flight_at_end=0)
+                       for d in DIRECTIONS}
+        self._max_seq = [-1, -1]
         self.log = {d: {k: array("q") for k in _LOG_FIELDS} for d in DIRECTIONS}
         self.heap: list[tuple] = []
         self._order = 0
@@ -64,6 +66,9 @@ class Relay:
         try:
             env = wire.decode(frame, session=self.session, kind=DIRECTIONS[d])
         except wire.InvalidMessage:
+            c["invalid"] += 1
+            return
+        if env.stamp_ns < self.t0_ns - common.STAMP_SLACK_NS:    # an earlier run's process
             c["invalid"] += 1
             return
         c["received"] += 1
@@ -89,6 +94,10 @@ class Relay:
             applied = self.now_real_ns() - stamp
             c, L = self.counts[DIRECTIONS[d]], self.log[DIRECTIONS[d]]
             c["delivered"] += 1
+            if seq < self._max_seq[d]:          # delivered behind a later message (jitter, reorder)
+                c["out_of_order"] += 1
+            else:
+                self._max_seq[d] = seq
             c["corrupted"] += 1 if corrupt else 0
             for k, v in zip(_LOG_FIELDS, (seq, stamp, pdelay, applied, 1 if corrupt else 0)):
                 L[k].append(v)
@@ -174,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
         report.update(stopped_early=stop.is_set(), counts=result["counts"], usage=common.cpu_usage(),
                       t0_ns=t0_ns,
                       delay_error_us=result["delay_error_us"])
-        np.savez(out / "relay.npz", **result["arrays"])
+        common.write_npz(out / "relay.npz", **result["arrays"])
         common.write_json(out / "relay.json", report)
         token.undeclare()
         for s in subs:

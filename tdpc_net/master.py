@@ -114,6 +114,7 @@ class MasterCore:
         self.n_skipped = 0                  # missed deadlines (see ``skip``)
         self.n_too_old = 0                  # backward packets older than the history
         self.n_rebooked = 0                 # slots the slave applied differently than booked
+        self.n_from_future = 0              # backward packets for slots beyond the current tick
         self._tick = 0
         self._last = (0.0, 0.0, 0.0)        # f̂_s, f_m, v_sd of the last full step
 
@@ -126,6 +127,9 @@ class MasterCore:
             return
         if self._tick - j > self.max_horizon:       # older than the history: cannot be placed
             self.n_too_old += 1
+            return
+        if j > self._tick:                          # a slot the master has not produced yet
+            self.n_from_future += 1
             return
         f_s = pkt.f_s_N
         self.f_hist[j] = f_s

@@ -9,7 +9,8 @@ A profile is a TOML file with a ``[forward]`` (master → slave) and a
   ``delay + jitter·Z`` with Z drawn through the inverse distribution from a
   uniform number correlated with the previous one as netem's ``get_crandom``
   does (``u = ρ·u_prev + (1−ρ)·u_new``).  As netem's tables, Z is clipped to
-  ±4 and a negative delay to 0.  ``pareto`` is netem's table, the Pareto law of
+  ±4 and a negative delay to 0; without ``distribution`` the jitter is uniform,
+  as netem's.  ``pareto`` is netem's table, the Pareto law of
   shape 3 shifted to zero mean and scaled by 4/3; ``paretonormal`` is netem's
   mix at equal quantile, ``(normal + 3·pareto)/4``.
 * ``loss_pct`` (+ ``loss_correlation_pct``), or a ``[<dir>.gemodel]`` table with
@@ -75,7 +76,7 @@ class DirectionProfile:
     delay_ms: float = 0.0
     jitter_ms: float = 0.0
     correlation_pct: float = 0.0
-    distribution: str = "normal"
+    distribution: str = "uniform"        #: netem's default when no table is given
     loss_pct: float = 0.0
     loss_correlation_pct: float = 0.0
     gemodel: GilbertElliott | None = None
@@ -148,12 +149,18 @@ def _number(where: str, key: str, value: Any, *, lo: float = 0.0, hi: float | No
         raise ProfileError(f"{where}: {key} = {value!r}: expected a number")
     if integer and not isinstance(value, int):
         raise ProfileError(f"{where}: {key} = {value!r}: expected an integer")
-    if not math.isfinite(value):
+    try:
+        finite = math.isfinite(value)
+    except OverflowError:
+        finite = False
+    if not finite:
         raise ProfileError(f"{where}: {key} = {value!r}: must be finite")
     if value < lo:
         raise ProfileError(f"{where}: {key} = {value!r}: must be >= {lo:g}")
     if hi is not None and value > hi:
         raise ProfileError(f"{where}: {key} = {value!r}: must be <= {hi:g}")
+    if integer and value > 1_000_000:
+        raise ProfileError(f"{where}: {key} = {value!r}: must be <= 1000000")
     return value
 
 
@@ -166,6 +173,8 @@ def _read_trace(where: str, path: Path) -> tuple[tuple[float, float], ...]:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ProfileError(f"{where}: trace = {str(path)!r}: cannot read trace file: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ProfileError(f"{where}: trace = {str(path)!r}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     rows: list[tuple[float, float]] = []
     for lineno, row in enumerate(csv.reader(text.splitlines()), 1):
         if not row or row[0].strip().startswith("#"):

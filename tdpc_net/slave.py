@@ -65,6 +65,7 @@ class SlaveCore:
         self.n_late = 0          # packets that arrived after their slot had passed
         self.n_duplicate = 0     # packets for a slot already buffered
         self.n_missed = 0        # slots n ≥ 0 served without their packet
+        self.n_from_future = 0   # packets for a slot the master has not reached
 
     def measure(self, m: int) -> BackwardPacket | None:
         """Sample slot ``m − D``; ``None`` before slot 0 (the arm is at rest)."""
@@ -82,6 +83,8 @@ class SlaveCore:
         for pkt in inbox:
             if pkt.n < n:
                 self.n_late += 1
+            elif pkt.n > m:                 # the master cannot have sent it yet
+                self.n_from_future += 1
             elif pkt.n in buf:
                 self.n_duplicate += 1
             else:

@@ -73,12 +73,19 @@ def _bwd(f: list) -> BackwardPacket:
                           _float("E_s_J", f[5], E_MAX_J), _float("E_s_cont_J", f[6], E_MAX_J))
 
 
+_START_KEYS = {"t0_ns": (0, 1 << 63), "dt_ns": (10_000, 1_000_000_000),
+               "n_ticks": (1, 20_000_000), "playout_ticks": (0, 10_000_000)}
+
+
 def _ctl(f: list) -> dict:
     if len(f) != 1 or not isinstance(f[0], dict):
         raise InvalidMessage("ctl: expected one map")
     body = f[0]
     if not all(isinstance(k, str) for k in body):
         raise InvalidMessage("ctl: keys must be strings")
+    if body.get("cmd") == "start":
+        for key, (lo, hi) in _START_KEYS.items():
+            _int(f"start.{key}", body.get(key), lo, hi)
     return body
 
 
@@ -113,18 +120,23 @@ def decode(frame: bytes, *, session: str | None = None, kind: str | None = None)
     if not isinstance(items, list) or len(items) < 5:
         raise InvalidMessage("not a tdpc-net frame (expected an array header)")
     k, version, sess, seq, stamp = items[:5]
-    if k not in SCHEMAS:
-        raise InvalidMessage(f"unknown kind {k!r}")
+    if not isinstance(k, str) or k not in SCHEMAS:
+        raise InvalidMessage(f"unknown kind {k!r}"[:80])
     if kind is not None and k != kind:
         raise InvalidMessage(f"kind {k!r} where {kind!r} was expected")
-    if version != SCHEMAS[k][0]:
+    if type(version) is not int or version != SCHEMAS[k][0]:
         raise InvalidMessage(f"{k} schema version {version!r}, this build speaks {SCHEMAS[k][0]}")
     if not isinstance(sess, str):
         raise InvalidMessage("session: expected a string")
     if session is not None and sess != session:
         raise InvalidMessage(f"session {sess!r}, expected {session!r}")
-    return Envelope(k, sess, _int("seq", seq, 0), _int("stamp_ns", stamp, 0, 1 << 63),
-                    SCHEMAS[k][2](items[5:]))
+    try:
+        return Envelope(k, sess, _int("seq", seq, 0), _int("stamp_ns", stamp, 0, 1 << 63),
+                        SCHEMAS[k][2](items[5:]))
+    except InvalidMessage:
+        raise
+    except Exception as exc:  # any other surprise in a field is still just an invalid frame
+        raise InvalidMessage(f"{k}: malformed field ({type(exc).__name__})") from None
 
 
 def flip_bit(frame: bytes, token: int) -> bytes:

@@ -92,6 +92,14 @@ def demo():
         d.kill()
 
 
+def _frame(items) -> bytes:
+    import zlib
+
+    import msgpack
+    payload = msgpack.packb(items, use_bin_type=True)
+    return payload + zlib.crc32(payload).to_bytes(4, "big")
+
+
 def gone(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -136,15 +144,17 @@ def test_realtime_agrees_with_the_offline_simulation(demo):
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_mid_run_stops_all_three_within_a_second(demo, sig):
     d = demo("--duration", "60")
-    d.wait_line(r"^running:")
+    grid_t0 = int(d.wait_line(r"^running: t0 = (\d+) ns").group(1))
     pids = d.child_pids()
     assert set(pids) == {"master", "slave", "relay"}
+    # mid-run: half a second past the grid start the run announced
+    threading.Event().wait(max(grid_t0 + 500_000_000 - time.time_ns(), 0) / 1e9)
     t0 = time.monotonic()
     d.proc.send_signal(sig)
+    while not all(gone(pid) for pid in pids.values()):      # poll the exit, bounded
+        assert time.monotonic() - t0 < 1.0, "a child outlived the 1 s bound"
+        threading.Event().wait(0.01)
     rc, out = d.finish(timeout=10)
-    elapsed = time.monotonic() - t0
-    assert all(gone(pid) for pid in pids.values())
-    assert elapsed < 3.0            # children stop within a tick; the launcher then reports
     assert rc == 1 and "stopped early" in out
 
 
@@ -152,8 +162,10 @@ def test_a_signal_during_start_up_leaves_nothing_behind(demo):
     d = demo("--duration", "60")
     d.wait_line(r"^relay pid")
     pids = d.child_pids()
+    t0 = time.monotonic()
     d.proc.send_signal(signal.SIGTERM)
-    d.finish(timeout=10)
+    rc, _ = d.finish(timeout=10)
+    assert time.monotonic() - t0 < 2.0 and rc != 0
     assert pids and all(gone(pid) for pid in pids.values())
 
 
@@ -203,17 +215,24 @@ def test_garbage_on_the_session_keys_is_dropped_and_counted(demo):
 
     session = "garbage-test-" + os.urandom(3).hex()
     d = demo("--duration", "4", "--json", "--session", session)
-    relay = d.wait_line(r"^relay pid \d+ on (tcp/\S+)").group(1)
     d.wait_line(r"^running:")
+    endpoints = [m.group(1) for line in d.lines if (m := re.match(r"\w+ pid \d+ on (tcp/\S+)", line))]
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("connect/endpoints", json.dumps([relay]))
+    conf.insert_json5("listen/endpoints", '["tcp/127.0.0.1:0"]')
+    conf.insert_json5("connect/endpoints", json.dumps(endpoints))
     injected = 0
     with zenoh.open(conf) as z:
         pubs = [z.declare_publisher(f"tdpc/{session}/{k}") for k in ("fwd/rx", "bwd/rx", "fwd/tx")]
+        deadline = time.monotonic() + 5
+        while not all(p.matching_status.matching for p in pubs):   # a condition, not a sleep
+            assert time.monotonic() < deadline, "the run's subscribers never matched"
+            threading.Event().wait(0.01)
         bogus = [b"", b"\x00" * 30, wire.encode("fwd", "other-session", 0, 0, wire.ForwardPacket(1, 0.1, 0.0)),
-                 wire.encode("bwd", session, 0, 0, wire.BackwardPacket(5, 1e9, 0, 4, 0, 0, 0))[:-1] + b"\x00"]
+                 wire.encode("bwd", session, 0, 0, wire.BackwardPacket(5, 1e9, 0, 4, 0, 0, 0))[:-1] + b"\x00",
+                 _frame([["fwd"], 1, session, 0, 0]),               # CRC-valid, a list as the kind
+                 wire.encode("fwd", session, 10**6, 1, wire.ForwardPacket(10**9, 0.1, 0.0))]   # stamped long ago
         for _ in range(5):
             for frame in bogus:
                 for p in pubs:

@@ -35,6 +35,8 @@ def test_horizon_follows_the_newest_measured_slot():
 
 def test_estimator_skips_regressors_with_a_lost_slot():
     m = MasterCore(Scenario())
+    for n in range(20):
+        m.step(n)
     for j in range(5):
         m.ingest(bp(j))
     assert m.kf.n_updates == 5
@@ -147,3 +149,13 @@ def test_forward_loss_is_held_at_the_slave_and_rebooked_at_the_master():
     M = result.master
     ok = M["W_true_n"] >= 0
     np.testing.assert_allclose(M["W_true_J"][ok], W_true[M["W_true_n"][ok]], rtol=1e-9, atol=1e-12)
+
+
+def test_a_backward_packet_from_the_future_cannot_blind_the_master():
+    m = MasterCore(Scenario())
+    for n in range(20):
+        m.step(n)
+    m.ingest(bp(10**9))                   # forged: a slot far beyond the current tick
+    assert m.n_from_future == 1 and m.newest_n == -1
+    _, rec = m.step(20, [bp(3, f=0.3)])
+    assert m.newest_n == 3 and rec.f_md_N == 0.3 and m.n_stale == 0

@@ -55,6 +55,8 @@ def write(tmp_path, text, name="p.toml"):
     ("[forward]\n[[forward.schedule]]\nat_s = 5\ndelay_ms = 1\n[[forward.schedule]]\nat_s = 2\ndelay_ms = 1\n"
      "[backward]\n", r"schedule\[1\]: at_s = 2 before the previous step's end"),
     ("[forward\n", r"not valid TOML"),
+    ("[forward]\ngap = 99999999999999999999\n[backward]\n", r"gap = 99999999999999999999: must be <= 1000000"),
+    ("[forward]\ndelay_ms = 1e400\n[backward]\n", r"delay_ms = inf: must be finite"),
 ])
 def test_bad_profile_names_file_key_and_value(tmp_path, body, match):
     f = write(tmp_path, body)
@@ -75,6 +77,17 @@ def test_malformed_trace_csv(tmp_path, csv, match):
     f = write(tmp_path, "[forward]\ntrace = 'trace.csv'\n[backward]\n")
     with pytest.raises(ProfileError, match=match):
         profiles.load(f)
+
+
+def test_non_utf8_trace_names_the_file(tmp_path):
+    (tmp_path / "trace.csv").write_bytes(b"0,1\n\xff\xfe\n")
+    f = write(tmp_path, "[forward]\ntrace = 'trace.csv'\n[backward]\n")
+    with pytest.raises(ProfileError, match=r"trace = '.*trace\.csv': not UTF-8 text"):
+        profiles.load(f)
+
+
+def test_default_distribution_is_netems_uniform():
+    assert DirectionProfile().distribution == "uniform"
 
 
 def test_unknown_profile_name_lists_the_shipped_ones():

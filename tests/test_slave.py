@@ -60,3 +60,9 @@ def test_the_logged_sample_is_the_one_sent_back():
         rec = s.actuate(m, [ForwardPacket(m, 0.1 * (m % 3), 0.0)])
         if back is not None:
             assert (rec.n, rec.f_s_N, rec.v_s_mps) == (back.n, back.f_s_N, back.v_s_mps)
+
+
+def test_a_packet_from_the_future_is_counted_not_buffered():
+    s = core(D=1)
+    s.actuate(0, [ForwardPacket(10**6, 9.0, 0.0)])
+    assert s.n_from_future == 1 and not s._buffer

@@ -14,7 +14,7 @@ BWD = BackwardPacket(7, 0.3, -0.1, 6, 0.11, 0.02, 0.021)
 
 
 def test_round_trip_of_every_kind():
-    for kind, body in (("fwd", FWD), ("bwd", BWD), ("ctl", {"cmd": "start", "t0_ns": 5})):
+    for kind, body in (("fwd", FWD), ("bwd", BWD), ("ctl", {"cmd": "start", "t0_ns": 5, "dt_ns": 10_000_000, "n_ticks": 100, "playout_ticks": 20})):
         env = wire.decode(wire.encode(kind, "s1", 3, 99, body), session="s1", kind=kind)
         assert (env.kind, env.session, env.seq, env.stamp_ns, env.body) == (kind, "s1", 3, 99, body)
 
@@ -76,3 +76,31 @@ def test_arbitrary_valid_msgpack_never_crashes_the_decoder(items):
         wire.decode(frame_of(items))
     except InvalidMessage:
         pass
+
+
+scalars = st.one_of(st.integers(-(1 << 63), (1 << 64) - 1), st.floats(), st.text(max_size=5),
+                    st.none(), st.booleans(), st.binary(max_size=5))
+nested = st.recursive(scalars, lambda c: st.lists(c, max_size=4) | st.dictionaries(st.text(max_size=3), c, max_size=3),
+                      max_leaves=12)
+
+
+@settings(max_examples=800, deadline=None)
+@given(kind=st.one_of(st.sampled_from(["fwd", "bwd", "ctl"]), nested), version=st.one_of(st.just(1), nested),
+       rest=st.lists(nested, max_size=9))
+def test_crc_valid_frames_with_anything_in_any_field_never_crash(kind, version, rest):
+    try:
+        wire.decode(frame_of([kind, version, "s", 0, 0, *rest]), session="s")
+    except InvalidMessage:
+        pass
+
+
+@pytest.mark.parametrize("body, match", [
+    ({"cmd": "start"}, r"start\.t0_ns: expected an integer, got NoneType"),
+    ({"cmd": "start", "t0_ns": 5, "dt_ns": 10_000_000, "n_ticks": 10**9, "playout_ticks": 0},
+     r"start\.n_ticks = 1000000000 out of range"),
+    ({"cmd": "start", "t0_ns": 5, "dt_ns": 10_000_000, "n_ticks": 10, "playout_ticks": -1},
+     r"start\.playout_ticks = -1 out of range"),
+])
+def test_a_start_message_is_validated(body, match):
+    with pytest.raises(InvalidMessage, match=match):
+        wire.decode(wire.encode("ctl", "s", 0, 0, body))
