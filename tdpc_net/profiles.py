@@ -26,6 +26,12 @@ A profile is a TOML file with a ``[forward]`` (master → slave) and a
 * ``trace = "file.csv"``: a ``time_s,delay_ms`` CSV replayed as the base delay
   (each sample held until the next), relative to the profile file.
 
+Where this differs from netem: a duplicate shares the original's loss draw
+(netem re-enqueues the copy, which draws again); one random stream serves
+all of a direction's draws, so enabling, say, ``corrupt_pct`` changes the
+delays drawn; ``distribution`` without jitter and ``reorder_pct`` without
+delay are accepted (``tc`` refuses them) and have no effect.
+
 Top level: ``description``, ``seed`` (the two directions draw from independent
 streams of it) and ``playout_ms`` (the slave's playout delay; default: the
 largest forward base delay plus twice the forward jitter).  Times are relative
