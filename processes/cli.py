@@ -8,13 +8,13 @@ that names the file, key and value.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
 from pathlib import Path
 from typing import Any, Sequence
 
+from processes import common
 from tdpc_net import metrics, paper, profiles
 from tdpc_net.profiles import Profile, ProfileError
 from tdpc_net.scenario import CONTROLLERS, Scenario, ScenarioError, load, parse_override
@@ -51,23 +51,6 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
                    help="override one scenario key, e.g. --set slave.Kp=40 (repeatable)")
 
 
-def _json_default(o: Any) -> Any:
-    raise TypeError(f"not JSON serialisable: {o!r}")
-
-
-def _dump(obj: Any) -> str:
-    # JSON has no inf/nan: report them as strings rather than emit invalid JSON
-    def clean(x: Any) -> Any:
-        if isinstance(x, float) and not math.isfinite(x):
-            return str(x)
-        if isinstance(x, dict):
-            return {k: clean(v) for k, v in x.items()}
-        if isinstance(x, (list, tuple)):
-            return [clean(v) for v in x]
-        return x
-    return json.dumps(clean(obj), default=_json_default)
-
-
 def with_profile(scenario: Scenario, name: str | None) -> tuple[Scenario, Profile | None]:
     """Load a profile and record its initial base delays as the scenario's Tf, Tb."""
     if name is None:
@@ -86,7 +69,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
           f"{scenario.n_ticks} ticks", file=sys.stderr)
     m = run_timed(scenario, prof)
     if args.json:
-        print(_dump(m))
+        print(common.dumps(m))
         return 0
     cc = m["case_counts"]
     print(f"controller      {m['controller']}   (k = {m['round_trip_ticks']} ticks, "
@@ -119,7 +102,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
               f"ΔT {exp.dt_s * 1e3:g} ms", file=sys.stderr)
         rows.append((exp, run_timed(exp.scenario(base))))
     if args.json:
-        print(_dump([{"label": e.label, **m} for e, m in rows]))
+        print(common.dumps([{"label": e.label, **m} for e, m in rows]))
     else:
         print(paper.table(rows, markdown=args.markdown))
     return 0
@@ -166,9 +149,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.duration < 1.0:
         raise ScenarioError(f"bench: --duration {args.duration:g}: need at least 1 s (the round trip is 0.5 s)")
     if args.realtime:
-        print(_dump(bench.run_realtime(duration_1ms_s=args.duration_1ms, duration_10ms_s=args.duration_10ms)))
+        print(common.dumps(bench.run_realtime(duration_1ms_s=args.duration_1ms, duration_10ms_s=args.duration_10ms)))
         return 0
-    print(_dump(bench.run(repeats=args.repeats, duration_s=args.duration)))
+    print(common.dumps(bench.run(repeats=args.repeats, duration_s=args.duration)))
     return 0
 
 
@@ -198,8 +181,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="one JSON array of the runs' metrics")
     _add_scenario_args(p)
     p.set_defaults(func=cmd_paper)
-
-    from processes import common
 
     for role in ("master", "slave"):
         p = sub.add_parser(role, help=f"run the {role} process (normally started by `tdpc-net demo`)")

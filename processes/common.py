@@ -262,6 +262,19 @@ def _json_default(o: Any) -> Any:
     raise TypeError(repr(o))
 
 
+def dumps(obj: Any) -> str:
+    """JSON for stdout; JSON has no inf/nan, so they are written as strings."""
+    def clean(x: Any) -> Any:
+        if isinstance(x, (float, np.floating)) and not math.isfinite(x):
+            return str(float(x))
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [clean(v) for v in x]
+        return x
+    return json.dumps(clean(obj), default=_json_default)
+
+
 def percentiles(values_us: np.ndarray) -> dict[str, float]:
     if values_us.size == 0:
         return {"p50": math.nan, "p99": math.nan, "max": math.nan}

@@ -248,7 +248,7 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
     if "usage" in summary:
         summary["usage"]["launcher"] = common.cpu_usage()
     if args.json:
-        print(json.dumps(_clean(summary)))
+        print(common.dumps(summary))
     else:
         print_summary(summary)
     if tmp is not None:
@@ -272,16 +272,6 @@ def _stop_children(children: dict[str, subprocess.Popen], events: list[str]) -> 
             p.kill()
             p.wait()
             events.append(f"{role} killed after {STOP_GRACE_S:g} s")
-
-
-def _clean(x: Any) -> Any:
-    if isinstance(x, float) and not np.isfinite(x):
-        return str(x)
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    return x
 
 
 def print_summary(m: dict[str, Any]) -> None:

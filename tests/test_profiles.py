@@ -1,6 +1,5 @@
 import math
 import statistics
-from pathlib import Path
 
 import numpy as np
 import pytest
