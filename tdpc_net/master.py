@@ -170,9 +170,7 @@ class MasterCore:
         dt = self.dt_s
         plant = self.plant
         t_s = n * dt
-        x_m, v_m = plant.x_m, plant.v_m
-        v_cmd, x_cmd = plant.sample(t_s)
-        f_h = plant.B_h * (v_cmd - v_m) + plant.K_h * (x_cmd - x_m)
+        x_m, v_m, v_cmd, x_cmd, f_h = plant.sample(t_s)
 
         self._tick = n
         if inbox:
@@ -233,9 +231,7 @@ class MasterCore:
         dt = self.dt_s
         plant = self.plant
         t_s = n * dt
-        x_m, v_m = plant.x_m, plant.v_m
-        v_cmd, x_cmd = plant.sample(t_s)
-        f_h = plant.B_h * (v_cmd - v_m) + plant.K_h * (x_cmd - x_m)
+        x_m, v_m, v_cmd, x_cmd, f_h = plant.sample(t_s)
         f_hat, f_m, v_sd = self._last
         P_m, P_s = f_m * v_m, -f_hat * v_sd
         W = self.observer.observe(P_m, P_s)

@@ -54,11 +54,13 @@ class MasterPlant:
         self.E_m_cont_J = 0.0
         self._sin, self._cos = 0.0, 1.0      # sin ωt, cos ωt at the current tick
 
-    def sample(self, t_s: float) -> tuple[float, float]:
-        """Start the tick at ``t_s``: return the command (v_cmd, x_cmd) there."""
+    def sample(self, t_s: float) -> tuple[float, float, float, float, float]:
+        """Start the tick at ``t_s``: (x_m, v_m, v_cmd, x_cmd, f_h) at that instant."""
         a, w = self.amplitude_mps, self.omega_rps
         self._sin, self._cos = math.sin(w * t_s), math.cos(w * t_s)
-        return a * self._sin, a / w * (1.0 - self._cos)
+        v_cmd, x_cmd = a * self._sin, a / w * (1.0 - self._cos)
+        x, v = self.x_m, self.v_m
+        return x, v, v_cmd, x_cmd, self.B_h * (v_cmd - v) + self.K_h * (x_cmd - x)
 
     def advance(self, f_m_N: float) -> None:
         """Integrate exactly over the tick begun by :meth:`sample`, ``f_m`` held.

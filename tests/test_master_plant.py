@@ -54,6 +54,7 @@ def test_free_device_under_constant_force_is_closed_form():
 
 def test_command_is_the_sine_and_its_integral():
     p = MasterPlant(OperatorConfig(), MasterConfig(), 0.01)
-    v, x = p.sample(0.125)  # a quarter period of 2 Hz
+    _, _, v, x, f_h = p.sample(0.125)  # a quarter period of 2 Hz
     assert v == pytest.approx(0.24)
     assert x == pytest.approx(0.24 / (4 * math.pi))
+    assert f_h == pytest.approx(0.6 * v + 10.0 * x)   # device at rest
