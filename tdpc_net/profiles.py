@@ -44,12 +44,13 @@ from __future__ import annotations
 import csv
 import math
 import random
-import tomllib
 from bisect import bisect_right
 from dataclasses import dataclass, field
 from pathlib import Path
 from statistics import NormalDist
 from typing import Any, Mapping
+
+from .tomlfile import read_toml
 
 DISTRIBUTIONS = ("uniform", "normal", "pareto", "paretonormal")
 ORDERS = ("netem", "fifo")
@@ -305,16 +306,7 @@ def load(path_or_name: str | Path) -> Profile:
         if not path.exists():
             raise ProfileError(f"unknown profile {str(path_or_name)!r}; shipped profiles: "
                                f"{', '.join(shipped())}")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ProfileError(f"{path}: cannot read profile: {exc.strerror}") from None
-    except UnicodeDecodeError as exc:
-        raise ProfileError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ProfileError(f"{path}: not valid TOML: {exc}") from None
+    data = read_toml(path, ProfileError, "profile")
     return parse(data, name=path.stem, source=str(path), base_dir=path.parent)
 
 

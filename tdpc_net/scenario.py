@@ -21,6 +21,8 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Mapping
 
+from .tomlfile import read_toml
+
 CONTROLLERS = ("none", "tdpa", "ptdpc", "ptdpc-deriv")
 #: the records of a run live in memory (~300 B per tick): a bound that fails early
 MAX_TICKS = 20_000_000
@@ -337,17 +339,7 @@ def from_dict(data: Mapping[str, Any], *, source: str = "scenario") -> Scenario:
 def load(path: str | Path) -> Scenario:
     """Load a scenario TOML file; errors name the file and the key."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read scenario file: {exc.strerror}") from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
-    return from_dict(data, source=str(path))
+    return from_dict(read_toml(path, ScenarioError, "scenario file"), source=str(path))
 
 
 def parse_override(text: str) -> tuple[str, Any]:
