@@ -50,7 +50,7 @@ from pathlib import Path
 from statistics import NormalDist
 from typing import Any, Mapping
 
-from .tomlfile import read_toml
+from .tomlfile import read_text, read_toml
 
 DISTRIBUTIONS = ("uniform", "normal", "pareto", "paretonormal")
 ORDERS = ("netem", "fifo")
@@ -176,12 +176,7 @@ def _pct(where: str, key: str, value: Any) -> float:
 
 
 def _read_trace(where: str, path: Path) -> tuple[tuple[float, float], ...]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ProfileError(f"{where}: trace = {str(path)!r}: cannot read trace file: {exc.strerror}") from None
-    except UnicodeDecodeError as exc:
-        raise ProfileError(f"{where}: trace = {str(path)!r}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    text = read_text(path, ProfileError, "trace file", prefix=f"{where}: trace = {str(path)!r}")
     rows: list[tuple[float, float]] = []
     for lineno, row in enumerate(csv.reader(text.splitlines()), 1):
         if not row or row[0].strip().startswith("#"):
