@@ -72,7 +72,37 @@ REALTIME_TARGETS = {"relay_delay_error_p99_us_max": 1000.0, "period_error_p99_us
                     "missed_fraction_max_1ms": 0.001, "missed_deadlines_max_10ms": 0}
 
 
+def _steal_ms() -> float | None:
+    """Hypervisor steal time of the whole machine so far [ms] (``/proc/stat``), or None."""
+    try:
+        with open("/proc/stat") as f:
+            fields = f.readline().split()
+        return int(fields[8]) * 1000.0 / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def _steal_since(start_ms: float | None) -> float | None:
+    now = _steal_ms()
+    return None if start_ms is None or now is None else round(now - start_ms, 1)
+
+
+def _bare_loop(dt_s: float, duration_s: float) -> dict[str, Any]:
+    """The machine's own floor: the project's Pacer with no work, alone, for ``duration_s``."""
+    from processes.common import Pacer
+    dt_ns = round(dt_s * 1e9)
+    steal0 = _steal_ms()
+    pacer = Pacer(time.monotonic_ns() + 50_000_000, dt_ns, round(duration_s / dt_s))
+    while pacer.next() is not None:
+        pass
+    s = pacer.summary()
+    return {"dt_s": dt_s, "duration_s": duration_s, "missed_deadlines": s["missed_deadlines"],
+            "missed_fraction": s["missed_fraction"], "period_error_us": s["period_error_us"],
+            "steal_ms": _steal_since(steal0)}
+
+
 def _demo(dt_s: float, duration_s: float) -> dict[str, Any]:
+    steal0 = _steal_ms()
     p = subprocess.run([sys.executable, "-m", "processes.cli", "demo", "--dt", repr(dt_s),
                         "--duration", repr(duration_s), "--json"],
                        capture_output=True, text=True, timeout=duration_s + 120)
@@ -84,11 +114,18 @@ def _demo(dt_s: float, duration_s: float) -> dict[str, Any]:
         "timing": m["timing"], "relay_delay_error_us": m["relay_delay_error_us"],
         "cpu_s": {r: round(u["cpu_user_s"] + u["cpu_sys_s"], 2) for r, u in m["usage"].items()},
         "accounted": all(x["accounted"] for x in m["network_directions"].values()),
+        "steal_ms": _steal_since(steal0),
     }
 
 
 def run_realtime(*, duration_1ms_s: float = 20.0, duration_10ms_s: float = 60.0) -> dict[str, Any]:
-    """Relay accuracy and pacing of real demos (1 kHz, then 100 Hz), as one object."""
+    """Relay accuracy and pacing of real demos (1 kHz, then 100 Hz), as one object.
+
+    Beside each demo: a bare Pacer loop alone on the machine for the same time
+    (what any process here can get) and the hypervisor steal time during the
+    demo, so that a missed target can be told apart from the machine's floor.
+    """
+    bare = _bare_loop(0.001, duration_1ms_s)
     fast = _demo(0.001, duration_1ms_s)
     slow = _demo(0.01, duration_10ms_s)
     t = REALTIME_TARGETS
@@ -97,6 +134,6 @@ def run_realtime(*, duration_1ms_s: float = 20.0, duration_10ms_s: float = 60.0)
     fast_ok = all(x["period_error_us"]["p99"] <= t["period_error_p99_us_max_1ms"]
                   and x["missed_fraction"] <= t["missed_fraction_max_1ms"] for x in fast["timing"].values())
     slow_ok = all(x["missed_deadlines"] <= t["missed_deadlines_max_10ms"] for x in slow["timing"].values())
-    return {"demo_1ms": fast, "demo_10ms": slow, "targets": t,
+    return {"bare_loop_1ms": bare, "demo_1ms": fast, "demo_10ms": slow, "targets": t,
             "meets_targets": {"relay_accuracy": relay_ok, "pacing_1ms": fast_ok, "pacing_10ms": slow_ok},
             "machine": {"python": platform.python_version(), "cpus": os.cpu_count()}}
