@@ -193,6 +193,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="after the last tick, keep counting arrivals for S seconds")
         _add_scenario_args(p)
         common.add_zenoh_args(p)
+        common.add_recording_args(p)
         p.set_defaults(func=cmd_endpoint)
 
     p = sub.add_parser("relay", help="run the delay relay (normally started by `tdpc-net demo`)")
@@ -202,6 +203,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--drain-s", type=float, default=0.3, metavar="S",
                    help="after the end, keep counting the senders' last messages for S seconds")
     common.add_zenoh_args(p)
+    common.add_recording_args(p)
     p.set_defaults(func=cmd_relay)
 
     p = sub.add_parser("demo", help="master, slave and relay as three processes over Zenoh, one run")
@@ -210,7 +212,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dt", type=float, metavar="S", help="sample time ΔT [s] (default 0.01)")
     p.add_argument("--duration", type=float, default=20.0, metavar="S", help="run length [s]")
     p.add_argument("--session", help="session name (default: unique per launch)")
-    p.add_argument("--out", metavar="DIR", help="keep the processes' records in DIR")
+    p.add_argument("--out", metavar="DIR", help="keep the processes' own recordings and reports in DIR")
+    p.add_argument("--save", metavar="FILE.rrd",
+                   help="the run's merged Rerun recording (default recordings/<session>-<time>.rrd)")
+    live = p.add_mutually_exclusive_group()
+    live.add_argument("--viewer", action="store_true", help="show the run live in the native Rerun viewer")
+    live.add_argument("--web", action="store_true",
+                      help="serve the web viewer on 127.0.0.1 and print its URL (serves until Ctrl-C)")
     p.add_argument("--start-timeout", type=float, default=20.0, metavar="S",
                    help="how long the processes may take to come up")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")

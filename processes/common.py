@@ -158,6 +158,7 @@ class Pacer:
         self.missed = 0
         self.period_error_ns = array("q")
         self.step_ns = array("q")
+        self.tick_n = array("q")          #: index of every executed tick (period_error_ns, step_ns)
         self._work_start = 0
 
     def next(self) -> tuple[int, list[int]] | None:
@@ -187,8 +188,13 @@ class Pacer:
         self.period_error_ns.append(woke - deadline)
         self._work_start = woke
         n = self.n
+        self.tick_n.append(n)
         self.n += 1
         return n, skipped
+
+    def next_deadline_ns(self) -> int:
+        """Monotonic deadline of the next tick."""
+        return self.t0 + self.n * self.dt
 
     def summary(self) -> dict[str, Any]:
         err = np.frombuffer(self.period_error_ns, dtype=np.int64) / 1e3 if self.period_error_ns else np.zeros(1)
@@ -241,11 +247,71 @@ def cpu_usage() -> dict[str, float]:
 STAMP_SLACK_NS = 2_000_000_000
 
 
-def write_npz(path: Path, **arrays: Any) -> None:
-    """Write atomically: a reader never sees a half-written file."""
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, **arrays)
-    os.replace(tmp, path)
+# -- recording (tdpc_net.recording) ---------------------------------------------------------
+
+def add_recording_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("Rerun recording")
+    g.add_argument("--recording-id", metavar="ID",
+                   help="Rerun recording id shared by every process of the run (default: the session name)")
+    g.add_argument("--rrd", metavar="FILE", type=Path, help="this process's recording (default <out>/<role>.rrd)")
+    g.add_argument("--viewer-url", metavar="URL",
+                   help="also stream live to a Rerun viewer/server, e.g. rerun+http://127.0.0.1:9876/proxy")
+
+
+def open_recording(args: argparse.Namespace, role: str, out: Path) -> tuple[Any, Any]:
+    """(stream, Recorder) of this process: ``<out>/<role>.rrd`` (or ``--rrd``), plus the live viewer."""
+    from tdpc_net import recording
+    path = args.rrd or out / f"{role}.rrd"
+    stream = recording.open_stream(args.recording_id or args.session, save=path, grpc_url=args.viewer_url)
+    return stream, recording.Recorder(stream)
+
+
+def close_recording(stream: Any, recorder: Any) -> None:
+    """Send what is queued, flush the file (footer included) and close it."""
+    try:
+        recorder.drain()
+        stream.flush()
+    finally:
+        stream.disconnect()
+
+
+#: a block send may start only this long before the next deadline (one send costs 50–150 µs)
+PUMP_MARGIN_NS = 400_000
+
+
+def pump_until(recorder: Any, deadline_ns: int, margin_ns: int = PUMP_MARGIN_NS) -> None:
+    """Send queued recording blocks while the next deadline is more than ``margin_ns`` away."""
+    while recorder.pending and time.monotonic_ns() < deadline_ns - margin_ns:
+        recorder.pump()
+
+
+class TimingLog:
+    """``/timing/<role>``: period error and step time of every executed tick, in blocks."""
+
+    def __init__(self, recorder: Any, role: str, pacer: "Pacer", t0_real_ns: int, block_ticks: int):
+        from tdpc_net.recording import TIMING_FIELDS
+        self.recorder, self.pacer, self.t0_real_ns, self.block = recorder, pacer, t0_real_ns, block_ticks
+        self.path = f"/timing/{role}"
+        self.sent = 0
+        recorder.names(self.path, TIMING_FIELDS)
+
+    def queue(self, final: bool = False) -> None:
+        p = self.pacer
+        end = len(p.step_ns)           # ticks whose step time is known (the last lags by one)
+        if end - self.sent < (1 if final else self.block):
+            return
+        a = self.sent
+        ticks = np.array(p.tick_n[a:end], dtype=np.int64)
+        values = np.column_stack([np.array(p.period_error_ns[a:end], dtype=np.float64) / 1e9,
+                                  np.array(p.step_ns[a:end], dtype=np.float64) / 1e9])
+        time_ns = ticks * p.dt
+        self.recorder.queue(self.path, values, tick=ticks, time_ns=time_ns, wall_ns=self.t0_real_ns + time_ns)
+        self.sent = end
+
+
+def block_ticks(dt_ns: int) -> int:
+    """Rows per recording block: 0.1 s of ticks (what a SIGKILL may lose)."""
+    return max(1, 100_000_000 // dt_ns)
 
 
 def write_json(path: Path, obj: Any) -> None:

@@ -11,9 +11,15 @@ core).  Multicast scouting is off everywhere.
 Sequence: validate scenario and profile (a bad one stops here) → open the
 launcher's session → spawn the children → wait for their liveliness tokens → publish
 ``start`` with a grid start ``t0`` a moment ahead → wait for the children to
-finish → read their outputs → one summary, with the metric names of
-``tdpc-net simulate --json``.  SIGINT/SIGTERM at any moment: the children are
-sent SIGTERM, given a second, then killed; the partial run is still reported.
+finish → read their recordings back → one summary, with the metric names of
+``tdpc-net simulate --json`` (:func:`tdpc_net.report.summarize`) → the
+launcher's own recording (blueprint, scenario, run info, summary, streams that
+need both sides) → all four merged with ``rerun rrd merge`` into one ``.rrd``
+(``--save``).  SIGINT/SIGTERM at any moment: the children are sent SIGTERM,
+given a second, then killed; the partial run is still recorded and reported.
+
+Live viewing: ``--viewer`` starts the native Rerun viewer, ``--web`` a web
+viewer (both bound to 127.0.0.1); every process then also streams to it.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ import json
 import os
 import queue
 import secrets
+import shutil
 import signal
 import socket
 import subprocess
@@ -30,15 +37,11 @@ import sys
 import tempfile
 import threading
 import time
-import zipfile
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from tdpc_net import metrics, profiles, wire
-from tdpc_net.scenario import Scenario, check_history
-from tdpc_net.simulator import SimResult
+from tdpc_net import profiles, recording, report, wire
+from tdpc_net.scenario import Scenario, check_history, to_dict
 
 from . import common
 
@@ -60,9 +63,12 @@ def free_ports(n: int) -> list[int]:
 
 
 def child_command(role: str, args: argparse.Namespace, session: str, endpoints: dict[str, str],
-                  out: Path) -> list[str]:
+                  out: Path, viewer_url: str | None = None) -> list[str]:
     cmd = [sys.executable, "-m", "processes.cli", role, "--session", session,
-           "--listen", endpoints[role], "--out", str(out), "--start-timeout", str(args.start_timeout)]
+           "--listen", endpoints[role], "--out", str(out), "--start-timeout", str(args.start_timeout),
+           "--recording-id", session]
+    if viewer_url:
+        cmd += ["--viewer-url", viewer_url]
     if role != "relay":
         cmd += ["--connect", endpoints["relay"]]
     if role == "relay":
@@ -79,84 +85,82 @@ def child_command(role: str, args: argparse.Namespace, session: str, endpoints: 
     return cmd
 
 
-def _load(out: Path, role: str, session: str) -> tuple[dict[str, Any] | None, dict[str, np.ndarray] | None]:
-    """A child's report and records, if it wrote them for this session."""
-    try:
-        report = json.loads((out / f"{role}.json").read_text())
-    except (OSError, ValueError):
-        return None, None
-    if report.get("session") != session:
-        return None, None
-    try:
-        with np.load(out / f"{role}.npz") as z:
-            cols = {k: z[k] for k in z.files if not k.startswith("pacer_")}
-    except (OSError, ValueError, zipfile.BadZipFile):
-        cols = None
-    return report, cols
+def rerun_cli() -> str:
+    """The ``rerun`` command of this environment (installed with rerun-sdk)."""
+    here = Path(sys.executable).parent / "rerun"
+    found = str(here) if here.exists() else shutil.which("rerun")
+    if not found:
+        raise FileNotFoundError("the `rerun` command of rerun-sdk is not on PATH")
+    return found
 
 
-def summarize(scenario: Scenario, profile: profiles.Profile, out: Path, playout_ticks: int,
-              wall_s: float, events: list[str], session: str) -> dict[str, Any]:
-    """The run's summary from the children's outputs (see module docstring)."""
-    mrep, M = _load(out, "master", session)
-    srep, S = _load(out, "slave", session)
-    rrep, _ = _load(out, "relay", session)
-    if not (mrep and srep and rrep and M is not None and S is not None and "core" in mrep
-            and "core" in srep):
-        missing = [r for r, rep in (("master", mrep), ("slave", srep), ("relay", rrep)) if not rep]
-        return {"error": f"no output from {', '.join(missing) or 'a process'}", "events": events}
-    rc = rrep.get("counts", {})
-    dirs = {}
-    for d, tx, rx in (("fwd", mrep, srep), ("bwd", srep, mrep)):
-        c = rc.get(d, {})
-        r = rx.get("rx", {})
-        dirs[d] = {
-            "sent": tx.get("sent", 0), "relay_received": c.get("received", 0),
-            "relay_invalid": c.get("invalid", 0),
-            "dropped_by_profile": c.get("dropped", 0), "duplicated": c.get("duplicated", 0),
-            "reordered": c.get("reordered", 0), "corrupted": c.get("corrupted", 0),
-            "delivered": c.get("delivered", 0), "in_flight_at_end": c.get("in_flight_at_end", 0),
-            "out_of_order": c.get("out_of_order", 0),
-            "received": r.get("received", 0), "duplicates_at_receiver": r.get("duplicates", 0),
-            "invalid": r.get("invalid", 0),
-        }
-        x = dirs[d]
-        # sender → relay → receiver; the receivers' CRC rejects every corrupted copy, and
-        # anything else they find invalid came from outside the run (still counted)
-        x["accounted"] = bool(
-            x["sent"] == x["relay_received"]
-            and x["relay_received"] - x["dropped_by_profile"] + x["duplicated"]
-            == x["delivered"] + x["in_flight_at_end"]
-            and x["received"] + x["duplicates_at_receiver"] == x["delivered"] - x["corrupted"]
-            and r.get("invalid", 0) >= x["corrupted"])
-    dirs["fwd"]["late_at_slave"] = srep["core"]["late"]
-    dirs["fwd"]["missed_slots_at_slave"] = srep["core"]["missed"]
-    dirs["bwd"]["stale_at_master"] = mrep["core"]["stale"]
-    counts = {}
-    for d in ("fwd", "bwd"):
-        x = dirs[d]
-        counts.update({f"{d}_sent": x["sent"], f"{d}_delivered": x["received"],
-                       f"{d}_dropped": x["dropped_by_profile"], f"{d}_duplicated": x["duplicated"],
-                       f"{d}_invalid": x["invalid"], f"{d}_in_flight": x["in_flight_at_end"]})
-    counts.update(slave_late=srep["core"]["late"], slave_duplicate=srep["core"]["duplicate"],
-                  slave_missed=srep["core"]["missed"], master_stale=mrep["core"]["stale"],
-                  master_truncated=mrep["core"]["truncated"], master_skipped=mrep["core"]["skipped"],
-                  master_too_old=mrep["core"]["too_old"], master_rebooked=mrep["core"]["rebooked"],
-                  master_from_future=mrep["core"]["from_future"], slave_from_future=srep["core"]["from_future"])
-    if len(M["n"]) == 0 or len(S["n"]) == 0:
-        return {"error": "stopped early, before the first tick", "events": events,
-                "network_directions": dirs, "network": counts}
-    result = SimResult(scenario, M, S, mrep["final_E_cont_J"], srep["final_E_cont_J"], counts,
-                       playout_ticks, profile.name)
-    summary = metrics.compute(result)
-    summary.update(
-        tf_s=profile.forward.base_delay_ms(0.0) / 1e3, tb_s=profile.backward.base_delay_ms(0.0) / 1e3,
-        realtime=True, wall_s=wall_s,
-        stopped_early=any(rep.get("stopped_early") for rep in (mrep, srep, rrep)),
-        timing={role: rep.get("timing") for role, rep in (("master", mrep), ("slave", srep))},
-        usage={role: rep.get("usage") for role, rep in (("master", mrep), ("slave", srep), ("relay", rrep))},
-        relay_delay_error_us=rrep.get("delay_error_us"), network_directions=dirs, events=events)
-    return summary
+def merge(parts: list[Path], dest: Path) -> str | None:
+    """``rerun rrd merge`` of the parts that exist into ``dest`` (atomically); an error text or None."""
+    parts = [p for p in parts if p.exists() and p.stat().st_size > 0]
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dest.with_name(f".{dest.stem}.partial.rrd")
+    p = subprocess.run([rerun_cli(), "rrd", "merge", "--continue-on-error", *map(str, parts), "-o", str(tmp)],
+                       capture_output=True, text=True, timeout=300)
+    if p.returncode != 0 or not tmp.exists():
+        tmp.unlink(missing_ok=True)
+        return f"rerun rrd merge failed ({p.returncode}): {p.stderr.strip()[-500:]}"
+    os.replace(tmp, dest)
+    return None
+
+
+def read_children(out: Path, session: str) -> recording.Recorded:
+    """The children's recordings (those that exist and belong to this session) as one."""
+    combined = recording.Recorded({}, {}, session)
+    for role in common.ROLES:
+        path = out / f"{role}.rrd"
+        if not path.exists():
+            continue
+        try:
+            part = recording.read(path)
+        except (OSError, ValueError) as exc:
+            print(f"demo: {path}: unreadable recording: {exc}", file=sys.stderr)
+            continue
+        if part.recording_id != session:
+            continue
+        combined.series.update(part.series)
+        combined.documents.update(part.documents)
+    return combined
+
+
+def write_launcher_recording(path: Path, session: str, recorded: recording.Recorded,
+                             summary: dict[str, Any]) -> None:
+    """Blueprint, scenario, run info, summary and the streams that need both sides."""
+    stream = recording.open_stream(session, save=path)
+    rec = recording.Recorder(stream)
+    try:
+        stream.send_blueprint(recording.blueprint())
+        for key in ("/run/scenario", "/run/info"):
+            rec.document(key, recorded.documents[key])
+        rec.document("/run/summary", common.dumps(summary))
+        if "error" not in summary:
+            recording.queue_derived(rec, recording.load_result(recorded))
+    finally:
+        common.close_recording(stream, rec)
+
+
+def default_save_path(session: str) -> Path:
+    return Path("recordings") / f"{session}-{time.strftime('%Y%m%d-%H%M%S')}.rrd"
+
+
+def start_viewer(kind: str, events: list[str]) -> tuple[subprocess.Popen, str, str | None]:
+    """A Rerun viewer on 127.0.0.1: (process, SDK url, web url or None)."""
+    grpc_port, web_port = free_ports(2)
+    cmd = [rerun_cli(), "--bind", "127.0.0.1", "--port", str(grpc_port)]
+    web = None
+    if kind == "web":
+        cmd += ["--serve-web", "--web-viewer-port", str(web_port)]
+        web = f"http://127.0.0.1:{web_port}/?url=rerun%2Bhttp://127.0.0.1:{grpc_port}/proxy"
+    else:
+        cmd += ["--expect-data-soon"]
+    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=sys.stderr, stderr=sys.stderr,
+                            start_new_session=(kind == "native"))
+    events.append(f"{kind} viewer pid {proc.pid}")
+    return proc, f"rerun+http://127.0.0.1:{grpc_port}/proxy", web
 
 
 def run(args: argparse.Namespace, scenario: Scenario) -> int:
@@ -172,13 +176,20 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         for role in common.ROLES:                  # never report an earlier run's files
-            for suffix in (".json", ".npz"):
+            for suffix in (".json", ".rrd"):
                 (out / f"{role}{suffix}").unlink(missing_ok=True)
     else:
         tmp = tempfile.TemporaryDirectory(prefix=f"tdpc-{session}-")
         out = Path(tmp.name)
+    save = Path(args.save) if args.save else default_save_path(session)
     stop = threading.Event()
     common.install_stop_handlers(stop)
+    events: list[str] = []
+    viewer, viewer_url, web_url = None, None, None
+    if args.viewer or args.web:
+        viewer, viewer_url, web_url = start_viewer("web" if args.web else "native", events)
+        if web_url:
+            print(f"web viewer: {web_url}", file=sys.stderr, flush=True)
     endpoints = {role: f"tcp/127.0.0.1:{port}" for role, port in zip(common.ROLES, free_ports(3))}
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
@@ -186,7 +197,6 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
     conf.insert_json5("connect/endpoints", json.dumps(list(endpoints.values())))
     # the children may come up after the launcher: keep retrying the connections
     conf.insert_json5("connect/timeout_ms", "-1")
-    events: list[str] = []
     alive_q: queue.SimpleQueue = queue.SimpleQueue()
     children: dict[str, subprocess.Popen] = {}
     t_start = time.monotonic()
@@ -197,7 +207,7 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
                 lambda s: alive_q.put((str(s.key_expr).rsplit("/", 1)[-1], s.kind)), history=True)
             start_pub = common.publisher(z, keys.ctl_start)
             for role in common.ROLES:
-                children[role] = subprocess.Popen(child_command(role, args, session, endpoints, out),
+                children[role] = subprocess.Popen(child_command(role, args, session, endpoints, out, viewer_url),
                                                   stdout=sys.stderr, stdin=subprocess.DEVNULL)
                 print(f"{role} pid {children[role].pid} on {endpoints[role]}", file=sys.stderr, flush=True)
             print(f"demo {session}: relay {endpoints['relay']}, profile {profile.name}, "
@@ -244,16 +254,40 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
     finally:
         _stop_children(children, events)
     wall = time.monotonic() - t_start
-    summary = summarize(scenario, profile, out, playout, wall, events, session)
+    recorded = read_children(out, session)
+    reports = report.reports_of(recorded)
+    info = {"kind": "realtime", "session": session, "profile": profile.name,
+            "tf_s": profile.forward.base_delay_ms(0.0) / 1e3, "tb_s": profile.backward.base_delay_ms(0.0) / 1e3,
+            "playout_ticks": playout, "wall_s": wall, "events": events,
+            "final_E_m_cont_J": (reports["master"] or {}).get("final_E_cont_J", float("nan")),
+            "final_E_s_cont_J": (reports["slave"] or {}).get("final_E_cont_J", float("nan"))}
+    recorded.documents["/run/scenario"] = common.dumps(to_dict(scenario))
+    recorded.documents["/run/info"] = common.dumps(info)
+    try:
+        summary = report.summarize(recorded)
+    except ValueError as exc:                    # e.g. a process recorded some groups but not others
+        summary = {"error": str(exc), "events": events}
     if "usage" in summary:
         summary["usage"]["launcher"] = common.cpu_usage()
+    write_launcher_recording(out / "launcher.rrd", session, recorded, summary)
+    failed = merge([out / f"{r}.rrd" for r in (*common.ROLES, "launcher")], save)
+    if failed:
+        events.append(failed)
+    summary["recording"] = str(save) if not failed else None
+    print(f"recording: {save}" if not failed else f"demo: {failed}", file=sys.stderr)
     if args.json:
         print(common.dumps(summary))
     else:
         print_summary(summary)
     if tmp is not None:
         tmp.cleanup()
-    ok = ("error" not in summary and not summary.get("stopped_early")
+    if web_url and viewer is not None and not stop.is_set():
+        print(f"web viewer: {web_url} — serving until Ctrl-C", file=sys.stderr, flush=True)
+        stop.wait()
+    if viewer is not None and args.web:
+        viewer.terminate()
+        viewer.wait(timeout=5)
+    ok = ("error" not in summary and not summary.get("stopped_early") and not failed
           and all(p.returncode == 0 for p in children.values())
           and all(x["accounted"] for x in summary["network_directions"].values()))
     return 0 if ok else 1

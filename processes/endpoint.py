@@ -10,8 +10,12 @@ Both run the same loop around their core (``tdpc_net.master`` /
    ΔT, tick count, the slave's playout delay);
 3. pace on absolute deadlines; per tick decode and validate everything that
    arrived (an invalid frame is dropped and counted), step the core, publish;
-4. at the end, or on SIGINT/SIGTERM, write ``<out>/<role>.npz`` (the core's
-   per-tick records) and ``<out>/<role>.json`` (timing, message counts).
+4. stream every tick's record, in blocks of 0.1 s, into the Rerun recording
+   ``<out>/<role>.rrd`` (layout: :mod:`tdpc_net.recording`); a block is sent
+   in the idle time after a tick's work, never close to the next deadline;
+5. at the end, or on SIGINT/SIGTERM, log the process's report (timing,
+   message counts, final energy) into the recording as ``/<role>/report``,
+   close the file, and write the same report to ``<out>/<role>.json``.
 """
 
 from __future__ import annotations
@@ -21,16 +25,13 @@ import os
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
-import numpy as np
-
-from tdpc_net import wire
+from tdpc_net import recording, wire
 from tdpc_net.gc_pause import paused_gc
-from tdpc_net.master import MASTER_FIELDS, MasterCore
+from tdpc_net.master import MasterCore
 from tdpc_net.scenario import Scenario
-from tdpc_net.simulator import records_to_columns
-from tdpc_net.slave import SLAVE_FIELDS, SlaveCore
+from tdpc_net.slave import SlaveCore
 
 from . import common
 
@@ -96,25 +97,27 @@ class _Link:
         self.sent += 1
 
 
-def _master_loop(core: MasterCore, pacer: common.Pacer, link: _Link, rows: list) -> None:
+def _master_loop(core: MasterCore, pacer: common.Pacer, link: _Link, record: Callable, idle: Callable) -> None:
     while (tick := pacer.next()) is not None:
         n, skipped = tick
         for i in skipped:                 # missed deadlines: no packet, nothing charged
-            rows.append(core.skip(i))
+            record(core.skip(i))
         pkt, rec = core.step(n, link.received())
         link.send(pkt)
-        rows.append(rec)
+        record(rec)
+        idle()
 
 
-def _slave_loop(core: SlaveCore, pacer: common.Pacer, link: _Link, rows: list) -> None:
+def _slave_loop(core: SlaveCore, pacer: common.Pacer, link: _Link, record: Callable, idle: Callable) -> None:
     while (tick := pacer.next()) is not None:
         m, skipped = tick
         for i in skipped:                 # missed deadlines: hold, no backward packet
-            rows.append(core.actuate(i, []))
+            record(core.actuate(i, []))
         back = core.measure(m)
         if back is not None:
             link.send(back)
-        rows.append(core.actuate(m, link.received()))
+        record(core.actuate(m, link.received()))
+        idle()
 
 
 def _port_energy(core: MasterCore | SlaveCore) -> float:
@@ -141,56 +144,76 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
         (keys.bwd_rx, keys.fwd_tx, "bwd", "fwd") if role == "master" else
         (keys.fwd_rx, keys.bwd_tx, "fwd", "bwd"))
     inbox, ctl = common.Inbox(), common.Inbox()
-    rows: list[tuple] = []
     report: dict[str, Any] = {"role": role, "session": args.session, "pid": os.getpid()}
-    with zenoh.open(common.zenoh_config(args)) as session:
-        sub = session.declare_subscriber(rx_key, inbox.callback)
-        ctl_sub = session.declare_subscriber(keys.ctl_start, ctl.callback)
-        pub = common.publisher(session, tx_key)
-        token = session.liveliness().declare_token(keys.alive(role))
-        start = common.wait_for_start(ctl, args.session, stop, args.start_timeout, wire.decode)
-        if start is None:
-            report["error"] = "no start message" if not stop.is_set() else "stopped before start"
-            common.write_json(out / f"{role}.json", report)
-            token.undeclare()
-            return 0 if stop.is_set() else 3
-        dt_ns = int(start["dt_ns"])
-        if dt_ns != scenario.dt_ns:
-            report["error"] = f"start says ΔT = {dt_ns} ns, this process was given {scenario.dt_ns} ns"
-            common.write_json(out / f"{role}.json", report)
-            return 2
-        offset = common.realtime_offset_ns()
-        rx = RxCounter(not_before_ns=int(start["t0_ns"]) - common.STAMP_SLACK_NS)
-        pacer = common.Pacer(int(start["t0_ns"]) - offset, dt_ns, int(start["n_ticks"]), stop=stop)
-        link = _Link(pub, rx, inbox, args.session, kind_in, kind_out, offset)
-        if role == "master":
-            core: Any = MasterCore(scenario)
-            fields, loop = MASTER_FIELDS, _master_loop
-        else:
-            core = SlaveCore(scenario, int(start["playout_ticks"]))
-            fields, loop = SLAVE_FIELDS, _slave_loop
-        try:
-            with paused_gc(collect_first=True):
-                loop(core, pacer, link, rows)
-        except Exception as exc:        # still write what the run produced, then fail
-            report["error"] = f"{type(exc).__name__}: {exc}"
-            raise
-        finally:
-            # what the relay published before the end may still be in transit: drain for a
-            # moment so that every delivered message is counted (received, unused)
-            grace_end = time.monotonic() + args.drain_s
-            while (left := grace_end - time.monotonic()) > 0:
-                frame = inbox.get(left)
-                if frame is not None:
-                    rx.accept(frame, args.session, kind_in)
-            report.update(core=_core_counts(core), stopped_early=stop.is_set(), sent=link.sent,
-                          rx=rx.summary(), usage=common.cpu_usage(), timing=pacer.summary(),
-                          t0_ns=int(start["t0_ns"]), dt_ns=dt_ns, final_E_cont_J=_port_energy(core))
-            common.write_json(out / f"{role}.json", report)
-            common.write_npz(out / f"{role}.npz", **records_to_columns(rows, fields),
-                             pacer_period_error_ns=np.frombuffer(pacer.period_error_ns, dtype=np.int64),
-                             pacer_step_ns=np.frombuffer(pacer.step_ns, dtype=np.int64))
+    stream, rec = common.open_recording(args, role, out)
+    try:
+        with zenoh.open(common.zenoh_config(args)) as session:
+            return _run(role, scenario, args, session, keys, (rx_key, tx_key, kind_in, kind_out),
+                        inbox, ctl, stop, rec, report)
+    finally:
+        rec.document(f"/{role}/report", common.dumps(report))
+        common.close_recording(stream, rec)
+        common.write_json(out / f"{role}.json", report)
+
+
+def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, keys: common.Keys,
+         link_keys: tuple[str, str, str, str], inbox: common.Inbox, ctl: common.Inbox,
+         stop: threading.Event, rec: recording.Recorder, report: dict[str, Any]) -> int:
+    rx_key, tx_key, kind_in, kind_out = link_keys
+    sub = session.declare_subscriber(rx_key, inbox.callback)
+    ctl_sub = session.declare_subscriber(keys.ctl_start, ctl.callback)
+    pub = common.publisher(session, tx_key)
+    token = session.liveliness().declare_token(keys.alive(role))
+    start = common.wait_for_start(ctl, args.session, stop, args.start_timeout, wire.decode)
+    if start is None:
+        report["error"] = "no start message" if not stop.is_set() else "stopped before start"
         token.undeclare()
-        sub.undeclare()
-        ctl_sub.undeclare()
+        return 0 if stop.is_set() else 3
+    dt_ns = int(start["dt_ns"])
+    if dt_ns != scenario.dt_ns:
+        report["error"] = f"start says ΔT = {dt_ns} ns, this process was given {scenario.dt_ns} ns"
+        return 2
+    t0_real = int(start["t0_ns"])
+    offset = common.realtime_offset_ns()
+    rx = RxCounter(not_before_ns=t0_real - common.STAMP_SLACK_NS)
+    pacer = common.Pacer(t0_real - offset, dt_ns, int(start["n_ticks"]), stop=stop)
+    link = _Link(pub, rx, inbox, args.session, kind_in, kind_out, offset)
+    if role == "master":
+        core: Any = MasterCore(scenario)
+        loop = _master_loop
+    else:
+        core = SlaveCore(scenario, int(start["playout_ticks"]))
+        loop = _slave_loop
+    block = common.block_ticks(dt_ns)
+    table = recording.TickTable(rec, role, dt_ns, block, t0_ns=t0_real)
+    timing = common.TimingLog(rec, role, pacer, t0_real, block)
+
+    def idle() -> None:               # after a tick's work: record in the time left
+        timing.queue()
+        common.pump_until(rec, pacer.next_deadline_ns())
+
+    try:
+        with paused_gc(collect_first=True):
+            loop(core, pacer, link, table.append, idle)
+    except Exception as exc:        # still record what the run produced, then fail
+        report["error"] = f"{type(exc).__name__}: {exc}"
+        raise
+    finally:
+        table.flush()
+        timing.queue(final=True)
+        # what the relay published before the end may still be in transit: drain for a
+        # moment so that every delivered message is counted (received, unused)
+        grace_end = time.monotonic() + args.drain_s
+        while (left := grace_end - time.monotonic()) > 0:
+            rec.pump()
+            frame = inbox.get(left if not rec.pending else 0.0)
+            if frame is not None:
+                rx.accept(frame, args.session, kind_in)
+        report.update(core=_core_counts(core), stopped_early=stop.is_set(), sent=link.sent,
+                      rx=rx.summary(), usage=common.cpu_usage(), timing=pacer.summary(),
+                      t0_ns=t0_real, dt_ns=dt_ns, final_E_cont_J=_port_energy(core),
+                      recorded_blocks=rec.n_blocks + len(rec.pending))
+    token.undeclare()
+    sub.undeclare()
+    ctl_sub.undeclare()
     return 0

@@ -6,8 +6,11 @@ relative to the grid start, and republishes each copy on ``…/fwd/rx`` or
 ``…/bwd/rx`` at ``stamp + delay`` (a corrupted copy with one bit flipped).  It
 reads only the envelope (kind, session, sequence number, stamp), never the
 control data.  Per message it records the delay the profile asked for and the
-delay it really applied (publication time − stamp); at the end it writes
-``<out>/relay.json`` (counts, delay-error percentiles) and ``<out>/relay.npz``.
+delay it really applied (publication time − stamp) and streams both, in
+blocks, into its Rerun recording ``<out>/relay.rrd`` (``/relay/<dir>/message``,
+cumulative counters ``/relay/<dir>/counts``; :mod:`tdpc_net.recording`).  At the
+end it logs its report (counts, delay-error percentiles) as ``/relay/report``
+and writes it to ``<out>/relay.json``.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from tdpc_net import profiles, wire
+from tdpc_net import profiles, recording, wire
 from tdpc_net.gc_pause import paused_gc
 
 from . import common
@@ -46,8 +49,15 @@ class _Tagged:
 class Relay:
     """Scheduling and accounting of both directions; Zenoh and clocks are given."""
 
-    def __init__(self, profile: profiles.Profile, session: str, t0_ns: int, pubs: list, offset_ns: int):
+    def __init__(self, profile: profiles.Profile, session: str, t0_ns: int, pubs: list, offset_ns: int,
+                 recorder: recording.Recorder | None = None, block: int = 100):
         self.session, self.t0_ns, self.pubs, self.offset_ns = session, t0_ns, pubs, offset_ns
+        self.recorder, self.block = recorder, block
+        self._logged = [0, 0]
+        if recorder is not None:
+            for d in DIRECTIONS:
+                recorder.names(f"/relay/{d}/message", recording.RELAY_MESSAGE_FIELDS)
+                recorder.names(f"/relay/{d}/counts", recording.RELAY_COUNT_FIELDS)
         self.samplers = [profile.sampler("forward"), profile.sampler("backward")]
         self.counts = {d: dict(received=0, invalid=0, dropped=0, duplicated=0, reordered=0,
                                out_of_order=0, corrupted=0, delivered=0, in_flight_at_end=0)
@@ -102,6 +112,29 @@ class Relay:
             for k, v in zip(_LOG_FIELDS, (seq, stamp, pdelay, applied, 1 if corrupt else 0)):
                 L[k].append(v)
 
+    def queue_log(self, final: bool = False) -> None:
+        """Queue the delivered messages' delays (and the counters) on the recorder, in blocks."""
+        if self.recorder is None:
+            return
+        for i, d in enumerate(DIRECTIONS):
+            L = self.log[d]
+            a, end = self._logged[i], len(L["seq"])
+            if end - a < (1 if final else self.block):
+                continue
+            stamp = np.array(L["stamp_ns"][a:end], dtype=np.int64)
+            applied = np.array(L["applied_delay_ns"][a:end], dtype=np.int64)
+            values = np.column_stack([np.array(L["seq"][a:end], dtype=np.float64),
+                                      np.array(L["profile_delay_ns"][a:end], dtype=np.float64) / 1e9,
+                                      applied / 1e9, np.array(L["corrupt"][a:end], dtype=np.float64)])
+            self.recorder.queue(f"/relay/{d}/message", values, time_ns=stamp - self.t0_ns,
+                                wall_ns=stamp + applied)
+            c = self.counts[d]
+            now = int(stamp[-1] + applied[-1])
+            self.recorder.queue(f"/relay/{d}/counts",
+                                np.array([[c[k] for k in recording.RELAY_COUNT_FIELDS]], dtype=np.float64),
+                                time_ns=np.array([now - self.t0_ns]), wall_ns=np.array([now]))
+            self._logged[i] = end
+
     def run(self, q: queue.SimpleQueue, end_real_ns: int, stop: threading.Event,
             spin_ns: int = 100_000, poll_ns: int = 50_000_000) -> None:
         """Until the grid's end: publish what is due, wait for the next arrival or due time.
@@ -114,6 +147,10 @@ class Relay:
             if now >= end_real_ns:
                 return
             wait_ns = min(self.heap[0][0] if self.heap else end_real_ns, end_real_ns, now + poll_ns) - now
+            if self.recorder is not None and wait_ns > common.PUMP_MARGIN_NS:   # idle: record
+                self.queue_log()
+                if self.recorder.pump():
+                    continue
             try:
                 item = q.get(timeout=(wait_ns - spin_ns) / 1e9) if wait_ns > spin_ns else q.get_nowait()
             except queue.Empty:
@@ -142,13 +179,12 @@ class Relay:
                 continue
             c["received"] += 1
             c["in_flight_at_end"] += 1
-        delay_error, arrays = {}, {}
+        self.queue_log(final=True)
+        delay_error = {}
         for d in DIRECTIONS:
-            L = {k: np.frombuffer(v, dtype=np.int64) if len(v) else np.zeros(0, np.int64)
-                 for k, v in self.log[d].items()}
+            L = {k: np.array(v, dtype=np.int64) for k, v in self.log[d].items()}
             delay_error[d] = common.percentiles(np.abs(L["applied_delay_ns"] - L["profile_delay_ns"]) / 1e3)
-            arrays.update({f"{d}_{k}": v for k, v in L.items()})
-        return {"counts": self.counts, "delay_error_us": delay_error, "arrays": arrays}
+        return {"counts": self.counts, "delay_error_us": delay_error}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -164,28 +200,32 @@ def run(args: argparse.Namespace) -> int:
     ctl = common.Inbox()
     report: dict[str, Any] = {"role": "relay", "session": args.session, "pid": os.getpid(),
                               "profile": profile.name}
-    with zenoh.open(common.zenoh_config(args)) as session:
-        subs = [session.declare_subscriber(keys.fwd_tx, _Tagged(q, 0)),
-                session.declare_subscriber(keys.bwd_tx, _Tagged(q, 1)),
-                session.declare_subscriber(keys.ctl_start, ctl.callback)]
-        pubs = [common.publisher(session, keys.fwd_rx), common.publisher(session, keys.bwd_rx)]
-        token = session.liveliness().declare_token(keys.alive("relay"))
-        start = common.wait_for_start(ctl, args.session, stop, args.start_timeout, wire.decode)
-        if start is None:
-            report["error"] = "no start message" if not stop.is_set() else "stopped before start"
-            common.write_json(out / "relay.json", report)
-            return 0 if stop.is_set() else 3
-        t0_ns = int(start["t0_ns"])
-        relay = Relay(profile, args.session, t0_ns, pubs, common.realtime_offset_ns())
-        with paused_gc(collect_first=True):
-            relay.run(q, t0_ns + int(start["n_ticks"]) * int(start["dt_ns"]), stop)
-        result = relay.finish(q, args.drain_s)
-        report.update(stopped_early=stop.is_set(), counts=result["counts"], usage=common.cpu_usage(),
-                      t0_ns=t0_ns,
-                      delay_error_us=result["delay_error_us"])
-        common.write_npz(out / "relay.npz", **result["arrays"])
+    stream, rec = common.open_recording(args, "relay", out)
+    try:
+        with zenoh.open(common.zenoh_config(args)) as session:
+            subs = [session.declare_subscriber(keys.fwd_tx, _Tagged(q, 0)),
+                    session.declare_subscriber(keys.bwd_tx, _Tagged(q, 1)),
+                    session.declare_subscriber(keys.ctl_start, ctl.callback)]
+            pubs = [common.publisher(session, keys.fwd_rx), common.publisher(session, keys.bwd_rx)]
+            token = session.liveliness().declare_token(keys.alive("relay"))
+            start = common.wait_for_start(ctl, args.session, stop, args.start_timeout, wire.decode)
+            if start is None:
+                report["error"] = "no start message" if not stop.is_set() else "stopped before start"
+                return 0 if stop.is_set() else 3
+            t0_ns = int(start["t0_ns"])
+            relay = Relay(profile, args.session, t0_ns, pubs, common.realtime_offset_ns(), rec)
+            try:
+                with paused_gc(collect_first=True):
+                    relay.run(q, t0_ns + int(start["n_ticks"]) * int(start["dt_ns"]), stop)
+            finally:
+                result = relay.finish(q, args.drain_s)
+                report.update(stopped_early=stop.is_set(), counts=result["counts"], usage=common.cpu_usage(),
+                              t0_ns=t0_ns, delay_error_us=result["delay_error_us"])
+            token.undeclare()
+            for s in subs:
+                s.undeclare()
+    finally:
+        rec.document("/relay/report", common.dumps(report))
+        common.close_recording(stream, rec)
         common.write_json(out / "relay.json", report)
-        token.undeclare()
-        for s in subs:
-            s.undeclare()
     return 0

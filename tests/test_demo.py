@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from tdpc_net import wire
+from tdpc_net import recording, wire
 
 REQUIRED = {"controller", "dt_s", "tf_s", "tb_s", "duration_s", "stable", "min_W_J", "final_W_J",
             "min_W_true_J", "final_E_cont_J", "rms_track_mps", "rms_f_pred_N", "peak_f_pc_N",
@@ -80,10 +80,13 @@ class Demo:
 
 
 @pytest.fixture
-def demo():
+def demo(tmp_path):
+    """Start demos; each saves its recording under ``tmp_path`` unless told where."""
     started: list[Demo] = []
 
     def start(*args: str) -> Demo:
+        if "--save" not in args:
+            args = (*args, "--save", str(tmp_path / f"run{len(started)}.rrd"))
         d = Demo(*args)
         started.append(d)
         return d
@@ -254,14 +257,14 @@ def test_the_relay_applies_the_delays_the_offline_sampler_draws(demo, tmp_path):
     d = demo("--profile", "jitter", "--duration", "3", "--json", "--out", str(tmp_path))
     rc, out = d.finish()
     assert rc == 0, "\n".join(d.lines)
-    t0 = json.loads((tmp_path / "relay.json").read_text())["t0_ns"]
-    log = np.load(tmp_path / "relay.npz")
+    rec = recording.read(tmp_path / "relay.rrd")
     prof = profiles.load("jitter")
     for direction, name in (("fwd", "forward"), ("bwd", "backward")):
-        order = np.argsort(log[f"{direction}_seq"], kind="stable")   # the order they were sent in
-        stamps = log[f"{direction}_stamp_ns"][order] - t0
+        log = rec.series[f"/relay/{direction}/message"]
+        order = np.argsort(log["seq"], kind="stable")                # the order they were sent in
+        stamps = log["@time_ns"][order]                              # stamp − t0
         sampler = prof.sampler(name)
         expected = [sampler.sample(int(s))[0][0] for s in stamps]
-        np.testing.assert_array_equal(log[f"{direction}_profile_delay_ns"][order], expected)
-        applied = log[f"{direction}_applied_delay_ns"][order]
+        np.testing.assert_array_equal(np.rint(log["profile_delay_s"][order] * 1e9), expected)
+        applied = log["applied_delay_s"][order] * 1e9
         assert np.median(np.abs(applied - expected)) < 1_000_000      # within 1 ms, typically

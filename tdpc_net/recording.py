@@ -1,0 +1,401 @@
+"""One run, one Rerun recording: entity layout, column blocks, blueprint, read-back.
+
+DESIGN §2.4 lists what a recording holds; ``docs/recording.md`` is the layout
+for users.  Every per-tick record field of :class:`tdpc_net.master.MasterTick`
+and :class:`tdpc_net.slave.SlaveTick` goes into exactly one entity (a group of
+related series: a multi-column ``Scalars`` with the field names, units
+included, as ``SeriesLines`` names), so that a recording can be read back into
+the same columns the run produced (:func:`read`) and the metrics recomputed
+from it.  Timelines:
+
+* ``tick`` — the process's own tick index (master n, slave m);
+* ``slot`` — the packet index (master n, slave n = m − D), to compare the two
+  sides packet by packet (Fig. 6 f);
+* ``time`` — scenario time tick·ΔT;
+* ``wall`` — real-time runs only: the tick's deadline on the realtime clock.
+
+Nothing here reads a clock: block sends are paced by the caller
+(:meth:`Recorder.pump` after each tick's work).
+"""
+
+from __future__ import annotations
+
+import json
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from .master import MASTER_FIELDS
+from .simulator import typed_columns
+from .slave import SLAVE_FIELDS
+
+APPLICATION_ID = "tdpc-net"
+
+
+@dataclass(frozen=True)
+class Group:
+    """One entity: a set of record fields logged together as one multi-series ``Scalars``."""
+
+    path: str
+    fields: tuple[str, ...]
+
+
+MASTER_GROUPS = (
+    Group("/master/velocity", ("v_cmd_mps", "v_m_mps", "v_sd_mps")),
+    Group("/master/state", ("x_m_m", "t_s")),
+    Group("/master/force/device", ("f_h_N", "f_md_N", "f_m_N")),
+    Group("/master/force/predicted", ("f_hat_N", "f_hat_raw_N")),
+    Group("/master/energy/continuous", ("E_m_cont_J",)),
+    Group("/master/energy/observer", ("W_J", "W_plus_J", "W_true_J")),
+    Group("/master/energy/port", ("E_m_J", "P_m_W", "P_s_W")),
+    Group("/master/pc/f_pc", ("f_pc_N",)),
+    Group("/master/pc/v_pc", ("v_pc_mps",)),
+    Group("/master/pc/alpha", ("alpha_m", "alpha_s_req", "alpha_s")),
+    Group("/master/pc/table1", ("case", "W_table_J", "clipped", "guarded", "skipped")),
+    Group("/master/estimator/theta", ("th_b1", "th_b2", "th_b3", "th_g1", "th_g2", "th_g3")),
+    Group("/master/network", ("horizon", "W_true_n")),
+)
+SLAVE_GROUPS = (
+    Group("/slave/velocity", ("v_sd_mps", "v_s_mps")),
+    Group("/slave/command", ("v_m_mps", "v_pc_mps")),
+    Group("/slave/force", ("f_s_N",)),
+    Group("/slave/state", ("x_s_m",)),
+    Group("/slave/energy/continuous", ("E_s_cont_J",)),
+    Group("/slave/energy/port", ("E_s_J",)),
+    Group("/slave/playout", ("n", "applied_n", "missed")),
+)
+#: the tick index of each side is the ``tick`` timeline, not a series
+TICK_FIELD = {"master": "n", "slave": "m"}
+GROUPS = {"master": MASTER_GROUPS, "slave": SLAVE_GROUPS}
+FIELDS = {"master": MASTER_FIELDS, "slave": SLAVE_FIELDS}
+
+#: per executed tick of a real-time process: ``/timing/<role>``
+TIMING_FIELDS = ("period_error_s", "step_s")
+#: per message the relay delivered: ``/relay/<dir>/message`` (on ``time`` = stamp − t0, ``wall`` = delivery)
+RELAY_MESSAGE_FIELDS = ("seq", "profile_delay_s", "applied_delay_s", "corrupt")
+#: cumulative counters of the relay, one row per block: ``/relay/<dir>/counts``
+RELAY_COUNT_FIELDS = ("received", "invalid", "dropped", "duplicated", "reordered", "corrupted", "delivered")
+
+def _check_partition() -> None:
+    for role, groups in GROUPS.items():
+        logged = [f for g in groups for f in g.fields] + [TICK_FIELD[role]]
+        if sorted(logged) != sorted(FIELDS[role]):
+            raise RuntimeError(f"recording layout of {role} does not cover its record fields once each")
+
+
+_check_partition()
+
+
+# --------------------------------------------------------------------------- writing
+
+class Recorder:
+    """Column blocks for one ``rerun.RecordingStream``, sent one block per :meth:`pump`.
+
+    A 1 kHz loop calls :meth:`pump` after each tick's work, so that a block of
+    ~100 ticks × 13 entities costs one ``send_columns`` (~50–150 µs) per tick
+    for 13 ticks instead of ~1.5 ms at once.
+    """
+
+    def __init__(self, stream: Any):
+        import rerun as rr
+
+        self.rr = rr
+        self.stream = stream
+        self.pending: deque[tuple] = deque()
+        self.n_blocks = 0
+        self.n_rows = 0
+        self._named: set[str] = set()
+
+    def names(self, path: str, names: Iterable[str]) -> None:
+        """The series names of an entity (static, once)."""
+        if path not in self._named:
+            self.stream.log(path, self.rr.SeriesLines(names=list(names)), static=True)
+            self._named.add(path)
+
+    def document(self, path: str, text: str) -> None:
+        """A static text (JSON of a scenario, a report, a summary)."""
+        self.stream.log(path, self.rr.TextDocument(text), static=True)
+
+    def queue(self, path: str, values: np.ndarray, *, tick: np.ndarray | None = None,
+              slot: np.ndarray | None = None, time_ns: np.ndarray | None = None,
+              wall_ns: np.ndarray | None = None) -> None:
+        """Queue one block: ``values`` (rows × series) with its timelines."""
+        if len(values):
+            self.pending.append((path, values, tick, slot, time_ns, wall_ns))
+
+    def _send(self, path: str, values: np.ndarray, tick, slot, time_ns, wall_ns) -> None:
+        rr = self.rr
+        idx = []
+        if tick is not None:
+            idx.append(rr.TimeColumn("tick", sequence=tick))
+        if slot is not None:
+            idx.append(rr.TimeColumn("slot", sequence=slot))
+        if time_ns is not None:
+            idx.append(rr.TimeColumn("time", duration=np.asarray(time_ns, dtype="timedelta64[ns]")))
+        if wall_ns is not None:
+            idx.append(rr.TimeColumn("wall", timestamp=np.asarray(wall_ns, dtype="datetime64[ns]")))
+        self.stream.send_columns(path, indexes=idx,
+                                 columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)))
+        self.n_blocks += 1
+        self.n_rows += len(values)
+
+    def pump(self) -> bool:
+        """Send one queued block; False when nothing was queued."""
+        if not self.pending:
+            return False
+        self._send(*self.pending.popleft())
+        return True
+
+    def drain(self) -> None:
+        while self.pump():
+            pass
+
+
+class TickTable:
+    """Per-tick records of one side, queued on :class:`Recorder` in blocks of ``block_ticks``.
+
+    Parameters
+    ----------
+    recorder : where the blocks go.
+    role : ``"master"`` or ``"slave"``.
+    dt_ns : ΔT (for the ``time`` timeline).
+    block_ticks : rows per block.
+    t0_ns : grid start on the realtime clock; gives the ``wall`` timeline (real-time runs).
+    """
+
+    def __init__(self, recorder: Recorder, role: str, dt_ns: int, block_ticks: int, t0_ns: int | None = None):
+        if role not in GROUPS:
+            raise ValueError(f"role {role!r}: expected one of {', '.join(GROUPS)}")
+        if block_ticks < 1:
+            raise ValueError(f"block_ticks {block_ticks}: need at least 1")
+        self.recorder, self.role, self.dt_ns, self.t0_ns = recorder, role, dt_ns, t0_ns
+        self.block_ticks = block_ticks
+        self.rows: list[tuple] = []
+        fields = FIELDS[role]
+        self._tick_i = fields.index(TICK_FIELD[role])
+        self._slot_i = fields.index("n")
+        self._cols = [[fields.index(f) for f in g.fields] for g in GROUPS[role]]
+        for g in GROUPS[role]:
+            recorder.names(g.path, g.fields)
+
+    def append(self, record: tuple) -> None:
+        self.rows.append(record)
+        if len(self.rows) >= self.block_ticks:
+            self.flush()
+
+    def flush(self) -> None:
+        """Queue every row held (at a block boundary, and at the end of the run)."""
+        if not self.rows:
+            return
+        table = np.array(self.rows, dtype=np.float64)
+        self.rows = []
+        self.queue_table(table)
+
+    def queue_table(self, table: np.ndarray) -> None:
+        """Queue a whole table of records (rows × fields), e.g. an offline run's."""
+        tick = table[:, self._tick_i].astype(np.int64)
+        slot = table[:, self._slot_i].astype(np.int64)
+        time_ns = tick * self.dt_ns
+        wall = None if self.t0_ns is None else self.t0_ns + time_ns
+        for g, cols in zip(GROUPS[self.role], self._cols):
+            self.recorder.queue(g.path, table[:, cols], tick=tick, slot=slot, time_ns=time_ns, wall_ns=wall)
+
+
+def open_stream(recording_id: str, *, save: str | Path | None = None, grpc_url: str | None = None) -> Any:
+    """A recording stream of the shared application id, to a file and/or a viewer."""
+    import rerun as rr
+
+    stream = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
+    sinks = []
+    if save is not None:
+        sinks.append(rr.FileSink(str(save)))
+    if grpc_url is not None:
+        sinks.append(rr.GrpcSink(grpc_url))
+    if sinks:
+        stream.set_sinks(*sinks)
+    return stream
+
+
+def blueprint() -> Any:
+    """The default layout: the paper's Fig. 6 (a)–(f), then a network and a timing view."""
+    import rerun.blueprint as rrb
+
+    def ts(name: str, *contents: str) -> Any:
+        return rrb.TimeSeriesView(name=name, origin="/", contents=list(contents))
+
+    fig6 = rrb.Grid(
+        ts("(a) velocities [m/s]", "/master/velocity", "/slave/velocity"),
+        ts("(b) continuous energies [J]", "/master/energy/continuous", "/slave/energy/continuous",
+           "/run/energy/continuous_net"),
+        ts("(c) discrete energies [J]", "/master/energy/observer", "/run/energy/W_true"),
+        ts("(d) f_PC [N]", "/master/pc/f_pc"),
+        ts("(e) v_PC [m/s]", "/master/pc/v_pc"),
+        ts("(f) predicted vs measured f_s [N]", "/master/force/predicted", "/slave/force"),
+        grid_columns=2, name="Fig. 6")
+    network = rrb.Grid(
+        ts("applied delays [s]", "/relay/**"),
+        ts("playout at the slave", "/slave/playout"),
+        ts("master horizon k, confirmed slot", "/master/network"),
+        ts("Table I case and guards", "/master/pc/table1", "/master/pc/alpha"),
+        grid_columns=2, name="network")
+    timing = rrb.Vertical(ts("period error and step time [s]", "/timing/**"), name="timing")
+    return rrb.Blueprint(rrb.Tabs(fig6, network, timing), rrb.TimePanel(timeline="time"),
+                         collapse_panels=False)
+
+
+def queue_derived(recorder: Recorder, result: Any) -> None:
+    """Streams that need both sides: W_true per slot and the net continuous energy per tick."""
+    from .metrics import network_energy
+
+    dt_ns = result.scenario.dt_ns
+    slots, W_true = network_energy(result)
+    recorder.names("/run/energy/W_true", ["W_true_J"])
+    recorder.queue("/run/energy/W_true", W_true[:, None], slot=slots, time_ns=slots * dt_ns)
+    M, S = result.master, result.slave
+    n = min(len(M["n"]), len(S["m"]))
+    if n and np.array_equal(M["n"][:n], S["m"][:n]):
+        recorder.names("/run/energy/continuous_net", ["E_cont_net_J"])
+        net = M["E_m_cont_J"][:n] - S["E_s_cont_J"][:n]
+        recorder.queue("/run/energy/continuous_net", net[:, None], tick=M["n"][:n], time_ns=M["n"][:n] * dt_ns)
+
+
+def run_info(result: Any) -> dict[str, Any]:
+    """What a recording needs beside the per-tick columns to rebuild the run's result."""
+    return {"profile": result.profile, "playout_ticks": result.playout_ticks,
+            "final_E_m_cont_J": result.final_E_m_cont_J, "final_E_s_cont_J": result.final_E_s_cont_J,
+            "counts": dict(result.counts)}
+
+
+def save_result(result: Any, path: str | Path, *, recording_id: str,
+                summary: dict[str, Any] | None = None) -> None:
+    """Write an offline run (:class:`tdpc_net.simulator.SimResult`) as one ``.rrd``."""
+    from .scenario import to_dict
+
+    stream = open_stream(recording_id, save=path)
+    try:
+        stream.send_blueprint(blueprint())
+        rec = Recorder(stream)
+        rec.document("/run/scenario", json.dumps(to_dict(result.scenario)))
+        rec.document("/run/info", json.dumps({"kind": "offline", **run_info(result)}))
+        if summary is not None:
+            rec.document("/run/summary", json.dumps(summary))
+        for role, cols in (("master", result.master), ("slave", result.slave)):
+            table = np.column_stack([np.asarray(cols[f], dtype=np.float64) for f in FIELDS[role]])
+            TickTable(rec, role, result.scenario.dt_ns, max(len(table), 1)).queue_table(table)
+        queue_derived(rec, result)
+        rec.drain()
+        stream.flush()
+    finally:
+        stream.disconnect()
+
+
+# --------------------------------------------------------------------------- reading
+
+@dataclass
+class Recorded:
+    """What :func:`read` found: series per entity and the static text documents."""
+
+    #: entity path → {series name: values, and "@tick"/"@slot"/"@time_ns"/"@wall_ns" timelines}
+    series: dict[str, dict[str, np.ndarray]]
+    #: entity path → text
+    documents: dict[str, str]
+    recording_id: str | None = None
+
+    def json(self, path: str) -> Any:
+        """A JSON document, or None when the recording has none at ``path``."""
+        text = self.documents.get(path)
+        return None if text is None else json.loads(text)
+
+    def columns(self, role: str) -> dict[str, np.ndarray]:
+        """The per-tick record columns of one side, in tick order (as the run produced them)."""
+        cols: dict[str, np.ndarray] = {}
+        tick = None
+        for g in GROUPS[role]:
+            s = self.series.get(g.path)
+            if s is None:
+                raise ValueError(f"recording has no {g.path}")
+            if tick is None:
+                tick = s["@tick"]
+            elif not np.array_equal(s["@tick"], tick):
+                raise ValueError(f"{g.path}: ticks differ from {GROUPS[role][0].path} "
+                                 f"({len(s['@tick'])} vs {len(tick)} rows)")
+            cols.update({f: s[f] for f in g.fields})
+        cols[TICK_FIELD[role]] = tick
+        return {f: cols[f] for f in FIELDS[role]}
+
+
+def _timelines(rb: Any) -> dict[str, np.ndarray]:
+    out = {}
+    for name, key in (("tick", "@tick"), ("slot", "@slot"), ("time", "@time_ns"), ("wall", "@wall_ns")):
+        if name in rb.schema.names:
+            out[key] = rb.column(name).cast("int64").to_numpy()
+    return out
+
+
+def read(path: str | Path) -> Recorded:
+    """Read a ``.rrd`` back: every ``Scalars`` entity with its series names and timelines.
+
+    Works on files without footer too (a SIGKILLed writer's), via the chunk stream.
+    """
+    import pyarrow.compute as pc
+    import rerun.chunk as rc
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such recording")
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")            # "no footer": read by scanning, as intended
+        reader = rc.RrdReader(path)
+    recs = reader.recordings()
+    if not recs:
+        raise ValueError(f"{path}: no recording in this file")
+    names: dict[str, list[str]] = {}
+    blocks: dict[str, list[tuple[dict, np.ndarray]]] = {}
+    documents: dict[str, str] = {}
+    for chunk in reader.stream(store=recs[0]).to_chunks():
+        rb = chunk.to_record_batch()
+        ent = chunk.entity_path
+        cols = rb.schema.names
+        if "SeriesLines:names" in cols:
+            names[ent] = [str(x) for x in rb.column("SeriesLines:names")[0].as_py()]
+        if "TextDocument:text" in cols:
+            text = rb.column("TextDocument:text")[0].as_py()
+            documents[ent] = str(text[0] if isinstance(text, list) else text)
+        if "Scalars:scalars" in cols and rb.num_rows:
+            col = rb.column("Scalars:scalars")
+            flat = pc.list_flatten(col).to_numpy(zero_copy_only=False).astype(np.float64)
+            blocks.setdefault(ent, []).append((_timelines(rb), flat.reshape(rb.num_rows, -1)))
+    series: dict[str, dict[str, np.ndarray]] = {}
+    for ent, parts in blocks.items():
+        values = np.concatenate([v for _, v in parts])
+        lines = {k: np.concatenate([t[k] for t, _ in parts]) for k in parts[0][0]}
+        order_key = "@tick" if "@tick" in lines else "@time_ns" if "@time_ns" in lines else None
+        if order_key is not None:
+            order = np.argsort(lines[order_key], kind="stable")
+            values = values[order]
+            lines = {k: v[order] for k, v in lines.items()}
+        fields = names.get(ent) or [f"series_{i}" for i in range(values.shape[1])]
+        if len(fields) != values.shape[1]:
+            raise ValueError(f"{path}: {ent} has {values.shape[1]} series but names {fields}")
+        s = typed_columns(values, fields)
+        s.update(lines)
+        series[ent] = s
+    return Recorded(series, documents, recs[0].recording_id)
+
+
+def load_result(recorded: Recorded, *, source: str = "recording") -> Any:
+    """Rebuild a :class:`tdpc_net.simulator.SimResult` from a recording's columns and documents."""
+    from .scenario import from_dict
+    from .simulator import SimResult
+
+    sc, info = recorded.json("/run/scenario"), recorded.json("/run/info")
+    if sc is None or info is None:
+        raise ValueError(f"{source}: no /run/scenario or /run/info document: not a tdpc-net run recording")
+    return SimResult(from_dict(sc, source=f"{source}: /run/scenario"),
+                     recorded.columns("master"), recorded.columns("slave"),
+                     float(info["final_E_m_cont_J"]), float(info["final_E_s_cont_J"]),
+                     dict(info.get("counts", {})), int(info["playout_ticks"]), info.get("profile"))
