@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import secrets
 import sys
 import time
 from pathlib import Path
@@ -21,14 +22,26 @@ from tdpc_net.scenario import CONTROLLERS, Scenario, ScenarioError, load, parse_
 from tdpc_net.simulator import simulate
 
 
-def run_timed(scenario: Scenario, profile: Profile | None = None) -> dict[str, Any]:
-    """Simulate and summarise; ``wall_s`` is the simulation's own wall time."""
+def run_timed(scenario: Scenario, profile: Profile | None = None, *,
+              save: Path | None = None) -> dict[str, Any]:
+    """Simulate and summarise; ``wall_s`` is the simulation's own wall time.
+
+    With ``save``, the run is also written as a Rerun recording (the layout of
+    a real-time run's, :mod:`tdpc_net.recording`).
+    """
     t0 = time.perf_counter()
     result = simulate(scenario, profile=profile)
     wall = time.perf_counter() - t0
     out = metrics.compute(result)
     out["wall_s"] = wall
     out["real_time_factor"] = out["duration_s"] / wall if wall > 0 else math.inf
+    if save is not None:
+        from tdpc_net import recording
+        save.parent.mkdir(parents=True, exist_ok=True)
+        rec_id = f"sim-{save.stem}-{secrets.token_hex(3)}"
+        recording.save_result(result, save, recording_id=rec_id, summary=out)
+        out["recording"] = str(save)
+        out["recording_id"] = rec_id
     return out
 
 
@@ -67,10 +80,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                f"Tf/Tb = {scenario.delay.tf_s:g}/{scenario.delay.tb_s:g} s")
     print(f"simulating {scenario.controller.name}, {channel}, ΔT = {scenario.timing.dt_s * 1e3:g} ms, "
           f"{scenario.n_ticks} ticks", file=sys.stderr)
-    m = run_timed(scenario, prof)
+    m = run_timed(scenario, prof, save=args.save)
     if args.json:
         print(common.dumps(m))
         return 0
+    print_metrics(m)
+    print(f"wall            {m['wall_s']:.3f} s ({m['real_time_factor']:.0f}× real time)")
+    return 0
+
+
+def print_metrics(m: dict[str, Any]) -> None:
+    """The human-readable summary of an offline run's metrics."""
     cc = m["case_counts"]
     print(f"controller      {m['controller']}   (k = {m['round_trip_ticks']} ticks, "
           f"playout D = {m['playout_ticks']})")
@@ -88,8 +108,6 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     print("Table I         " + ", ".join(f"case {c}: {cc[c]}" for c in "123456")
           + f"; clipped α: {cc['clipped_negative_alpha']}; W<0 no row: {cc['unmatched_negative_W']};"
           f" guarded: {cc['guarded']}")
-    print(f"wall            {m['wall_s']:.3f} s ({m['real_time_factor']:.0f}× real time)")
-    return 0
 
 
 def cmd_paper(args: argparse.Namespace) -> int:
@@ -100,11 +118,25 @@ def cmd_paper(args: argparse.Namespace) -> int:
     for i, exp in enumerate(exps, 1):
         print(f"[{i}/{len(exps)}] {exp.label} {exp.controller} Tf/Tb {exp.tf_s:g}/{exp.tb_s:g} s "
               f"ΔT {exp.dt_s * 1e3:g} ms", file=sys.stderr)
-        rows.append((exp, run_timed(exp.scenario(base))))
+        save = None if args.save_dir is None else args.save_dir / f"{exp.slug}.rrd"
+        rows.append((exp, run_timed(exp.scenario(base), save=save)))
     if args.json:
         print(common.dumps([{"label": e.label, **m} for e, m in rows]))
     else:
         print(paper.table(rows, markdown=args.markdown))
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from tdpc_net import recording, report
+    m = report.summarize(recording.read(args.recording), source=str(args.recording))
+    if args.json:
+        print(common.dumps(m))
+    elif m.get("realtime") or "error" in m:
+        from processes.demo import print_summary
+        print_summary(m)
+    else:
+        print_metrics(m)
     return 0
 
 
@@ -168,6 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--profile", metavar="NAME|FILE",
                    help="netem-style delay profile instead of constant --tf/--tb (see `tdpc-net profiles`)")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    p.add_argument("--save", metavar="FILE.rrd", type=Path, help="also write the run as a Rerun recording")
     _add_scenario_args(p)
     p.set_defaults(func=cmd_simulate)
 
@@ -179,8 +212,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("paper", help="run the paper's experiments (Figs. 3–6) and print one table")
     p.add_argument("--markdown", action="store_true", help="Markdown table")
     p.add_argument("--json", action="store_true", help="one JSON array of the runs' metrics")
+    p.add_argument("--save-dir", metavar="DIR", type=Path, help="write every run as DIR/<run>.rrd")
     _add_scenario_args(p)
     p.set_defaults(func=cmd_paper)
+
+    p = sub.add_parser("report", help="read a run's .rrd back and print its metrics")
+    p.add_argument("recording", type=Path, metavar="RUN.rrd")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    p.set_defaults(func=cmd_report)
 
     for role in ("master", "slave"):
         p = sub.add_parser(role, help=f"run the {role} process (normally started by `tdpc-net demo`)")

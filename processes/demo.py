@@ -117,9 +117,14 @@ def read_children(out: Path, session: str) -> recording.Recorded:
             continue
         try:
             part = recording.read(path)
-        except (OSError, ValueError) as exc:
-            print(f"demo: {path}: unreadable recording: {exc}", file=sys.stderr)
-            continue
+        except ValueError:
+            # a killed writer may have cut its last frame: keep what Rerun's own tools recover
+            repaired = path.with_name(f"{role}.repaired.rrd")
+            if merge([path], repaired) is not None:
+                print(f"demo: {path}: unreadable recording", file=sys.stderr)
+                continue
+            os.replace(repaired, path)
+            part = recording.read(path)
         if part.recording_id != session:
             continue
         combined.series.update(part.series)

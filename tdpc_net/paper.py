@@ -22,6 +22,13 @@ class Experiment:
     tb_s: float
     dt_s: float
 
+    @property
+    def slug(self) -> str:
+        """A file name for the run, e.g. ``fig6-ptdpc-deriv-tf200-tb300-dt10ms``."""
+        label = self.label.lower().replace(".", "").replace(" ", "").replace("[5]", "ref5")
+        return (f"{label}-{self.controller}-tf{self.tf_s * 1e3:.0f}-tb{self.tb_s * 1e3:.0f}"
+                f"-dt{self.dt_s * 1e3:g}ms")
+
     def scenario(self, base: Scenario) -> Scenario:
         return base.with_overrides({"controller.name": self.controller, "delay.tf_s": self.tf_s,
                                     "delay.tb_s": self.tb_s, "timing.dt_s": self.dt_s})

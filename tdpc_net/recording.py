@@ -347,16 +347,20 @@ def read(path: str | Path) -> Recorded:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such recording")
     import warnings
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")            # "no footer": read by scanning, as intended
-        reader = rc.RrdReader(path)
-    recs = reader.recordings()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")            # "no footer": read by scanning, as intended
+            reader = rc.RrdReader(path)
+            recs = reader.recordings()
+            chunks = list(reader.stream(store=recs[0]).to_chunks()) if recs else []
+    except RuntimeError as exc:                        # not an .rrd, or cut mid-frame
+        raise ValueError(f"{path}: not a readable Rerun recording ({exc})") from None
     if not recs:
         raise ValueError(f"{path}: no recording in this file")
     names: dict[str, list[str]] = {}
     blocks: dict[str, list[tuple[dict, np.ndarray]]] = {}
     documents: dict[str, str] = {}
-    for chunk in reader.stream(store=recs[0]).to_chunks():
+    for chunk in chunks:
         rb = chunk.to_record_batch()
         ent = chunk.entity_path
         cols = rb.schema.names

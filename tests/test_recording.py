@@ -1,0 +1,163 @@
+"""The Rerun recording layout, written by the real SDK and read back with Rerun's own reader."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tdpc_net import metrics, profiles, recording, report
+from tdpc_net.master import MASTER_FIELDS
+from tdpc_net.scenario import Scenario
+from tdpc_net.simulator import simulate
+from tdpc_net.slave import SLAVE_FIELDS
+
+RERUN = str(Path(sys.executable).parent / "rerun")
+
+
+def verify(path: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([RERUN, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120)
+
+
+@pytest.fixture(scope="module")
+def offline(tmp_path_factory):
+    """A 3 s lossy offline run, saved and read back."""
+    sc = Scenario().with_overrides({"timing.duration_s": 3.0})
+    result = simulate(sc, profile=profiles.load("lossy"))
+    path = tmp_path_factory.mktemp("rec") / "lossy.rrd"
+    summary = metrics.compute(result)
+    recording.save_result(result, path, recording_id="test-offline", summary=summary)
+    return result, path, recording.read(path), summary
+
+
+def test_every_record_field_is_logged_exactly_once():
+    for role, fields in (("master", MASTER_FIELDS), ("slave", SLAVE_FIELDS)):
+        logged = [f for g in recording.GROUPS[role] for f in g.fields] + [recording.TICK_FIELD[role]]
+        assert sorted(logged) == sorted(fields)
+        paths = [g.path for g in recording.GROUPS[role]]
+        assert len(set(paths)) == len(paths) and all(p.startswith(f"/{role}/") for p in paths)
+
+
+def test_an_offline_run_reads_back_bit_for_bit(offline):
+    result, path, rec, _ = offline
+    assert rec.recording_id == "test-offline"
+    for role in ("master", "slave"):
+        back = rec.columns(role)
+        ours = getattr(result, role)
+        assert back.keys() == ours.keys()
+        for name, col in ours.items():
+            assert back[name].dtype == col.dtype, name
+            np.testing.assert_array_equal(back[name], col, err_msg=f"{role}.{name}")
+
+
+def test_entity_paths_and_row_counts_match_the_ticks(offline):
+    result, _, rec, _ = offline
+    n = result.scenario.n_ticks
+    expected = {g.path for gs in recording.GROUPS.values() for g in gs}
+    expected |= {"/run/energy/W_true", "/run/energy/continuous_net"}
+    assert set(rec.series) == expected
+    for gs in recording.GROUPS.values():
+        for g in gs:
+            s = rec.series[g.path]
+            assert len(s["@tick"]) == n and list(s["@tick"]) == list(range(n))
+            np.testing.assert_array_equal(s["@time_ns"], s["@tick"] * result.scenario.dt_ns)
+    slots, W_true = metrics.network_energy(result)
+    np.testing.assert_array_equal(rec.series["/run/energy/W_true"]["W_true_J"], W_true)
+    np.testing.assert_array_equal(rec.series["/run/energy/W_true"]["@slot"], slots)
+    # Fig. 6 f compares packet by packet: the slave's slot timeline is m − D
+    S = rec.series["/slave/force"]
+    np.testing.assert_array_equal(S["@slot"], S["@tick"] - result.playout_ticks)
+
+
+def test_the_file_passes_rerun_verify_and_carries_the_blueprint(offline):
+    import rerun.chunk as rc
+
+    _, path, _, _ = offline
+    p = verify(path)
+    assert p.returncode == 0, p.stderr
+    assert [b.kind for b in rc.RrdReader(path).blueprints()] == ["blueprint"]
+
+
+def test_report_of_an_offline_recording_is_the_runs_metrics(offline):
+    _, _, rec, summary = offline
+    again = report.summarize(rec)
+    assert again.pop("recording_id") == "test-offline"
+    assert again == summary
+
+
+def test_tick_table_queues_blocks_and_the_rest_at_flush(tmp_path):
+    stream = recording.open_stream("test-blocks", save=tmp_path / "b.rrd")
+    rec = recording.Recorder(stream)
+    table = recording.TickTable(rec, "slave", 1_000_000, 100, t0_ns=1_700_000_000_000_000_000)
+    sc = Scenario()
+    from tdpc_net.slave import SlaveCore
+    core = SlaveCore(sc, 3)
+    for m in range(250):
+        core.measure(m)
+        table.append(core.actuate(m, []))
+    groups = len(recording.SLAVE_GROUPS)
+    assert len(rec.pending) == 2 * groups            # two full blocks, the rest still held
+    table.flush()
+    assert len(rec.pending) == 3 * groups
+    assert rec.pump() and len(rec.pending) == 3 * groups - 1
+    rec.drain()
+    assert not rec.pump() and rec.n_rows == 250 * groups
+    stream.flush()
+    stream.disconnect()
+    back = recording.read(tmp_path / "b.rrd")
+    s = back.series["/slave/playout"]
+    assert list(s["@tick"]) == list(range(250))
+    np.testing.assert_array_equal(s["@wall_ns"], 1_700_000_000_000_000_000 + s["@tick"] * 1_000_000)
+    np.testing.assert_array_equal(s["n"], np.arange(250) - 3)
+
+
+def test_a_killed_writer_keeps_what_it_flushed_and_rerun_recovers_the_file(tmp_path):
+    path = tmp_path / "killed.rrd"
+    code = textwrap.dedent(f"""
+        import os, signal, sys
+        from tdpc_net import recording
+        from tdpc_net.scenario import Scenario
+        from tdpc_net.slave import SlaveCore
+        stream = recording.open_stream("test-killed", save={str(path)!r})
+        rec = recording.Recorder(stream)
+        table = recording.TickTable(rec, "slave", 10_000_000, 10)
+        core = SlaveCore(Scenario(), 2)
+        for m in range(55):
+            core.measure(m)
+            table.append(core.actuate(m, []))
+        rec.drain()
+        stream.flush()
+        os.kill(os.getpid(), signal.SIGKILL)
+    """)
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert p.returncode == -9, p.stderr
+    assert verify(path).returncode != 0                       # no footer: not a closed file
+    back = recording.read(path)                                # but every flushed block is there
+    assert list(back.series["/slave/velocity"]["@tick"]) == list(range(50))
+    fixed = tmp_path / "fixed.rrd"
+    m = subprocess.run([RERUN, "rrd", "merge", "--continue-on-error", str(path), "-o", str(fixed)],
+                       capture_output=True, text=True, timeout=60)
+    assert m.returncode == 0 and verify(fixed).returncode == 0
+
+
+def test_bad_files_are_clear_errors(tmp_path, offline):
+    _, path, _, _ = offline
+    junk = tmp_path / "junk.rrd"
+    junk.write_text("not a recording")
+    with pytest.raises(ValueError, match=r"junk\.rrd: not a readable Rerun recording"):
+        recording.read(junk)
+    with pytest.raises(FileNotFoundError, match=r"nothing\.rrd: no such recording"):
+        recording.read(tmp_path / "nothing.rrd")
+    cut = tmp_path / "cut.rrd"
+    cut.write_bytes(path.read_bytes()[:3000])
+    with pytest.raises(ValueError, match=r"cut\.rrd: not a readable Rerun recording"):
+        recording.read(cut)
+    bare = recording.Recorded({}, {})
+    with pytest.raises(ValueError, match=r"x\.rrd: no /run/info document"):
+        report.summarize(bare, source="x.rrd")
+    with pytest.raises(ValueError, match=r"recording has no /master/velocity"):
+        bare.columns("master")
