@@ -112,8 +112,19 @@ def gone(pid: int) -> bool:
     return Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z"
 
 
-def test_demo_runs_end_to_end_and_prints_one_json_object(demo):
-    d = demo("--duration", "4", "--json")
+RERUN = str(Path(sys.executable).parent / "rerun")
+
+
+def verified(path: Path) -> recording.Recorded:
+    """``rerun rrd verify`` passes, and the file reads back."""
+    p = subprocess.run([RERUN, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    return recording.read(path)
+
+
+def test_demo_runs_end_to_end_and_prints_one_json_object(demo, tmp_path):
+    save = tmp_path / "e2e.rrd"
+    d = demo("--duration", "4", "--json", "--save", str(save))
     rc, out = d.finish()
     assert rc == 0, "\n".join(d.lines)
     m = json.loads(out)
@@ -127,6 +138,29 @@ def test_demo_runs_end_to_end_and_prints_one_json_object(demo):
         t = m["timing"][role]
         assert t["ticks"] == 400 and {"p50", "p99", "max"} <= t["period_error_us"].keys()
     assert all(gone(pid) for pid in d.child_pids().values())
+
+    # one recording of the whole run: every process's streams, one recording id
+    assert m["recording"] == str(save)
+    rec = verified(save)
+    assert rec.recording_id == m["recording_id"]
+    for role in ("master", "slave"):
+        assert len(rec.columns(role)["v_m_mps"]) == 400
+        assert len(rec.series[f"/timing/{role}"]["@tick"]) == 400
+    for direction in ("fwd", "bwd"):
+        x = m["network_directions"][direction]
+        msgs = rec.series[f"/relay/{direction}/message"]
+        assert len(msgs["seq"]) == x["delivered"]
+        counts = rec.series[f"/relay/{direction}/counts"]
+        assert counts["delivered"][-1] == x["delivered"]
+    # tdpc-net report reads it back and prints what the demo printed
+    p = subprocess.run([sys.executable, "-m", "processes.cli", "report", str(save), "--json"],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    again = json.loads(p.stdout)
+    usage, usage_again = m.pop("usage"), again.pop("usage")
+    assert usage_again == {r: usage[r] for r in ("master", "slave", "relay")}
+    m.pop("recording")
+    assert again == m
 
 
 def test_realtime_agrees_with_the_offline_simulation(demo):
@@ -145,8 +179,9 @@ def test_realtime_agrees_with_the_offline_simulation(demo):
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_a_signal_mid_run_stops_all_three_within_a_second(demo, sig):
-    d = demo("--duration", "60")
+def test_a_signal_mid_run_stops_all_three_within_a_second(demo, sig, tmp_path):
+    save = tmp_path / "stopped.rrd"
+    d = demo("--duration", "60", "--save", str(save))
     grid_t0 = int(d.wait_line(r"^running: t0 = (\d+) ns").group(1))
     pids = d.child_pids()
     assert set(pids) == {"master", "slave", "relay"}
@@ -157,8 +192,40 @@ def test_a_signal_mid_run_stops_all_three_within_a_second(demo, sig):
     while not all(gone(pid) for pid in pids.values()):      # poll the exit, bounded
         assert time.monotonic() - t0 < 1.0, "a child outlived the 1 s bound"
         threading.Event().wait(0.01)
-    rc, out = d.finish(timeout=10)
+    rc, out = d.finish(timeout=30)
     assert rc == 1 and "stopped early" in out
+    # a valid, merged recording with all three processes' data up to the stop
+    rec = verified(save)
+    stopped_at_tick = (time.time_ns() - grid_t0) // 10_000_000
+    for role in ("master", "slave"):
+        report = rec.json(f"/{role}/report")
+        assert report["stopped_early"]
+        ticks = rec.columns(role)["v_m_mps"].size
+        assert ticks == report["timing"]["ticks"] and 40 <= ticks <= stopped_at_tick
+    relay = rec.json("/relay/report")
+    assert relay["stopped_early"]
+    assert len(rec.series["/relay/fwd/message"]["seq"]) == relay["counts"]["fwd"]["delivered"] > 0
+
+
+def test_a_killed_process_loses_only_its_last_block_and_nobody_elses_data(demo, tmp_path):
+    save = tmp_path / "killed.rrd"
+    d = demo("--duration", "60", "--json", "--save", str(save))
+    grid_t0 = int(d.wait_line(r"^running: t0 = (\d+) ns").group(1))
+    pids = d.child_pids()
+    threading.Event().wait(max(grid_t0 + 2_000_000_000 - time.time_ns(), 0) / 1e9)   # 2 s into the run
+    os.kill(pids["slave"], signal.SIGKILL)
+    killed_at_tick = (time.time_ns() - grid_t0) // 10_000_000
+    rc, out = d.finish(timeout=30)
+    assert rc == 1
+    m = json.loads(out)
+    assert "slave exited with status -9" in " ".join(m["events"])
+    rec = verified(save)
+    slave_ticks = len(rec.series["/slave/velocity"]["@tick"])
+    assert killed_at_tick - 2 * 10 - 5 <= slave_ticks <= killed_at_tick   # at most ~0.1 s lost (+ batching)
+    master = rec.json("/master/report")                 # the others closed their files normally
+    assert rec.columns("master")["v_m_mps"].size == master["timing"]["ticks"] >= killed_at_tick
+    assert len(rec.series["/relay/bwd/message"]["seq"]) == rec.json("/relay/report")["counts"]["bwd"]["delivered"]
+    assert rec.json("/slave/report") is None
 
 
 def test_a_signal_during_start_up_leaves_nothing_behind(demo):
