@@ -163,8 +163,7 @@ class Pacer:
 
     def next(self) -> tuple[int, list[int]] | None:
         """Wait for the next tick; ``None`` when the run is over or stopped."""
-        if self._work_start:
-            self.step_ns.append(time.monotonic_ns() - self._work_start)
+        self.done()
         if self.n >= self.n_ticks or self.stop.is_set():
             return None
         now = time.monotonic_ns()
@@ -191,6 +190,12 @@ class Pacer:
         self.tick_n.append(n)
         self.n += 1
         return n, skipped
+
+    def done(self) -> None:
+        """The tick's work is done: its step time ends here (recording after it is not counted)."""
+        if self._work_start:
+            self.step_ns.append(time.monotonic_ns() - self._work_start)
+            self._work_start = 0
 
     def next_deadline_ns(self) -> int:
         """Monotonic deadline of the next tick."""
@@ -250,20 +255,28 @@ STAMP_SLACK_NS = 2_000_000_000
 # -- recording (tdpc_net.recording) ---------------------------------------------------------
 
 def add_recording_args(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("Rerun recording")
+    g = p.add_argument_group("recording")
     g.add_argument("--recording-id", metavar="ID",
                    help="Rerun recording id shared by every process of the run (default: the session name)")
-    g.add_argument("--rrd", metavar="FILE", type=Path, help="this process's recording (default <out>/<role>.rrd)")
-    g.add_argument("--viewer-url", metavar="URL",
-                   help="also stream live to a Rerun viewer/server, e.g. rerun+http://127.0.0.1:9876/proxy")
+    g.add_argument("--rrd", metavar="FILE", type=Path,
+                   help="after the run, turn the spool into this Rerun recording (default <out>/<role>.rrd)")
+    g.add_argument("--no-rrd", action="store_true",
+                   help="write the spool <out>/<role>.spool only (the demo launcher records it)")
 
 
-def open_recording(args: argparse.Namespace, role: str, out: Path) -> tuple[Any, Any]:
-    """(stream, Recorder) of this process: ``<out>/<role>.rrd`` (or ``--rrd``), plus the live viewer."""
+def open_spool(out: Path, role: str) -> Any:
+    """This process's recording spool ``<out>/<role>.spool`` (see :mod:`tdpc_net.spool`)."""
+    from tdpc_net.spool import SpoolWriter
+    return SpoolWriter(out / f"{role}.spool")
+
+
+def close_spool(spool: Any, args: argparse.Namespace, role: str, out: Path) -> None:
+    """Close the spool; unless ``--no-rrd``, turn it into ``<out>/<role>.rrd`` (or ``--rrd``)."""
     from tdpc_net import recording
-    path = args.rrd or out / f"{role}.rrd"
-    stream = recording.open_stream(args.recording_id or args.session, save=path, grpc_url=args.viewer_url)
-    return stream, recording.Recorder(stream)
+    spool.close()
+    if not args.no_rrd:
+        recording.spool_to_rrd(spool.path, args.rrd or out / f"{role}.rrd",
+                               recording_id=args.recording_id or args.session)
 
 
 def close_recording(stream: Any, recorder: Any) -> None:
@@ -275,35 +288,50 @@ def close_recording(stream: Any, recorder: Any) -> None:
         stream.disconnect()
 
 
-#: a block send may start only this long before the next deadline (one send costs 50–150 µs)
-PUMP_MARGIN_NS = 400_000
+#: a spool block write may start only this long before the next deadline (one costs 10–30 µs)
+PUMP_MARGIN_NS = 300_000
 
 
 def pump_until(recorder: Any, deadline_ns: int, margin_ns: int = PUMP_MARGIN_NS) -> None:
-    """Send queued recording blocks while the next deadline is more than ``margin_ns`` away."""
+    """Write queued recording blocks while the next deadline is more than ``margin_ns`` away."""
     while recorder.pending and time.monotonic_ns() < deadline_ns - margin_ns:
         recorder.pump()
 
 
 class TimingLog:
-    """``/timing/<role>``: period error and step time of every executed tick, in blocks."""
+    """``/timing/<role>``: period error, step time and recording time of every executed tick, in blocks.
+
+    The recording time (``record_s``) is what writing the spool cost after the
+    tick's work; the loop calls :meth:`recorded` with it.
+    """
 
     def __init__(self, recorder: Any, role: str, pacer: "Pacer", t0_real_ns: int, block_ticks: int):
         from tdpc_net.recording import TIMING_FIELDS
         self.recorder, self.pacer, self.t0_real_ns, self.block = recorder, pacer, t0_real_ns, block_ticks
         self.path = f"/timing/{role}"
         self.sent = 0
+        self.record_ns = array("q")
         recorder.names(self.path, TIMING_FIELDS)
+
+    def recorded(self, ns: int) -> None:
+        self.record_ns.append(ns)
+
+    def record_summary_us(self) -> dict[str, float]:
+        """Percentiles of the per-tick recording time [µs]."""
+        return percentiles(np.array(self.record_ns, dtype=np.float64) / 1e3)
 
     def queue(self, final: bool = False) -> None:
         p = self.pacer
-        end = len(p.step_ns)           # ticks whose step time is known (the last lags by one)
+        end = len(p.step_ns)           # ticks whose step time is known
         if end - self.sent < (1 if final else self.block):
             return
         a = self.sent
         ticks = np.array(p.tick_n[a:end], dtype=np.int64)
+        rec = np.zeros(end - a)
+        got = np.array(self.record_ns[a:end], dtype=np.float64)
+        rec[:got.size] = got / 1e9
         values = np.column_stack([np.array(p.period_error_ns[a:end], dtype=np.float64) / 1e9,
-                                  np.array(p.step_ns[a:end], dtype=np.float64) / 1e9])
+                                  np.array(p.step_ns[a:end], dtype=np.float64) / 1e9, rec])
         time_ns = ticks * p.dt
         self.recorder.queue(self.path, values, tick=ticks, time_ns=time_ns, wall_ns=self.t0_real_ns + time_ns)
         self.sent = end

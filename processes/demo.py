@@ -11,15 +11,17 @@ core).  Multicast scouting is off everywhere.
 Sequence: validate scenario and profile (a bad one stops here) → open the
 launcher's session → spawn the children → wait for their liveliness tokens → publish
 ``start`` with a grid start ``t0`` a moment ahead → wait for the children to
-finish → read their recordings back → one summary, with the metric names of
-``tdpc-net simulate --json`` (:func:`tdpc_net.report.summarize`) → the
-launcher's own recording (blueprint, scenario, run info, summary, streams that
-need both sides) → all four merged with ``rerun rrd merge`` into one ``.rrd``
-(``--save``).  SIGINT/SIGTERM at any moment: the children are sent SIGTERM,
-given a second, then killed; the partial run is still recorded and reported.
+finish → one summary, with the metric names of ``tdpc-net simulate --json``
+(:func:`tdpc_net.report.summarize`).  Recording: the children write spools
+(:mod:`tdpc_net.spool`); the launcher tails them while the run goes on into
+the run's one Rerun stream (``--save`` file, and the live viewer if any), and
+adds the blueprint, the scenario, the run info, the summary and the streams
+that need both sides.  SIGINT/SIGTERM at any moment: the children are sent
+SIGTERM, given a second, then killed; the partial run is still recorded and
+reported.
 
 Live viewing: ``--viewer`` starts the native Rerun viewer, ``--web`` a web
-viewer (both bound to 127.0.0.1); every process then also streams to it.
+viewer (both bound to 127.0.0.1) that the launcher's stream also goes to.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from tdpc_net import profiles, recording, report, wire
+from tdpc_net import profiles, recording, report, spool, wire
 from tdpc_net.scenario import Scenario, check_history, to_dict
 
 from . import common
@@ -48,6 +50,13 @@ from . import common
 START_MARGIN_S = 0.5
 STOP_GRACE_S = 1.0
 WATCHDOG_S = 15.0
+#: how often the launcher takes the children's spools into the recording: every Rerun send
+#: costs CPU that the children's loops on this 2-core machine miss, so fewer, larger sends
+#: unless a live viewer is watching
+COLLECT_PERIOD_S = 2.0
+COLLECT_PERIOD_LIVE_S = 0.25
+#: the launcher's niceness once the children run: its recording work yields to their loops
+LAUNCHER_NICE = 10
 
 
 def free_ports(n: int) -> list[int]:
@@ -63,12 +72,10 @@ def free_ports(n: int) -> list[int]:
 
 
 def child_command(role: str, args: argparse.Namespace, session: str, endpoints: dict[str, str],
-                  out: Path, viewer_url: str | None = None) -> list[str]:
+                  out: Path) -> list[str]:
     cmd = [sys.executable, "-m", "processes.cli", role, "--session", session,
            "--listen", endpoints[role], "--out", str(out), "--start-timeout", str(args.start_timeout),
-           "--recording-id", session]
-    if viewer_url:
-        cmd += ["--viewer-url", viewer_url]
+           "--recording-id", session, "--no-rrd"]
     if role != "relay":
         cmd += ["--connect", endpoints["relay"]]
     if role == "relay":
@@ -94,58 +101,48 @@ def rerun_cli() -> str:
     return found
 
 
-def merge(parts: list[Path], dest: Path) -> str | None:
-    """``rerun rrd merge`` of the parts that exist into ``dest`` (atomically); an error text or None."""
-    parts = [p for p in parts if p.exists() and p.stat().st_size > 0]
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = dest.with_name(f".{dest.stem}.partial.rrd")
-    p = subprocess.run([rerun_cli(), "rrd", "merge", "--continue-on-error", *map(str, parts), "-o", str(tmp)],
-                       capture_output=True, text=True, timeout=300)
-    if p.returncode != 0 or not tmp.exists():
-        tmp.unlink(missing_ok=True)
-        return f"rerun rrd merge failed ({p.returncode}): {p.stderr.strip()[-500:]}"
-    os.replace(tmp, dest)
-    return None
+class Collector:
+    """The run's one Rerun recording, fed from the children's spools while they run.
 
+    The launcher is not paced, so the Rerun SDK's cost lands here and not in
+    the 1 kHz loops.  Everything also goes into a :class:`RecordedBuilder`, from
+    which the summary is computed — the same data ``tdpc-net report`` reads
+    back from the file.
+    """
 
-def read_children(out: Path, session: str) -> recording.Recorded:
-    """The children's recordings (those that exist and belong to this session) as one."""
-    combined = recording.Recorded({}, {}, session)
-    for role in common.ROLES:
-        path = out / f"{role}.rrd"
-        if not path.exists():
-            continue
+    def __init__(self, save: Path, session: str, out: Path, viewer_url: str | None):
+        save.parent.mkdir(parents=True, exist_ok=True)
+        self.stream = recording.open_stream(session, save=save, grpc_url=viewer_url)
+        self.stream.send_blueprint(recording.blueprint())
+        self.rerun = recording.Recorder(self.stream)
+        self.built = recording.RecordedBuilder(session)
+        self.tee = recording.Tee(self.rerun, self.built)
+        self.readers = {role: spool.SpoolReader(out / f"{role}.spool") for role in common.ROLES}
+        self.errors: list[str] = []
+
+    def poll(self) -> None:
+        """Take what the spools completed since the last call, and send it."""
+        for role, reader in self.readers.items():
+            try:
+                spool.replay(reader.read_new(), self.tee)
+            except ValueError as exc:          # a corrupt spool: keep what came before, say so
+                if str(exc) not in self.errors:
+                    self.errors.append(str(exc))
+        self.rerun.drain()
+
+    def finish(self, recorded: recording.Recorded, documents: dict[str, str], summary: dict[str, Any]) -> None:
+        """Run documents, the summary and the two-sided streams; then close the file."""
         try:
-            part = recording.read(path)
-        except ValueError:
-            # a killed writer may have cut its last frame: keep what Rerun's own tools recover
-            repaired = path.with_name(f"{role}.repaired.rrd")
-            if merge([path], repaired) is not None:
-                print(f"demo: {path}: unreadable recording", file=sys.stderr)
-                continue
-            os.replace(repaired, path)
-            part = recording.read(path)
-        if part.recording_id != session:
-            continue
-        combined.series.update(part.series)
-        combined.documents.update(part.documents)
-    return combined
+            for key, text in documents.items():
+                self.rerun.document(key, text)
+            self.rerun.document("/run/summary", common.dumps(summary))
+            if "error" not in summary:
+                recording.queue_derived(self.rerun, recording.load_result(recorded))
+        finally:
+            common.close_recording(self.stream, self.rerun)
 
-
-def write_launcher_recording(path: Path, session: str, recorded: recording.Recorded,
-                             summary: dict[str, Any]) -> None:
-    """Blueprint, scenario, run info, summary and the streams that need both sides."""
-    stream = recording.open_stream(session, save=path)
-    rec = recording.Recorder(stream)
-    try:
-        stream.send_blueprint(recording.blueprint())
-        for key in ("/run/scenario", "/run/info"):
-            rec.document(key, recorded.documents[key])
-        rec.document("/run/summary", common.dumps(summary))
-        if "error" not in summary:
-            recording.queue_derived(rec, recording.load_result(recorded))
-    finally:
-        common.close_recording(stream, rec)
+    def recorded(self) -> recording.Recorded:
+        return self.built.build(source="demo")
 
 
 def default_save_path(session: str) -> Path:
@@ -181,7 +178,7 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         for role in common.ROLES:                  # never report an earlier run's files
-            for suffix in (".json", ".rrd"):
+            for suffix in (".json", ".spool", ".rrd"):
                 (out / f"{role}{suffix}").unlink(missing_ok=True)
     else:
         tmp = tempfile.TemporaryDirectory(prefix=f"tdpc-{session}-")
@@ -204,6 +201,7 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
     conf.insert_json5("connect/timeout_ms", "-1")
     alive_q: queue.SimpleQueue = queue.SimpleQueue()
     children: dict[str, subprocess.Popen] = {}
+    collector: Collector | None = None
     t_start = time.monotonic()
     try:
         with zenoh.open(conf) as z:
@@ -212,9 +210,13 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
                 lambda s: alive_q.put((str(s.key_expr).rsplit("/", 1)[-1], s.kind)), history=True)
             start_pub = common.publisher(z, keys.ctl_start)
             for role in common.ROLES:
-                children[role] = subprocess.Popen(child_command(role, args, session, endpoints, out, viewer_url),
+                children[role] = subprocess.Popen(child_command(role, args, session, endpoints, out),
                                                   stdout=sys.stderr, stdin=subprocess.DEVNULL)
                 print(f"{role} pid {children[role].pid} on {endpoints[role]}", file=sys.stderr, flush=True)
+            # after the spawns, so that the children keep the normal priority, and before the
+            # Rerun stream starts its threads, which inherit the calling thread's niceness
+            os.nice(LAUNCHER_NICE)
+            collector = Collector(save, session, out, viewer_url)
             print(f"demo {session}: relay {endpoints['relay']}, profile {profile.name}, "
                   f"{scenario.controller.name}, ΔT {scenario.timing.dt_s * 1e3:g} ms, "
                   f"{scenario.timing.duration_s:g} s", file=sys.stderr)
@@ -244,8 +246,12 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
                       flush=True)
             # wait for the children to finish (or for a stop); a watchdog ends a wedged run
             watchdog = time.monotonic() + START_MARGIN_S + scenario.timing.duration_s + WATCHDOG_S
+            next_poll = 0.0
             while not stop.is_set() and any(p.poll() is None for p in children.values()):
                 stop.wait(0.05)
+                if time.monotonic() >= next_poll:
+                    collector.poll()
+                    next_poll = time.monotonic() + (COLLECT_PERIOD_LIVE_S if viewer else COLLECT_PERIOD_S)
                 if time.monotonic() > watchdog:
                     events.append(f"watchdog: the run did not end {WATCHDOG_S:g} s after its end")
                     stop.set()
@@ -259,27 +265,28 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
     finally:
         _stop_children(children, events)
     wall = time.monotonic() - t_start
-    recorded = read_children(out, session)
+    if collector is None:                            # stopped before the children were spawned
+        collector = Collector(save, session, out, viewer_url)
+    collector.poll()                                 # what the children wrote until they ended
+    events.extend(collector.errors)
+    recorded = collector.recorded()
     reports = report.reports_of(recorded)
     info = {"kind": "realtime", "session": session, "profile": profile.name,
             "tf_s": profile.forward.base_delay_ms(0.0) / 1e3, "tb_s": profile.backward.base_delay_ms(0.0) / 1e3,
             "playout_ticks": playout, "wall_s": wall, "events": events,
             "final_E_m_cont_J": (reports["master"] or {}).get("final_E_cont_J", float("nan")),
             "final_E_s_cont_J": (reports["slave"] or {}).get("final_E_cont_J", float("nan"))}
-    recorded.documents["/run/scenario"] = common.dumps(to_dict(scenario))
-    recorded.documents["/run/info"] = common.dumps(info)
+    documents = {"/run/scenario": common.dumps(to_dict(scenario)), "/run/info": common.dumps(info)}
+    recorded.documents.update(documents)
     try:
         summary = report.summarize(recorded)
     except ValueError as exc:                    # e.g. a process recorded some groups but not others
         summary = {"error": str(exc), "events": events}
     if "usage" in summary:
         summary["usage"]["launcher"] = common.cpu_usage()
-    write_launcher_recording(out / "launcher.rrd", session, recorded, summary)
-    failed = merge([out / f"{r}.rrd" for r in (*common.ROLES, "launcher")], save)
-    if failed:
-        events.append(failed)
-    summary["recording"] = str(save) if not failed else None
-    print(f"recording: {save}" if not failed else f"demo: {failed}", file=sys.stderr)
+    collector.finish(recorded, documents, summary)
+    summary["recording"] = str(save)
+    print(f"recording: {save}", file=sys.stderr)
     if args.json:
         print(common.dumps(summary))
     else:
@@ -292,7 +299,7 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
     if viewer is not None and args.web:
         viewer.terminate()
         viewer.wait(timeout=5)
-    ok = ("error" not in summary and not summary.get("stopped_early") and not failed
+    ok = ("error" not in summary and not summary.get("stopped_early")
           and all(p.returncode == 0 for p in children.values())
           and all(x["accounted"] for x in summary["network_directions"].values()))
     return 0 if ok else 1

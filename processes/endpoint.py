@@ -10,12 +10,15 @@ Both run the same loop around their core (``tdpc_net.master`` /
    ΔT, tick count, the slave's playout delay);
 3. pace on absolute deadlines; per tick decode and validate everything that
    arrived (an invalid frame is dropped and counted), step the core, publish;
-4. stream every tick's record, in blocks of 0.1 s, into the Rerun recording
-   ``<out>/<role>.rrd`` (layout: :mod:`tdpc_net.recording`); a block is sent
-   in the idle time after a tick's work, never close to the next deadline;
-5. at the end, or on SIGINT/SIGTERM, log the process's report (timing,
-   message counts, final energy) into the recording as ``/<role>/report``,
-   close the file, and write the same report to ``<out>/<role>.json``.
+4. write every tick's record, in blocks of 0.1 s, to the spool
+   ``<out>/<role>.spool`` (:mod:`tdpc_net.spool`; layout
+   :mod:`tdpc_net.recording`), in the idle time after a tick's work, never
+   close to the next deadline — the launcher tails the spool into the run's
+   Rerun recording while the run goes on;
+5. at the end, or on SIGINT/SIGTERM, add the process's report (timing,
+   message counts, final energy) as ``/<role>/report``, close the spool, turn
+   it into ``<out>/<role>.rrd`` unless ``--no-rrd``, and write the same report
+   to ``<out>/<role>.json``.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from tdpc_net.gc_pause import paused_gc
 from tdpc_net.master import MasterCore
 from tdpc_net.scenario import Scenario
 from tdpc_net.slave import SlaveCore
+from tdpc_net.spool import SpoolWriter
 
 from . import common
 
@@ -145,20 +149,20 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
         (keys.fwd_rx, keys.bwd_tx, "fwd", "bwd"))
     inbox, ctl = common.Inbox(), common.Inbox()
     report: dict[str, Any] = {"role": role, "session": args.session, "pid": os.getpid()}
-    stream, rec = common.open_recording(args, role, out)
+    rec = common.open_spool(out, role)
     try:
         with zenoh.open(common.zenoh_config(args)) as session:
             return _run(role, scenario, args, session, keys, (rx_key, tx_key, kind_in, kind_out),
                         inbox, ctl, stop, rec, report)
     finally:
         rec.document(f"/{role}/report", common.dumps(report))
-        common.close_recording(stream, rec)
+        common.close_spool(rec, args, role, out)
         common.write_json(out / f"{role}.json", report)
 
 
 def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, keys: common.Keys,
          link_keys: tuple[str, str, str, str], inbox: common.Inbox, ctl: common.Inbox,
-         stop: threading.Event, rec: recording.Recorder, report: dict[str, Any]) -> int:
+         stop: threading.Event, rec: SpoolWriter, report: dict[str, Any]) -> int:
     rx_key, tx_key, kind_in, kind_out = link_keys
     sub = session.declare_subscriber(rx_key, inbox.callback)
     ctl_sub = session.declare_subscriber(keys.ctl_start, ctl.callback)
@@ -189,8 +193,11 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     timing = common.TimingLog(rec, role, pacer, t0_real, block)
 
     def idle() -> None:               # after a tick's work: record in the time left
+        pacer.done()
+        t = time.monotonic_ns()
         timing.queue()
         common.pump_until(rec, pacer.next_deadline_ns())
+        timing.recorded(time.monotonic_ns() - t)
 
     try:
         with paused_gc(collect_first=True):
@@ -210,7 +217,7 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
             if frame is not None:
                 rx.accept(frame, args.session, kind_in)
         report.update(core=_core_counts(core), stopped_early=stop.is_set(), sent=link.sent,
-                      rx=rx.summary(), usage=common.cpu_usage(), timing=pacer.summary(),
+                      rx=rx.summary(), usage=common.cpu_usage(), timing={**pacer.summary(), "record_us": timing.record_summary_us()},
                       t0_ns=t0_real, dt_ns=dt_ns, final_E_cont_J=_port_energy(core),
                       recorded_blocks=rec.n_blocks + len(rec.pending))
     token.undeclare()

@@ -7,9 +7,9 @@ relative to the grid start, and republishes each copy on ``…/fwd/rx`` or
 reads only the envelope (kind, session, sequence number, stamp), never the
 control data.  Per message it records the delay the profile asked for and the
 delay it really applied (publication time − stamp) and streams both, in
-blocks, into its Rerun recording ``<out>/relay.rrd`` (``/relay/<dir>/message``,
+blocks, into its recording spool ``<out>/relay.spool`` (``/relay/<dir>/message``,
 cumulative counters ``/relay/<dir>/counts``; :mod:`tdpc_net.recording`).  At the
-end it logs its report (counts, delay-error percentiles) as ``/relay/report``
+end it adds its report (counts, delay-error percentiles) as ``/relay/report``
 and writes it to ``<out>/relay.json``.
 """
 
@@ -50,7 +50,7 @@ class Relay:
     """Scheduling and accounting of both directions; Zenoh and clocks are given."""
 
     def __init__(self, profile: profiles.Profile, session: str, t0_ns: int, pubs: list, offset_ns: int,
-                 recorder: recording.Recorder | None = None, block: int = 100):
+                 recorder: Any = None, block: int = 100):
         self.session, self.t0_ns, self.pubs, self.offset_ns = session, t0_ns, pubs, offset_ns
         self.recorder, self.block = recorder, block
         self._logged = [0, 0]
@@ -200,7 +200,7 @@ def run(args: argparse.Namespace) -> int:
     ctl = common.Inbox()
     report: dict[str, Any] = {"role": "relay", "session": args.session, "pid": os.getpid(),
                               "profile": profile.name}
-    stream, rec = common.open_recording(args, "relay", out)
+    rec = common.open_spool(out, "relay")
     try:
         with zenoh.open(common.zenoh_config(args)) as session:
             subs = [session.declare_subscriber(keys.fwd_tx, _Tagged(q, 0)),
@@ -226,6 +226,6 @@ def run(args: argparse.Namespace) -> int:
                 s.undeclare()
     finally:
         rec.document("/relay/report", common.dumps(report))
-        common.close_recording(stream, rec)
+        common.close_spool(rec, args, "relay", out)
         common.write_json(out / "relay.json", report)
     return 0

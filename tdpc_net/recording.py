@@ -73,7 +73,7 @@ GROUPS = {"master": MASTER_GROUPS, "slave": SLAVE_GROUPS}
 FIELDS = {"master": MASTER_FIELDS, "slave": SLAVE_FIELDS}
 
 #: per executed tick of a real-time process: ``/timing/<role>``
-TIMING_FIELDS = ("period_error_s", "step_s")
+TIMING_FIELDS = ("period_error_s", "step_s", "record_s")
 #: per message the relay delivered: ``/relay/<dir>/message`` (on ``time`` = stamp − t0, ``wall`` = delivery)
 RELAY_MESSAGE_FIELDS = ("seq", "profile_delay_s", "applied_delay_s", "corrupt")
 #: cumulative counters of the relay, one row per block: ``/relay/<dir>/counts``
@@ -262,6 +262,20 @@ def queue_derived(recorder: Recorder, result: Any) -> None:
         recorder.queue("/run/energy/continuous_net", net[:, None], tick=M["n"][:n], time_ns=M["n"][:n] * dt_ns)
 
 
+def spool_to_rrd(spool_path: str | Path, rrd_path: str | Path, *, recording_id: str) -> None:
+    """Turn a process's spool (:mod:`tdpc_net.spool`) into a ``.rrd`` of the shared recording id."""
+    from .spool import SpoolReader, replay
+
+    stream = open_stream(recording_id, save=rrd_path)
+    rec = Recorder(stream)
+    try:
+        replay(SpoolReader(spool_path).read_new(), rec)
+        rec.drain()
+        stream.flush()
+    finally:
+        stream.disconnect()
+
+
 def run_info(result: Any) -> dict[str, Any]:
     """What a recording needs beside the per-tick columns to rebuild the run's result."""
     return {"profile": result.profile, "playout_ticks": result.playout_ticks,
@@ -327,9 +341,92 @@ class Recorded:
         return {f: cols[f] for f in FIELDS[role]}
 
 
+class RecordedBuilder:
+    """The :class:`Recorder` interface, collecting into a :class:`Recorded` (see :func:`read`)."""
+
+    def __init__(self, recording_id: str | None = None):
+        self.recording_id = recording_id
+        self._names: dict[str, list[str]] = {}
+        self._blocks: dict[str, list[tuple[dict, np.ndarray]]] = {}
+        self._documents: dict[str, str] = {}
+        self.pending: tuple = ()
+
+    def names(self, path: str, names: Iterable[str]) -> None:
+        self._names.setdefault(path, list(names))
+
+    def document(self, path: str, text: str) -> None:
+        self._documents[path] = text
+
+    def queue(self, path: str, values: np.ndarray, *, tick: np.ndarray | None = None,
+              slot: np.ndarray | None = None, time_ns: np.ndarray | None = None,
+              wall_ns: np.ndarray | None = None) -> None:
+        lines = {k: v for k, v in (("@tick", tick), ("@slot", slot), ("@time_ns", time_ns),
+                                   ("@wall_ns", wall_ns)) if v is not None}
+        if len(values):
+            self._blocks.setdefault(path, []).append((lines, np.asarray(values, dtype=np.float64)))
+
+    def pump(self) -> bool:
+        return False
+
+    def drain(self) -> None:
+        pass
+
+    def build(self, *, source: str = "recording") -> Recorded:
+        series: dict[str, dict[str, np.ndarray]] = {}
+        for ent, parts in self._blocks.items():
+            values = np.concatenate([v for _, v in parts])
+            keys = set(parts[0][0])
+            if any(set(t) != keys for t, _ in parts):
+                raise ValueError(f"{source}: {ent}: blocks with different timelines")
+            lines = {k: np.concatenate([np.asarray(t[k], dtype=np.int64) for t, _ in parts]) for k in keys}
+            order_key = "@tick" if "@tick" in lines else "@time_ns" if "@time_ns" in lines else None
+            if order_key is not None:
+                order = np.argsort(lines[order_key], kind="stable")
+                values = values[order]
+                lines = {k: v[order] for k, v in lines.items()}
+            fields = self._names.get(ent) or [f"series_{i}" for i in range(values.shape[1])]
+            if len(fields) != values.shape[1]:
+                raise ValueError(f"{source}: {ent} has {values.shape[1]} series but names {fields}")
+            s = typed_columns(values, fields)
+            s.update(lines)
+            series[ent] = s
+        return Recorded(series, dict(self._documents), self.recording_id)
+
+
+class Tee:
+    """Several recorders as one (e.g. the Rerun stream and a :class:`RecordedBuilder`)."""
+
+    def __init__(self, *recorders: Any):
+        self.recorders = recorders
+
+    @property
+    def pending(self) -> bool:
+        return any(r.pending for r in self.recorders)
+
+    def names(self, path: str, names: Iterable[str]) -> None:
+        names = list(names)
+        for r in self.recorders:
+            r.names(path, names)
+
+    def document(self, path: str, text: str) -> None:
+        for r in self.recorders:
+            r.document(path, text)
+
+    def queue(self, path: str, values: np.ndarray, **lines: Any) -> None:
+        for r in self.recorders:
+            r.queue(path, values, **lines)
+
+    def pump(self) -> bool:
+        return any([r.pump() for r in self.recorders])
+
+    def drain(self) -> None:
+        for r in self.recorders:
+            r.drain()
+
+
 def _timelines(rb: Any) -> dict[str, np.ndarray]:
     out = {}
-    for name, key in (("tick", "@tick"), ("slot", "@slot"), ("time", "@time_ns"), ("wall", "@wall_ns")):
+    for name, key in (("tick", "tick"), ("slot", "slot"), ("time", "time_ns"), ("wall", "wall_ns")):
         if name in rb.schema.names:
             out[key] = rb.column(name).cast("int64").to_numpy()
     return out
@@ -340,13 +437,14 @@ def read(path: str | Path) -> Recorded:
 
     Works on files without footer too (a SIGKILLed writer's), via the chunk stream.
     """
+    import warnings
+
     import pyarrow.compute as pc
     import rerun.chunk as rc
 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such recording")
-    import warnings
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")            # "no footer": read by scanning, as intended
@@ -357,38 +455,20 @@ def read(path: str | Path) -> Recorded:
         raise ValueError(f"{path}: not a readable Rerun recording ({exc})") from None
     if not recs:
         raise ValueError(f"{path}: no recording in this file")
-    names: dict[str, list[str]] = {}
-    blocks: dict[str, list[tuple[dict, np.ndarray]]] = {}
-    documents: dict[str, str] = {}
+    out = RecordedBuilder(recs[0].recording_id)
     for chunk in chunks:
         rb = chunk.to_record_batch()
         ent = chunk.entity_path
         cols = rb.schema.names
         if "SeriesLines:names" in cols:
-            names[ent] = [str(x) for x in rb.column("SeriesLines:names")[0].as_py()]
+            out.names(ent, [str(x) for x in rb.column("SeriesLines:names")[0].as_py()])
         if "TextDocument:text" in cols:
             text = rb.column("TextDocument:text")[0].as_py()
-            documents[ent] = str(text[0] if isinstance(text, list) else text)
+            out.document(ent, str(text[0] if isinstance(text, list) else text))
         if "Scalars:scalars" in cols and rb.num_rows:
-            col = rb.column("Scalars:scalars")
-            flat = pc.list_flatten(col).to_numpy(zero_copy_only=False).astype(np.float64)
-            blocks.setdefault(ent, []).append((_timelines(rb), flat.reshape(rb.num_rows, -1)))
-    series: dict[str, dict[str, np.ndarray]] = {}
-    for ent, parts in blocks.items():
-        values = np.concatenate([v for _, v in parts])
-        lines = {k: np.concatenate([t[k] for t, _ in parts]) for k in parts[0][0]}
-        order_key = "@tick" if "@tick" in lines else "@time_ns" if "@time_ns" in lines else None
-        if order_key is not None:
-            order = np.argsort(lines[order_key], kind="stable")
-            values = values[order]
-            lines = {k: v[order] for k, v in lines.items()}
-        fields = names.get(ent) or [f"series_{i}" for i in range(values.shape[1])]
-        if len(fields) != values.shape[1]:
-            raise ValueError(f"{path}: {ent} has {values.shape[1]} series but names {fields}")
-        s = typed_columns(values, fields)
-        s.update(lines)
-        series[ent] = s
-    return Recorded(series, documents, recs[0].recording_id)
+            flat = pc.list_flatten(rb.column("Scalars:scalars")).to_numpy(zero_copy_only=False)
+            out.queue(ent, flat.astype(np.float64).reshape(rb.num_rows, -1), **_timelines(rb))
+    return out.build(source=str(path))
 
 
 def load_result(recorded: Recorded, *, source: str = "recording") -> Any:

@@ -79,20 +79,33 @@ class Demo:
         self.proc.wait(timeout=10)
 
 
+RERUN = str(Path(sys.executable).parent / "rerun")
+
+
+def verified(path: Path) -> recording.Recorded:
+    """``rerun rrd verify`` passes, and the file reads back."""
+    p = subprocess.run([RERUN, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    return recording.read(path)
+
+
 @pytest.fixture
 def demo(tmp_path):
     """Start demos; each saves its recording under ``tmp_path`` unless told where."""
-    started: list[Demo] = []
+    started: list[tuple[Demo, Path]] = []
 
     def start(*args: str) -> Demo:
         if "--save" not in args:
             args = (*args, "--save", str(tmp_path / f"run{len(started)}.rrd"))
         d = Demo(*args)
-        started.append(d)
+        started.append((d, Path(args[args.index("--save") + 1])))
         return d
     yield start
-    for d in started:
+    for d, _ in started:
         d.kill()
+    for _, save in started:          # every recording a demo wrote is a valid one
+        if save.exists():
+            verified(save)
 
 
 def _frame(items) -> bytes:
@@ -110,16 +123,6 @@ def gone(pid: int) -> bool:
         return True
     # a zombie is gone for our purpose only once reaped; the launcher reaps its children
     return Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z"
-
-
-RERUN = str(Path(sys.executable).parent / "rerun")
-
-
-def verified(path: Path) -> recording.Recorded:
-    """``rerun rrd verify`` passes, and the file reads back."""
-    p = subprocess.run([RERUN, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 0, p.stderr
-    return recording.read(path)
 
 
 def test_demo_runs_end_to_end_and_prints_one_json_object(demo, tmp_path):
