@@ -27,11 +27,11 @@ viewer (both bound to 127.0.0.1) that the launcher's stream also goes to.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import queue
 import secrets
-import shutil
 import signal
 import socket
 import subprocess
@@ -55,6 +55,7 @@ WATCHDOG_S = 15.0
 #: unless a live viewer is watching
 COLLECT_PERIOD_S = 2.0
 COLLECT_PERIOD_LIVE_S = 0.25
+VIEWER_START_S = 10.0
 #: the launcher's niceness once the children run: its recording work yields to their loops
 LAUNCHER_NICE = 10
 
@@ -92,13 +93,13 @@ def child_command(role: str, args: argparse.Namespace, session: str, endpoints: 
     return cmd
 
 
-def rerun_cli() -> str:
-    """The ``rerun`` command of this environment (installed with rerun-sdk)."""
-    here = Path(sys.executable).parent / "rerun"
-    found = str(here) if here.exists() else shutil.which("rerun")
-    if not found:
-        raise FileNotFoundError("the `rerun` command of rerun-sdk is not on PATH")
-    return found
+def rerun_binary() -> str:
+    """The Rerun viewer binary of rerun-sdk (not the Python wrapper, so that stopping it stops it)."""
+    import rerun_cli
+    binary = Path(rerun_cli.__file__).parent / "rerun"
+    if not binary.exists():
+        raise FileNotFoundError(f"{binary}: the Rerun viewer binary of rerun-sdk is missing")
+    return str(binary)
 
 
 class Collector:
@@ -152,16 +153,27 @@ def default_save_path(session: str) -> Path:
 def start_viewer(kind: str, events: list[str]) -> tuple[subprocess.Popen, str, str | None]:
     """A Rerun viewer on 127.0.0.1: (process, SDK url, web url or None)."""
     grpc_port, web_port = free_ports(2)
-    cmd = [rerun_cli(), "--bind", "127.0.0.1", "--port", str(grpc_port)]
+    cmd = [rerun_binary(), "--bind", "127.0.0.1", "--port", str(grpc_port)]
     web = None
     if kind == "web":
         cmd += ["--serve-web", "--web-viewer-port", str(web_port)]
         web = f"http://127.0.0.1:{web_port}/?url=rerun%2Bhttp://127.0.0.1:{grpc_port}/proxy"
     else:
         cmd += ["--expect-data-soon"]
-    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=sys.stderr, stderr=sys.stderr,
+    # the native viewer outlives the run (its own session); the web server is the launcher's
+    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=(kind == "native"))
     events.append(f"{kind} viewer pid {proc.pid}")
+    deadline = time.monotonic() + VIEWER_START_S      # announce it once it is listening
+    while proc.poll() is None and time.monotonic() < deadline:
+        try:
+            socket.create_connection(("127.0.0.1", web_port if web else grpc_port), timeout=0.2).close()
+            break
+        except OSError:
+            time.sleep(0.05)
+    if proc.poll() is not None:
+        raise FileNotFoundError(f"the Rerun viewer exited at start (status {proc.returncode}): "
+                                "no display here? Record headless and open the .rrd later")
     return proc, f"rerun+http://127.0.0.1:{grpc_port}/proxy", web
 
 
@@ -202,6 +214,7 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
     alive_q: queue.SimpleQueue = queue.SimpleQueue()
     children: dict[str, subprocess.Popen] = {}
     collector: Collector | None = None
+    importlib.import_module("rerun")    # the SDK's import takes a second: not while a stop may come
     t_start = time.monotonic()
     try:
         with zenoh.open(conf) as z:

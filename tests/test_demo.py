@@ -327,7 +327,7 @@ def test_the_relay_applies_the_delays_the_offline_sampler_draws(demo, tmp_path):
     d = demo("--profile", "jitter", "--duration", "3", "--json", "--out", str(tmp_path))
     rc, out = d.finish()
     assert rc == 0, "\n".join(d.lines)
-    rec = recording.read(tmp_path / "relay.rrd")
+    rec = recording.read(json.loads(out)["recording"])
     prof = profiles.load("jitter")
     for direction, name in (("fwd", "forward"), ("bwd", "backward")):
         log = rec.series[f"/relay/{direction}/message"]
@@ -338,3 +338,29 @@ def test_the_relay_applies_the_delays_the_offline_sampler_draws(demo, tmp_path):
         np.testing.assert_array_equal(np.rint(log["profile_delay_s"][order] * 1e9), expected)
         applied = log["applied_delay_s"][order] * 1e9
         assert np.median(np.abs(applied - expected)) < 1_000_000      # within 1 ms, typically
+
+
+def test_a_process_on_its_own_turns_its_spool_into_its_own_recording(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "processes.cli", "relay", "--session", "alone-" + os.urandom(3).hex(),
+                        "--start-timeout", "1", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=60, start_new_session=True)
+    assert p.returncode == 3, p.stderr                         # nobody sent a start
+    rec = verified(tmp_path / "relay.rrd")
+    assert rec.json("/relay/report")["error"] == "no start message"
+    assert json.loads((tmp_path / "relay.json").read_text())["error"] == "no start message"
+
+
+def test_web_serves_the_viewer_on_loopback_until_ctrl_c(demo):
+    import urllib.request
+
+    d = demo("--duration", "2", "--web", "--json")
+    url = d.wait_line(r"^web viewer: (http://127\.0\.0\.1:\d+/\S*)").group(1)
+    with urllib.request.urlopen(url.split("?")[0], timeout=10) as page:
+        assert page.status == 200
+    d.wait_line(r"serving until Ctrl-C", timeout=60)
+    d.proc.send_signal(signal.SIGINT)
+    rc, out = d.finish(timeout=30)
+    m = json.loads(out)
+    assert rc == 0 and m["stable"]
+    viewer = next(int(e.split()[-1]) for e in m["events"] if e.startswith("web viewer pid"))
+    assert gone(viewer)

@@ -1,0 +1,101 @@
+"""The recording spool: frames written by a loop, read back (also while being written)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tdpc_net import recording, spool
+
+
+def _write(path, blocks=3, rows=4):
+    w = spool.SpoolWriter(path)
+    w.names("/a", ["x_m", "flag"])
+    w.document("/doc", '{"k": 1}')
+    for b in range(blocks):
+        tick = np.arange(b * rows, (b + 1) * rows)
+        w.queue("/a", np.column_stack([tick * 0.5, tick % 2]), tick=tick, time_ns=tick * 1_000_000)
+    return w
+
+
+def test_frames_round_trip_and_blocks_of_an_entity_are_joined(tmp_path):
+    w = _write(tmp_path / "s.spool")
+    assert len(w.pending) == 3 and w.n_blocks == 0        # blocks wait for the loop's idle time
+    assert w.pump() and w.n_blocks == 1
+    w.close()
+    assert w.n_blocks == 3 and w.n_rows == 12
+    frames = spool.SpoolReader(w.path).read_new()
+    assert [f["k"] for f in frames] == ["names", "doc", "block", "block", "block"]
+    built = recording.RecordedBuilder("r")
+    spool.replay(frames, built)
+    rec = built.build()
+    a = rec.series["/a"]
+    np.testing.assert_array_equal(a["@tick"], np.arange(12))
+    np.testing.assert_array_equal(a["x_m"], np.arange(12) * 0.5)
+    np.testing.assert_array_equal(a["@time_ns"], np.arange(12) * 1_000_000)
+    assert rec.json("/doc") == {"k": 1}
+
+    class Count:
+        def __init__(self):
+            self.queued = []
+
+        def names(self, *a):
+            pass
+
+        def document(self, *a):
+            pass
+
+        def queue(self, path, values, **lines):
+            self.queued.append((path, len(values), sorted(lines)))
+    c = Count()
+    spool.replay(frames, c)
+    assert c.queued == [("/a", 12, ["tick", "time_ns"])]    # one send for the three blocks
+
+
+def test_a_reader_takes_complete_frames_only_and_resumes(tmp_path):
+    path = tmp_path / "s.spool"
+    w = _write(path, blocks=2)
+    w.drain()
+    data = path.read_bytes()
+    part = tmp_path / "tail.spool"
+    r = spool.SpoolReader(part)
+    assert r.read_new() == []                              # not there yet
+    part.write_bytes(data[:5])
+    assert r.read_new() == []                              # not even the magic
+    part.write_bytes(data[:-7])                            # the last frame cut short
+    got = r.read_new()
+    assert [f["k"] for f in got] == ["names", "doc", "block"]
+    part.write_bytes(data)
+    assert [f["k"] for f in r.read_new()] == ["block"]
+    assert r.read_new() == [] and r.n_frames == 4
+    w.close()
+
+
+def test_bad_spools_are_clear_errors(tmp_path):
+    bad = tmp_path / "bad.spool"
+    bad.write_bytes(b"NOTASPOOL-----")
+    with pytest.raises(ValueError, match=r"bad\.spool: not a tdpc-net spool"):
+        spool.SpoolReader(bad).read_new()
+    corrupt = tmp_path / "corrupt.spool"
+    corrupt.write_bytes(spool.MAGIC + (3).to_bytes(4, "big") + b"\xc1\xc1\xc1")
+    with pytest.raises(ValueError, match=r"corrupt\.spool: corrupt frame at byte 8"):
+        spool.SpoolReader(corrupt).read_new()
+    with pytest.raises(ValueError, match="unknown kind 'x'"):
+        list(spool.blocks([{"k": "x"}]))
+
+
+def test_a_spool_becomes_a_verified_rrd(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    w = _write(tmp_path / "s.spool")
+    w.close()
+    rrd = tmp_path / "s.rrd"
+    recording.spool_to_rrd(w.path, rrd, recording_id="spool-test")
+    p = subprocess.run([str(Path(sys.executable).parent / "rerun"), "rrd", "verify", str(rrd)],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    back = recording.read(rrd)
+    assert back.recording_id == "spool-test"
+    np.testing.assert_array_equal(back.series["/a"]["flag"], np.arange(12) % 2)
