@@ -6,7 +6,13 @@
   The step is the observer + estimator update + k-step prediction + Table I
   controller, plus the device's exact one-tick update and the log record;
 * the offline simulator's real-time factor (simulated s / wall s) at 10 ms and
-  1 ms, median of ``repeats`` runs (min and max reported too).
+  1 ms, median of ``repeats`` runs (min and max reported too);
+* the recording's cost per sample (one tick of one side, all its entities):
+  writing the spool in the loop (what a 1 kHz process pays), turning a spool
+  into Rerun (what the launcher pays), and — the reason for the spool — a Rerun
+  ``send_columns`` per block made from a 1 kHz paced loop.
+
+``--realtime``: relay accuracy and pacing of real demos, recording on.
 """
 
 from __future__ import annotations
@@ -17,7 +23,9 @@ import platform
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -48,15 +56,78 @@ def _rtf(dt_s: float, duration_s: float, repeats: int) -> dict[str, Any]:
             "median": statistics.median(factors), "min": min(factors), "max": max(factors)}
 
 
+def _recording_cost(duration_s: float, tmp: Path) -> dict[str, Any]:
+    """Per-sample cost of the recording path, on a 1 ms run's real records."""
+    from tdpc_net import recording, spool
+
+    sc = Scenario().with_overrides({"timing.dt_s": 0.001, "timing.duration_s": duration_s})
+    res = simulate(sc)
+    out: dict[str, Any] = {}
+    for role in ("master", "slave"):
+        cols = getattr(res, role)
+        rows = list(zip(*(cols[f].tolist() for f in recording.FIELDS[role])))
+        writer = spool.SpoolWriter(tmp / f"{role}.spool")
+        table = recording.TickTable(writer, role, sc.dt_ns, 100, t0_ns=0)
+        t0 = time.perf_counter_ns()
+        for r in rows:                         # what the loop does per tick (append, then pump)
+            table.append(r)
+            table.poll()
+            writer.drain()
+        table.flush()
+        writer.close()
+        spool_ns = time.perf_counter_ns() - t0
+        stream = recording.open_stream(f"bench-{role}", save=tmp / f"{role}.rrd")
+        rec = recording.Recorder(stream)
+        t0 = time.perf_counter_ns()
+        spool.replay(spool.SpoolReader(writer.path).read_new(), rec)
+        rec.drain()
+        stream.flush()
+        stream.disconnect()
+        rerun_ns = time.perf_counter_ns() - t0
+        out[role] = {"samples": len(rows), "entities": len(recording.GROUPS[role]),
+                     "spool_write_us_per_sample": spool_ns / len(rows) / 1e3,
+                     "spool_to_rerun_us_per_sample": rerun_ns / len(rows) / 1e3,
+                     "spool_bytes_per_sample": writer.path.stat().st_size / len(rows),
+                     "rrd_bytes_per_sample": (tmp / f"{role}.rrd").stat().st_size / len(rows)}
+    out["rerun_send_in_paced_loop_us"] = _paced_send_cost(tmp / "paced.rrd")
+    return out
+
+
+def _paced_send_cost(path: Path, ticks: int = 3000) -> dict[str, float]:
+    """``send_columns`` of a 100-row block, once per tick of a 1 kHz loop that sleeps between ticks."""
+    from tdpc_net import recording
+
+    stream = recording.open_stream("bench-paced", save=path)
+    rec = recording.Recorder(stream)
+    block = np.random.default_rng(0).random((100, 3))
+    tick = np.arange(100)
+    cost = []
+    deadline = time.monotonic_ns()
+    for _ in range(ticks):
+        deadline += 1_000_000
+        time.sleep(max(deadline - time.monotonic_ns(), 0) / 1e9)
+        rec.queue("/bench/block", block, tick=tick, time_ns=tick * 1_000_000)
+        t0 = time.perf_counter_ns()
+        rec.pump()
+        cost.append(time.perf_counter_ns() - t0)
+    stream.disconnect()
+    us = np.array(cost) / 1e3
+    return {"blocks": ticks, "p50": float(np.percentile(us, 50)), "p99": float(np.percentile(us, 99)),
+            "max": float(us.max())}
+
+
 def run(*, repeats: int = 5, duration_s: float = 20.0) -> dict[str, Any]:
     simulate(Scenario().with_overrides({"timing.duration_s": 2.0}))   # warm caches and clocks
     k50 = _step_stats(0.01, duration_s)
     k500 = _step_stats(0.001, duration_s)
     rtf10 = _rtf(0.01, duration_s, repeats)
     rtf1 = _rtf(0.001, duration_s, repeats)
+    with tempfile.TemporaryDirectory(prefix="tdpc-bench-") as tmp:
+        rec_cost = _recording_cost(duration_s, Path(tmp))
     return {
         "master_step": {"k50": k50, "k500": k500},
         "simulator_real_time_factor": {"dt_10ms": rtf10, "dt_1ms": rtf1},
+        "recording_cost": rec_cost,
         "targets": TARGETS,
         "meets_targets": bool(
             k50["median_us"] <= TARGETS["master_step_median_us_max"]
@@ -101,10 +172,11 @@ def _bare_loop(dt_s: float, duration_s: float) -> dict[str, Any]:
             "steal_ms": _steal_since(steal0)}
 
 
-def _demo(dt_s: float, duration_s: float) -> dict[str, Any]:
+def _demo(dt_s: float, duration_s: float, tmp: Path) -> dict[str, Any]:
     steal0 = _steal_ms()
+    save = tmp / f"demo-{dt_s * 1e3:g}ms.rrd"
     p = subprocess.run([sys.executable, "-m", "processes.cli", "demo", "--dt", repr(dt_s),
-                        "--duration", repr(duration_s), "--json"],
+                        "--duration", repr(duration_s), "--json", "--save", str(save)],
                        capture_output=True, text=True, timeout=duration_s + 120)
     if p.returncode != 0:
         raise RuntimeError(f"demo at ΔT = {dt_s} s failed ({p.returncode}):\n{p.stderr[-2000:]}")
@@ -115,6 +187,10 @@ def _demo(dt_s: float, duration_s: float) -> dict[str, Any]:
         "cpu_s": {r: round(u["cpu_user_s"] + u["cpu_sys_s"], 2) for r, u in m["usage"].items()},
         "accounted": all(x["accounted"] for x in m["network_directions"].values()),
         "steal_ms": _steal_since(steal0),
+        "recording": {"record_us_per_tick": {r: m["timing"][r].get("record_us") for r in m["timing"]},
+                      "launcher_cpu_s": round(m["usage"]["launcher"]["cpu_user_s"]
+                                              + m["usage"]["launcher"]["cpu_sys_s"], 2),
+                      "rrd_bytes": save.stat().st_size},
     }
 
 
@@ -126,8 +202,9 @@ def run_realtime(*, duration_1ms_s: float = 20.0, duration_10ms_s: float = 60.0)
     demo, so that a missed target can be told apart from the machine's floor.
     """
     bare = _bare_loop(0.001, duration_1ms_s)
-    fast = _demo(0.001, duration_1ms_s)
-    slow = _demo(0.01, duration_10ms_s)
+    with tempfile.TemporaryDirectory(prefix="tdpc-bench-") as tmp:
+        fast = _demo(0.001, duration_1ms_s, Path(tmp))
+        slow = _demo(0.01, duration_10ms_s, Path(tmp))
     t = REALTIME_TARGETS
     relay_ok = all(v["p99"] <= t["relay_delay_error_p99_us_max"]
                    for run in (fast, slow) for v in run["relay_delay_error_us"].values())

@@ -195,6 +195,7 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     def idle() -> None:               # after a tick's work: record in the time left
         pacer.done()
         t = time.monotonic_ns()
+        table.poll()
         timing.queue()
         common.pump_until(rec, pacer.next_deadline_ns())
         timing.recorded(time.monotonic_ns() - t)

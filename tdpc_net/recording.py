@@ -110,9 +110,11 @@ class Recorder:
         self._named: set[str] = set()
 
     def names(self, path: str, names: Iterable[str]) -> None:
-        """The series names of an entity (static, once)."""
+        """The series names of an entity (static, once), with the colours of its side."""
         if path not in self._named:
-            self.stream.log(path, self.rr.SeriesLines(names=list(names)), static=True)
+            names = list(names)
+            self.stream.log(path, self.rr.SeriesLines(names=names, colors=series_colors(path, len(names))),
+                            static=True)
             self._named.add(path)
 
     def document(self, path: str, text: str) -> None:
@@ -182,7 +184,11 @@ class TickTable:
             recorder.names(g.path, g.fields)
 
     def append(self, record: tuple) -> None:
+        """Hold one tick's record (cheap: the loop's work is not delayed)."""
         self.rows.append(record)
+
+    def poll(self) -> None:
+        """Queue a block once one is full (called in the loop's idle time)."""
         if len(self.rows) >= self.block_ticks:
             self.flush()
 
@@ -202,6 +208,24 @@ class TickTable:
         wall = None if self.t0_ns is None else self.t0_ns + time_ns
         for g, cols in zip(GROUPS[self.role], self._cols):
             self.recorder.queue(g.path, table[:, cols], tick=tick, slot=slot, time_ns=time_ns, wall_ns=wall)
+
+
+#: series colours: the master side in blues and greens, the slave side in oranges and reds,
+#: what needs both sides in purples — so that a panel of Fig. 6 tells the sides apart
+_PALETTES = {
+    "master": [(31, 119, 180), (44, 160, 44), (23, 190, 207), (100, 180, 255), (0, 100, 60), (120, 200, 120)],
+    "slave": [(255, 127, 14), (214, 39, 40), (255, 200, 80), (180, 80, 40)],
+    "relay": [(188, 189, 34), (227, 119, 194), (255, 255, 120), (200, 160, 255), (150, 150, 150),
+              (214, 39, 40), (44, 160, 44)],
+    "run": [(148, 103, 189), (227, 119, 194)],
+    "timing": [(31, 119, 180), (255, 127, 14), (148, 103, 189)],
+}
+
+
+def series_colors(path: str, n: int) -> list[tuple[int, int, int]]:
+    """Colours of the ``n`` series of the entity at ``path``."""
+    palette = _PALETTES.get(path.strip("/").split("/", 1)[0], _PALETTES["run"])
+    return [palette[i % len(palette)] for i in range(n)]
 
 
 def open_stream(recording_id: str, *, save: str | Path | None = None, grpc_url: str | None = None) -> Any:

@@ -99,6 +99,7 @@ def test_tick_table_queues_blocks_and_the_rest_at_flush(tmp_path):
     for m in range(250):
         core.measure(m)
         table.append(core.actuate(m, []))
+        table.poll()
     groups = len(recording.SLAVE_GROUPS)
     assert len(rec.pending) == 2 * groups            # two full blocks, the rest still held
     table.flush()
@@ -129,6 +130,7 @@ def test_a_killed_writer_keeps_what_it_flushed_and_rerun_recovers_the_file(tmp_p
         for m in range(55):
             core.measure(m)
             table.append(core.actuate(m, []))
+            table.poll()
         rec.drain()
         stream.flush()
         os.kill(os.getpid(), signal.SIGKILL)
