@@ -7,7 +7,7 @@ relative to the grid start, and republishes each copy on ``…/fwd/rx`` or
 reads only the envelope (kind, session, sequence number, stamp), never the
 control data.  Per message it records the delay the profile asked for and the
 delay it really applied (publication time − stamp) and streams both, in
-blocks, into its recording spool ``<out>/relay.spool`` (``/relay/<dir>/message``,
+blocks, into its recording spool ``<out>/relay.spool`` (``/relay/<dir>/delay``, ``…/message``,
 cumulative counters ``/relay/<dir>/counts``; :mod:`tdpc_net.recording`).  At the
 end it adds its report (counts, delay-error percentiles) as ``/relay/report``
 and writes it to ``<out>/relay.json``.
@@ -56,6 +56,7 @@ class Relay:
         self._logged = [0, 0]
         if recorder is not None:
             for d in DIRECTIONS:
+                recorder.names(f"/relay/{d}/delay", recording.RELAY_DELAY_FIELDS)
                 recorder.names(f"/relay/{d}/message", recording.RELAY_MESSAGE_FIELDS)
                 recorder.names(f"/relay/{d}/counts", recording.RELAY_COUNT_FIELDS)
         self.samplers = [profile.sampler("forward"), profile.sampler("backward")]
@@ -123,11 +124,13 @@ class Relay:
                 continue
             stamp = np.array(L["stamp_ns"][a:end], dtype=np.int64)
             applied = np.array(L["applied_delay_ns"][a:end], dtype=np.int64)
-            values = np.column_stack([np.array(L["seq"][a:end], dtype=np.float64),
-                                      np.array(L["profile_delay_ns"][a:end], dtype=np.float64) / 1e9,
-                                      applied / 1e9, np.array(L["corrupt"][a:end], dtype=np.float64)])
-            self.recorder.queue(f"/relay/{d}/message", values, time_ns=stamp - self.t0_ns,
-                                wall_ns=stamp + applied)
+            lines = {"time_ns": stamp - self.t0_ns, "wall_ns": stamp + applied}
+            delays = np.column_stack([np.array(L["profile_delay_ns"][a:end], dtype=np.float64) / 1e9,
+                                      applied / 1e9])
+            self.recorder.queue(f"/relay/{d}/delay", delays, **lines)
+            ids = np.column_stack([np.array(L["seq"][a:end], dtype=np.float64),
+                                   np.array(L["corrupt"][a:end], dtype=np.float64)])
+            self.recorder.queue(f"/relay/{d}/message", ids, **lines)
             c = self.counts[d]
             now = int(stamp[-1] + applied[-1])
             self.recorder.queue(f"/relay/{d}/counts",

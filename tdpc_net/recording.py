@@ -54,9 +54,11 @@ MASTER_GROUPS = (
     Group("/master/pc/f_pc", ("f_pc_N",)),
     Group("/master/pc/v_pc", ("v_pc_mps",)),
     Group("/master/pc/alpha", ("alpha_m", "alpha_s_req", "alpha_s")),
-    Group("/master/pc/table1", ("case", "W_table_J", "clipped", "guarded", "skipped")),
+    Group("/master/pc/case", ("case", "clipped", "guarded", "skipped")),
+    Group("/master/energy/table1", ("W_table_J",)),
     Group("/master/estimator/theta", ("th_b1", "th_b2", "th_b3", "th_g1", "th_g2", "th_g3")),
-    Group("/master/network", ("horizon", "W_true_n")),
+    Group("/master/network/horizon", ("horizon",)),
+    Group("/master/network/confirmed", ("W_true_n",)),
 )
 SLAVE_GROUPS = (
     Group("/slave/velocity", ("v_sd_mps", "v_s_mps")),
@@ -65,7 +67,8 @@ SLAVE_GROUPS = (
     Group("/slave/state", ("x_s_m",)),
     Group("/slave/energy/continuous", ("E_s_cont_J",)),
     Group("/slave/energy/port", ("E_s_J",)),
-    Group("/slave/playout", ("n", "applied_n", "missed")),
+    Group("/slave/playout/slot", ("n", "applied_n")),
+    Group("/slave/playout/late", ("missed",)),
 )
 #: the tick index of each side is the ``tick`` timeline, not a series
 TICK_FIELD = {"master": "n", "slave": "m"}
@@ -74,8 +77,10 @@ FIELDS = {"master": MASTER_FIELDS, "slave": SLAVE_FIELDS}
 
 #: per executed tick of a real-time process: ``/timing/<role>``
 TIMING_FIELDS = ("period_error_s", "step_s", "record_s")
-#: per message the relay delivered: ``/relay/<dir>/message`` (on ``time`` = stamp − t0, ``wall`` = delivery)
-RELAY_MESSAGE_FIELDS = ("seq", "profile_delay_s", "applied_delay_s", "corrupt")
+#: per message the relay delivered, on ``time`` = stamp − t0 and ``wall`` = delivery:
+#: ``/relay/<dir>/delay`` and ``/relay/<dir>/message``
+RELAY_DELAY_FIELDS = ("profile_delay_s", "applied_delay_s")
+RELAY_MESSAGE_FIELDS = ("seq", "corrupt")
 #: cumulative counters of the relay, one row per block: ``/relay/<dir>/counts``
 RELAY_COUNT_FIELDS = ("received", "invalid", "dropped", "duplicated", "reordered", "corrupted", "delivered")
 
@@ -244,7 +249,7 @@ def open_stream(recording_id: str, *, save: str | Path | None = None, grpc_url: 
 
 
 def blueprint() -> Any:
-    """The default layout: the paper's Fig. 6 (a)–(f), then a network and a timing view."""
+    """The default layout: the paper's Fig. 6 (a)–(f), then network, controller and timing tabs."""
     import rerun.blueprint as rrb
 
     def ts(name: str, *contents: str) -> Any:
@@ -260,13 +265,19 @@ def blueprint() -> Any:
         ts("(f) predicted vs measured f_s [N]", "/master/force/predicted", "/slave/force"),
         grid_columns=2, name="Fig. 6")
     network = rrb.Grid(
-        ts("applied delays [s]", "/relay/**"),
-        ts("playout at the slave", "/slave/playout"),
-        ts("master horizon k, confirmed slot", "/master/network"),
-        ts("Table I case and guards", "/master/pc/table1", "/master/pc/alpha"),
+        ts("profile and applied delay [s]", "/relay/fwd/delay", "/relay/bwd/delay"),
+        ts("relay counters (cumulative)", "/relay/fwd/counts", "/relay/bwd/counts"),
+        ts("late at the slave (1: previous command held)", "/slave/playout/late"),
+        ts("master horizon k [ticks]", "/master/network/horizon"),
         grid_columns=2, name="network")
-    timing = rrb.Vertical(ts("period error and step time [s]", "/timing/**"), name="timing")
-    return rrb.Blueprint(rrb.Tabs(fig6, network, timing), rrb.TimePanel(timeline="time"),
+    controller = rrb.Grid(
+        ts("Table I case (0 none, −1 W < 0 unmatched) and flags", "/master/pc/case"),
+        ts("α_m [N·s/m], α_s [m/(N·s)]", "/master/pc/alpha"),
+        ts("W left by the Table I row alone [J]", "/master/energy/table1"),
+        ts("estimator θ", "/master/estimator/theta"),
+        grid_columns=2, name="controller")
+    timing = rrb.Vertical(ts("period error, step and recording time [s]", "/timing/**"), name="timing")
+    return rrb.Blueprint(rrb.Tabs(fig6, network, controller, timing), rrb.TimePanel(timeline="time"),
                          collapse_panels=False)
 
 

@@ -29,10 +29,10 @@ def _percentiles_us(values_us: np.ndarray) -> dict[str, float]:
 
 
 def relay_delay_error_us(recorded: Recorded) -> dict[str, dict[str, float]]:
-    """|applied − profile delay| percentiles per direction, from ``/relay/<dir>/message``."""
+    """|applied − profile delay| percentiles per direction, from ``/relay/<dir>/delay``."""
     out = {}
     for d in ("fwd", "bwd"):
-        s = recorded.series.get(f"/relay/{d}/message")
+        s = recorded.series.get(f"/relay/{d}/delay")
         if s is not None:
             out[d] = _percentiles_us(np.abs(s["applied_delay_s"] - s["profile_delay_s"]) * 1e6)
     return out

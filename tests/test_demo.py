@@ -330,7 +330,7 @@ def test_the_relay_applies_the_delays_the_offline_sampler_draws(demo, tmp_path):
     rec = recording.read(json.loads(out)["recording"])
     prof = profiles.load("jitter")
     for direction, name in (("fwd", "forward"), ("bwd", "backward")):
-        log = rec.series[f"/relay/{direction}/message"]
+        log = {**rec.series[f"/relay/{direction}/delay"], **rec.series[f"/relay/{direction}/message"]}
         order = np.argsort(log["seq"], kind="stable")                # the order they were sent in
         stamps = log["@time_ns"][order]                              # stamp − t0
         sampler = prof.sampler(name)

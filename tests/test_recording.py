@@ -110,7 +110,7 @@ def test_tick_table_queues_blocks_and_the_rest_at_flush(tmp_path):
     stream.flush()
     stream.disconnect()
     back = recording.read(tmp_path / "b.rrd")
-    s = back.series["/slave/playout"]
+    s = back.series["/slave/playout/slot"]
     assert list(s["@tick"]) == list(range(250))
     np.testing.assert_array_equal(s["@wall_ns"], 1_700_000_000_000_000_000 + s["@tick"] * 1_000_000)
     np.testing.assert_array_equal(s["n"], np.arange(250) - 3)
