@@ -53,7 +53,7 @@ WATCHDOG_S = 15.0
 #: how often the launcher takes the children's spools into the recording: every Rerun send
 #: costs CPU that the children's loops on this 2-core machine miss, so fewer, larger sends
 #: unless a live viewer is watching
-COLLECT_PERIOD_S = 2.0
+COLLECT_PERIOD_S = 0.5
 COLLECT_PERIOD_LIVE_S = 0.25
 VIEWER_START_S = 10.0
 #: the launcher's niceness once the children run: its recording work yields to their loops

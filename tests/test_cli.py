@@ -54,13 +54,50 @@ def test_bad_input_is_a_clear_error(args, message):
     assert message in p.stderr
 
 
-def test_paper_prints_one_table():
-    p = tdpc("paper", "--markdown", timeout=300)
+def verify(path):
+    rerun = os.path.join(os.path.dirname(sys.executable), "rerun")
+    return subprocess.run([rerun, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120)
+
+
+def test_paper_prints_one_table_and_saves_every_run(tmp_path):
+    p = tdpc("paper", "--markdown", "--save-dir", str(tmp_path / "runs"), timeout=600)
     assert p.returncode == 0, p.stderr
     lines = [line for line in p.stdout.splitlines() if line.startswith("|")]
     assert len(lines) == 2 + 18        # header, rule, 9 experiments at each ΔT
     assert sum("Fig. 6" in line for line in lines) == 4
     assert "NO" in p.stdout             # Fig. 4 is unstable
+    files = sorted((tmp_path / "runs").glob("*.rrd"))
+    assert len(files) == 18
+    for f in files:
+        assert verify(f).returncode == 0, f
+    r = tdpc("report", str(tmp_path / "runs" / "fig6-ptdpc-deriv-tf200-tb300-dt10ms.rrd"), "--json")
+    m = json.loads(r.stdout)
+    assert (m["controller"], m["dt_s"], m["tf_s"], m["tb_s"]) == ("ptdpc-deriv", 0.01, 0.2, 0.3)
+
+
+def test_simulate_save_then_report_gives_the_same_metrics(tmp_path):
+    rrd = tmp_path / "sim.rrd"
+    p = tdpc("simulate", "--profile", "lossy", "--duration", "4", "--json", "--save", str(rrd))
+    assert p.returncode == 0, p.stderr
+    m = json.loads(p.stdout)
+    assert m["recording"] == str(rrd) and verify(rrd).returncode == 0
+    r = tdpc("report", str(rrd), "--json")
+    assert r.returncode == 0, r.stderr
+    again = json.loads(r.stdout)
+    for key in ("wall_s", "real_time_factor", "recording"):     # of the run, not of the data
+        m.pop(key)
+    assert again == m
+    text = tdpc("report", str(rrd))
+    assert text.returncode == 0 and "controller      ptdpc-deriv" in text.stdout
+
+
+def test_report_of_a_file_that_is_not_a_recording_is_a_clear_error(tmp_path):
+    junk = tmp_path / "junk.rrd"
+    junk.write_text("hello")
+    p = tdpc("report", str(junk))
+    assert p.returncode == 2 and "junk.rrd: not a readable Rerun recording" in p.stderr
+    p = tdpc("report", str(tmp_path / "missing.rrd"))
+    assert p.returncode == 2 and "missing.rrd: no such recording" in p.stderr
 
 
 def test_bench_reports_the_figures():
@@ -73,6 +110,11 @@ def test_bench_reports_the_figures():
     assert b["master_step"]["k50"]["k"] == 50 and b["master_step"]["k500"]["k"] == 500
     for k in ("dt_10ms", "dt_1ms"):
         assert b["simulator_real_time_factor"][k]["median"] > 0
+    rec = b["recording_cost"]
+    for role in ("master", "slave"):
+        assert rec[role]["samples"] == 1000 and rec[role]["spool_write_us_per_sample"] > 0
+        assert rec[role]["rrd_bytes_per_sample"] > 0
+    assert rec["rerun_send_in_paced_loop_us"]["p50"] > 0
     assert isinstance(b["meets_targets"], bool)
 
 
