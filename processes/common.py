@@ -19,6 +19,7 @@ import math
 import os
 import queue
 import signal
+import sys
 import threading
 import time
 from array import array
@@ -26,6 +27,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
+
+from tdpc_net.report import percentiles_us as percentiles
 
 ROLES = ("master", "slave", "relay")
 
@@ -275,8 +278,10 @@ def close_spool(spool: Any, args: argparse.Namespace, role: str, out: Path) -> N
     from tdpc_net import recording
     spool.close()
     if not args.no_rrd:
-        recording.spool_to_rrd(spool.path, args.rrd or out / f"{role}.rrd",
-                               recording_id=args.recording_id or args.session)
+        error = recording.spool_to_rrd(spool.path, args.rrd or out / f"{role}.rrd",
+                                       recording_id=args.recording_id or args.session)
+        if error:
+            print(f"{role}: {error}", file=sys.stderr)
 
 
 def close_recording(stream: Any, recorder: Any) -> None:
@@ -367,10 +372,3 @@ def dumps(obj: Any) -> str:
             return [clean(v) for v in x]
         return x
     return json.dumps(clean(obj), default=_json_default)
-
-
-def percentiles(values_us: np.ndarray) -> dict[str, float]:
-    if values_us.size == 0:
-        return {"p50": math.nan, "p99": math.nan, "max": math.nan}
-    return {"p50": float(np.percentile(values_us, 50)), "p99": float(np.percentile(values_us, 99)),
-            "max": float(np.max(values_us))}

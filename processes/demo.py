@@ -119,17 +119,17 @@ class Collector:
         self.built = recording.RecordedBuilder(session)
         self.tee = recording.Tee(self.rerun, self.built)
         self.readers = {role: spool.SpoolReader(out / f"{role}.spool") for role in common.ROLES}
-        self.errors: list[str] = []
 
     def poll(self) -> None:
         """Take what the spools completed since the last call, and send it."""
-        for role, reader in self.readers.items():
-            try:
-                spool.replay(reader.read_new(), self.tee)
-            except ValueError as exc:          # a corrupt spool: keep what came before, say so
-                if str(exc) not in self.errors:
-                    self.errors.append(str(exc))
+        for reader in self.readers.values():
+            spool.replay(reader.read_new(), self.tee)
         self.rerun.drain()
+
+    @property
+    def errors(self) -> list[str]:
+        """Spools that could not be read to their end (what came before is recorded)."""
+        return [r.error for r in self.readers.values() if r.error]
 
     def finish(self, recorded: recording.Recorded, documents: dict[str, str], summary: dict[str, Any]) -> None:
         """Run documents, the summary and the two-sided streams; then close the file."""

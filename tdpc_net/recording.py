@@ -297,18 +297,24 @@ def queue_derived(recorder: Recorder, result: Any) -> None:
         recorder.queue("/run/energy/continuous_net", net[:, None], tick=M["n"][:n], time_ns=M["n"][:n] * dt_ns)
 
 
-def spool_to_rrd(spool_path: str | Path, rrd_path: str | Path, *, recording_id: str) -> None:
-    """Turn a process's spool (:mod:`tdpc_net.spool`) into a ``.rrd`` of the shared recording id."""
+def spool_to_rrd(spool_path: str | Path, rrd_path: str | Path, *, recording_id: str) -> str | None:
+    """Turn a process's spool (:mod:`tdpc_net.spool`) into a ``.rrd`` of the shared recording id.
+
+    Returns why the spool could not be read to its end (what came before is
+    in the file), or None.
+    """
     from .spool import SpoolReader, replay
 
     stream = open_stream(recording_id, save=rrd_path)
     rec = Recorder(stream)
+    reader = SpoolReader(spool_path)
     try:
-        replay(SpoolReader(spool_path).read_new(), rec)
+        replay(reader.read_new(), rec)
         rec.drain()
         stream.flush()
     finally:
         stream.disconnect()
+    return reader.error
 
 
 def run_info(result: Any) -> dict[str, Any]:

@@ -21,7 +21,8 @@ from .recording import Recorded, load_result
 ROLES = ("master", "slave", "relay")
 
 
-def _percentiles_us(values_us: np.ndarray) -> dict[str, float]:
+def percentiles_us(values_us: np.ndarray) -> dict[str, float]:
+    """p50, p99 and max of a sample [µs]; NaN when it is empty."""
     if values_us.size == 0:
         return {"p50": math.nan, "p99": math.nan, "max": math.nan}
     return {"p50": float(np.percentile(values_us, 50)), "p99": float(np.percentile(values_us, 99)),
@@ -34,7 +35,7 @@ def relay_delay_error_us(recorded: Recorded) -> dict[str, dict[str, float]]:
     for d in ("fwd", "bwd"):
         s = recorded.series.get(f"/relay/{d}/delay")
         if s is not None:
-            out[d] = _percentiles_us(np.abs(s["applied_delay_s"] - s["profile_delay_s"]) * 1e6)
+            out[d] = percentiles_us(np.abs(s["applied_delay_s"] - s["profile_delay_s"]) * 1e6)
     return out
 
 

@@ -16,7 +16,8 @@ File: the magic ``TDPCSPL1``, then frames ``<u32 big-endian length><msgpack map>
   ``v`` the row-major float64 values, the timelines int64 bytes or nil.
 
 A reader takes complete frames only, so a writer killed mid-frame loses that
-frame and nothing before it.
+frame and nothing before it.  A corrupt frame ends the reading of that spool:
+what came before it is kept, and the reader's ``error`` says where.
 """
 
 from __future__ import annotations
@@ -102,9 +103,13 @@ class SpoolReader:
         self._buf = b""
         self._magic_ok = False
         self.n_frames = 0
+        #: why reading stopped (bad magic, corrupt frame), or None
+        self.error: str | None = None
 
     def read_new(self) -> list[dict[str, Any]]:
-        """Frames completed since the last call (none if the file does not exist yet)."""
+        """Frames completed since the last call (none if the file does not exist yet, or after an error)."""
+        if self.error is not None:
+            return []
         try:
             with open(self.path, "rb") as f:
                 f.seek(self._offset)
@@ -119,7 +124,8 @@ class SpoolReader:
                 self._buf = buf
                 return []
             if buf[:len(MAGIC)] != MAGIC:
-                raise ValueError(f"{self.path}: not a tdpc-net spool (starts {buf[:len(MAGIC)]!r})")
+                self.error = f"{self.path}: not a tdpc-net spool (starts {buf[:len(MAGIC)]!r})"
+                return []
             pos = len(MAGIC)
             self._magic_ok = True
         frames = []
@@ -128,10 +134,13 @@ class SpoolReader:
             if len(buf) - pos - 4 < n:
                 break
             try:
-                frames.append(msgpack.unpackb(buf[pos + 4:pos + 4 + n], raw=False))
+                frame = msgpack.unpackb(buf[pos + 4:pos + 4 + n], raw=False)
+                if not isinstance(frame, dict):
+                    raise ValueError(f"a {type(frame).__name__}, not a map")
             except (ValueError, msgpack.ExtraData) as exc:
-                at = self._offset - len(buf) + pos
-                raise ValueError(f"{self.path}: corrupt frame at byte {at}: {exc}") from None
+                self.error = f"{self.path}: corrupt frame at byte {self._offset - len(buf) + pos}: {exc}"
+                break
+            frames.append(frame)
             pos += 4 + n
         self._buf = buf[pos:]
         self.n_frames += len(frames)

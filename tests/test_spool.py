@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -74,12 +76,18 @@ def test_a_reader_takes_complete_frames_only_and_resumes(tmp_path):
 def test_bad_spools_are_clear_errors(tmp_path):
     bad = tmp_path / "bad.spool"
     bad.write_bytes(b"NOTASPOOL-----")
-    with pytest.raises(ValueError, match=r"bad\.spool: not a tdpc-net spool"):
-        spool.SpoolReader(bad).read_new()
+    r = spool.SpoolReader(bad)
+    assert r.read_new() == [] and "bad.spool: not a tdpc-net spool" in r.error
+    # a corrupt frame in the middle: what came before is kept, nothing after is trusted
+    good = tmp_path / "good.spool"
+    _write(good, blocks=1).close()
     corrupt = tmp_path / "corrupt.spool"
-    corrupt.write_bytes(spool.MAGIC + (3).to_bytes(4, "big") + b"\xc1\xc1\xc1")
-    with pytest.raises(ValueError, match=r"corrupt\.spool: corrupt frame at byte 8"):
-        spool.SpoolReader(corrupt).read_new()
+    data = good.read_bytes()
+    corrupt.write_bytes(data + (3).to_bytes(4, "big") + b"\xc1\xc1\xc1" + data[len(spool.MAGIC):])
+    r = spool.SpoolReader(corrupt)
+    assert [f["k"] for f in r.read_new()] == ["names", "doc", "block"]
+    assert re.search(rf"corrupt\.spool: corrupt frame at byte {len(data)}", r.error)
+    assert r.read_new() == []
     with pytest.raises(ValueError, match="unknown kind 'x'"):
         list(spool.blocks([{"k": "x"}]))
 
