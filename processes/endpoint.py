@@ -195,8 +195,9 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     def idle() -> None:               # after a tick's work: record in the time left
         pacer.done()
         t = time.monotonic_ns()
-        table.poll()
-        timing.queue()
+        if t < pacer.next_deadline_ns() - 2 * common.PUMP_MARGIN_NS:   # building a block: ~0.1–0.4 ms
+            table.poll()
+            timing.queue()
         common.pump_until(rec, pacer.next_deadline_ns())
         timing.recorded(time.monotonic_ns() - t)
 

@@ -150,7 +150,7 @@ class Relay:
             if now >= end_real_ns:
                 return
             wait_ns = min(self.heap[0][0] if self.heap else end_real_ns, end_real_ns, now + poll_ns) - now
-            if self.recorder is not None and wait_ns > common.PUMP_MARGIN_NS:   # idle: record
+            if self.recorder is not None and wait_ns > 2 * common.PUMP_MARGIN_NS:   # idle: record
                 self.queue_log()
                 if self.recorder.pump():
                     continue
