@@ -162,6 +162,8 @@ class Pacer:
         self.period_error_ns = array("q")
         self.step_ns = array("q")
         self.tick_n = array("q")          #: index of every executed tick (period_error_ns, step_ns)
+        #: ticks skipped at the very end (the run was over before a next tick could run)
+        self.trailing_skipped: list[int] = []
         self._work_start = 0
 
     def next(self) -> tuple[int, list[int]] | None:
@@ -178,6 +180,7 @@ class Pacer:
             self.missed += len(skipped)
             self.n += late
             if self.n >= self.n_ticks:
+                self.trailing_skipped = skipped
                 return None
             deadline = self.t0 + self.n * self.dt
         remaining = deadline - now
@@ -284,13 +287,21 @@ def close_spool(spool: Any, args: argparse.Namespace, role: str, out: Path) -> N
             print(f"{role}: {error}", file=sys.stderr)
 
 
-def close_recording(stream: Any, recorder: Any) -> None:
-    """Send what is queued, flush the file (footer included) and close it."""
+def close_recording(stream: Any, recorder: Any) -> str | None:
+    """Send what is queued, flush the file (footer included) and close it.
+
+    A sink that has gone (a live viewer closed mid-run: "gRPC connection
+    severed") does not stop the others: the error is returned, not raised.
+    """
+    error = None
     try:
         recorder.drain()
         stream.flush()
+    except RuntimeError as exc:
+        error = f"recording: {exc}"
     finally:
         stream.disconnect()
+    return error
 
 
 #: a spool block write may start only this long before the next deadline (one costs 10–30 µs)
@@ -327,7 +338,9 @@ class TimingLog:
 
     def queue(self, final: bool = False) -> None:
         p = self.pacer
-        end = len(p.step_ns)           # ticks whose step time is known
+        # ticks whose step and recording times are both known; at the end, a tick that
+        # never reached the recording (stopped in its step) records 0
+        end = len(p.step_ns) if final else min(len(p.step_ns), len(self.record_ns))
         if end - self.sent < (1 if final else self.block):
             return
         a = self.sent

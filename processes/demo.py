@@ -119,10 +119,15 @@ class Collector:
         self.tee = recording.Tee(self.rerun, self.built)
         self.readers = {role: spool.SpoolReader(out / f"{role}.spool") for role in common.ROLES}
 
-    def poll(self) -> None:
-        """Take what the spools completed since the last call, and send it."""
+    def poll(self, *, final: bool = False) -> None:
+        """Take what the spools completed since the last call, and send it.
+
+        ``final``: the children have ended, so bytes left over in a spool are an error.
+        """
         for reader in self.readers.values():
             spool.replay(reader.read_new(), self.tee)
+            if final:
+                reader.finish()
         self.rerun.drain()
 
     @property
@@ -130,8 +135,12 @@ class Collector:
         """Spools that could not be read to their end (what came before is recorded)."""
         return [r.error for r in self.readers.values() if r.error]
 
-    def finish(self, recorded: recording.Recorded, documents: dict[str, str], summary: dict[str, Any]) -> None:
-        """Run documents, the summary and the two-sided streams; then close the file."""
+    def finish(self, recorded: recording.Recorded, documents: dict[str, str],
+               summary: dict[str, Any]) -> str | None:
+        """Run documents, the summary and the two-sided streams; close the file.
+
+        Returns what went wrong closing a sink (the file is written regardless), or None.
+        """
         try:
             for key, text in documents.items():
                 self.rerun.document(key, text)
@@ -139,27 +148,42 @@ class Collector:
             if "error" not in summary:
                 recording.queue_derived(self.rerun, recording.load_result(recorded))
         finally:
-            common.close_recording(self.stream, self.rerun)
+            failed = common.close_recording(self.stream, self.rerun)
+        return failed
 
     def recorded(self) -> recording.Recorded:
         return self.built.build(source="demo")
 
 
-def yield_to_children(idle: bool) -> None:
+def yield_to_children(idle: bool) -> bool:
     """While the run goes on, every thread of the launcher yields to the children's loops.
 
     SCHED_IDLE runs a thread only when a CPU has nothing else to do, and a
     waking child preempts it at once; switching to it and back needs no
     privilege.  Linux schedules threads, so all of the launcher's (its own, the
     Zenoh runtime's, the Rerun SDK's) are switched.  Not during start-up and
-    shut-down, when the children's imports would starve the launcher.
+    shut-down, when the children's imports would starve the launcher, and not
+    at all where the switch back is not allowed (an unprivileged user whose
+    RLIMIT_NICE is below 20).  Returns whether the switch was made.
     """
+    if idle and not _may_leave_sched_idle():
+        return False
     policy = os.SCHED_IDLE if idle else os.SCHED_OTHER
     for tid in os.listdir("/proc/self/task"):
         try:
             os.sched_setscheduler(int(tid), policy, os.sched_param(0))
-        except OSError:                 # a thread that has just ended, or a platform without it
+        except OSError:                 # a thread that has just ended
             pass
+    return True
+
+
+def _may_leave_sched_idle() -> bool:
+    """Leaving SCHED_IDLE needs RLIMIT_NICE ≥ 20 (nice 0 allowed) or privilege (Linux)."""
+    import resource
+    if not hasattr(os, "SCHED_IDLE") or not os.path.isdir("/proc/self/task"):
+        return False
+    soft = resource.getrlimit(resource.RLIMIT_NICE)[0]
+    return os.geteuid() == 0 or soft == resource.RLIM_INFINITY or soft >= 20
 
 
 def default_save_path(session: str) -> Path:
@@ -176,9 +200,10 @@ def start_viewer(kind: str, events: list[str]) -> tuple[subprocess.Popen, str, s
         web = f"http://127.0.0.1:{web_port}/?url=rerun%2Bhttp://127.0.0.1:{grpc_port}/proxy"
     else:
         cmd += ["--expect-data-soon"]
-    # the native viewer outlives the run (its own session); the web server is the launcher's
+    # its own session: Ctrl-C in the terminal goes to the launcher, which stops the web server
+    # when it ends; the native viewer outlives the run
     proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=(kind == "native"))
+                            start_new_session=True)
     events.append(f"{kind} viewer pid {proc.pid}")
     deadline = time.monotonic() + VIEWER_START_S      # announce it once it is listening
     while proc.poll() is None and time.monotonic() < deadline:
@@ -194,8 +219,6 @@ def start_viewer(kind: str, events: list[str]) -> tuple[subprocess.Popen, str, s
 
 
 def run(args: argparse.Namespace, scenario: Scenario) -> int:
-    import zenoh
-
     profile = profiles.load(args.profile)              # a bad profile stops the demo here
     session = args.session or f"demo-{os.getpid()}-{secrets.token_hex(3)}"
     keys = common.Keys(session)
@@ -215,9 +238,31 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
     stop = threading.Event()
     common.install_stop_handlers(stop)
     events: list[str] = []
+    viewers: list[subprocess.Popen] = []
+    try:
+        return _run(args, scenario, profile, session, keys, playout, out, save, stop, events, viewers)
+    finally:
+        for v in viewers:               # the web server lives as long as the launcher
+            v.terminate()
+            try:
+                v.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                v.kill()
+                v.wait()
+        if tmp is not None:
+            tmp.cleanup()
+
+
+def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile, session: str,
+         keys: common.Keys, playout: int, out: Path, save: Path, stop: threading.Event,
+         events: list[str], viewers: list[subprocess.Popen]) -> int:
+    import zenoh
+
     viewer, viewer_url, web_url = None, None, None
     if args.viewer or args.web:
         viewer, viewer_url, web_url = start_viewer("web" if args.web else "native", events)
+        if args.web:
+            viewers.append(viewer)
         if web_url:
             print(f"web viewer: {web_url}", file=sys.stderr, flush=True)
     endpoints = {role: f"tcp/127.0.0.1:{port}" for role, port in zip(common.ROLES, free_ports(3))}
@@ -239,6 +284,8 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
                 lambda s: alive_q.put((str(s.key_expr).rsplit("/", 1)[-1], s.kind)), history=True)
             start_pub = common.publisher(z, keys.ctl_start)
             for role in common.ROLES:
+                if stop.is_set():
+                    break
                 children[role] = subprocess.Popen(child_command(role, args, session, endpoints, out),
                                                   stdout=sys.stderr, stdin=subprocess.DEVNULL)
                 print(f"{role} pid {children[role].pid} on {endpoints[role]}", file=sys.stderr, flush=True)
@@ -271,23 +318,25 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
                 print(f"running: t0 = {t0} ns (realtime), {scenario.n_ticks} ticks", file=sys.stderr,
                       flush=True)
             # wait for the children to finish (or for a stop); a watchdog ends a wedged run
-            if not stop.is_set():
-                yield_to_children(True)
             watchdog = time.monotonic() + START_MARGIN_S + scenario.timing.duration_s + WATCHDOG_S
             next_poll = 0.0
-            while not stop.is_set() and any(p.poll() is None for p in children.values()):
-                stop.wait(0.05)
-                if time.monotonic() >= next_poll:
-                    collector.poll()
-                    next_poll = time.monotonic() + (COLLECT_PERIOD_LIVE_S if viewer else COLLECT_PERIOD_S)
-                if time.monotonic() > watchdog:
-                    events.append(f"watchdog: the run did not end {WATCHDOG_S:g} s after its end")
-                    stop.set()
-                for role, p in children.items():
-                    if p.poll() not in (None, 0):
-                        events.append(f"{role} exited with status {p.returncode}")
+            idle = not stop.is_set() and yield_to_children(True)
+            try:
+                while not stop.is_set() and any(p.poll() is None for p in children.values()):
+                    stop.wait(0.05)
+                    if time.monotonic() >= next_poll:
+                        collector.poll()
+                        next_poll = time.monotonic() + (COLLECT_PERIOD_LIVE_S if viewer else COLLECT_PERIOD_S)
+                    if time.monotonic() > watchdog:
+                        events.append(f"watchdog: the run did not end {WATCHDOG_S:g} s after its end")
                         stop.set()
-            yield_to_children(False)
+                    for role, p in children.items():
+                        if p.poll() not in (None, 0):
+                            events.append(f"{role} exited with status {p.returncode}")
+                            stop.set()
+            finally:
+                if idle:
+                    yield_to_children(False)
             if stop.is_set():
                 events.append("stopping: SIGTERM to the children")
             live.undeclare()
@@ -296,7 +345,7 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
     wall = time.monotonic() - t_start
     if collector is None:                            # stopped before the children were spawned
         collector = Collector(save, session, out, viewer_url)
-    collector.poll()                                 # what the children wrote until they ended
+    collector.poll(final=True)                       # what the children wrote until they ended
     events.extend(collector.errors)
     recorded = collector.recorded()
     reports = report.reports_of(recorded)
@@ -313,21 +362,18 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
         summary = {"error": str(exc), "events": events}
     if "usage" in summary:
         summary["usage"]["launcher"] = common.cpu_usage()
-    collector.finish(recorded, documents, summary)
+    failed = collector.finish(recorded, documents, summary)
+    if failed:                                       # e.g. the live viewer was closed mid-run
+        summary.setdefault("events", []).append(failed)
     summary["recording"] = str(save)
     print(f"recording: {save}", file=sys.stderr)
     if args.json:
         print(common.dumps(summary))
     else:
         print_summary(summary)
-    if tmp is not None:
-        tmp.cleanup()
-    if web_url and viewer is not None and not stop.is_set():
+    if web_url and not stop.is_set():
         print(f"web viewer: {web_url} — serving until Ctrl-C", file=sys.stderr, flush=True)
         stop.wait()
-    if viewer is not None and args.web:
-        viewer.terminate()
-        viewer.wait(timeout=5)
     ok = ("error" not in summary and not summary.get("stopped_early")
           and all(p.returncode == 0 for p in children.values())
           and all(x["accounted"] for x in summary["network_directions"].values()))

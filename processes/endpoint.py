@@ -110,6 +110,8 @@ def _master_loop(core: MasterCore, pacer: common.Pacer, link: _Link, record: Cal
         link.send(pkt)
         record(rec)
         idle()
+    for i in pacer.trailing_skipped:
+        record(core.skip(i))
 
 
 def _slave_loop(core: SlaveCore, pacer: common.Pacer, link: _Link, record: Callable, idle: Callable) -> None:
@@ -122,6 +124,8 @@ def _slave_loop(core: SlaveCore, pacer: common.Pacer, link: _Link, record: Calla
             link.send(back)
         record(core.actuate(m, link.received()))
         idle()
+    for i in pacer.trailing_skipped:
+        record(core.actuate(i, []))
 
 
 def _port_energy(core: MasterCore | SlaveCore) -> float:
@@ -155,9 +159,9 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
             return _run(role, scenario, args, session, keys, (rx_key, tx_key, kind_in, kind_out),
                         inbox, ctl, stop, rec, report)
     finally:
+        common.write_json(out / f"{role}.json", report)
         rec.document(f"/{role}/report", common.dumps(report))
         common.close_spool(rec, args, role, out)
-        common.write_json(out / f"{role}.json", report)
 
 
 def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, keys: common.Keys,

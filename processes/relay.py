@@ -120,6 +120,9 @@ class Relay:
         for i, d in enumerate(DIRECTIONS):
             L = self.log[d]
             a, end = self._logged[i], len(L["seq"])
+            if final and end == a:       # the last counters, also after nothing was delivered
+                now = self.now_real_ns()
+                self._queue_counts(d, now)
             if end - a < (1 if final else self.block):
                 continue
             stamp = np.array(L["stamp_ns"][a:end], dtype=np.int64)
@@ -131,12 +134,15 @@ class Relay:
             ids = np.column_stack([np.array(L["seq"][a:end], dtype=np.float64),
                                    np.array(L["corrupt"][a:end], dtype=np.float64)])
             self.recorder.queue(f"/relay/{d}/message", ids, **lines)
-            c = self.counts[d]
-            now = int(stamp[-1] + applied[-1])
-            self.recorder.queue(f"/relay/{d}/counts",
-                                np.array([[c[k] for k in recording.RELAY_COUNT_FIELDS]], dtype=np.float64),
-                                time_ns=np.array([now - self.t0_ns]), wall_ns=np.array([now]))
+            self._queue_counts(d, self.now_real_ns() if final else int(stamp[-1] + applied[-1]))
             self._logged[i] = end
+
+    def _queue_counts(self, d: str, now_real_ns: int) -> None:
+        """One row of the cumulative counters, at ``now`` (``time`` = now − t0)."""
+        c = self.counts[d]
+        self.recorder.queue(f"/relay/{d}/counts",
+                            np.array([[c[k] for k in recording.RELAY_COUNT_FIELDS]], dtype=np.float64),
+                            time_ns=np.array([now_real_ns - self.t0_ns]), wall_ns=np.array([now_real_ns]))
 
     def run(self, q: queue.SimpleQueue, end_real_ns: int, stop: threading.Event,
             spin_ns: int = 100_000, poll_ns: int = 50_000_000) -> None:
@@ -150,7 +156,8 @@ class Relay:
             if now >= end_real_ns:
                 return
             wait_ns = min(self.heap[0][0] if self.heap else end_real_ns, end_real_ns, now + poll_ns) - now
-            if self.recorder is not None and wait_ns > 2 * common.PUMP_MARGIN_NS:   # idle: record
+            # idle (nothing due soon, nothing waiting to be scheduled): record
+            if self.recorder is not None and wait_ns > 2 * common.PUMP_MARGIN_NS and q.empty():
                 self.queue_log()
                 if self.recorder.pump():
                     continue
@@ -228,7 +235,7 @@ def run(args: argparse.Namespace) -> int:
             for s in subs:
                 s.undeclare()
     finally:
+        common.write_json(out / "relay.json", report)
         rec.document("/relay/report", common.dumps(report))
         common.close_spool(rec, args, "relay", out)
-        common.write_json(out / "relay.json", report)
     return 0

@@ -180,30 +180,40 @@ class TickTable:
             raise ValueError(f"block_ticks {block_ticks}: need at least 1")
         self.recorder, self.role, self.dt_ns, self.t0_ns = recorder, role, dt_ns, t0_ns
         self.block_ticks = block_ticks
-        self.rows: list[tuple] = []
         fields = FIELDS[role]
+        #: the block being filled, one row per tick: each tick pays ~5 µs, a block ~50 µs
+        self._buf = np.empty((block_ticks, len(fields)), dtype=np.float64)
+        self._n = 0
         self._tick_i = fields.index(TICK_FIELD[role])
         self._slot_i = fields.index("n")
         self._cols = [[fields.index(f) for f in g.fields] for g in GROUPS[role]]
         for g in GROUPS[role]:
             recorder.names(g.path, g.fields)
 
+    @property
+    def held(self) -> int:
+        """Rows held, not yet queued."""
+        return self._n
+
     def append(self, record: tuple) -> None:
-        """Hold one tick's record (cheap: the loop's work is not delayed)."""
-        self.rows.append(record)
+        """Hold one tick's record; a full block is queued first, so that nothing is lost
+        when the loop had no idle time to :meth:`poll` for a while."""
+        if self._n == self.block_ticks:
+            self.flush()
+        self._buf[self._n] = record
+        self._n += 1
 
     def poll(self) -> None:
-        """Queue a block once one is full (called in the loop's idle time)."""
-        if len(self.rows) >= self.block_ticks:
+        """Queue the block once it is full (called in the loop's idle time)."""
+        if self._n == self.block_ticks:
             self.flush()
 
     def flush(self) -> None:
         """Queue every row held (at a block boundary, and at the end of the run)."""
-        if not self.rows:
-            return
-        table = np.array(self.rows, dtype=np.float64)
-        self.rows = []
-        self.queue_table(table)
+        if self._n:
+            table = self._buf[:self._n].copy()
+            self._n = 0
+            self.queue_table(table)
 
     def queue_table(self, table: np.ndarray) -> None:
         """Queue a whole table of records (rows × fields), e.g. an offline run's."""
@@ -309,7 +319,9 @@ def spool_to_rrd(spool_path: str | Path, rrd_path: str | Path, *, recording_id: 
     rec = Recorder(stream)
     reader = SpoolReader(spool_path)
     try:
+        stream.send_blueprint(blueprint())
         replay(reader.read_new(), rec)
+        reader.finish()
         rec.drain()
         stream.flush()
     finally:

@@ -135,9 +135,8 @@ class SpoolReader:
                 break
             try:
                 frame = msgpack.unpackb(buf[pos + 4:pos + 4 + n], raw=False)
-                if not isinstance(frame, dict):
-                    raise ValueError(f"a {type(frame).__name__}, not a map")
-            except (ValueError, msgpack.ExtraData) as exc:
+                check_frame(frame)
+            except (ValueError, TypeError, msgpack.ExtraData) as exc:
                 self.error = f"{self.path}: corrupt frame at byte {self._offset - len(buf) + pos}: {exc}"
                 break
             frames.append(frame)
@@ -145,6 +144,39 @@ class SpoolReader:
         self._buf = buf[pos:]
         self.n_frames += len(frames)
         return frames
+
+    def finish(self) -> None:
+        """The writer is done: bytes left over are a cut or corrupt frame (``error`` says so)."""
+        if self.error is not None:
+            return
+        if not self._magic_ok and self._offset:
+            self.error = f"{self.path}: {self._offset} bytes, no complete spool header"
+        elif self._buf:
+            self.error = (f"{self.path}: {len(self._buf)} bytes of an incomplete frame at the end "
+                          "(the writer stopped mid-frame, or a length is corrupt)")
+
+
+_KEYS = {"names": {"path": str, "names": list}, "doc": {"path": str, "text": str},
+         "block": {"path": str, "rows": int, "cols": int, "v": bytes}}
+
+
+def check_frame(frame: Any) -> None:
+    """Raise ValueError unless ``frame`` is a well-formed spool frame."""
+    if not isinstance(frame, dict):
+        raise ValueError(f"a {type(frame).__name__}, not a map")
+    kind = frame.get("k")
+    if kind not in _KEYS:
+        raise ValueError(f"unknown kind {kind!r}")
+    for key, typ in _KEYS[kind].items():
+        if not isinstance(frame.get(key), typ):
+            raise ValueError(f"{kind} frame: {key} must be {typ.__name__}, got {frame.get(key)!r:.40}")
+    if kind == "block":
+        rows, cols = frame["rows"], frame["cols"]
+        if rows < 0 or cols < 1 or len(frame["v"]) != rows * cols * 8:
+            raise ValueError(f"block of {rows}×{cols} with {len(frame['v'])} bytes of values")
+        for t in _TIMELINES:
+            if frame.get(t) is not None and (not isinstance(frame[t], bytes) or len(frame[t]) != rows * 8):
+                raise ValueError(f"block of {rows} rows: timeline {t} is not {rows} int64")
 
 
 def blocks(frames: Iterable[dict[str, Any]]) -> Iterator[tuple[str, Any]]:

@@ -30,9 +30,10 @@ class Demo:
     """``tdpc-net demo`` as a child process group, with its stderr read line by line."""
 
     def __init__(self, *args: str):
+        # CI=1: a Rerun viewer started by the demo sends no usage analytics from a test
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "processes.cli", "demo", *args], stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE, text=True, start_new_session=True)
+            stderr=subprocess.PIPE, text=True, start_new_session=True, env={**os.environ, "CI": "1"})
         self.lines: list[str] = []
         self._cond = threading.Condition()
         self._reader = threading.Thread(target=self._read, daemon=True)

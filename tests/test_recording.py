@@ -101,7 +101,7 @@ def test_tick_table_queues_blocks_and_the_rest_at_flush(tmp_path):
         table.append(core.actuate(m, []))
         table.poll()
     groups = len(recording.SLAVE_GROUPS)
-    assert len(rec.pending) == 2 * groups            # two full blocks, the rest still held
+    assert len(rec.pending) == 2 * groups and table.held == 50   # two full blocks, the rest held
     table.flush()
     assert len(rec.pending) == 3 * groups
     assert rec.pump() and len(rec.pending) == 3 * groups - 1

@@ -107,3 +107,37 @@ def test_a_spool_becomes_a_verified_rrd(tmp_path):
     back = recording.read(rrd)
     assert back.recording_id == "spool-test"
     np.testing.assert_array_equal(back.series["/a"]["flag"], np.arange(12) % 2)
+
+
+def test_frames_that_decode_but_are_not_spool_frames_stop_the_reading(tmp_path):
+    import msgpack
+
+    def frame(obj) -> bytes:
+        payload = msgpack.packb(obj, use_bin_type=True)
+        return len(payload).to_bytes(4, "big") + payload
+
+    good = {"k": "doc", "path": "/d", "text": "{}"}
+    for bad, why in [({"k": "blobk"}, "unknown kind 'blobk'"),
+                     ({"k": "block", "path": "/a", "rows": 3, "cols": 2, "v": b"\0" * 40}, "block of 3×2 with 40"),
+                     ({"k": "block", "path": "/a", "rows": 1, "cols": 1, "v": b"\0" * 8, "tick": b"\0" * 4},
+                      "timeline tick is not 1 int64"),
+                     ({"k": "names", "path": "/a"}, "names must be list"),
+                     ([1, 2], "a list, not a map")]:
+        path = tmp_path / "x.spool"
+        path.write_bytes(spool.MAGIC + frame(good) + frame(bad) + frame(good))
+        r = spool.SpoolReader(path)
+        assert r.read_new() == [good] and why in r.error, (bad, r.error)
+
+
+def test_a_cut_tail_is_reported_when_the_writer_is_done(tmp_path):
+    w = _write(tmp_path / "s.spool", blocks=1)
+    w.close()
+    data = w.path.read_bytes()
+    w.path.write_bytes(data[:-5])
+    r = spool.SpoolReader(w.path)
+    assert [f["k"] for f in r.read_new()] == ["names", "doc"] and r.error is None   # may still come
+    r.finish()
+    assert "bytes of an incomplete frame at the end" in r.error
+    empty = spool.SpoolReader(tmp_path / "never-written.spool")
+    empty.finish()
+    assert empty.error is None
