@@ -162,6 +162,7 @@ class Pacer:
         self.period_error_ns = array("q")
         self.step_ns = array("q")
         self.tick_n = array("q")          #: index of every executed tick (period_error_ns, step_ns)
+        self.missed_n = array("q")        #: missed deadlines so far, at every executed tick
         #: ticks skipped at the very end (the run was over before a next tick could run)
         self.trailing_skipped: list[int] = []
         self._work_start = 0
@@ -194,6 +195,7 @@ class Pacer:
         self._work_start = woke
         n = self.n
         self.tick_n.append(n)
+        self.missed_n.append(self.missed)
         self.n += 1
         return n, skipped
 
@@ -315,7 +317,8 @@ def pump_until(recorder: Any, deadline_ns: int, margin_ns: int = PUMP_MARGIN_NS)
 
 
 class TimingLog:
-    """``/timing/<role>``: period error, step time and recording time of every executed tick, in blocks.
+    """``/timing/<role>``: period error, step and recording time, missed deadlines so far — every
+    executed tick, in blocks.
 
     The recording time (``record_s``) is what writing the spool cost after the
     tick's work; the loop calls :meth:`recorded` with it.
@@ -349,7 +352,8 @@ class TimingLog:
         got = np.array(self.record_ns[a:end], dtype=np.float64)
         rec[:got.size] = got / 1e9
         values = np.column_stack([np.array(p.period_error_ns[a:end], dtype=np.float64) / 1e9,
-                                  np.array(p.step_ns[a:end], dtype=np.float64) / 1e9, rec])
+                                  np.array(p.step_ns[a:end], dtype=np.float64) / 1e9, rec,
+                                  np.array(p.missed_n[a:end], dtype=np.float64)])
         time_ns = ticks * p.dt
         self.recorder.queue(self.path, values, tick=ticks, time_ns=time_ns, wall_ns=self.t0_real_ns + time_ns)
         self.sent = end

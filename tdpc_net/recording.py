@@ -14,8 +14,11 @@ from it.  Timelines:
 * ``time`` — scenario time tick·ΔT;
 * ``wall`` — real-time runs only: the tick's deadline on the realtime clock.
 
-Nothing here reads a clock: block sends are paced by the caller
-(:meth:`Recorder.pump` after each tick's work).
+Three writers share one interface (``names``, ``document``, ``queue``,
+``pump``, ``drain``): :class:`Recorder` (the Rerun SDK), the loops' spool
+(:class:`tdpc_net.spool.SpoolWriter`) and :class:`RecordedBuilder` (in memory,
+what :func:`read` returns).  Nothing here reads a clock: block writes are paced
+by the caller (``pump`` after each tick's work).
 """
 
 from __future__ import annotations
@@ -76,7 +79,7 @@ GROUPS = {"master": MASTER_GROUPS, "slave": SLAVE_GROUPS}
 FIELDS = {"master": MASTER_FIELDS, "slave": SLAVE_FIELDS}
 
 #: per executed tick of a real-time process: ``/timing/<role>``
-TIMING_FIELDS = ("period_error_s", "step_s", "record_s")
+TIMING_FIELDS = ("period_error_s", "step_s", "record_s", "missed_total")
 #: per message the relay delivered, on ``time`` = stamp − t0 and ``wall`` = delivery:
 #: ``/relay/<dir>/delay`` and ``/relay/<dir>/message``
 RELAY_DELAY_FIELDS = ("profile_delay_s", "applied_delay_s")
@@ -233,7 +236,7 @@ _PALETTES = {
     "relay": [(188, 189, 34), (227, 119, 194), (255, 255, 120), (200, 160, 255), (150, 150, 150),
               (214, 39, 40), (44, 160, 44)],
     "run": [(148, 103, 189), (227, 119, 194)],
-    "timing": [(31, 119, 180), (255, 127, 14), (148, 103, 189)],
+    "timing": [(31, 119, 180), (255, 127, 14), (148, 103, 189), (214, 39, 40)],
 }
 
 
@@ -286,7 +289,8 @@ def blueprint() -> Any:
         ts("W left by the Table I row alone [J]", "/master/energy/table1"),
         ts("estimator θ", "/master/estimator/theta"),
         grid_columns=2, name="controller")
-    timing = rrb.Vertical(ts("period error, step and recording time [s]", "/timing/**"), name="timing")
+    timing = rrb.Vertical(ts("period error, step and recording time [s]; missed deadlines so far",
+                             "/timing/**"), name="timing")
     return rrb.Blueprint(rrb.Tabs(fig6, network, controller, timing), rrb.TimePanel(timeline="time"),
                          collapse_panels=False)
 

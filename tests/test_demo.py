@@ -148,8 +148,11 @@ def test_demo_runs_end_to_end_and_prints_one_json_object(demo, tmp_path):
     rec = verified(save)
     assert rec.recording_id == m["recording_id"]
     for role in ("master", "slave"):
-        assert len(rec.columns(role)["v_m_mps"]) == 400
-        assert len(rec.series[f"/timing/{role}"]["@tick"]) == 400
+        assert len(rec.columns(role)["v_m_mps"]) == 400            # missed ticks are booked too
+        t, missed = rec.series[f"/timing/{role}"], m["timing"][role]["missed_deadlines"]
+        assert len(t["@tick"]) == 400 - missed                      # only the executed ticks
+        trailing = 399 - t["@tick"][-1]                             # missed after the last executed tick
+        assert t["missed_total"][-1] == missed - trailing
     for direction in ("fwd", "bwd"):
         x = m["network_directions"][direction]
         msgs = rec.series[f"/relay/{direction}/message"]
