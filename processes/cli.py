@@ -140,6 +140,13 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_soak(args: argparse.Namespace) -> int:
+    from processes import soak
+    if args.duration <= 0:
+        raise ScenarioError(f"soak: --duration {args.duration:g}: must be > 0")
+    return soak.run(args)
+
+
 def cmd_profiles(args: argparse.Namespace) -> int:
     if args.action == "check":
         if not args.file:
@@ -263,6 +270,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")
     _add_scenario_args(p)
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("soak", help="every profile × controller as a real-time demo, judged; a report")
+    p.add_argument("--profiles", nargs="+", metavar="NAME|FILE", help="delay profiles (default: every shipped one)")
+    p.add_argument("--controller", nargs="+", choices=CONTROLLERS, help="controllers (default ptdpc-deriv)")
+    p.add_argument("--duration", type=float, default=60.0, metavar="S", help="length of each run [s]")
+    p.add_argument("--dt", type=float, metavar="S", help="sample time ΔT [s] (default 0.01)")
+    p.add_argument("--out", metavar="DIR", help="recordings and logs (default soak/<time>/)")
+    p.add_argument("--report", metavar="PATH.md", help="the Markdown report (and PATH.json); default <out>/report.md")
+    p.set_defaults(func=cmd_soak)
 
     p = sub.add_parser("bench", help="timing figures as one JSON object")
     p.add_argument("--repeats", type=int, default=5, help="simulator runs per ΔT (median reported)")

@@ -1,0 +1,127 @@
+"""``tdpc-net soak``: every profile × controller as a real-time demo, one after another, judged.
+
+Each run is ``tdpc-net demo --json --save <out>/<profile>-<controller>.rrd`` as a
+child process; its summary is judged by :func:`tdpc_net.verdict.judge`.  The
+report — one row per run — is written as Markdown and JSON after every run, so
+that a stopped soak still leaves one; the exit status is 1 when any run failed.
+Progress goes to stderr: one line rewritten in place on a terminal, plain lines
+otherwise.  SIGINT/SIGTERM stop the current demo (it still records and reports)
+and end the soak.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from tdpc_net import profiles
+from tdpc_net.verdict import Bounds, judge
+
+from . import common
+
+#: how long a demo may take beyond its duration (start-up, recording, summary)
+OVERHEAD_S = 60.0
+
+
+def _progress(text: str, tty: bool) -> None:
+    if tty:
+        print(f"\r\x1b[K{text}", end="", file=sys.stderr, flush=True)
+
+
+def run_one(profile: str, controller: str, args: argparse.Namespace, save: Path,
+            stop: threading.Event, label: str, t_soak0: float, total_s: float) -> dict[str, Any]:
+    """One demo as a child process; its summary (or an error) as a dict."""
+    cmd = [sys.executable, "-m", "processes.cli", "demo", "--profile", profile, "--controller", controller,
+           "--duration", repr(args.duration), "--json", "--save", str(save)]
+    if args.dt is not None:
+        cmd += ["--dt", repr(args.dt)]
+    log, result = save.with_suffix(".log"), save.with_suffix(".json")
+    tty = sys.stderr.isatty()
+    with open(log, "w", encoding="utf-8") as err, open(result, "w", encoding="utf-8") as res:
+        proc = subprocess.Popen(cmd, stdout=res, stderr=err, stdin=subprocess.DEVNULL)
+        t0 = time.monotonic()
+        deadline = t0 + args.duration + OVERHEAD_S
+        signalled = False
+        while proc.poll() is None:
+            if (stop.is_set() or time.monotonic() > deadline) and not signalled:
+                proc.send_signal(signal.SIGTERM)           # the demo stops, records, reports
+                signalled = True
+            _progress(f"{label} {profile} {controller}: {time.monotonic() - t0:4.0f} / {args.duration:g} s; "
+                      f"soak {(time.monotonic() - t_soak0) / 60:.1f} of ~{total_s / 60:.1f} min", tty)
+            threading.Event().wait(0.25)
+    _progress("", tty)
+    out = result.read_text(encoding="utf-8")
+    try:
+        summary = json.loads(out)
+    except ValueError:
+        summary = {"error": f"demo exited with status {proc.returncode} and no summary (see {log})"}
+    summary["demo_exit_status"] = proc.returncode
+    return summary
+
+
+def _row(profile: str, controller: str, summary: dict[str, Any], verdict: dict[str, Any],
+         save: Path) -> dict[str, Any]:
+    return {"profile": profile, "controller": controller, "passed": verdict["passed"],
+            "checks": {k: {"ok": ok, "why": why} for k, (ok, why) in verdict["checks"].items()},
+            "min_W_true_J": summary.get("min_W_true_J"), "rms_track_mps": summary.get("rms_track_mps"),
+            "duration_s": summary.get("duration_s"), "recording": str(save), "summary": summary}
+
+
+def markdown(rows: list[dict[str, Any]]) -> str:
+    """The report's table: a row per run, the failed checks named."""
+    def cell(text: str) -> str:
+        return text.replace("|", "\\|")
+
+    lines = ["| profile | controller | verdict | min W_true J | rms tracking m/s | failed checks |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        failed = cell("; ".join(f"{k}: {c['why']}" for k, c in r["checks"].items() if not c["ok"]) or "—")
+        mw = "—" if r["min_W_true_J"] is None else f"{r['min_W_true_J']:.4f}"
+        rms = "—" if r["rms_track_mps"] is None else f"{r['rms_track_mps']:.4f}"
+        lines.append(f"| {r['profile']} | {r['controller']} | {'pass' if r['passed'] else 'FAIL'} | "
+                     f"{mw} | {rms} | {failed} |")
+    return "\n".join(lines) + "\n"
+
+
+def run(args: argparse.Namespace) -> int:
+    names = args.profiles or profiles.shipped()
+    for name in names:                                 # a bad profile stops the soak before it starts
+        profiles.load(name)
+    controllers = args.controller or ["ptdpc-deriv"]
+    out = Path(args.out) if args.out else Path("soak") / time.strftime("%Y%m%d-%H%M%S")
+    out.mkdir(parents=True, exist_ok=True)
+    report = Path(args.report) if args.report else out / "report.md"
+    bounds = Bounds()
+    stop = threading.Event()
+    common.install_stop_handlers(stop)
+    runs = [(p, c) for p in names for c in controllers]
+    total_s = len(runs) * (args.duration + 8)
+    rows: list[dict[str, Any]] = []
+    t_soak0 = time.monotonic()
+    for i, (prof, ctrl) in enumerate(runs, 1):
+        if stop.is_set():
+            break
+        label = f"[{i}/{len(runs)}]"
+        save = out / f"{Path(prof).stem}-{ctrl}.rrd"
+        summary = run_one(prof, ctrl, args, save, stop, label, t_soak0, total_s)
+        verdict = judge(summary, bounds)
+        rows.append(_row(Path(prof).stem, ctrl, summary, verdict, save))
+        print(f"{label} {Path(prof).stem} {ctrl}: {'pass' if verdict['passed'] else 'FAIL'}"
+              + "".join(f"; {k}: {why}" for k, (ok, why) in verdict["checks"].items() if not ok),
+              file=sys.stderr, flush=True)
+        report.write_text(markdown(rows), encoding="utf-8")
+        report.with_suffix(".json").write_text(common.dumps(
+            {"bounds": bounds.__dict__, "stopped": stop.is_set(), "runs": rows}), encoding="utf-8")
+    if not rows:
+        report.write_text(markdown(rows), encoding="utf-8")
+    print(markdown(rows), end="")
+    print(f"report: {report} and {report.with_suffix('.json')}", file=sys.stderr)
+    ok = bool(rows) and len(rows) == len(runs) and all(r["passed"] for r in rows)
+    return 0 if ok else 1

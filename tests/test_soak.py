@@ -1,0 +1,48 @@
+"""``tdpc-net soak`` as users run it: real demos one after another, a report, an exit status."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from tdpc_net import recording
+
+RERUN = str(Path(sys.executable).parent / "rerun")
+
+
+def soak(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "processes.cli", "soak", *args],
+                          capture_output=True, text=True, timeout=timeout, start_new_session=True)
+
+
+def test_a_short_soak_passes_and_reports_every_run(tmp_path):
+    p = soak("--profiles", "zero", "jitter", "lossy", "--duration", "15", "--out", str(tmp_path))
+    assert p.returncode == 0, p.stdout + p.stderr
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert [r["profile"] for r in report["runs"]] == ["zero", "jitter", "lossy"]
+    for r in report["runs"]:
+        assert r["passed"] and all(c["ok"] for c in r["checks"].values()), r["checks"]
+        v = subprocess.run([RERUN, "rrd", "verify", r["recording"]], capture_output=True, text=True, timeout=120)
+        assert v.returncode == 0, v.stderr
+        assert recording.read(r["recording"]).json("/run/summary")["profile"] == r["profile"]
+    md = (tmp_path / "report.md").read_text()
+    assert md.count("| pass |") == 3 and md == p.stdout
+
+
+def test_an_unstable_run_fails_the_soak_and_says_why(tmp_path):
+    # no controller under the paper's 0.2/0.3 s delays: the network generates energy (Fig. 4)
+    p = soak("--profiles", "paper", "--controller", "none", "--duration", "10", "--out", str(tmp_path))
+    assert p.returncode == 1
+    run = json.loads((tmp_path / "report.json").read_text())["runs"][0]
+    assert not run["passed"]
+    failed = {k for k, c in run["checks"].items() if not c["ok"]}
+    assert "passive" in failed and failed <= {"passive", "stable"}
+    assert "| FAIL |" in (tmp_path / "report.md").read_text()
+
+
+def test_a_bad_profile_stops_the_soak_before_any_run(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[forward]\nloss_pct = 150\n[backward]\n")
+    p = soak("--profiles", "zero", str(bad), "--duration", "5", "--out", str(tmp_path / "out"))
+    assert p.returncode == 2 and "bad.toml" in p.stderr and "loss_pct" in p.stderr
+    assert not list((tmp_path / "out").glob("*.rrd"))

@@ -1,0 +1,56 @@
+"""The soak verdict: each check against a hand-made summary."""
+
+import pytest
+
+from tdpc_net.verdict import Bounds, judge
+
+
+def summary(**over):
+    s = {"duration_s": 60.0, "dt_s": 0.01, "stable": True, "peak_v_m_mps": 0.2, "peak_v_s_mps": 0.3,
+         "v_growth_last_vs_second_quarter": 1.0, "min_W_true_J": -0.01, "stopped_early": False,
+         "network_directions": {"fwd": {"accounted": True}, "bwd": {"accounted": True}},
+         "events": ["started all three, t0 = 1"],
+         "timing": {r: {"missed_fraction": 0.001, "period_error_us": {"p99": 800.0}} for r in ("master", "slave")}}
+    s.update(over)
+    return s
+
+
+def test_a_good_run_passes_every_check():
+    v = judge(summary())
+    assert v["passed"] and set(v["checks"]) == {"stable", "passive", "accounted", "processes", "timing"}
+
+
+def test_the_passivity_bound_grows_with_the_duration():
+    b = Bounds()
+    assert b.passive_bound_J(0) == pytest.approx(-0.02)
+    assert b.passive_bound_J(600) == pytest.approx(-0.02 - 600 * 2e-4)
+    assert not judge(summary(min_W_true_J=-0.05, duration_s=60))["checks"]["passive"][0]      # bound −0.032
+    assert judge(summary(min_W_true_J=-0.05, duration_s=600))["checks"]["passive"][0]         # bound −0.14
+
+
+@pytest.mark.parametrize("over, check", [
+    ({"stable": False}, "stable"),
+    ({"network_directions": {"fwd": {"accounted": False}, "bwd": {"accounted": True}}}, "accounted"),
+    ({"network_directions": {}}, "accounted"),
+    ({"events": ["slave exited with status -9"]}, "processes"),
+    ({"events": ["relay killed after 1 s"]}, "processes"),
+    ({"stopped_early": True}, "processes"),
+    ({"timing": {"master": {"missed_fraction": 0.02, "period_error_us": {"p99": 100.0}}}}, "timing"),
+    ({"timing": {"master": {"missed_fraction": 0.0, "period_error_us": {"p99": 5001.0}}}}, "timing"),
+    ({"timing": {"master": None}}, "timing"),
+    ({"timing": {}}, "timing"),
+])
+def test_each_broken_promise_fails_its_check_alone(over, check):
+    v = judge(summary(**over))
+    assert not v["passed"]
+    assert [k for k, (ok, _) in v["checks"].items() if not ok] == [check]
+
+
+def test_a_run_without_metrics_fails_with_its_error():
+    v = judge({"error": "no report from slave", "events": []})
+    assert not v["passed"] and v["checks"] == {"processes": (False, "no report from slave")}
+
+
+def test_bounds_are_validated():
+    with pytest.raises(ValueError, match=r"missed_fraction_max = -1: must be a number ≥ 0"):
+        Bounds(missed_fraction_max=-1)
