@@ -46,3 +46,33 @@ def test_a_bad_profile_stops_the_soak_before_any_run(tmp_path):
     p = soak("--profiles", "zero", str(bad), "--duration", "5", "--out", str(tmp_path / "out"))
     assert p.returncode == 2 and "bad.toml" in p.stderr and "loss_pct" in p.stderr
     assert not list((tmp_path / "out").glob("*.rrd"))
+
+
+def test_ctrl_c_stops_the_current_run_and_still_leaves_a_report(tmp_path):
+    import os
+    import signal
+    import threading
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "processes.cli", "soak", "--profiles", "zero", "jitter",
+                             "--duration", "30", "--out", str(tmp_path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        log = tmp_path / "zero-ptdpc-deriv.log"
+        deadline = time.monotonic() + 60
+        while not (log.exists() and "running:" in log.read_text()):      # the first demo is running
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+            threading.Event().wait(0.1)
+        os.killpg(proc.pid, signal.SIGINT)                                 # Ctrl-C on the terminal
+        out, err = proc.communicate(timeout=60)
+        assert proc.returncode == 1
+        report = json.loads((tmp_path / "report.json").read_text())
+        assert report["stopped"] and [r["profile"] for r in report["runs"]] == ["zero"]
+        assert not report["runs"][0]["passed"]                             # stopped early
+        v = subprocess.run([RERUN, "rrd", "verify", report["runs"][0]["recording"]],
+                           capture_output=True, text=True, timeout=120)
+        assert v.returncode == 0, v.stderr
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
