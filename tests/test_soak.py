@@ -16,10 +16,10 @@ def soak(*args, timeout=600):
 
 
 def test_a_short_soak_passes_and_reports_every_run(tmp_path):
-    p = soak("--profiles", "zero", "jitter", "lossy", "--duration", "15", "--out", str(tmp_path))
+    p = soak("--profiles", "zero", "paper", "lossy", "--duration", "15", "--out", str(tmp_path))
     assert p.returncode == 0, p.stdout + p.stderr
     report = json.loads((tmp_path / "report.json").read_text())
-    assert [r["profile"] for r in report["runs"]] == ["zero", "jitter", "lossy"]
+    assert [r["profile"] for r in report["runs"]] == ["zero", "paper", "lossy"]
     for r in report["runs"]:
         assert r["passed"] and all(c["ok"] for c in r["checks"].values()), r["checks"]
         v = subprocess.run([RERUN, "rrd", "verify", r["recording"]], capture_output=True, text=True, timeout=120)

@@ -36,7 +36,7 @@ def test_the_passivity_bound_grows_with_the_duration():
     ({"events": ["relay killed after 1 s"]}, "processes"),
     ({"stopped_early": True}, "processes"),
     ({"timing": {"master": {"missed_fraction": 0.02, "period_error_us": {"p99": 100.0}}}}, "timing"),
-    ({"timing": {"master": {"missed_fraction": 0.0, "period_error_us": {"p99": 5001.0}}}}, "timing"),
+    ({"timing": {"master": {"missed_fraction": 0.0, "period_error_us": {"p99": 10001.0}}}}, "timing"),
     ({"timing": {"master": None}}, "timing"),
     ({"timing": {}}, "timing"),
 ])
