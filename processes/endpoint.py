@@ -199,7 +199,7 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     def idle() -> None:               # after a tick's work: record in the time left
         pacer.done()
         t = time.monotonic_ns()
-        if t < pacer.next_deadline_ns() - 2 * common.PUMP_MARGIN_NS:   # building a block: ~0.1–0.4 ms
+        if t < pacer.next_deadline_ns() - 2 * common.PUMP_MARGIN_NS:   # queueing a block: ~50–150 µs
             table.poll()
             timing.queue()
         common.pump_until(rec, pacer.next_deadline_ns())

@@ -120,10 +120,9 @@ class Relay:
         for i, d in enumerate(DIRECTIONS):
             L = self.log[d]
             a, end = self._logged[i], len(L["seq"])
-            if final and end == a:       # the last counters, also after nothing was delivered
-                now = self.now_real_ns()
-                self._queue_counts(d, now)
             if end - a < (1 if final else self.block):
+                if final:                # the last counters, also when nothing was delivered since
+                    self._queue_counts(d, self.now_real_ns())
                 continue
             stamp = np.array(L["stamp_ns"][a:end], dtype=np.int64)
             applied = np.array(L["applied_delay_ns"][a:end], dtype=np.int64)

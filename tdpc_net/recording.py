@@ -87,6 +87,7 @@ RELAY_MESSAGE_FIELDS = ("seq", "corrupt")
 #: cumulative counters of the relay, one row per block: ``/relay/<dir>/counts``
 RELAY_COUNT_FIELDS = ("received", "invalid", "dropped", "duplicated", "reordered", "corrupted", "delivered")
 
+
 def _check_partition() -> None:
     for role, groups in GROUPS.items():
         logged = [f for g in groups for f in g.fields] + [TICK_FIELD[role]]
@@ -102,9 +103,9 @@ _check_partition()
 class Recorder:
     """Column blocks for one ``rerun.RecordingStream``, sent one block per :meth:`pump`.
 
-    A 1 kHz loop calls :meth:`pump` after each tick's work, so that a block of
-    ~100 ticks × 13 entities costs one ``send_columns`` (~50–150 µs) per tick
-    for 13 ticks instead of ~1.5 ms at once.
+    Used where nothing is paced (the launcher, offline runs, spool conversion):
+    one ``send_columns`` costs ~275 µs from a 1 kHz loop, which is why the
+    loops write :mod:`tdpc_net.spool` instead.
     """
 
     def __init__(self, stream: Any):

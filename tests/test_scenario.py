@@ -68,20 +68,20 @@ def test_bad_values_name_the_key(overrides, match):
         Scenario().with_overrides(overrides)
 
 
-def test_file_errors_name_the_file_and_key(tmp_path):
+@pytest.mark.parametrize("text, message", [
+    ("[slave]\nmass_kg = -1.0\n", r"bad\.toml: slave\.mass_kg: must be > 0, got -1\.0"),
+    ("[slave]\nmass = 1.0\n", r"bad\.toml: unknown key 'slave\.mass'"),
+    ("[robot]\nmass_kg = 1.0\n", r"bad\.toml: unknown section \[robot\]"),
+    ("[slave\n", r"bad\.toml: not valid TOML"),
+])
+def test_file_errors_name_the_file_and_key(tmp_path, text, message):
     bad = tmp_path / "bad.toml"
-    bad.write_text("[slave]\nmass_kg = -1.0\n")
-    with pytest.raises(ScenarioError, match=r"bad\.toml: slave\.mass_kg: must be > 0, got -1\.0"):
+    bad.write_text(text)
+    with pytest.raises(ScenarioError, match=message):
         sc.load(bad)
-    bad.write_text("[slave]\nmass = 1.0\n")
-    with pytest.raises(ScenarioError, match=r"bad\.toml: unknown key 'slave\.mass'"):
-        sc.load(bad)
-    bad.write_text("[robot]\nmass_kg = 1.0\n")
-    with pytest.raises(ScenarioError, match=r"bad\.toml: unknown section \[robot\]"):
-        sc.load(bad)
-    bad.write_text("[slave\n")
-    with pytest.raises(ScenarioError, match=r"bad\.toml: not valid TOML"):
-        sc.load(bad)
+
+
+def test_a_missing_file_is_named(tmp_path):
     with pytest.raises(ScenarioError, match=r"missing\.toml: cannot read scenario file"):
         sc.load(tmp_path / "missing.toml")
 
