@@ -267,6 +267,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="serve the web viewer on 127.0.0.1 and print its URL (serves until Ctrl-C)")
     p.add_argument("--start-timeout", type=float, default=20.0, metavar="S",
                    help="how long the processes may take to come up")
+    p.add_argument("--no-restart", action="store_true",
+                   help="end the run when the slave or the relay dies, instead of restarting it into the run")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")
     _add_scenario_args(p)
     p.set_defaults(func=cmd_demo)

@@ -88,12 +88,84 @@ def zenoh_config(args: argparse.Namespace):
         file_listens = False
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("mode", json.dumps(args.mode))
+    fault_detection(conf)
     listen = args.listen or (None if file_listens else DEFAULT_LISTEN)
     if listen:
         conf.insert_json5("listen/endpoints", json.dumps(listen))
     if args.connect:
         conf.insert_json5("connect/endpoints", json.dumps(args.connect))
     return conf
+
+
+#: Zenoh link lease [ms]: a peer that stops answering (frozen, unplugged) is declared gone —
+#: its liveliness token dropped — after at most this long; a killed one at once (its TCP
+#: connection closes).  Keep-alives go out 4 times per lease.
+LEASE_MS = 1000
+#: how soon a lost connection to a configured endpoint is retried (then doubling up to 1 s)
+RECONNECT_MS = 100
+
+
+def fault_detection(conf: Any) -> None:
+    """The lease and reconnection settings every process of a run uses (docs/faults.md)."""
+    conf.insert_json5("transport/link/tx/lease", str(LEASE_MS))
+    conf.insert_json5("transport/link/tx/keep_alive", "4")
+    conf.insert_json5("connect/retry", json.dumps({"period_init_ms": RECONNECT_MS, "period_max_ms": 1000,
+                                                   "period_increase_factor": 2}))
+
+
+class PeerWatch:
+    """Liveliness of the other processes of the session (DESIGN §2.2).
+
+    The Zenoh callback only enqueues ``(role, alive)``; the tick loop calls
+    :meth:`poll`, which applies the changes and returns them.  ``losses[role]``
+    counts how often a peer was seen gone — a new sender identity on a key is
+    trusted only after its predecessor was (see ``RxCounter``).
+    """
+
+    def __init__(self, session: Any, keys: "Keys", roles: tuple[str, ...]):
+        import zenoh
+        self._put = zenoh.SampleKind.PUT
+        self.roles = roles
+        self.alive: set[str] = set()
+        self.losses = {r: 0 for r in roles}
+        self._q: queue.SimpleQueue = queue.SimpleQueue()
+        self._sub = session.liveliness().declare_subscriber(f"{keys.alive_prefix}/*", self._callback, history=True)
+
+    def _callback(self, sample: Any) -> None:
+        self._q.put((str(sample.key_expr).rsplit("/", 1)[-1], sample.kind == self._put))
+
+    def poll(self) -> list[tuple[str, bool]]:
+        """Apply what the callback saw since the last call; the changes of watched roles."""
+        changes = []
+        q = self._q
+        while not q.empty():
+            role, up = q.get_nowait()
+            if role not in self.roles or (role in self.alive) == up:
+                continue
+            if up:
+                self.alive.add(role)
+            else:
+                self.alive.discard(role)
+                self.losses[role] += 1
+            changes.append((role, up))
+        return changes
+
+    @property
+    def all_up(self) -> bool:
+        return len(self.alive) == len(self.roles)
+
+    def wait_all(self, stop: threading.Event, timeout_s: float) -> bool:
+        """Until every watched peer is alive (or stop / timeout)."""
+        deadline = time.monotonic() + timeout_s
+        while not stop.is_set() and time.monotonic() < deadline:
+            self.poll()
+            if self.all_up:
+                return True
+            stop.wait(0.01)
+        return False
+
+    def close(self) -> None:
+        self._sub.undeclare()
 
 
 class Inbox:
@@ -104,6 +176,9 @@ class Inbox:
 
     def callback(self, sample: Any) -> None:
         self._q.put(sample.payload.to_bytes())
+
+    def put(self, frame: bytes) -> None:
+        self._q.put(frame)
 
     def drain(self) -> list[bytes]:
         out = []
@@ -153,11 +228,12 @@ class Pacer:
     """
 
     def __init__(self, t0_mono_ns: int, dt_ns: int, n_ticks: int, *,
-                 spin_ns: int = 200_000, stop: threading.Event | None = None):
+                 spin_ns: int = 200_000, stop: threading.Event | None = None, first_tick: int = 0):
         self.t0, self.dt, self.n_ticks = t0_mono_ns, dt_ns, n_ticks
         self.spin_ns = spin_ns
         self.stop = stop or threading.Event()
-        self.n = 0
+        self.first_tick = first_tick      #: a process that joins a running grid starts here
+        self.n = first_tick
         self.missed = 0
         self.period_error_ns = array("q")
         self.step_ns = array("q")
@@ -231,11 +307,55 @@ def install_stop_handlers(stop: threading.Event) -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
+def join_tick(t0_real_ns: int, dt_ns: int, now_real_ns: int, margin_ns: int = 20_000_000) -> int:
+    """The first tick a process can still make: 0 before the grid starts, else the next
+    one at least ``margin_ns`` ahead (a process restarted into a running run)."""
+    if now_real_ns + margin_ns <= t0_real_ns:
+        return 0
+    return -(-(now_real_ns + margin_ns - t0_real_ns) // dt_ns)
+
+
+class StartService:
+    """The launcher's side of ``start``: publish it, and answer a late joiner's query.
+
+    A process restarted into a running run asks ``…/ctl/start`` (a Zenoh get)
+    and joins the grid at its next tick (:func:`join_tick`).  The queryable's
+    callback only replies with the frame it already holds.
+    """
+
+    def __init__(self, session: Any, keys: "Keys"):
+        self.session, self.keys = session, keys
+        self.frame: bytes | None = None
+        self._pub = publisher(session, keys.ctl_start)
+        self._queryable = session.declare_queryable(keys.ctl_start, self._answer)
+
+    def _answer(self, query: Any) -> None:
+        if self.frame is not None:
+            query.reply(self.keys.ctl_start, self.frame)
+
+    def publish(self, frame: bytes) -> None:
+        self.frame = frame
+        for _ in range(3):                   # idempotent: a process takes the first it sees
+            self._pub.put(frame)
+
+    def close(self) -> None:
+        self._queryable.undeclare()
+
+
 def wait_for_start(inbox: Inbox, session: str, stop: threading.Event, timeout_s: float,
-                   decode: Callable[..., Any]) -> dict | None:
-    """Block until a valid ``start`` control message (or stop / timeout)."""
+                   decode: Callable[..., Any], zsession: Any = None, key: str | None = None) -> dict | None:
+    """Block until a valid ``start`` control message (or stop / timeout).
+
+    With ``zsession`` and ``key``, also ask the launcher for it every 0.25 s:
+    the start of a run already going on (the process was restarted).
+    """
     deadline = time.monotonic() + timeout_s
+    next_ask = time.monotonic()
     while not stop.is_set() and time.monotonic() < deadline:
+        if zsession is not None and time.monotonic() >= next_ask:
+            zsession.get(key, handler=lambda reply: reply.ok is not None and inbox.put(reply.ok.payload.to_bytes()),
+                         timeout=1.0)
+            next_ask = time.monotonic() + 0.25
         frame = inbox.get(0.05)
         if frame is None:
             continue
@@ -270,20 +390,30 @@ def add_recording_args(p: argparse.ArgumentParser) -> None:
                    help="after the run, turn the spool into this Rerun recording (default <out>/<role>.rrd)")
     g.add_argument("--no-rrd", action="store_true",
                    help="write the spool <out>/<role>.spool only (the demo launcher records it)")
+    g.add_argument("--incarnation", type=int, default=0, metavar="K",
+                   help="a process restarted into a running run: its files are <out>/<role>.K.* (K ≥ 1)")
 
 
-def open_spool(out: Path, role: str) -> Any:
-    """This process's recording spool ``<out>/<role>.spool`` (see :mod:`tdpc_net.spool`)."""
+def file_stem(role: str, args: argparse.Namespace) -> str:
+    """``<role>``, or ``<role>.K`` for the K-th restart of that process (``--incarnation``)."""
+    k = getattr(args, "incarnation", 0)
+    if k < 0:
+        raise ValueError(f"--incarnation {k}: must be ≥ 0")
+    return role if k == 0 else f"{role}.{k}"
+
+
+def open_spool(out: Path, stem: str) -> Any:
+    """This process's recording spool ``<out>/<stem>.spool`` (see :mod:`tdpc_net.spool`)."""
     from tdpc_net.spool import SpoolWriter
-    return SpoolWriter(out / f"{role}.spool")
+    return SpoolWriter(out / f"{stem}.spool")
 
 
 def close_spool(spool: Any, args: argparse.Namespace, role: str, out: Path) -> None:
-    """Close the spool; unless ``--no-rrd``, turn it into ``<out>/<role>.rrd`` (or ``--rrd``)."""
+    """Close the spool; unless ``--no-rrd``, turn it into ``<out>/<stem>.rrd`` (or ``--rrd``)."""
     from tdpc_net import recording
     spool.close()
     if not args.no_rrd:
-        error = recording.spool_to_rrd(spool.path, args.rrd or out / f"{role}.rrd",
+        error = recording.spool_to_rrd(spool.path, args.rrd or out / f"{file_stem(role, args)}.rrd",
                                        recording_id=args.recording_id or args.session)
         if error:
             print(f"{role}: {error}", file=sys.stderr)

@@ -72,10 +72,10 @@ def free_ports(n: int) -> list[int]:
 
 
 def child_command(role: str, args: argparse.Namespace, session: str, endpoints: dict[str, str],
-                  out: Path) -> list[str]:
+                  out: Path, incarnation: int = 0) -> list[str]:
     cmd = [sys.executable, "-m", "processes.cli", role, "--session", session,
            "--listen", endpoints[role], "--out", str(out), "--start-timeout", str(args.start_timeout),
-           "--recording-id", session, "--no-rrd"]
+           "--recording-id", session, "--no-rrd", "--incarnation", str(incarnation)]
     if role != "relay":
         cmd += ["--connect", endpoints["relay"]]
     if role == "relay":
@@ -117,23 +117,29 @@ class Collector:
         self.rerun = recording.Recorder(self.stream)
         self.built = recording.RecordedBuilder(session)
         self.tee = recording.Tee(self.rerun, self.built)
-        self.readers = {role: spool.SpoolReader(out / f"{role}.spool") for role in common.ROLES}
+        self.out = out
+        #: per role, the spools of its processes in order (a restarted one writes <role>.K.spool)
+        self.readers = {role: [spool.SpoolReader(out / f"{role}.spool")] for role in common.ROLES}
+
+    def add_incarnation(self, role: str, k: int) -> None:
+        self.readers[role].append(spool.SpoolReader(self.out / f"{role}.{k}.spool"))
 
     def poll(self, *, final: bool = False) -> None:
         """Take what the spools completed since the last call, and send it.
 
         ``final``: the children have ended, so bytes left over in a spool are an error.
         """
-        for reader in self.readers.values():
-            spool.replay(reader.read_new(), self.tee)
-            if final:
-                reader.finish()
+        for readers in self.readers.values():
+            for reader in readers:
+                spool.replay(reader.read_new(), self.tee)
+                if final:
+                    reader.finish()
         self.rerun.drain()
 
     @property
     def errors(self) -> list[str]:
         """Spools that could not be read to their end (what came before is recorded)."""
-        return [r.error for r in self.readers.values() if r.error]
+        return [r.error for readers in self.readers.values() for r in readers if r.error]
 
     def finish(self, recorded: recording.Recorded, documents: dict[str, str],
                summary: dict[str, Any]) -> str | None:
@@ -270,6 +276,7 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("connect/endpoints", json.dumps(list(endpoints.values())))
+    common.fault_detection(conf)
     # the children may come up after the launcher: keep retrying the connections
     conf.insert_json5("connect/timeout_ms", "-1")
     alive_q: queue.SimpleQueue = queue.SimpleQueue()
@@ -282,7 +289,7 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
             live = z.liveliness().declare_subscriber(
                 f"{keys.alive_prefix}/*",
                 lambda s: alive_q.put((str(s.key_expr).rsplit("/", 1)[-1], s.kind)), history=True)
-            start_pub = common.publisher(z, keys.ctl_start)
+            starter = common.StartService(z, keys)
             for role in common.ROLES:
                 if stop.is_set():
                     break
@@ -312,13 +319,15 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
                 t0 = time.time_ns() + int(START_MARGIN_S * 1e9)
                 body = {"cmd": "start", "t0_ns": t0, "dt_ns": scenario.dt_ns,
                         "n_ticks": scenario.n_ticks, "playout_ticks": playout}
-                for i in range(3):  # idempotent: a child takes the first it sees
-                    start_pub.put(wire.encode("ctl", session, i, time.time_ns(), body))
+                starter.publish(wire.encode("ctl", session, 0, time.time_ns(), body))
                 events.append(f"started all three, t0 = {t0}")
                 print(f"running: t0 = {t0} ns (realtime), {scenario.n_ticks} ticks", file=sys.stderr,
                       flush=True)
             # wait for the children to finish (or for a stop); a watchdog ends a wedged run
             watchdog = time.monotonic() + START_MARGIN_S + scenario.timing.duration_s + WATCHDOG_S
+            end_real = t0 + scenario.n_ticks * scenario.dt_ns if not stop.is_set() else 0
+            supervisor = Supervisor(args, session, endpoints, out, children, collector, events, stop,
+                                    t0 if not stop.is_set() else 0, end_real)
             next_poll = 0.0
             idle = not stop.is_set() and yield_to_children(True)
             try:
@@ -330,16 +339,17 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
                     if time.monotonic() > watchdog:
                         events.append(f"watchdog: the run did not end {WATCHDOG_S:g} s after its end")
                         stop.set()
-                    for role, p in children.items():
-                        if p.poll() not in (None, 0):
-                            events.append(f"{role} exited with status {p.returncode}")
-                            stop.set()
+                    supervisor.liveliness(alive_q, zenoh.SampleKind.PUT)
+                    supervisor.exits()
+                    if supervisor.due():
+                        stop.set()
             finally:
                 if idle:
                     yield_to_children(False)
             if stop.is_set():
                 events.append("stopping: SIGTERM to the children")
             live.undeclare()
+            starter.close()
     finally:
         _stop_children(children, events)
     wall = time.monotonic() - t_start
@@ -376,8 +386,95 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
         stop.wait()
     ok = ("error" not in summary and not summary.get("stopped_early")
           and all(p.returncode == 0 for p in children.values())
+          and not any(e.startswith(("fault:", "the run ends")) for e in events)
           and all(x["accounted"] for x in summary["network_directions"].values()))
     return 0 if ok else 1
+
+
+#: how often one role may be restarted in a run
+MAX_RESTARTS = 3
+#: a process is not restarted when less than this is left of the run
+RESTART_MIN_LEFT_S = 3.0
+#: a run that ends because a process is gone lets the others settle in the safe state this long
+SETTLE_S = 1.0
+
+
+class Supervisor:
+    """What the launcher does about faults while the run goes on (docs/faults.md).
+
+    * a peer's liveliness token going and coming back is an event (``fault: …
+      lost`` / ``… back``), timed from the grid start;
+    * a child that exits before the end with a non-zero status is an event; a
+      slave or relay is restarted into the running run (``--incarnation K``,
+      up to :data:`MAX_RESTARTS` times, not in the last
+      :data:`RESTART_MIN_LEFT_S`), unless ``--no-restart``; the master is not —
+      the controller's state died with it, so the run ends with that message,
+      after :data:`SETTLE_S` in which the others are in the safe state (the
+      slave's arm comes to rest on the recording).
+    """
+
+    def __init__(self, args: argparse.Namespace, session: str, endpoints: dict[str, str], out: Path,
+                 children: dict[str, subprocess.Popen], collector: "Collector", events: list[str],
+                 stop: threading.Event, t0_real_ns: int, end_real_ns: int):
+        self.args, self.session, self.endpoints, self.out = args, session, endpoints, out
+        self.children, self.collector, self.events, self.stop = children, collector, events, stop
+        self.t0, self.end = t0_real_ns, end_real_ns
+        self.restarts = {role: 0 for role in common.ROLES}
+        self.alive = set(common.ROLES)
+        self.ending_at: float | None = None
+
+    def _t(self) -> str:
+        return f"t = {(time.time_ns() - self.t0) / 1e9:.2f} s"
+
+    def liveliness(self, q: queue.SimpleQueue, put: Any) -> None:
+        while not q.empty():
+            role, kind = q.get_nowait()
+            up = kind == put
+            if role in self.alive and not up:
+                self.alive.discard(role)
+                if time.time_ns() < self.end:          # not the normal end of the run
+                    self.events.append(f"fault: {role} lost (liveliness) at {self._t()}")
+            elif role not in self.alive and up:
+                self.alive.add(role)
+                self.events.append(f"fault: {role} back (liveliness) at {self._t()}")
+
+    def exits(self) -> None:
+        for role, p in list(self.children.items()):
+            rc = p.poll()
+            if rc in (None, 0) or getattr(p, "handled", False):
+                continue
+            p.handled = True                           # type: ignore[attr-defined]
+            how = f"signal {-rc}" if rc < 0 else f"status {rc}"
+            self.events.append(f"fault: {role} exited with {how} at {self._t()}")
+            left_s = (self.end - time.time_ns()) / 1e9
+            if role == "master":
+                why = "the controller's state (observer, estimator) died with it"
+            elif self.args.no_restart:
+                why = "--no-restart"
+            elif self.restarts[role] >= MAX_RESTARTS:
+                why = f"already restarted {MAX_RESTARTS} times"
+            elif left_s < RESTART_MIN_LEFT_S:
+                why = f"only {left_s:.1f} s of the run left"
+            else:
+                self.restart(role)
+                continue
+            self.events.append(f"the run ends: {role} is gone and not restarted ({why}); "
+                               f"the others stop after {SETTLE_S:g} s in the safe state")
+            self.ending_at = time.monotonic() + SETTLE_S
+
+    def due(self) -> bool:
+        """A run that ends because a process is gone: the settling time is over."""
+        return self.ending_at is not None and time.monotonic() >= self.ending_at
+
+    def restart(self, role: str) -> None:
+        self.restarts[role] += 1
+        k = self.restarts[role]
+        p = subprocess.Popen(child_command(role, self.args, self.session, self.endpoints, self.out, k),
+                             stdout=sys.stderr, stdin=subprocess.DEVNULL)
+        self.children[role] = p
+        self.collector.add_incarnation(role, k)
+        self.events.append(f"fault: {role} restarted as pid {p.pid} (incarnation {k}) at {self._t()}")
+        print(f"{role} pid {p.pid} on {self.endpoints[role]} (restarted)", file=sys.stderr, flush=True)
 
 
 def _stop_children(children: dict[str, subprocess.Popen], events: list[str]) -> None:

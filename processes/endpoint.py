@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import secrets
 import threading
 import time
 from pathlib import Path
@@ -41,15 +42,30 @@ from . import common
 
 
 class RxCounter:
-    """Per-direction receive accounting: valid, invalid (with reasons), seq gaps, duplicates."""
+    """Per-direction receive accounting: valid, invalid (by reason), seq gaps, duplicates.
 
-    def __init__(self, not_before_ns: int = 0) -> None:
+    The sender's identity (``src``, random per process start) is pinned by its
+    first valid frame.  Another identity on the key is taken as the sender's
+    restart only after the sender was seen gone (``losses()`` has grown since
+    the identity was pinned); then its sequence starts afresh and
+    ``restarts`` counts it.  Otherwise it is rejected ("second source"), as
+    is a frame of an identity already replaced ("old source").
+    """
+
+    def __init__(self, not_before_ns: int = 0, losses: Callable[[], int] = lambda: 0) -> None:
         self.received = self.invalid = self.duplicates = self.out_of_order = 0
+        self.restarts = 0
         self.reasons: dict[str, int] = {}
         self._seen: set[int] = set()
         self.max_seq = -1
         #: frames stamped before this (a process of an earlier run on the same session) are invalid
         self.not_before_ns = not_before_ns
+        self.src: int | None = None
+        self._old_srcs: set[int] = set()
+        self._losses = losses
+        self._losses_at_pin = 0
+        #: set when a restarted sender was taken over; the loop resets it
+        self.restarted = False
 
     def _reject(self, reason: str) -> None:
         self.invalid += 1
@@ -59,11 +75,25 @@ class RxCounter:
         try:
             env = wire.decode(frame, session=session, kind=kind)
         except wire.InvalidMessage as exc:
-            self._reject(str(exc).split(":")[0][:40])
+            self._reject(exc.reason)
             return None
         if env.stamp_ns < self.not_before_ns:
             self._reject("stamped before this run")
             return None
+        if env.src != self.src:
+            if env.src in self._old_srcs:
+                self._reject("old source")
+                return None
+            if self.src is not None:
+                if self._losses() <= self._losses_at_pin:
+                    self._reject("second source")
+                    return None
+                self._old_srcs.add(self.src)
+                self._seen.clear()
+                self.max_seq = -1
+                self.restarts += 1
+                self.restarted = True
+            self.src, self._losses_at_pin = env.src, self._losses()
         if env.seq in self._seen:
             self.duplicates += 1
             return None
@@ -79,16 +109,18 @@ class RxCounter:
 
     def summary(self) -> dict[str, Any]:
         return {"received": self.received, "invalid": self.invalid, "duplicates": self.duplicates,
-                "out_of_order": self.out_of_order, "invalid_reasons": self.reasons}
+                "out_of_order": self.out_of_order, "invalid_reasons": self.reasons,
+                "sender_restarts": self.restarts}
 
 
 class _Link:
     """The process's side of the network: decode what arrived, encode and publish."""
 
     def __init__(self, pub: Any, rx: RxCounter, inbox: common.Inbox, session: str,
-                 kind_in: str, kind_out: str, offset_ns: int):
+                 kind_in: str, kind_out: str, offset_ns: int, src: int):
         self.pub, self.rx, self.inbox, self.session = pub, rx, inbox, session
         self.kind_in, self.kind_out, self.offset_ns = kind_in, kind_out, offset_ns
+        self.src = src
         self.sent = 0
 
     def received(self) -> list:
@@ -97,32 +129,64 @@ class _Link:
 
     def send(self, body: Any) -> None:
         stamp = time.monotonic_ns() + self.offset_ns
-        self.pub.put(wire.encode(self.kind_out, self.session, self.sent, stamp, body))
+        self.pub.put(wire.encode(self.kind_out, self.session, self.sent, stamp, body, self.src))
         self.sent += 1
 
 
-def _master_loop(core: MasterCore, pacer: common.Pacer, link: _Link, record: Callable, idle: Callable) -> None:
+class _Faults:
+    """The loop's view of its peers: safe while one is gone; every change noted (DESIGN §2.2)."""
+
+    def __init__(self, watch: common.PeerWatch, report: dict[str, Any], dt_ns: int):
+        self.watch, self.dt_ns = watch, dt_ns
+        self.events: list[dict[str, Any]] = report.setdefault("peer_events", [])
+        self.safe = False
+
+    def check(self, n: int) -> bool:
+        """Whether tick ``n`` runs in the safe state."""
+        for role, up in self.watch.poll():
+            self.events.append({"tick": n, "peer": role, "alive": up, "wall_ns": time.time_ns()})
+        self.safe = not self.watch.all_up
+        return self.safe
+
+    def long_gap(self, skipped: list[int]) -> bool:
+        """Missed ticks longer than a lease (the process was frozen): the arm is not held moving."""
+        return len(skipped) * self.dt_ns > common.LEASE_MS * 1_000_000
+
+
+def _master_loop(core: MasterCore, pacer: common.Pacer, link: _Link, record: Callable, idle: Callable,
+                 faults: _Faults) -> None:
     while (tick := pacer.next()) is not None:
         n, skipped = tick
         for i in skipped:                 # missed deadlines: no packet, nothing charged
             record(core.skip(i))
-        pkt, rec = core.step(n, link.received())
-        link.send(pkt)
-        record(rec)
+        safe = faults.check(n)
+        received = link.received()
+        if link.rx.restarted:             # a new slave process: its energy counts from 0
+            link.rx.restarted = False
+            core.slave_restarted()
+        if safe:
+            record(core.safe(n, received))
+        else:
+            pkt, rec = core.step(n, received)
+            link.send(pkt)
+            record(rec)
         idle()
     for i in pacer.trailing_skipped:
         record(core.skip(i))
 
 
-def _slave_loop(core: SlaveCore, pacer: common.Pacer, link: _Link, record: Callable, idle: Callable) -> None:
+def _slave_loop(core: SlaveCore, pacer: common.Pacer, link: _Link, record: Callable, idle: Callable,
+                faults: _Faults) -> None:
     while (tick := pacer.next()) is not None:
         m, skipped = tick
+        frozen = faults.long_gap(skipped)
         for i in skipped:                 # missed deadlines: hold, no backward packet
-            record(core.actuate(i, []))
+            record(core.actuate(i, [], safe=frozen))
+        safe = faults.check(m)
         back = core.measure(m)
-        if back is not None:
+        if back is not None and not safe:
             link.send(back)
-        record(core.actuate(m, link.received()))
+        record(core.actuate(m, link.received(), safe=safe))
         idle()
     for i in pacer.trailing_skipped:
         record(core.actuate(i, []))
@@ -135,9 +199,10 @@ def _port_energy(core: MasterCore | SlaveCore) -> float:
 def _core_counts(core: MasterCore | SlaveCore) -> dict[str, int]:
     if isinstance(core, MasterCore):
         return {"stale": core.n_stale, "truncated": core.n_truncated, "skipped": core.n_skipped,
-                "too_old": core.n_too_old, "rebooked": core.n_rebooked, "from_future": core.n_from_future}
+                "too_old": core.n_too_old, "rebooked": core.n_rebooked, "from_future": core.n_from_future,
+                "safe": core.n_safe, "slave_restarts": core.n_slave_restarts}
     return {"late": core.n_late, "duplicate": core.n_duplicate, "missed": core.n_missed,
-            "from_future": core.n_from_future, "playout_ticks": core.playout_ticks}
+            "from_future": core.n_from_future, "playout_ticks": core.playout_ticks, "safe": core.n_safe}
 
 
 def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
@@ -153,13 +218,14 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
         (keys.fwd_rx, keys.bwd_tx, "fwd", "bwd"))
     inbox, ctl = common.Inbox(), common.Inbox()
     report: dict[str, Any] = {"role": role, "session": args.session, "pid": os.getpid()}
-    rec = common.open_spool(out, role)
+    stem = common.file_stem(role, args)
+    rec = common.open_spool(out, stem)
     try:
         with zenoh.open(common.zenoh_config(args)) as session:
             return _run(role, scenario, args, session, keys, (rx_key, tx_key, kind_in, kind_out),
                         inbox, ctl, stop, rec, report)
     finally:
-        common.write_json(out / f"{role}.json", report)
+        common.write_json(out / f"{stem}.json", report)
         rec.document(f"/{role}/report", common.dumps(report))
         common.close_spool(rec, args, role, out)
 
@@ -172,7 +238,10 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     ctl_sub = session.declare_subscriber(keys.ctl_start, ctl.callback)
     pub = common.publisher(session, tx_key)
     token = session.liveliness().declare_token(keys.alive(role))
-    start = common.wait_for_start(ctl, args.session, stop, args.start_timeout, wire.decode)
+    peer = "slave" if role == "master" else "master"
+    watch = common.PeerWatch(session, keys, ("relay", peer))
+    start = common.wait_for_start(ctl, args.session, stop, args.start_timeout, wire.decode,
+                                  session, keys.ctl_start)
     if start is None:
         report["error"] = "no start message" if not stop.is_set() else "stopped before start"
         token.undeclare()
@@ -183,9 +252,19 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
         return 2
     t0_real = int(start["t0_ns"])
     offset = common.realtime_offset_ns()
-    rx = RxCounter(not_before_ns=t0_real - common.STAMP_SLACK_NS)
-    pacer = common.Pacer(t0_real - offset, dt_ns, int(start["n_ticks"]), stop=stop)
-    link = _Link(pub, rx, inbox, args.session, kind_in, kind_out, offset)
+    first = common.join_tick(t0_real, dt_ns, time.time_ns())
+    if first > 0 and role == "master":
+        # the controller's state (observer, estimator, history) died with the master that ran
+        report["error"] = (f"the run started {(time.time_ns() - t0_real) / 1e9:.1f} s ago: a master cannot "
+                           "join a running run (docs/faults.md); start a new run")
+        return 4
+    report["first_tick"] = first
+    if not watch.wait_all(stop, 5.0):
+        report["error"] = f"peers not alive at the start: {sorted(set(watch.roles) - watch.alive)}"
+        return 3
+    rx = RxCounter(not_before_ns=t0_real - common.STAMP_SLACK_NS, losses=lambda: watch.losses[peer])
+    pacer = common.Pacer(t0_real - offset, dt_ns, int(start["n_ticks"]), stop=stop, first_tick=first)
+    link = _Link(pub, rx, inbox, args.session, kind_in, kind_out, offset, secrets.randbits(32))
     if role == "master":
         core: Any = MasterCore(scenario)
         loop = _master_loop
@@ -194,6 +273,7 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
         loop = _slave_loop
     block = common.block_ticks(dt_ns)
     table = recording.TickTable(rec, role, dt_ns, block, t0_ns=t0_real)
+    faults = _Faults(watch, report, dt_ns)
     timing = common.TimingLog(rec, role, pacer, t0_real, block)
 
     def idle() -> None:               # after a tick's work: record in the time left
@@ -207,7 +287,7 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
 
     try:
         with paused_gc(collect_first=True):
-            loop(core, pacer, link, table.append, idle)
+            loop(core, pacer, link, table.append, idle, faults)
     except Exception as exc:        # still record what the run produced, then fail
         report["error"] = f"{type(exc).__name__}: {exc}"
         raise
@@ -227,6 +307,7 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
                       t0_ns=t0_real, dt_ns=dt_ns, final_E_cont_J=_port_energy(core),
                       recorded_blocks=rec.n_blocks + len(rec.pending))
     token.undeclare()
+    watch.close()
     sub.undeclare()
     ctl_sub.undeclare()
     return 0

@@ -64,6 +64,7 @@ class Relay:
                                out_of_order=0, corrupted=0, delivered=0, in_flight_at_end=0)
                        for d in DIRECTIONS}
         self._max_seq = [-1, -1]
+        self._src: list[int | None] = [None, None]   # a restarted sender's sequence starts afresh
         self.log = {d: {k: array("q") for k in _LOG_FIELDS} for d in DIRECTIONS}
         self.heap: list[tuple] = []
         self._order = 0
@@ -83,6 +84,8 @@ class Relay:
             c["invalid"] += 1
             return
         c["received"] += 1
+        if env.src != self._src[d]:
+            self._src[d], self._max_seq[d] = env.src, -1
         sampler = self.samplers[d]
         reordered = sampler.n_reordered
         copies = sampler.sample(env.stamp_ns - self.t0_ns)
@@ -209,7 +212,8 @@ def run(args: argparse.Namespace) -> int:
     ctl = common.Inbox()
     report: dict[str, Any] = {"role": "relay", "session": args.session, "pid": os.getpid(),
                               "profile": profile.name}
-    rec = common.open_spool(out, "relay")
+    stem = common.file_stem("relay", args)
+    rec = common.open_spool(out, stem)
     try:
         with zenoh.open(common.zenoh_config(args)) as session:
             subs = [session.declare_subscriber(keys.fwd_tx, _Tagged(q, 0)),
@@ -217,11 +221,13 @@ def run(args: argparse.Namespace) -> int:
                     session.declare_subscriber(keys.ctl_start, ctl.callback)]
             pubs = [common.publisher(session, keys.fwd_rx), common.publisher(session, keys.bwd_rx)]
             token = session.liveliness().declare_token(keys.alive("relay"))
-            start = common.wait_for_start(ctl, args.session, stop, args.start_timeout, wire.decode)
+            start = common.wait_for_start(ctl, args.session, stop, args.start_timeout, wire.decode,
+                                          session, keys.ctl_start)
             if start is None:
                 report["error"] = "no start message" if not stop.is_set() else "stopped before start"
                 return 0 if stop.is_set() else 3
             t0_ns = int(start["t0_ns"])
+            report["joined_late_s"] = max(time.time_ns() - t0_ns, 0) / 1e9   # > 0: restarted into the run
             relay = Relay(profile, args.session, t0_ns, pubs, common.realtime_offset_ns(), rec)
             try:
                 with paused_gc(collect_first=True):
@@ -234,7 +240,7 @@ def run(args: argparse.Namespace) -> int:
             for s in subs:
                 s.undeclare()
     finally:
-        common.write_json(out / "relay.json", report)
+        common.write_json(out / f"{stem}.json", report)
         rec.document("/relay/report", common.dumps(report))
         common.close_spool(rec, args, "relay", out)
     return 0

@@ -13,6 +13,11 @@ One call of :meth:`MasterCore.step` is one master tick n (DESIGN §1.2, §2.1):
    ``v_PC(n) = α_s(n)·f̂_s(n)`` (eq. 24);
 6. advance the device to tick n+1.
 
+:meth:`MasterCore.safe` is the tick while a peer is gone (DESIGN §2.2): no
+force beyond the device's own damping, no packet, nothing booked that did not
+flow.  :meth:`MasterCore.slave_restarted` rebases the slave's port energy
+when a new slave process takes over.
+
 No clock and no network: the caller gives ``n`` and the inbox.
 """
 
@@ -70,6 +75,7 @@ class MasterTick(NamedTuple):
     th_g2: float
     th_g3: float
     skipped: bool             #: a missed deadline: no packet sent, no correction (see ``skip``)
+    safe: bool               #: a peer is gone: safe state, no packet, no network force (see ``safe``)
 
 
 MASTER_FIELDS = MasterTick._fields
@@ -115,6 +121,10 @@ class MasterCore:
         self.n_too_old = 0                  # backward packets older than the history
         self.n_rebooked = 0                 # slots the slave applied differently than booked
         self.n_from_future = 0              # backward packets for slots beyond the current tick
+        self.n_safe = 0                     # ticks in the safe state (a peer gone)
+        self.n_slave_restarts = 0           # new slave processes taken over (``slave_restarted``)
+        self._E_s_base_J = 0.0              # slave-port energy of the slave processes before this one
+        self._E_s_last_J = 0.0              # newest slave-port energy, all slave processes
         self._tick = 0
         self._last = (0.0, 0.0, 0.0)        # f̂_s, f_m, v_sd of the last full step
 
@@ -138,6 +148,8 @@ class MasterCore:
             self.observer.rebook(self._fhat_ring[(j - 1) & self._mask], booked, pkt.prev_v_sd_mps)
             self.n_rebooked += 1
         self.v_hist[j - 1] = pkt.prev_v_sd_mps
+        E_s = self._E_s_base_J + pkt.E_s_J
+        self._E_s_last_J = E_s
         mask, meas = self._mask, self._measured
         meas[j & mask] = 1
         if ((j < 1 or meas[(j - 1) & mask]) and (j < 2 or meas[(j - 2) & mask])
@@ -148,7 +160,7 @@ class MasterCore:
             self.kf.update(psi, f_s)
         self.newest_n = j
         self.f_md_N = f_s
-        self.W_true_J = (self._E_m_ring[(j - 1) & self._mask] if j >= 1 else 0.0) - pkt.E_s_J
+        self.W_true_J = (self._E_m_ring[(j - 1) & self._mask] if j >= 1 else 0.0) - E_s
         self.W_true_n = j - 1
 
     def _book(self, n: int, f_hat: float, v_sd: float, dE_m_J: float) -> None:
@@ -216,9 +228,50 @@ class MasterCore:
             n, t_s, v_cmd, x_m, v_m, f_h, f_md, f_hat, f_raw, n - j0, P_m, P_s,
             W, W_plus, W + row.E_m_J + row.E_s_J, row.case, row.clipped, guarded,
             a_m, a_s_req, a_s, f_pc, v_pc, v_sd, f_m, E_m_cont, self.E_m_J,
-            self.W_true_J, self.W_true_n, *theta, False)
+            self.W_true_J, self.W_true_n, *theta, False, False)
         self._last = (f_hat, f_m, v_sd)
         return ForwardPacket(n, v_m, v_pc), record
+
+    def safe(self, n: int, inbox: Sequence[BackwardPacket] = ()) -> MasterTick:
+        """Tick ``n`` while the slave or the relay is gone: the safe state of DESIGN §2.2.
+
+        The device displays no network force (``f_m = 0``: only its own damping
+        acts on the operator), no packet goes out, and the slave is stopped or
+        unreachable, so slot n is booked with ``v_sd = 0``: the observer sees
+        ``P_m = P_s = 0`` and ``W⁺`` stays where it was — no energy is counted
+        that did not flow.  Backward packets that still arrive are measurements
+        and are folded in as usual.  A slave that held another command there
+        reports it, and the slot is rebooked (``ingest``).
+        """
+        dt = self.dt_s
+        plant = self.plant
+        t_s = n * dt
+        x_m, v_m, v_cmd, x_cmd, f_h = plant.sample(t_s)
+        self._tick = n
+        for pkt in sorted(inbox):
+            self.ingest(pkt)
+        W = self.observer.observe(0.0, 0.0)
+        self.observer.correct(W, 0.0)
+        self._book(n, 0.0, 0.0, 0.0)
+        E_m_cont = plant.E_m_cont_J
+        plant.advance(0.0)
+        self.n_safe += 1
+        self._last = (0.0, 0.0, 0.0)
+        return MasterTick(
+            n, t_s, v_cmd, x_m, v_m, f_h, 0.0, 0.0, 0.0, n - self.newest_n, 0.0, 0.0,
+            W, W, W, 0, False, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, E_m_cont,
+            self.E_m_J, self.W_true_J, self.W_true_n, *self.kf.theta, False, True)
+
+    def slave_restarted(self) -> None:
+        """A new slave process took over: its port energy ``E_s`` counts from 0 again.
+
+        Its reports are added to the slave-port energy of the processes before
+        it, so ``W_true`` stays one account of the whole run.  What the killed
+        process did after its last report died with it (it is in no packet);
+        the safe state it left in makes that a few ticks at most.
+        """
+        self._E_s_base_J = self._E_s_last_J
+        self.n_slave_restarts += 1
 
     def skip(self, n: int) -> MasterTick:
         """Tick ``n`` whose deadline the process missed: no packet goes out.
@@ -246,7 +299,7 @@ class MasterCore:
         return MasterTick(
             n, t_s, v_cmd, x_m, v_m, f_h, f_m, f_hat, f_hat, n - self.newest_n, P_m, P_s,
             W, W, W, 0, False, False, 0.0, 0.0, 0.0, 0.0, 0.0, v_sd, f_m, E_m_cont,
-            self.E_m_J, self.W_true_J, self.W_true_n, *self.kf.theta, True)
+            self.E_m_J, self.W_true_J, self.W_true_n, *self.kf.theta, True, False)
 
 
 def _clamp(x: float, lim: float) -> float:

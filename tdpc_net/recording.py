@@ -58,6 +58,7 @@ MASTER_GROUPS = (
     Group("/master/pc/v_pc", ("v_pc_mps",)),
     Group("/master/pc/alpha", ("alpha_m", "alpha_s_req", "alpha_s")),
     Group("/master/pc/case", ("case", "clipped", "guarded", "skipped")),
+    Group("/master/network/safe", ("safe",)),
     Group("/master/energy/table1", ("W_table_J",)),
     Group("/master/estimator/theta", ("th_b1", "th_b2", "th_b3", "th_g1", "th_g2", "th_g3")),
     Group("/master/network/horizon", ("horizon",)),
@@ -72,6 +73,7 @@ SLAVE_GROUPS = (
     Group("/slave/energy/port", ("E_s_J",)),
     Group("/slave/playout/slot", ("n", "applied_n")),
     Group("/slave/playout/late", ("missed",)),
+    Group("/slave/network/safe", ("safe",)),
 )
 #: the tick index of each side is the ``tick`` timeline, not a series
 TICK_FIELD = {"master": "n", "slave": "m"}
@@ -283,6 +285,7 @@ def blueprint() -> Any:
         ts("relay counters (cumulative)", "/relay/fwd/counts", "/relay/bwd/counts"),
         ts("late at the slave (1: previous command held)", "/slave/playout/late"),
         ts("master horizon k [ticks]", "/master/network/horizon"),
+        ts("safe state (1: a peer is gone)", "/master/network/safe", "/slave/network/safe"),
         grid_columns=2, name="network")
     controller = rrb.Grid(
         ts("Table I case (0 none, −1 W < 0 unmatched) and flags", "/master/pc/case"),

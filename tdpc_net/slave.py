@@ -9,7 +9,9 @@ zero-delay loop is causal:
   (before packet n is applied) and returns the backward packet for slot n;
 * :meth:`SlaveCore.actuate` takes the forward packets that arrived, applies
   packet n (or holds the previous command if it is missing: a missed slot),
-  and advances the plant one tick.
+  and advances the plant one tick.  With ``safe=True`` (a peer is gone,
+  DESIGN §2.2) it applies ``v_sd = 0`` instead: the velocity loop brings the
+  arm to rest, and the port does no work.
 
 No clock and no network: the caller gives ``m`` and the inbox.
 """
@@ -38,6 +40,7 @@ class SlaveTick(NamedTuple):
     x_s_m: float
     E_s_cont_J: float      #: ∫ f_s v_sd dt up to the start of the slot
     E_s_J: float           #: ΔT·Σ_{i≤n} f_s(i)·v_sd(i), packet-indexed slave-port energy
+    safe: bool             #: a peer is gone: v_sd = 0 whatever arrived
 
 
 SLAVE_FIELDS = SlaveTick._fields
@@ -66,6 +69,7 @@ class SlaveCore:
         self.n_duplicate = 0     # packets for a slot already buffered
         self.n_missed = 0        # slots n ≥ 0 served without their packet
         self.n_from_future = 0   # packets for a slot the master has not reached
+        self.n_safe = 0          # ticks in the safe state
 
     def measure(self, m: int) -> BackwardPacket | None:
         """Sample slot ``m − D``; ``None`` before slot 0 (the arm is at rest)."""
@@ -76,8 +80,11 @@ class SlaveCore:
         return BackwardPacket(n, p.f_s_N, p.v_s, self.applied_n, self.v_sd_mps,
                               self.E_s_J, p.E_s_cont_J)
 
-    def actuate(self, m: int, inbox: Iterable[ForwardPacket] = ()) -> SlaveTick:
-        """Apply slot ``m − D`` with the packets that arrived, and advance one tick."""
+    def actuate(self, m: int, inbox: Iterable[ForwardPacket] = (), *, safe: bool = False) -> SlaveTick:
+        """Apply slot ``m − D`` with the packets that arrived, and advance one tick.
+
+        ``safe``: a peer is gone; packet n is consumed but not applied, ``v_sd = 0``.
+        """
         n = m - self.playout_ticks
         buf = self._buffer
         for pkt in inbox:
@@ -91,7 +98,10 @@ class SlaveCore:
                 buf[pkt.n] = pkt
         pkt = buf.pop(n, None)
         missed = False
-        if pkt is not None:
+        if safe:
+            self.v_m_mps = self.v_pc_mps = self.v_sd_mps = 0.0
+            self.n_safe += 1
+        elif pkt is not None:
             self.applied_n, self.v_m_mps, self.v_pc_mps = pkt.n, pkt.v_m_mps, pkt.v_pc_mps
             self.v_sd_mps = pkt.v_m_mps - pkt.v_pc_mps
         elif n >= 0:
@@ -102,4 +112,4 @@ class SlaveCore:
         self.E_s_J += self.dt_s * f_s * self.v_sd_mps
         p.advance(self.v_sd_mps)
         return SlaveTick(m, n, self.applied_n, missed, self.v_m_mps, self.v_pc_mps,
-                         self.v_sd_mps, f_s, v_s, x_s, E_s_cont, self.E_s_J)
+                         self.v_sd_mps, f_s, v_s, x_s, E_s_cont, self.E_s_J, safe)

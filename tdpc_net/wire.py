@@ -1,7 +1,9 @@
 """Wire format: msgpack frames with a versioned schema per message kind and a CRC.
 
-A frame is ``msgpack([kind, version, session, seq, stamp_ns, *fields]) + crc32``
-(4 bytes, big-endian, over the msgpack part).  ``docs/wire.md`` lists every
+A frame is ``msgpack([kind, version, session, src, seq, stamp_ns, *fields]) + crc32``
+(4 bytes, big-endian, over the msgpack part); ``src`` identifies the sending
+process's incarnation, so that a restarted peer's new sequence is recognised
+as such and not taken for duplicates.  ``docs/wire.md`` lists every
 kind and field.  :func:`decode` validates everything — integrity, kind,
 version, session, types, finiteness and ranges — and raises
 :class:`InvalidMessage` naming what was wrong; receivers drop and count such a
@@ -26,13 +28,23 @@ E_MAX_J = 1e12
 N_MAX = 1 << 53
 
 
+#: why a frame was rejected: the stable keys receivers count by (the text has the detail)
+REASONS = ("too short", "crc", "not msgpack", "not a frame", "unknown kind", "wrong kind", "version",
+           "session", "field count", "type", "not finite", "out of range", "malformed")
+
+
 class InvalidMessage(ValueError):
-    """A received frame that fails validation; the text says why."""
+    """A received frame that fails validation; the text says why, ``reason`` is one of :data:`REASONS`."""
+
+    def __init__(self, text: str, reason: str = "malformed"):
+        super().__init__(text)
+        self.reason = reason
 
 
 class Envelope(NamedTuple):
     kind: str
     session: str
+    src: int        #: the sender's incarnation (random per process start)
     seq: int
     stamp_ns: int
     body: Any       #: ForwardPacket, BackwardPacket or a control dict
@@ -40,9 +52,9 @@ class Envelope(NamedTuple):
 
 def _int(name: str, v: Any, lo: int, hi: int = N_MAX) -> int:
     if type(v) is not int:
-        raise InvalidMessage(f"{name}: expected an integer, got {type(v).__name__}")
+        raise InvalidMessage(f"{name}: expected an integer, got {type(v).__name__}", "type")
     if not lo <= v <= hi:
-        raise InvalidMessage(f"{name} = {v} out of range [{lo}, {hi}]")
+        raise InvalidMessage(f"{name} = {v} out of range [{lo}, {hi}]", "out of range")
     return v
 
 
@@ -51,22 +63,24 @@ def _float(name: str, v: Any, bound: float) -> float:
         if type(v) is int:
             v = float(v)
         else:
-            raise InvalidMessage(f"{name}: expected a number, got {type(v).__name__}")
-    if not math.isfinite(v) or abs(v) > bound:
-        raise InvalidMessage(f"{name} = {v!r} not finite or beyond ±{bound:g}")
+            raise InvalidMessage(f"{name}: expected a number, got {type(v).__name__}", "type")
+    if not math.isfinite(v):
+        raise InvalidMessage(f"{name} = {v!r} not finite", "not finite")
+    if abs(v) > bound:
+        raise InvalidMessage(f"{name} = {v!r} beyond ±{bound:g}", "out of range")
     return v
 
 
 def _fwd(f: list) -> ForwardPacket:
     if len(f) != 3:
-        raise InvalidMessage(f"fwd: expected 3 fields, got {len(f)}")
+        raise InvalidMessage(f"fwd: expected 3 fields, got {len(f)}", "field count")
     return ForwardPacket(_int("n", f[0], 0), _float("v_m_mps", f[1], V_MAX_MPS),
                          _float("v_pc_mps", f[2], V_MAX_MPS))
 
 
 def _bwd(f: list) -> BackwardPacket:
     if len(f) != 7:
-        raise InvalidMessage(f"bwd: expected 7 fields, got {len(f)}")
+        raise InvalidMessage(f"bwd: expected 7 fields, got {len(f)}", "field count")
     n = _int("n", f[0], 0)
     return BackwardPacket(n, _float("f_s_N", f[1], F_MAX_N), _float("v_s_mps", f[2], V_MAX_MPS),
                           _int("prev_applied_n", f[3], -1, n), _float("prev_v_sd_mps", f[4], V_MAX_MPS),
@@ -79,10 +93,10 @@ _START_KEYS = {"t0_ns": (0, 1 << 63), "dt_ns": (10_000, 1_000_000_000),
 
 def _ctl(f: list) -> dict:
     if len(f) != 1 or not isinstance(f[0], dict):
-        raise InvalidMessage("ctl: expected one map")
+        raise InvalidMessage("ctl: expected one map", "field count")
     body = f[0]
     if not all(isinstance(k, str) for k in body):
-        raise InvalidMessage("ctl: keys must be strings")
+        raise InvalidMessage("ctl: keys must be strings", "type")
     if body.get("cmd") == "start":
         for key, (lo, hi) in _START_KEYS.items():
             _int(f"start.{key}", body.get(key), lo, hi)
@@ -91,17 +105,22 @@ def _ctl(f: list) -> dict:
 
 #: kind → (schema version, field encoder, field decoder)
 SCHEMAS = {
-    "fwd": (1, lambda b: [b.n, b.v_m_mps, b.v_pc_mps], _fwd),
-    "bwd": (1, lambda b: [b.n, b.f_s_N, b.v_s_mps, b.prev_applied_n, b.prev_v_sd_mps,
+    "fwd": (2, lambda b: [b.n, b.v_m_mps, b.v_pc_mps], _fwd),
+    "bwd": (2, lambda b: [b.n, b.f_s_N, b.v_s_mps, b.prev_applied_n, b.prev_v_sd_mps,
                           b.E_s_J, b.E_s_cont_J], _bwd),
-    "ctl": (1, lambda b: [b], _ctl),
+    "ctl": (2, lambda b: [b], _ctl),
 }
 
 
-def encode(kind: str, session: str, seq: int, stamp_ns: int, body: Any) -> bytes:
-    """One frame; ``body`` is a ForwardPacket, BackwardPacket or (ctl) a dict."""
+#: largest source id (unsigned 32 bits)
+SRC_MAX = (1 << 32) - 1
+_HEADER = 6
+
+
+def encode(kind: str, session: str, seq: int, stamp_ns: int, body: Any, src: int = 0) -> bytes:
+    """One frame; ``body`` is a ForwardPacket, BackwardPacket or (ctl) a dict; ``src`` the sender's id."""
     version, fields, _ = SCHEMAS[kind]
-    payload = msgpack.packb([kind, version, session, seq, stamp_ns, *fields(body)],
+    payload = msgpack.packb([kind, version, session, src, seq, stamp_ns, *fields(body)],
                             use_bin_type=True)
     return payload + zlib.crc32(payload).to_bytes(4, "big")
 
@@ -109,30 +128,30 @@ def encode(kind: str, session: str, seq: int, stamp_ns: int, body: Any) -> bytes
 def decode(frame: bytes, *, session: str | None = None, kind: str | None = None) -> Envelope:
     """Validate and decode one frame; raise :class:`InvalidMessage` if anything is off."""
     if len(frame) < 5:
-        raise InvalidMessage(f"frame of {len(frame)} bytes is too short")
+        raise InvalidMessage(f"frame of {len(frame)} bytes is too short", "too short")
     payload, crc = frame[:-4], frame[-4:]
     if zlib.crc32(payload).to_bytes(4, "big") != crc:
-        raise InvalidMessage("CRC mismatch (corrupted in transit)")
+        raise InvalidMessage("CRC mismatch (corrupted in transit)", "crc")
     try:
         items = msgpack.unpackb(payload, raw=False, strict_map_key=True)
     except Exception as exc:  # msgpack raises several types for malformed input
-        raise InvalidMessage(f"not msgpack: {exc}") from None
-    if not isinstance(items, list) or len(items) < 5:
-        raise InvalidMessage("not a tdpc-net frame (expected an array header)")
-    k, version, sess, seq, stamp = items[:5]
+        raise InvalidMessage(f"not msgpack: {exc}", "not msgpack") from None
+    if not isinstance(items, list) or len(items) < _HEADER:
+        raise InvalidMessage("not a tdpc-net frame (expected an array header)", "not a frame")
+    k, version, sess, src, seq, stamp = items[:_HEADER]
     if not isinstance(k, str) or k not in SCHEMAS:
-        raise InvalidMessage(f"unknown kind {k!r}"[:80])
+        raise InvalidMessage(f"unknown kind {k!r}"[:80], "unknown kind")
     if kind is not None and k != kind:
-        raise InvalidMessage(f"kind {k!r} where {kind!r} was expected")
+        raise InvalidMessage(f"kind {k!r} where {kind!r} was expected", "wrong kind")
     if type(version) is not int or version != SCHEMAS[k][0]:
-        raise InvalidMessage(f"{k} schema version {version!r}, this build speaks {SCHEMAS[k][0]}")
+        raise InvalidMessage(f"{k} schema version {version!r}, this build speaks {SCHEMAS[k][0]}", "version")
     if not isinstance(sess, str):
-        raise InvalidMessage("session: expected a string")
+        raise InvalidMessage("session: expected a string", "session")
     if session is not None and sess != session:
-        raise InvalidMessage(f"session {sess!r}, expected {session!r}")
+        raise InvalidMessage(f"session {sess!r}, expected {session!r}", "session")
     try:
-        return Envelope(k, sess, _int("seq", seq, 0), _int("stamp_ns", stamp, 0, 1 << 63),
-                        SCHEMAS[k][2](items[5:]))
+        return Envelope(k, sess, _int("src", src, 0, SRC_MAX), _int("seq", seq, 0),
+                        _int("stamp_ns", stamp, 0, 1 << 63), SCHEMAS[k][2](items[_HEADER:]))
     except InvalidMessage:
         raise
     except Exception as exc:  # any other surprise in a field is still just an invalid frame

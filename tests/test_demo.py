@@ -61,8 +61,13 @@ class Demo:
                 self._cond.wait(min(left, 0.5))
 
     def child_pids(self) -> dict[str, int]:
+        """The children's pids, the newest of each role (a restarted one replaces its predecessor)."""
         return {m.group(1): int(m.group(2)) for line in self.lines
                 if (m := re.match(r"(master|slave|relay) pid (\d+)", line))}
+
+    def child_endpoints(self) -> dict[str, str]:
+        return {m.group(1): m.group(2) for line in self.lines
+                if (m := re.match(r"(master|slave|relay) pid \d+ on (tcp/\S+)", line))}
 
     def finish(self, timeout: float = 120.0) -> tuple[int, str]:
         # stderr belongs to the reader thread; the summary on stdout is a few kB,
@@ -216,7 +221,7 @@ def test_a_signal_mid_run_stops_all_three_within_a_second(demo, sig, tmp_path):
 
 def test_a_killed_process_loses_only_its_last_block_and_nobody_elses_data(demo, tmp_path):
     save = tmp_path / "killed.rrd"
-    d = demo("--duration", "60", "--json", "--save", str(save))
+    d = demo("--duration", "60", "--json", "--save", str(save), "--no-restart")
     grid_t0 = int(d.wait_line(r"^running: t0 = (\d+) ns").group(1))
     pids = d.child_pids()
     threading.Event().wait(max(grid_t0 + 2_000_000_000 - time.time_ns(), 0) / 1e9)   # 2 s into the run
@@ -225,7 +230,8 @@ def test_a_killed_process_loses_only_its_last_block_and_nobody_elses_data(demo, 
     rc, out = d.finish(timeout=30)
     assert rc == 1
     m = json.loads(out)
-    assert "slave exited with status -9" in " ".join(m["events"])
+    assert "slave exited with signal 9" in " ".join(m["events"])
+    assert "the run ends: slave is gone and not restarted (--no-restart)" in " ".join(m["events"])
     rec = verified(save)
     slave_ticks = len(rec.series["/slave/velocity"]["@tick"])
     assert killed_at_tick - 2 * 10 - 5 <= slave_ticks <= killed_at_tick   # at most ~0.1 s lost (+ batching)

@@ -159,3 +159,30 @@ def test_a_backward_packet_from_the_future_cannot_blind_the_master():
     assert m.n_from_future == 1 and m.newest_n == -1
     _, rec = m.step(20, [bp(3, f=0.3)])
     assert m.newest_n == 3 and rec.f_md_N == 0.3 and m.n_stale == 0
+
+
+def test_the_safe_state_displays_no_force_sends_nothing_and_books_no_energy():
+    m = MasterCore(Scenario())
+    for n in range(200):                               # the operator moves, corrections act
+        m.step(n, [bp(n - 50, f=0.5, v_prev=0.01)] if n >= 50 else [])
+    W_plus, E_m = m.observer.W_plus_J, m.E_m_J
+    recs = [m.safe(n) for n in range(200, 260)]
+    assert all(r.safe and not r.skipped and r.f_m_N == 0.0 and r.f_pc_N == 0.0 and r.v_sd_mps == 0.0
+               for r in recs)
+    assert all(r.W_plus_J == W_plus for r in recs) and m.E_m_J == E_m and m.n_safe == 60
+    assert any(r.v_m_mps != 0.0 for r in recs)         # the operator still moves the device
+    _, rec = m.step(260)                               # back: a normal tick again
+    assert not rec.safe
+
+
+def test_a_restarted_slave_continues_the_energy_account():
+    m = MasterCore(Scenario())
+    for n in range(10):
+        m.step(n)
+    m.ingest(bp(5, E_s=0.25))
+    m.slave_restarted()                                # the new process reports E_s from 0 again
+    m.ingest(bp(8, E_s=0.0))
+    assert m.n_slave_restarts == 1
+    assert m.W_true_J == pytest.approx(m._E_m_ring[7] - 0.25)
+    m.ingest(bp(9, E_s=0.125))
+    assert m.W_true_J == pytest.approx(m._E_m_ring[8] - 0.375)

@@ -66,3 +66,21 @@ def test_a_packet_from_the_future_is_counted_not_buffered():
     s = core(D=1)
     s.actuate(0, [ForwardPacket(10**6, 9.0, 0.0)])
     assert s.n_from_future == 1 and not s._buffer
+
+
+def test_the_safe_state_stops_the_arm_and_its_port_does_no_work():
+    s = core(D=0)
+    for m in range(100):                                # moving under a command
+        s.measure(m)
+        s.actuate(m, [ForwardPacket(m, 0.05, 0.0)])
+    assert s.plant.v_s > 0.01
+    E_s = s.E_s_J
+    recs = []
+    for m in range(100, 400):
+        s.measure(m)
+        recs.append(s.actuate(m, [ForwardPacket(m, 0.05, 0.0)], safe=True))
+    assert all(r.safe and r.v_sd_mps == 0.0 for r in recs) and s.n_safe == 300
+    assert s.E_s_J == E_s                               # f_s·v_sd = 0 over every safe tick
+    assert abs(recs[-1].v_s_mps) < 1e-3                 # the velocity loop brought it to rest
+    r = s.actuate(400, [ForwardPacket(400, 0.05, 0.0)])
+    assert not r.safe and r.v_sd_mps == 0.05            # commands apply again

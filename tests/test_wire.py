@@ -15,8 +15,8 @@ BWD = BackwardPacket(7, 0.3, -0.1, 6, 0.11, 0.02, 0.021)
 
 def test_round_trip_of_every_kind():
     for kind, body in (("fwd", FWD), ("bwd", BWD), ("ctl", {"cmd": "start", "t0_ns": 5, "dt_ns": 10_000_000, "n_ticks": 100, "playout_ticks": 20})):
-        env = wire.decode(wire.encode(kind, "s1", 3, 99, body), session="s1", kind=kind)
-        assert (env.kind, env.session, env.seq, env.stamp_ns, env.body) == (kind, "s1", 3, 99, body)
+        env = wire.decode(wire.encode(kind, "s1", 3, 99, body, src=77), session="s1", kind=kind)
+        assert (env.kind, env.session, env.src, env.seq, env.stamp_ns, env.body) == (kind, "s1", 77, 3, 99, body)
 
 
 def test_every_single_bit_flip_is_caught():
@@ -32,22 +32,26 @@ def frame_of(items):
     return payload + zlib.crc32(payload).to_bytes(4, "big")
 
 
-@pytest.mark.parametrize("items, match", [
-    (["fwd", 2, "s", 0, 0, 1, 0.0, 0.0], r"fwd schema version 2, this build speaks 1"),
-    (["xyz", 1, "s", 0, 0], r"unknown kind 'xyz'"),
-    (["fwd", 1, "other", 0, 0, 1, 0.0, 0.0], r"session 'other', expected 's'"),
-    (["fwd", 1, "s", -1, 0, 1, 0.0, 0.0], r"seq = -1 out of range"),
-    (["fwd", 1, "s", 0, 0, 1, math.nan, 0.0], r"v_m_mps = nan not finite"),
-    (["fwd", 1, "s", 0, 0, 1, 1e9, 0.0], r"v_m_mps = 1000000000.0 not finite or beyond"),
-    (["fwd", 1, "s", 0, 0, "1", 0.0, 0.0], r"n: expected an integer, got str"),
-    (["fwd", 1, "s", 0, 0, 1, 0.0], r"fwd: expected 3 fields, got 2"),
-    (["bwd", 1, "s", 0, 0, 4, 0.1, 0.0, 5, 0.0, 0.0, 0.0], r"prev_applied_n = 5 out of range \[-1, 4\]"),
-    ({"a": 1}, r"not a tdpc-net frame"),
-    (["fwd", 1, "s", 0, 0, True, 0.0, 0.0], r"n: expected an integer, got bool"),
+@pytest.mark.parametrize("items, match, reason", [
+    (["fwd", 1, "s", 0, 0, 0, 1, 0.0, 0.0], r"fwd schema version 1, this build speaks 2", "version"),
+    (["xyz", 2, "s", 0, 0, 0], r"unknown kind 'xyz'", "unknown kind"),
+    (["fwd", 2, "other", 0, 0, 0, 1, 0.0, 0.0], r"session 'other', expected 's'", "session"),
+    (["fwd", 2, "s", 0, -1, 0, 1, 0.0, 0.0], r"seq = -1 out of range", "out of range"),
+    (["fwd", 2, "s", -1, 0, 0, 1, 0.0, 0.0], r"src = -1 out of range", "out of range"),
+    (["fwd", 2, "s", 0, 0, 0, 1, math.nan, 0.0], r"v_m_mps = nan not finite", "not finite"),
+    (["fwd", 2, "s", 0, 0, 0, 1, 0.0, -math.inf], r"v_pc_mps = -inf not finite", "not finite"),
+    (["fwd", 2, "s", 0, 0, 0, 1, 1e308, 0.0], r"v_m_mps = 1e\+308 beyond ±1000", "out of range"),
+    (["fwd", 2, "s", 0, 0, 0, "1", 0.0, 0.0], r"n: expected an integer, got str", "type"),
+    (["fwd", 2, "s", 0, 0, 0, 1, 0.0], r"fwd: expected 3 fields, got 2", "field count"),
+    (["bwd", 2, "s", 0, 0, 0, 4, 0.1, 0.0, 5, 0.0, 0.0, 0.0], r"prev_applied_n = 5 out of range \[-1, 4\]",
+     "out of range"),
+    ({"a": 1}, r"not a tdpc-net frame", "not a frame"),
+    (["fwd", 2, "s", 0, 0, 0, True, 0.0, 0.0], r"n: expected an integer, got bool", "type"),
 ])
-def test_invalid_content_is_named(items, match):
-    with pytest.raises(InvalidMessage, match=match):
+def test_invalid_content_is_named(items, match, reason):
+    with pytest.raises(InvalidMessage, match=match) as err:
         wire.decode(frame_of(items), session="s")
+    assert err.value.reason == reason and reason in wire.REASONS
 
 
 def test_wrong_kind_short_frame_and_garbage():
@@ -85,13 +89,13 @@ nested = st.recursive(scalars, lambda c: st.lists(c, max_size=4) | st.dictionari
 
 
 @settings(max_examples=800, deadline=None)
-@given(kind=st.one_of(st.sampled_from(["fwd", "bwd", "ctl"]), nested), version=st.one_of(st.just(1), nested),
+@given(kind=st.one_of(st.sampled_from(["fwd", "bwd", "ctl"]), nested), version=st.one_of(st.just(2), nested),
        rest=st.lists(nested, max_size=9))
 def test_crc_valid_frames_with_anything_in_any_field_never_crash(kind, version, rest):
     try:
-        wire.decode(frame_of([kind, version, "s", 0, 0, *rest]), session="s")
-    except InvalidMessage:
-        pass
+        wire.decode(frame_of([kind, version, "s", 0, 0, 0, *rest]), session="s")
+    except InvalidMessage as exc:
+        assert exc.reason in wire.REASONS
 
 
 @pytest.mark.parametrize("body, match", [

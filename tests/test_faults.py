@@ -1,0 +1,186 @@
+"""Faults with real processes over real Zenoh: kill (SIGKILL), freeze (SIGSTOP) and restart.
+
+What each test checks is docs/faults.md: the survivors see the peer gone
+through liveliness (a killed one at once, a frozen one within the lease), go to
+the safe state of DESIGN §2.2 and record it, resume when the peer is back, the
+observer books no energy that did not flow, and the launcher says what
+happened.  Every test stops what it started (the demo fixture kills the
+launcher's process group).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+
+from processes.common import LEASE_MS
+from tdpc_net.verdict import Bounds
+from test_demo import demo, verified  # noqa: F401  (the fixture)
+
+DT_NS = 10_000_000
+
+
+def at(grid_t0: int, t_s: float) -> None:
+    """Wait until ``t_s`` into the run (a deadline on the realtime clock)."""
+    threading.Event().wait(max(grid_t0 + int(t_s * 1e9) - time.time_ns(), 0) / 1e9)
+
+
+def safe_spans(cols: dict) -> list[tuple[int, int]]:
+    """[first, last] tick of every run of consecutive safe ticks."""
+    tick, safe = cols["n"] if "n" in cols and "m" not in cols else cols["m"], cols["safe"] > 0
+    spans, start = [], None
+    for t, s in zip(tick, safe):
+        if s and start is None:
+            start = t
+        if not s and start is not None:
+            spans.append((int(start), int(prev)))
+            start = None
+        prev = t
+    if start is not None:
+        spans.append((int(start), int(prev)))
+    return spans
+
+
+def master_cols(rec) -> dict:
+    cols = rec.columns("master")
+    cols["n"] = rec.series["/master/velocity"]["@tick"]
+    return cols
+
+
+def slave_cols(rec) -> dict:
+    cols = rec.columns("slave")
+    cols["m"] = rec.series["/slave/velocity"]["@tick"]
+    return cols
+
+
+def start(demo, tmp_path, duration: float, *extra: str):
+    save = tmp_path / "run.rrd"
+    d = demo("--duration", str(duration), "--json", "--save", str(save), "--out", str(tmp_path / "out"), *extra)
+    t0 = int(d.wait_line(r"^running: t0 = (\d+) ns").group(1))
+    return d, t0, save
+
+
+def assert_safe_books_nothing(m: dict, span: tuple[int, int]) -> None:
+    """Over a safe span the master displays no force and W⁺ stays where it was."""
+    sel = (m["n"] >= span[0]) & (m["n"] <= span[1])
+    assert np.all(m["f_m_N"][sel] == 0.0) and np.all(m["f_pc_N"][sel] == 0.0)
+    assert np.ptp(m["W_plus_J"][sel]) == 0.0
+
+
+def test_a_killed_slave_is_seen_at_once_restarted_and_the_energy_account_goes_on(demo, tmp_path):
+    d, t0, save = start(demo, tmp_path, 14)
+    at(t0, 4.0)
+    os.kill(d.child_pids()["slave"], signal.SIGKILL)
+    kill_tick = (time.time_ns() - t0) / DT_NS
+    rc, out = d.finish(timeout=60)
+    summary = json.loads(out)
+    events = " ".join(summary["events"])
+    assert "fault: slave exited with signal 9" in events and "slave restarted as pid" in events
+    assert "fault: slave back (liveliness)" in events
+    assert rc == 1                                   # a run with a fault is not a clean run
+    rec = verified(save)
+    m, s = master_cols(rec), slave_cols(rec)
+    spans = safe_spans(m)
+    assert len(spans) == 1
+    first, last = spans[0]
+    assert kill_tick <= first <= kill_tick + 10      # seen gone within 0.1 s (TCP closes at once)
+    assert last < 1400 - 1                           # and the master resumed
+    assert_safe_books_nothing(m, spans[0])
+    assert rec.json("/master/report")["core"]["slave_restarts"] == 1
+    assert s["m"].max() == 1399 and np.any(s["m"] > last)   # the new slave ran to the end
+    # one energy account across the restart: W_true moves smoothly, the run stays passive
+    assert np.max(np.abs(np.diff(m["W_true_J"]))) < 0.01
+    assert summary["stable"] and summary["min_W_true_J"] >= Bounds().passive_bound_J(14)
+
+
+def test_a_killed_relay_stops_both_sides_safely_and_both_resume(demo, tmp_path):
+    d, t0, save = start(demo, tmp_path, 14)
+    at(t0, 4.0)
+    os.kill(d.child_pids()["relay"], signal.SIGKILL)
+    kill_tick = (time.time_ns() - t0) / DT_NS
+    rc, out = d.finish(timeout=60)
+    events = " ".join(json.loads(out)["events"])
+    assert "fault: relay exited with signal 9" in events and "relay restarted as pid" in events
+    rec = verified(save)
+    m, s = master_cols(rec), slave_cols(rec)
+    for cols in (m, s):
+        spans = safe_spans(cols)
+        assert len(spans) == 1 and kill_tick <= spans[0][0] <= kill_tick + 10 and spans[0][1] < 1399
+    assert_safe_books_nothing(m, safe_spans(m)[0])
+    first, last = safe_spans(s)[0]
+    sel = (s["m"] >= first) & (s["m"] <= last)
+    assert np.all(s["v_sd_mps"][sel] == 0.0)         # the slave commands rest
+    assert np.ptp(s["E_s_J"][sel]) == 0.0            # and its port does no work
+    assert abs(s["v_s_mps"][s["m"] == last][0]) < 0.01 or last - first < 100   # at rest if it lasted 1 s
+    assert len(rec.series["/relay/fwd/delay"]["applied_delay_s"]) > 0
+    assert rec.json("/relay/report")["joined_late_s"] > 4.0   # the restarted relay's report
+
+
+def test_a_frozen_slave_is_seen_gone_within_the_lease_and_the_run_resumes(demo, tmp_path):
+    d, t0, save = start(demo, tmp_path, 14)
+    at(t0, 4.0)
+    pid = d.child_pids()["slave"]
+    os.kill(pid, signal.SIGSTOP)
+    stop_tick = (time.time_ns() - t0) / DT_NS
+    try:
+        at(t0, 7.0)
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    rc, out = d.finish(timeout=60)
+    summary = json.loads(out)
+    events = " ".join(summary["events"])
+    assert "fault: slave lost (liveliness)" in events and "fault: slave back (liveliness)" in events
+    assert "exited" not in events                    # frozen, not dead: nobody restarted
+    rec = verified(save)
+    m, s = master_cols(rec), slave_cols(rec)
+    spans = safe_spans(m)
+    assert len(spans) == 1
+    first, last = spans[0]
+    lease_ticks = LEASE_MS * 1_000_000 / DT_NS
+    assert stop_tick + 0.3 * lease_ticks <= first <= stop_tick + 1.5 * lease_ticks   # the lease, not at once
+    assert last < 1399
+    assert_safe_books_nothing(m, spans[0])
+    frozen = (s["m"] > stop_tick + 5) & (s["m"] < 690)
+    assert np.all(s["safe"][frozen] > 0) and np.all(s["v_sd_mps"][frozen] == 0.0)   # not held moving
+    assert summary["stable"] and summary["min_W_true_J"] >= Bounds().passive_bound_J(14)
+
+
+def test_a_killed_master_ends_the_run_with_a_clear_message_and_a_valid_recording(demo, tmp_path):
+    d, t0, save = start(demo, tmp_path, 30)
+    at(t0, 3.0)
+    os.kill(d.child_pids()["master"], signal.SIGKILL)
+    kill_tick = (time.time_ns() - t0) / DT_NS
+    t_kill = time.monotonic()
+    rc, out = d.finish(timeout=30)
+    assert time.monotonic() - t_kill < 10            # ended, not left hanging until the 30 s
+    assert rc == 1
+    events = " ".join(json.loads(out)["events"])
+    assert "fault: master exited with signal 9" in events
+    assert "the run ends: master is gone and not restarted (the controller's state" in events
+    s = slave_cols(verified(save))
+    after = s["m"] > kill_tick + 5
+    assert after.sum() >= 50 and np.all(s["safe"][after] > 0)   # a second in the safe state, then stopped
+    assert abs(s["v_s_mps"][-1]) < 0.02                          # its arm at rest
+
+
+def test_a_master_cannot_join_a_running_run(demo, tmp_path):
+    d, t0, save = start(demo, tmp_path, 10)
+    relay = d.child_endpoints()["relay"]
+    session = d.wait_line(r"^demo (\S+):").group(1)
+    p = subprocess.run([sys.executable, "-m", "processes.cli", "master", "--session", session,
+                        "--connect", relay, "--out", str(tmp_path / "late"), "--no-rrd", "--start-timeout", "10"],
+                       capture_output=True, text=True, timeout=40)
+    assert p.returncode == 4, p.stderr
+    report = json.loads((tmp_path / "late" / "master.json").read_text())
+    assert "a master cannot join a running run" in report["error"]
+    rc, out = d.finish(timeout=60)
+    summary = json.loads(out)
+    assert rc == 0 and summary["stable"]                  # the running one never noticed
+    assert all(x["accounted"] and x["invalid"] == 0 for x in summary["network_directions"].values())
