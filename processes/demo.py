@@ -276,6 +276,7 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("connect/endpoints", json.dumps(list(endpoints.values())))
+    conf.insert_json5("listen/endpoints", json.dumps(common.DEFAULT_LISTEN))   # Zenoh's default: all interfaces
     common.fault_detection(conf)
     # the children may come up after the launcher: keep retrying the connections
     conf.insert_json5("connect/timeout_ms", "-1")

@@ -64,6 +64,8 @@ class Relay:
                                out_of_order=0, corrupted=0, delivered=0, in_flight_at_end=0)
                        for d in DIRECTIONS}
         self._max_seq = [-1, -1]
+        #: rejected frames by reason (wire.REASONS, "stamped before this run"), per direction
+        self.invalid_reasons: dict[str, dict[str, int]] = {d: {} for d in DIRECTIONS}
         self._src: list[int | None] = [None, None]   # a restarted sender's sequence starts afresh
         self.log = {d: {k: array("q") for k in _LOG_FIELDS} for d in DIRECTIONS}
         self.heap: list[tuple] = []
@@ -77,11 +79,11 @@ class Relay:
         c = self.counts[DIRECTIONS[d]]
         try:
             env = wire.decode(frame, session=self.session, kind=DIRECTIONS[d])
-        except wire.InvalidMessage:
-            c["invalid"] += 1
+        except wire.InvalidMessage as exc:
+            self._reject(d, exc.reason)
             return
         if env.stamp_ns < self.t0_ns - common.STAMP_SLACK_NS:    # an earlier run's process
-            c["invalid"] += 1
+            self._reject(d, "stamped before this run")
             return
         c["received"] += 1
         if env.src != self._src[d]:
@@ -99,6 +101,11 @@ class Relay:
             heapq.heappush(self.heap, (env.stamp_ns + delay_ns, self._order, d, out, env.seq,
                                        env.stamp_ns, delay_ns, corrupt))
             self._order += 1
+
+    def _reject(self, d: int, reason: str) -> None:
+        self.counts[DIRECTIONS[d]]["invalid"] += 1
+        r = self.invalid_reasons[DIRECTIONS[d]]
+        r[reason] = r.get(reason, 0) + 1
 
     def publish_due(self) -> None:
         heap = self.heap
@@ -186,8 +193,8 @@ class Relay:
             c = self.counts[DIRECTIONS[d]]
             try:
                 wire.decode(frame, session=self.session, kind=DIRECTIONS[d])
-            except wire.InvalidMessage:
-                c["invalid"] += 1
+            except wire.InvalidMessage as exc:
+                self._reject(d, exc.reason)
                 continue
             c["received"] += 1
             c["in_flight_at_end"] += 1
@@ -196,7 +203,7 @@ class Relay:
         for d in DIRECTIONS:
             L = {k: np.array(v, dtype=np.int64) for k, v in self.log[d].items()}
             delay_error[d] = common.percentiles(np.abs(L["applied_delay_ns"] - L["profile_delay_ns"]) / 1e3)
-        return {"counts": self.counts, "delay_error_us": delay_error}
+        return {"counts": self.counts, "invalid_reasons": self.invalid_reasons, "delay_error_us": delay_error}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -235,6 +242,7 @@ def run(args: argparse.Namespace) -> int:
             finally:
                 result = relay.finish(q, args.drain_s)
                 report.update(stopped_early=stop.is_set(), counts=result["counts"], usage=common.cpu_usage(),
+                              invalid_reasons=result["invalid_reasons"],
                               t0_ns=t0_ns, delay_error_us=result["delay_error_us"])
             token.undeclare()
             for s in subs:

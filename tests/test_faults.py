@@ -22,7 +22,7 @@ import numpy as np
 
 from processes.common import LEASE_MS
 from tdpc_net.verdict import Bounds
-from test_demo import demo, verified  # noqa: F401  (the fixture)
+from realrun import verified
 
 DT_NS = 10_000_000
 
@@ -32,20 +32,10 @@ def at(grid_t0: int, t_s: float) -> None:
     threading.Event().wait(max(grid_t0 + int(t_s * 1e9) - time.time_ns(), 0) / 1e9)
 
 
-def safe_spans(cols: dict) -> list[tuple[int, int]]:
+def safe_spans(tick: np.ndarray, safe: np.ndarray) -> list[tuple[int, int]]:
     """[first, last] tick of every run of consecutive safe ticks."""
-    tick, safe = cols["n"] if "n" in cols and "m" not in cols else cols["m"], cols["safe"] > 0
-    spans, start = [], None
-    for t, s in zip(tick, safe):
-        if s and start is None:
-            start = t
-        if not s and start is not None:
-            spans.append((int(start), int(prev)))
-            start = None
-        prev = t
-    if start is not None:
-        spans.append((int(start), int(prev)))
-    return spans
+    on = np.flatnonzero(np.diff(np.r_[0, (safe > 0).astype(int), 0]))
+    return [(int(tick[a]), int(tick[b - 1])) for a, b in zip(on[::2], on[1::2])]
 
 
 def master_cols(rec) -> dict:
@@ -87,7 +77,7 @@ def test_a_killed_slave_is_seen_at_once_restarted_and_the_energy_account_goes_on
     assert rc == 1                                   # a run with a fault is not a clean run
     rec = verified(save)
     m, s = master_cols(rec), slave_cols(rec)
-    spans = safe_spans(m)
+    spans = safe_spans(m["n"], m["safe"])
     assert len(spans) == 1
     first, last = spans[0]
     assert kill_tick <= first <= kill_tick + 10      # seen gone within 0.1 s (TCP closes at once)
@@ -110,11 +100,11 @@ def test_a_killed_relay_stops_both_sides_safely_and_both_resume(demo, tmp_path):
     assert "fault: relay exited with signal 9" in events and "relay restarted as pid" in events
     rec = verified(save)
     m, s = master_cols(rec), slave_cols(rec)
-    for cols in (m, s):
-        spans = safe_spans(cols)
+    for tick, cols in ((m["n"], m), (s["m"], s)):
+        spans = safe_spans(tick, cols["safe"])
         assert len(spans) == 1 and kill_tick <= spans[0][0] <= kill_tick + 10 and spans[0][1] < 1399
-    assert_safe_books_nothing(m, safe_spans(m)[0])
-    first, last = safe_spans(s)[0]
+    assert_safe_books_nothing(m, safe_spans(m["n"], m["safe"])[0])
+    first, last = safe_spans(s["m"], s["safe"])[0]
     sel = (s["m"] >= first) & (s["m"] <= last)
     assert np.all(s["v_sd_mps"][sel] == 0.0)         # the slave commands rest
     assert np.ptp(s["E_s_J"][sel]) == 0.0            # and its port does no work
@@ -140,7 +130,7 @@ def test_a_frozen_slave_is_seen_gone_within_the_lease_and_the_run_resumes(demo, 
     assert "exited" not in events                    # frozen, not dead: nobody restarted
     rec = verified(save)
     m, s = master_cols(rec), slave_cols(rec)
-    spans = safe_spans(m)
+    spans = safe_spans(m["n"], m["safe"])
     assert len(spans) == 1
     first, last = spans[0]
     lease_ticks = LEASE_MS * 1_000_000 / DT_NS
