@@ -181,6 +181,13 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return demo.run(args, scenario)
 
 
+def cmd_start(args: argparse.Namespace) -> int:
+    from processes import conductor
+    if not args.session:
+        raise ScenarioError("start: --session is required (the processes' session name)")
+    return conductor.run(args, _scenario_from_args(args))
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from processes import bench
     if args.repeats < 1:
@@ -272,6 +279,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")
     _add_scenario_args(p)
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("start", help="start a run of master, slave and relay started elsewhere (other hosts)")
+    p.add_argument("--profile", default="paper", metavar="NAME|FILE",
+                   help="the relay's delay profile (the slave's playout delay comes from it)")
+    p.add_argument("--dt", type=float, metavar="S", help="sample time ΔT [s] (as given to master and slave)")
+    p.add_argument("--duration", type=float, default=20.0, metavar="S", help="run length [s]")
+    p.add_argument("--start-timeout", type=float, default=60.0, metavar="S",
+                   help="how long to wait for the three processes")
+    _add_scenario_args(p)
+    common.add_zenoh_args(p)
+    p.set_defaults(func=cmd_start)
 
     p = sub.add_parser("soak", help="every profile × controller as a real-time demo, judged; a report")
     p.add_argument("--profiles", nargs="+", metavar="NAME|FILE", help="delay profiles (default: every shipped one)")

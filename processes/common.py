@@ -94,6 +94,10 @@ def zenoh_config(args: argparse.Namespace):
         conf.insert_json5("listen/endpoints", json.dumps(listen))
     if args.connect:
         conf.insert_json5("connect/endpoints", json.dumps(args.connect))
+    # the hosts of a run come up in any order: wait for the endpoints (a client fails at once
+    # otherwise), as long as the process waits for its start
+    conf.insert_json5("connect/timeout_ms", str(int(1000 * getattr(args, "start_timeout", 30.0))))
+    conf.insert_json5("connect/exit_on_failure", "false")
     return conf
 
 
