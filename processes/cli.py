@@ -177,6 +177,10 @@ def cmd_relay(args: argparse.Namespace) -> int:
 def cmd_demo(args: argparse.Namespace) -> int:
     from processes import demo
     scenario = _scenario_from_args(args)
+    if args.zenoh_config is not None and not args.zenoh_config.exists():
+        raise FileNotFoundError(f"--zenoh-config {args.zenoh_config}: no such file")
+    if args.protocol == "tls" and args.zenoh_config is None:
+        raise ScenarioError("demo --protocol tls: give --zenoh-config FILE with the TLS certificates (README, TLS)")
     profiles.load(args.profile)          # validate before anything starts
     return demo.run(args, scenario)
 
@@ -274,6 +278,10 @@ def build_parser() -> argparse.ArgumentParser:
                       help="serve the web viewer on 127.0.0.1 and print its URL (serves until Ctrl-C)")
     p.add_argument("--start-timeout", type=float, default=20.0, metavar="S",
                    help="how long the processes may take to come up")
+    p.add_argument("--protocol", choices=["tcp", "tls"], default="tcp",
+                   help="Zenoh transport between the processes (tls needs --zenoh-config with the certificates)")
+    p.add_argument("--zenoh-config", metavar="FILE.json5", type=Path,
+                   help="Zenoh configuration for every process of the run (TLS certificates, …)")
     p.add_argument("--no-restart", action="store_true",
                    help="end the run when the slave or the relay dies, instead of restarting it into the run")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")

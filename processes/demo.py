@@ -20,6 +20,10 @@ that need both sides.  SIGINT/SIGTERM at any moment: the children are sent
 SIGTERM, given a second, then killed; the partial run is still recorded and
 reported.
 
+Transport: TCP on 127.0.0.1, or with ``--protocol tls --zenoh-config FILE``
+TLS on ``localhost`` — the file carries the certificates (README, "TLS"), and
+every process of the run and the launcher use it.
+
 Live viewing: ``--viewer`` starts the native Rerun viewer, ``--web`` a web
 viewer (both bound to 127.0.0.1) that the launcher's stream also goes to.
 """
@@ -78,6 +82,8 @@ def child_command(role: str, args: argparse.Namespace, session: str, endpoints: 
            "--recording-id", session, "--no-rrd", "--incarnation", str(incarnation)]
     if role != "relay":
         cmd += ["--connect", endpoints["relay"]]
+    if args.zenoh_config is not None:
+        cmd += ["--zenoh-config", str(args.zenoh_config)]
     if role == "relay":
         cmd += ["--profile", args.profile]
     else:
@@ -271,8 +277,10 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
             viewers.append(viewer)
         if web_url:
             print(f"web viewer: {web_url}", file=sys.stderr, flush=True)
-    endpoints = {role: f"tcp/127.0.0.1:{port}" for role, port in zip(common.ROLES, free_ports(3))}
-    conf = zenoh.Config()
+    # TLS names the host it verifies: the certificate is for "localhost"
+    host = "localhost" if args.protocol == "tls" else "127.0.0.1"
+    endpoints = {role: f"{args.protocol}/{host}:{port}" for role, port in zip(common.ROLES, free_ports(3))}
+    conf = zenoh.Config.from_file(str(args.zenoh_config)) if args.zenoh_config else zenoh.Config()
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("connect/endpoints", json.dumps(list(endpoints.values())))
