@@ -282,6 +282,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Zenoh transport between the processes (tls needs --zenoh-config with the certificates)")
     p.add_argument("--zenoh-config", metavar="FILE.json5", type=Path,
                    help="Zenoh configuration for every process of the run (TLS certificates, …)")
+    p.add_argument("--status", metavar="FILE.json",
+                   help="keep FILE.json up to date with the run's progress (time, lowest W_true so far)")
     p.add_argument("--no-restart", action="store_true",
                    help="end the run when the slave or the relay dies, instead of restarting it into the run")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")

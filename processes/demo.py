@@ -46,6 +46,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from tdpc_net import profiles, recording, report, spool, wire
 from tdpc_net.scenario import Scenario, check_history, to_dict
 
@@ -107,6 +109,80 @@ def rerun_binary() -> str:
     return str(binary)
 
 
+def rss_mib(pid: int) -> float | None:
+    """Resident set size of a process [MiB] (Linux /proc), None once it is gone."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+class Memory:
+    """RSS of every process of the run, sampled every second, and its growth per hour.
+
+    The growth is the least-squares slope over the samples after the first
+    quarter of the run (start-up: imports, first allocations), per process
+    incarnation.  The children keep ~40 bytes per tick for their end-of-run
+    timing percentiles and the relay 4 bytes per message; the launcher keeps
+    the whole run for the summary (docs/faults.md, "memory").
+    """
+
+    PERIOD_S = 1.0
+
+    def __init__(self) -> None:
+        self.samples: dict[str, list[tuple[float, float]]] = {}
+        self._next = 0.0
+
+    def sample(self, t_s: float, pids: dict[str, int]) -> None:
+        if time.monotonic() < self._next:
+            return
+        self._next = time.monotonic() + self.PERIOD_S
+        for role, pid in pids.items():
+            if (rss := rss_mib(pid)) is not None:
+                self.samples.setdefault(role, []).append((t_s, rss))
+
+    def summary(self, duration_s: float) -> dict[str, dict[str, float | None]]:
+        out = {}
+        for role, xs in self.samples.items():
+            t, rss = np.array(xs).T
+            late = t >= duration_s / 4
+            slope = (float(np.polyfit(t[late], rss[late], 1)[0] * 3600)
+                     if late.sum() >= 5 and np.ptp(t[late]) > 0 else None)
+            out[role] = {"rss_first_mib": float(rss[0]), "rss_last_mib": float(rss[-1]),
+                         "rss_max_mib": float(rss.max()), "growth_mib_per_h": slope, "samples": int(t.size)}
+        return out
+
+
+class LiveFigures:
+    """A recorder that keeps only what a progress line shows: run time and the lowest W_true
+    so far, as the master knows it (the confirmed energy of ``/master/energy/observer``)."""
+
+    pending = False
+
+    def __init__(self) -> None:
+        self.t_s = 0.0
+        self.min_W_true_J = 0.0
+        self._col: int | None = None
+
+    def names(self, path: str, names: Any) -> None:
+        if path == "/master/energy/observer":
+            self._col = list(names).index("W_true_J")
+
+    def document(self, path: str, text: str) -> None:
+        pass
+
+    def queue(self, path: str, values: np.ndarray, **lines: Any) -> None:
+        if path == "/master/energy/observer" and self._col is not None and len(values):
+            self.min_W_true_J = min(self.min_W_true_J, float(values[:, self._col].min()))
+            self.t_s = float(lines["time_ns"][-1]) / 1e9
+
+    def pump(self) -> bool:
+        return False
+
+
 class Collector:
     """The run's one Rerun recording, fed from the children's spools while they run.
 
@@ -122,10 +198,11 @@ class Collector:
         self.stream.send_blueprint(recording.blueprint())
         self.rerun = recording.Recorder(self.stream)
         self.built = recording.RecordedBuilder(session)
-        self.tee = recording.Tee(self.rerun, self.built)
         self.out = out
         #: per role, the spools of its processes in order (a restarted one writes <role>.K.spool)
         self.readers = {role: [spool.SpoolReader(out / f"{role}.spool")] for role in common.ROLES}
+        self.live = LiveFigures()
+        self.tee = recording.Tee(self.rerun, self.built, self.live)
 
     def add_incarnation(self, role: str, k: int) -> None:
         self.readers[role].append(spool.SpoolReader(self.out / f"{role}.{k}.spool"))
@@ -291,6 +368,7 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
     alive_q: queue.SimpleQueue = queue.SimpleQueue()
     children: dict[str, subprocess.Popen] = {}
     collector: Collector | None = None
+    memory: Memory | None = None
     importlib.import_module("rerun")    # the SDK's import takes a second: not while a stop may come
     t_start = time.monotonic()
     try:
@@ -324,6 +402,7 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
                     continue
                 if kind == zenoh.SampleKind.PUT:
                     alive.add(role)
+            t0 = 0
             if not stop.is_set():
                 t0 = time.time_ns() + int(START_MARGIN_S * 1e9)
                 body = {"cmd": "start", "t0_ns": t0, "dt_ns": scenario.dt_ns,
@@ -334,10 +413,10 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
                       flush=True)
             # wait for the children to finish (or for a stop); a watchdog ends a wedged run
             watchdog = time.monotonic() + START_MARGIN_S + scenario.timing.duration_s + WATCHDOG_S
-            end_real = t0 + scenario.n_ticks * scenario.dt_ns if not stop.is_set() else 0
             supervisor = Supervisor(args, session, endpoints, out, children, collector, events, stop,
-                                    t0 if not stop.is_set() else 0, end_real)
+                                    t0, t0 + scenario.n_ticks * scenario.dt_ns if t0 else 0)
             next_poll = 0.0
+            memory = Memory()
             idle = not stop.is_set() and yield_to_children(True)
             try:
                 while not stop.is_set() and any(p.poll() is None for p in children.values()):
@@ -345,6 +424,12 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
                     if time.monotonic() >= next_poll:
                         collector.poll()
                         next_poll = time.monotonic() + (COLLECT_PERIOD_LIVE_S if viewer else COLLECT_PERIOD_S)
+                        if args.status:
+                            common.write_json(Path(args.status), {
+                                "t_s": collector.live.t_s, "duration_s": scenario.timing.duration_s,
+                                "min_W_true_J": collector.live.min_W_true_J, "events": events})
+                    memory.sample((time.time_ns() - t0) / 1e9,
+                                  {**{r: p.pid for r, p in children.items()}, "launcher": os.getpid()})
                     if time.monotonic() > watchdog:
                         events.append(f"watchdog: the run did not end {WATCHDOG_S:g} s after its end")
                         stop.set()
@@ -381,6 +466,8 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
         summary = {"error": str(exc), "events": events}
     if "usage" in summary:
         summary["usage"]["launcher"] = common.cpu_usage()
+    if memory is not None and "error" not in summary:
+        summary["memory"] = memory.summary(scenario.timing.duration_s)
     failed = collector.finish(recorded, documents, summary)
     if failed:                                       # e.g. the live viewer was closed mid-run
         summary.setdefault("events", []).append(failed)

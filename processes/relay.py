@@ -53,7 +53,6 @@ class Relay:
                  recorder: Any = None, block: int = 100):
         self.session, self.t0_ns, self.pubs, self.offset_ns = session, t0_ns, pubs, offset_ns
         self.recorder, self.block = recorder, block
-        self._logged = [0, 0]
         if recorder is not None:
             for d in DIRECTIONS:
                 recorder.names(f"/relay/{d}/delay", recording.RELAY_DELAY_FIELDS)
@@ -68,6 +67,9 @@ class Relay:
         self.invalid_reasons: dict[str, dict[str, int]] = {d: {} for d in DIRECTIONS}
         self._src: list[int | None] = [None, None]   # a restarted sender's sequence starts afresh
         self.log = {d: {k: array("q") for k in _LOG_FIELDS} for d in DIRECTIONS}
+        #: |applied − profile| [µs] of the messages already recorded (and dropped from ``log``):
+        #: all a long run keeps, 4 bytes a message, for the percentiles of its report
+        self.delay_error_us = {d: array("f") for d in DIRECTIONS}
         self.heap: list[tuple] = []
         self._order = 0
 
@@ -127,24 +129,33 @@ class Relay:
         """Queue the delivered messages' delays (and the counters) on the recorder, in blocks."""
         if self.recorder is None:
             return
-        for i, d in enumerate(DIRECTIONS):
+        for d in DIRECTIONS:
             L = self.log[d]
-            a, end = self._logged[i], len(L["seq"])
-            if end - a < (1 if final else self.block):
+            end = len(L["seq"])
+            if end < (1 if final else self.block):
                 if final:                # the last counters, also when nothing was delivered since
                     self._queue_counts(d, self.now_real_ns())
                 continue
-            stamp = np.array(L["stamp_ns"][a:end], dtype=np.int64)
-            applied = np.array(L["applied_delay_ns"][a:end], dtype=np.int64)
+            stamp = np.array(L["stamp_ns"], dtype=np.int64)
+            applied = np.array(L["applied_delay_ns"], dtype=np.int64)
             lines = {"time_ns": stamp - self.t0_ns, "wall_ns": stamp + applied}
-            delays = np.column_stack([np.array(L["profile_delay_ns"][a:end], dtype=np.float64) / 1e9,
+            delays = np.column_stack([np.array(L["profile_delay_ns"], dtype=np.float64) / 1e9,
                                       applied / 1e9])
             self.recorder.queue(f"/relay/{d}/delay", delays, **lines)
-            ids = np.column_stack([np.array(L["seq"][a:end], dtype=np.float64),
-                                   np.array(L["corrupt"][a:end], dtype=np.float64)])
+            ids = np.column_stack([np.array(L["seq"], dtype=np.float64),
+                                   np.array(L["corrupt"], dtype=np.float64)])
             self.recorder.queue(f"/relay/{d}/message", ids, **lines)
             self._queue_counts(d, self.now_real_ns() if final else int(stamp[-1] + applied[-1]))
-            self._logged[i] = end
+            self._forget(d, end)
+
+    def _forget(self, d: str, end: int) -> None:
+        """Drop the first ``end`` logged messages (recorded), keeping their delay error only."""
+        L = self.log[d]
+        err = np.abs(np.array(L["applied_delay_ns"][:end], dtype=np.int64)
+                     - np.array(L["profile_delay_ns"][:end], dtype=np.int64)) / 1e3
+        self.delay_error_us[d].frombytes(err.astype(np.float32).tobytes())
+        for k in _LOG_FIELDS:
+            del L[k][:end]
 
     def _queue_counts(self, d: str, now_real_ns: int) -> None:
         """One row of the cumulative counters, at ``now`` (``time`` = now − t0)."""
@@ -201,8 +212,8 @@ class Relay:
         self.queue_log(final=True)
         delay_error = {}
         for d in DIRECTIONS:
-            L = {k: np.array(v, dtype=np.int64) for k, v in self.log[d].items()}
-            delay_error[d] = common.percentiles(np.abs(L["applied_delay_ns"] - L["profile_delay_ns"]) / 1e3)
+            self._forget(d, len(self.log[d]["seq"]))          # without a recorder, nothing was yet
+            delay_error[d] = common.percentiles(np.array(self.delay_error_us[d], dtype=np.float64))
         return {"counts": self.counts, "invalid_reasons": self.invalid_reasons, "delay_error_us": delay_error}
 
 

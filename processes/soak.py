@@ -4,8 +4,10 @@ Each run is ``tdpc-net demo --json --save <out>/<profile>-<controller>.rrd`` as 
 child process; its summary is judged by :func:`tdpc_net.verdict.judge`.  The
 report — one row per run — is written as Markdown and JSON after every run, so
 that a stopped soak still leaves one; the exit status is 1 when any run failed.
-Progress goes to stderr: one line rewritten in place on a terminal, plain lines
-otherwise.  SIGINT/SIGTERM stop the current demo (it still records and reports)
+Progress goes to stderr: one line rewritten in place on a terminal (run,
+profile, controller, run time, the lowest W_true so far from the demo's
+``--status`` file, soak time elapsed and left), the same as a plain line every
+30 s otherwise.  SIGINT/SIGTERM stop the current demo (it still records and reports)
 and end the soak.
 """
 
@@ -30,16 +32,32 @@ from . import common
 OVERHEAD_S = 60.0
 
 
+#: off a terminal, a plain progress line this often
+PLAIN_EVERY_S = 30.0
+
+
 def _progress(text: str, tty: bool) -> None:
     if tty:
         print(f"\r\x1b[K{text}", end="", file=sys.stderr, flush=True)
+    else:
+        print(text, file=sys.stderr, flush=True)
+
+
+def _live(status: Path) -> tuple[float, float | None]:
+    """(run time, lowest W_true so far) from the demo's ``--status`` file; (0, None) before it."""
+    try:
+        st = json.loads(status.read_text(encoding="utf-8"))
+        return float(st["t_s"]), float(st["min_W_true_J"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0.0, None
 
 
 def run_one(profile: str, controller: str, args: argparse.Namespace, save: Path,
             stop: threading.Event, label: str, t_soak0: float, total_s: float) -> dict[str, Any]:
     """One demo as a child process; its summary (or an error) as a dict."""
+    status = save.with_suffix(".status.json")
     cmd = [sys.executable, "-m", "processes.cli", "demo", "--profile", profile, "--controller", controller,
-           "--duration", repr(args.duration), "--json", "--save", str(save)]
+           "--duration", repr(args.duration), "--json", "--save", str(save), "--status", str(status)]
     if args.dt is not None:
         cmd += ["--dt", repr(args.dt)]
     log, result = save.with_suffix(".log"), save.with_suffix(".json")
@@ -49,14 +67,22 @@ def run_one(profile: str, controller: str, args: argparse.Namespace, save: Path,
         t0 = time.monotonic()
         deadline = t0 + args.duration + OVERHEAD_S
         signalled = False
+        next_plain = time.monotonic() + PLAIN_EVERY_S
         while proc.poll() is None:
             if (stop.is_set() or time.monotonic() > deadline) and not signalled:
                 proc.send_signal(signal.SIGTERM)           # the demo stops, records, reports
                 signalled = True
-            _progress(f"{label} {profile} {controller}: {time.monotonic() - t0:4.0f} / {args.duration:g} s; "
-                      f"soak {(time.monotonic() - t_soak0) / 60:.1f} of ~{total_s / 60:.1f} min", tty)
+            if tty or time.monotonic() >= next_plain:
+                t_run, min_w = _live(status)
+                elapsed = time.monotonic() - t_soak0
+                _progress(f"{label} {profile} {controller}: run {t_run:4.0f} / {args.duration:g} s, "
+                          f"min W_true {'—' if min_w is None else f'{min_w:+.4f} J'}; soak {elapsed / 60:.1f} min, "
+                          f"~{max(total_s - elapsed, 0) / 60:.1f} min left", tty)
+                next_plain = time.monotonic() + PLAIN_EVERY_S
             threading.Event().wait(0.25)
-    _progress("", tty)
+    if tty:
+        _progress("", tty)
+    status.unlink(missing_ok=True)
     out = result.read_text(encoding="utf-8")
     try:
         summary = json.loads(out)
@@ -75,18 +101,28 @@ def _row(profile: str, controller: str, summary: dict[str, Any], verdict: dict[s
 
 
 def markdown(rows: list[dict[str, Any]]) -> str:
-    """The report's table: a row per run, the failed checks named."""
+    """The report's table: a row per run, its main figures, the failed checks named."""
     def cell(text: str) -> str:
         return text.replace("|", "\\|")
 
-    lines = ["| profile | controller | verdict | min W_true J | rms tracking m/s | failed checks |",
-             "|---|---|---|---|---|---|"]
+    def num(x: Any, fmt: str) -> str:
+        return "—" if x is None else format(x, fmt)
+
+    lines = ["| profile | controller | verdict | min W_true J | rms tracking m/s | messages sent → received "
+             "(fwd; bwd) | missed ticks (m/s) | RSS growth MiB/h (m/s/r) | failed checks |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
+        s = r["summary"]
         failed = cell("; ".join(f"{k}: {c['why']}" for k, c in r["checks"].items() if not c["ok"]) or "—")
-        mw = "—" if r["min_W_true_J"] is None else f"{r['min_W_true_J']:.4f}"
-        rms = "—" if r["rms_track_mps"] is None else f"{r['rms_track_mps']:.4f}"
+        dirs = s.get("network_directions") or {}
+        msgs = "; ".join(f"{d['sent']} → {d['received']}" for d in dirs.values()) or "—"
+        t = s.get("timing") or {}
+        missed = "/".join(num((t.get(role) or {}).get("missed_deadlines"), "d") for role in ("master", "slave"))
+        mem = s.get("memory") or {}
+        rss = "/".join(num((mem.get(role) or {}).get("growth_mib_per_h"), "+.0f") for role in ("master", "slave", "relay"))
         lines.append(f"| {r['profile']} | {r['controller']} | {'pass' if r['passed'] else 'FAIL'} | "
-                     f"{mw} | {rms} | {failed} |")
+                     f"{num(r['min_W_true_J'], '.4f')} | {num(r['rms_track_mps'], '.4f')} | {msgs} | {missed} | "
+                     f"{rss} | {failed} |")
     return "\n".join(lines) + "\n"
 
 

@@ -9,8 +9,16 @@ A run passes when every check passes:
   the paper's R1), so the bound grows with the duration;
 * ``accounted`` — every message of both directions accounted for
   (sent = delivered + dropped by the profile + duplicates, end to end);
-* ``processes`` — no process died or was killed, the run was not stopped early
+* ``processes`` — no process died, was killed, lost its liveliness or was
+  restarted (the launcher's ``fault:`` events), the run was not stopped early
   and the summary has no error;
+* ``memory`` — no paced process (master, slave, relay) grew its resident
+  memory faster than ``rss_growth_mib_per_h_max`` (least-squares slope after
+  the first quarter of the run, sampled every second by the launcher; a run
+  too short for five such samples is not judged on it).  What they keep by
+  design is ~40 B per tick (end-of-run timing percentiles) and the relay 4 B
+  per message: ~14 MiB/h at ΔT = 10 ms, ~150 MiB/h at 1 ms.  The launcher's own
+  growth — it holds the whole run for the summary — is reported, not judged;
 * ``timing`` — every process missed at most ``missed_fraction_max`` of its
   deadlines and its p99 period error is at most ``period_error_p99_max_dt``·ΔT
   (a p99 wake-up later than a whole period: the process was not keeping time;
@@ -36,9 +44,11 @@ class Bounds:
     passive_rate_J_per_s: float = 2e-4
     missed_fraction_max: float = 0.01
     period_error_p99_max_dt: float = 1.0
+    rss_growth_mib_per_h_max: float = 256.0
 
     def __post_init__(self) -> None:
-        for name in ("passive_base_J", "passive_rate_J_per_s", "missed_fraction_max", "period_error_p99_max_dt"):
+        for name in ("passive_base_J", "passive_rate_J_per_s", "missed_fraction_max", "period_error_p99_max_dt",
+                     "rss_growth_mib_per_h_max"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value >= 0):
                 raise ValueError(f"soak bound {name} = {value!r}: must be a number ≥ 0")
@@ -64,7 +74,8 @@ def judge(summary: dict[str, Any], bounds: Bounds = Bounds()) -> dict[str, Any]:
     dirs = summary.get("network_directions", {})
     checks["accounted"] = (bool(dirs) and all(d["accounted"] for d in dirs.values()),
                            ", ".join(f"{k} {'ok' if d['accounted'] else 'NOT accounted'}" for k, d in dirs.items()))
-    died = [e for e in summary.get("events", []) if "exited with status" in e or "killed" in e]
+    died = [e for e in summary.get("events", [])
+            if e.startswith(("fault:", "the run ends")) or "exited with" in e or "killed" in e]
     checks["processes"] = (not died and not summary.get("stopped_early"),
                            "; ".join(died) or ("stopped early" if summary.get("stopped_early") else "all ran to the end"))
     dt_us = float(summary["dt_s"]) * 1e6
@@ -79,4 +90,12 @@ def judge(summary: dict[str, Any], bounds: Bounds = Bounds()) -> dict[str, Any]:
         ok &= frac <= bounds.missed_fraction_max and p99 <= bounds.period_error_p99_max_dt * dt_us
         worst.append(f"{role} missed {100 * frac:.2f} %, p99 {p99:.0f} µs")
     checks["timing"] = (ok and bool(worst), "; ".join(worst) or "no timing")
+    memory = summary.get("memory") or {}
+    growth = {r: m["growth_mib_per_h"] for r, m in memory.items()}
+    judged = {r: g for r, g in growth.items() if r != "launcher" and g is not None}
+    too_fast = {r: g for r, g in judged.items() if g > bounds.rss_growth_mib_per_h_max}
+    checks["memory"] = (not too_fast,
+                        ", ".join(f"{r} {'—' if g is None else f'{g:+.0f}'} MiB/h" for r, g in growth.items())
+                        + (f" (bound {bounds.rss_growth_mib_per_h_max:g})" if judged else
+                           " (run too short to judge)"))
     return {"passed": all(c[0] for c in checks.values()), "checks": checks}

@@ -10,14 +10,15 @@ def summary(**over):
          "v_growth_last_vs_second_quarter": 1.0, "min_W_true_J": -0.01, "stopped_early": False,
          "network_directions": {"fwd": {"accounted": True}, "bwd": {"accounted": True}},
          "events": ["started all three, t0 = 1"],
-         "timing": {r: {"missed_fraction": 0.001, "period_error_us": {"p99": 800.0}} for r in ("master", "slave")}}
+         "timing": {r: {"missed_fraction": 0.001, "period_error_us": {"p99": 800.0}} for r in ("master", "slave")},
+         "memory": {r: {"growth_mib_per_h": 12.0} for r in ("master", "slave", "relay")}}
     s.update(over)
     return s
 
 
 def test_a_good_run_passes_every_check():
     v = judge(summary())
-    assert v["passed"] and set(v["checks"]) == {"stable", "passive", "accounted", "processes", "timing"}
+    assert v["passed"] and set(v["checks"]) == {"stable", "passive", "accounted", "processes", "timing", "memory"}
 
 
 def test_the_passivity_bound_grows_with_the_duration():
@@ -33,6 +34,8 @@ def test_the_passivity_bound_grows_with_the_duration():
     ({"network_directions": {"fwd": {"accounted": False}, "bwd": {"accounted": True}}}, "accounted"),
     ({"network_directions": {}}, "accounted"),
     ({"events": ["slave exited with status -9"]}, "processes"),
+    ({"events": ["fault: slave lost (liveliness) at t = 3.00 s"]}, "processes"),
+    ({"memory": {"relay": {"growth_mib_per_h": 300.0}}}, "memory"),
     ({"events": ["relay killed after 1 s"]}, "processes"),
     ({"stopped_early": True}, "processes"),
     ({"timing": {"master": {"missed_fraction": 0.02, "period_error_us": {"p99": 100.0}}}}, "timing"),
@@ -54,3 +57,10 @@ def test_a_run_without_metrics_fails_with_its_error():
 def test_bounds_are_validated():
     with pytest.raises(ValueError, match=r"missed_fraction_max = -1: must be a number ≥ 0"):
         Bounds(missed_fraction_max=-1)
+
+
+def test_memory_judges_the_paced_processes_only_and_says_when_a_run_is_too_short():
+    launcher = judge(summary(memory={"master": {"growth_mib_per_h": 10.0}, "launcher": {"growth_mib_per_h": 900.0}}))
+    assert launcher["checks"]["memory"][0] and "launcher +900 MiB/h" in launcher["checks"]["memory"][1]
+    short = judge(summary(memory={"master": {"growth_mib_per_h": None}}))
+    assert short["checks"]["memory"] == (True, "master — MiB/h (run too short to judge)")
