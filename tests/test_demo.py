@@ -85,6 +85,9 @@ def test_demo_runs_end_to_end_and_prints_one_json_object(demo, tmp_path):
     usage, usage_again = m.pop("usage"), again.pop("usage")
     assert usage_again == {r: usage[r] for r in ("master", "slave", "relay")}
     m.pop("recording")
+    memory = m.pop("memory")                      # the launcher's own sampling: not in the data streams
+    assert set(memory) == {"master", "slave", "relay", "launcher"}
+    assert all(x["samples"] >= 3 and x["rss_max_mib"] > 10 for x in memory.values())
     assert again == m
 
 
@@ -194,7 +197,7 @@ jitter_ms = 5
 p_pct = 2
 r_pct = 30
 """)
-    d = demo("--profile", str(chaos), "--duration", "4", "--json")
+    d = demo("--profile", str(chaos), "--duration", "8", "--json")   # 4 s: quarters too short for `stable`
     rc, out = d.finish()
     m = json.loads(out)
     f, b = m["network_directions"]["fwd"], m["network_directions"]["bwd"]
@@ -203,7 +206,8 @@ r_pct = 30
     assert f["corrupted"] > 0 and f["invalid"] >= f["corrupted"]
     assert b["dropped_by_profile"] > 0
     assert m["network"]["slave_duplicate"] + f["duplicates_at_receiver"] > 0
-    assert rc == 0 and m["stable"]
+    assert rc == 0 and m["stable"], {k: m[k] for k in ("peak_v_m_mps", "peak_v_s_mps", "v_growth_last_vs_second_quarter",
+                                                        "timing", "events")}
 
 
 def test_garbage_on_the_session_keys_is_dropped_and_counted(demo):
