@@ -124,8 +124,8 @@ class Memory:
     """RSS of every process of the run, sampled every second, and its growth per hour.
 
     The growth is the least-squares slope over the samples after the first
-    quarter of the run (start-up: imports, first allocations), per process
-    incarnation.  The children keep ~40 bytes per tick for their end-of-run
+    quarter of the run (start-up: imports, first allocations), per process: a
+    restarted one is ``<role>.K``.  The children keep ~40 bytes per tick for their end-of-run
     timing percentiles and the relay 4 bytes per message; the launcher keeps
     the whole run for the summary (docs/faults.md, "memory").
     """
@@ -134,6 +134,7 @@ class Memory:
 
     def __init__(self) -> None:
         self.samples: dict[str, list[tuple[float, float]]] = {}
+        self._names: dict[int, str] = {}       # pid → the name its samples go under
         self._next = 0.0
 
     def sample(self, t_s: float, pids: dict[str, int]) -> None:
@@ -141,8 +142,11 @@ class Memory:
             return
         self._next = time.monotonic() + self.PERIOD_S
         for role, pid in pids.items():
+            if pid not in self._names:
+                k = sum(name.split(".")[0] == role for name in self._names.values())
+                self._names[pid] = role if k == 0 else f"{role}.{k}"
             if (rss := rss_mib(pid)) is not None:
-                self.samples.setdefault(role, []).append((t_s, rss))
+                self.samples.setdefault(self._names[pid], []).append((t_s, rss))
 
     def summary(self, duration_s: float) -> dict[str, dict[str, float | None]]:
         out = {}

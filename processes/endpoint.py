@@ -139,17 +139,16 @@ class _Faults:
     def __init__(self, watch: common.PeerWatch, report: dict[str, Any], dt_ns: int):
         self.watch, self.dt_ns = watch, dt_ns
         self.events: list[dict[str, Any]] = report.setdefault("peer_events", [])
-        self.safe = False
 
     def check(self, n: int) -> bool:
         """Whether tick ``n`` runs in the safe state."""
         for role, up in self.watch.poll():
             self.events.append({"tick": n, "peer": role, "alive": up, "wall_ns": time.time_ns()})
-        self.safe = not self.watch.all_up
-        return self.safe
+        return not self.watch.all_up
 
     def long_gap(self, skipped: list[int]) -> bool:
-        """Missed ticks longer than a lease (the process was frozen): the arm is not held moving."""
+        """Missed ticks longer than a lease: the process was frozen, and its device is not held
+        at its last command over them (they are booked as safe ticks)."""
         return len(skipped) * self.dt_ns > common.LEASE_MS * 1_000_000
 
 
@@ -157,8 +156,9 @@ def _master_loop(core: MasterCore, pacer: common.Pacer, link: _Link, record: Cal
                  faults: _Faults) -> None:
     while (tick := pacer.next()) is not None:
         n, skipped = tick
+        frozen = faults.long_gap(skipped)
         for i in skipped:                 # missed deadlines: no packet, nothing charged
-            record(core.skip(i))
+            record(core.safe(i) if frozen else core.skip(i))
         safe = faults.check(n)
         received = link.received()
         if link.rx.restarted:             # a new slave process: its energy counts from 0

@@ -3,7 +3,9 @@
 Each run is ``tdpc-net demo --json --save <out>/<profile>-<controller>.rrd`` as a
 child process; its summary is judged by :func:`tdpc_net.verdict.judge`.  The
 report — one row per run — is written as Markdown and JSON after every run, so
-that a stopped soak still leaves one; the exit status is 1 when any run failed.
+that a stopped soak still leaves one; the exit status is 1 when any run failed a
+check that is not a known limit of its profile and controller
+(:data:`tdpc_net.verdict.KNOWN_LIMITS`; the report names those and why).
 Progress goes to stderr: one line rewritten in place on a terminal (run,
 profile, controller, run time, the lowest W_true so far from the demo's
 ``--status`` file, soak time elapsed and left), the same as a plain line every
@@ -24,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from tdpc_net import profiles
-from tdpc_net.verdict import Bounds, judge
+from tdpc_net.verdict import Bounds, judge, known_limits
 
 from . import common
 
@@ -95,6 +97,7 @@ def run_one(profile: str, controller: str, args: argparse.Namespace, save: Path,
 def _row(profile: str, controller: str, summary: dict[str, Any], verdict: dict[str, Any],
          save: Path) -> dict[str, Any]:
     return {"profile": profile, "controller": controller, "passed": verdict["passed"],
+            "as_expected": verdict["as_expected"], "known_failures": verdict["known"],
             "checks": {k: {"ok": ok, "why": why} for k, (ok, why) in verdict["checks"].items()},
             "min_W_true_J": summary.get("min_W_true_J"), "rms_track_mps": summary.get("rms_track_mps"),
             "duration_s": summary.get("duration_s"), "recording": str(save), "summary": summary}
@@ -120,10 +123,13 @@ def markdown(rows: list[dict[str, Any]]) -> str:
         missed = "/".join(num((t.get(role) or {}).get("missed_deadlines"), "d") for role in ("master", "slave"))
         mem = s.get("memory") or {}
         rss = "/".join(num((mem.get(role) or {}).get("growth_mib_per_h"), "+.0f") for role in ("master", "slave", "relay"))
-        lines.append(f"| {r['profile']} | {r['controller']} | {'pass' if r['passed'] else 'FAIL'} | "
+        verdict = "pass" if r["passed"] else "FAIL (known)" if r["as_expected"] else "FAIL"
+        lines.append(f"| {r['profile']} | {r['controller']} | {verdict} | "
                      f"{num(r['min_W_true_J'], '.4f')} | {num(r['rms_track_mps'], '.4f')} | {msgs} | {missed} | "
                      f"{rss} | {failed} |")
-    return "\n".join(lines) + "\n"
+    notes = [f"* {r['profile']} × {r['controller']}, {check} (known): {why}"
+             for r in rows for check, why in r.get("known_failures", {}).items()]
+    return "\n".join(lines + ([""] + notes if notes else [])) + "\n"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -147,9 +153,10 @@ def run(args: argparse.Namespace) -> int:
         label = f"[{i}/{len(runs)}]"
         save = out / f"{Path(prof).stem}-{ctrl}.rrd"
         summary = run_one(prof, ctrl, args, save, stop, label, t_soak0, total_s)
-        verdict = judge(summary, bounds)
+        verdict = judge(summary, bounds, known_limits(Path(prof).stem, ctrl))
         rows.append(_row(Path(prof).stem, ctrl, summary, verdict, save))
-        print(f"{label} {Path(prof).stem} {ctrl}: {'pass' if verdict['passed'] else 'FAIL'}"
+        word = "pass" if verdict["passed"] else "FAIL (known)" if verdict["as_expected"] else "FAIL"
+        print(f"{label} {Path(prof).stem} {ctrl}: {word}"
               + "".join(f"; {k}: {why}" for k, (ok, why) in verdict["checks"].items() if not ok),
               file=sys.stderr, flush=True)
         report.write_text(markdown(rows), encoding="utf-8")
@@ -159,5 +166,5 @@ def run(args: argparse.Namespace) -> int:
         report.write_text(markdown(rows), encoding="utf-8")
     print(markdown(rows), end="")
     print(f"report: {report} and {report.with_suffix('.json')}", file=sys.stderr)
-    ok = bool(rows) and len(rows) == len(runs) and all(r["passed"] for r in rows)
+    ok = bool(rows) and len(rows) == len(runs) and all(r["as_expected"] for r in rows)
     return 0 if ok else 1

@@ -57,6 +57,14 @@ def start(demo, tmp_path, duration: float, *extra: str):
     return d, t0, save
 
 
+def signal_at(d, grid_t0: int, t_s: float, role: str, sig: int) -> tuple[int, float]:
+    """Send ``sig`` to the run's ``role`` at ``t_s`` into the run: (its pid, the tick it happened at)."""
+    at(grid_t0, t_s)
+    pid = d.child_pids()[role]
+    os.kill(pid, sig)
+    return pid, (time.time_ns() - grid_t0) / DT_NS
+
+
 def assert_safe_books_nothing(m: dict, span: tuple[int, int]) -> None:
     """Over a safe span the master displays no force and W⁺ stays where it was."""
     sel = (m["n"] >= span[0]) & (m["n"] <= span[1])
@@ -66,9 +74,7 @@ def assert_safe_books_nothing(m: dict, span: tuple[int, int]) -> None:
 
 def test_a_killed_slave_is_seen_at_once_restarted_and_the_energy_account_goes_on(demo, tmp_path):
     d, t0, save = start(demo, tmp_path, 14)
-    at(t0, 4.0)
-    os.kill(d.child_pids()["slave"], signal.SIGKILL)
-    kill_tick = (time.time_ns() - t0) / DT_NS
+    _, kill_tick = signal_at(d, t0, 4.0, "slave", signal.SIGKILL)
     rc, out = d.finish(timeout=60)
     summary = json.loads(out)
     events = " ".join(summary["events"])
@@ -92,9 +98,7 @@ def test_a_killed_slave_is_seen_at_once_restarted_and_the_energy_account_goes_on
 
 def test_a_killed_relay_stops_both_sides_safely_and_both_resume(demo, tmp_path):
     d, t0, save = start(demo, tmp_path, 14)
-    at(t0, 4.0)
-    os.kill(d.child_pids()["relay"], signal.SIGKILL)
-    kill_tick = (time.time_ns() - t0) / DT_NS
+    _, kill_tick = signal_at(d, t0, 4.0, "relay", signal.SIGKILL)
     rc, out = d.finish(timeout=60)
     events = " ".join(json.loads(out)["events"])
     assert "fault: relay exited with signal 9" in events and "relay restarted as pid" in events
@@ -115,10 +119,7 @@ def test_a_killed_relay_stops_both_sides_safely_and_both_resume(demo, tmp_path):
 
 def test_a_frozen_slave_is_seen_gone_within_the_lease_and_the_run_resumes(demo, tmp_path):
     d, t0, save = start(demo, tmp_path, 14)
-    at(t0, 4.0)
-    pid = d.child_pids()["slave"]
-    os.kill(pid, signal.SIGSTOP)
-    stop_tick = (time.time_ns() - t0) / DT_NS
+    pid, stop_tick = signal_at(d, t0, 4.0, "slave", signal.SIGSTOP)
     try:
         at(t0, 7.0)
     finally:
@@ -144,9 +145,7 @@ def test_a_frozen_slave_is_seen_gone_within_the_lease_and_the_run_resumes(demo, 
 
 def test_a_killed_master_ends_the_run_with_a_clear_message_and_a_valid_recording(demo, tmp_path):
     d, t0, save = start(demo, tmp_path, 30)
-    at(t0, 3.0)
-    os.kill(d.child_pids()["master"], signal.SIGKILL)
-    kill_tick = (time.time_ns() - t0) / DT_NS
+    _, kill_tick = signal_at(d, t0, 3.0, "master", signal.SIGKILL)
     t_kill = time.monotonic()
     rc, out = d.finish(timeout=30)
     assert time.monotonic() - t_kill < 10            # ended, not left hanging until the 30 s

@@ -76,3 +76,27 @@ def test_ctrl_c_stops_the_current_run_and_still_leaves_a_report(tmp_path):
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(timeout=10)
+
+
+def test_the_known_passivity_limit_under_jitter_reproduces_offline(tmp_path):
+    """KNOWN_LIMITS' jitter entry, measured without the real-time runtime: same profile, seed 7."""
+    from tdpc_net.verdict import Bounds, known_limits
+    assert "passive" in known_limits("jitter", "ptdpc-deriv")
+    jitter = tmp_path / "jitter7.toml"
+    text = (Path(__file__).resolve().parent.parent / "netem_profiles" / "jitter.toml").read_text()
+    jitter.write_text(text.replace("seed = 1", "seed = 7"))
+    p = subprocess.run([sys.executable, "-m", "processes.cli", "simulate", "--profile", str(jitter),
+                        "--duration", "75", "--json"], capture_output=True, text=True, timeout=300)
+    m = json.loads(p.stdout)
+    assert m["stable"] and m["min_W_J"] > -1e-3                   # the observer sees a passive network
+    assert m["min_W_true_J"] < Bounds().passive_bound_J(75)      # the true energy does not hold
+
+
+def test_a_known_limit_is_reported_as_such_and_does_not_fail_the_soak():
+    from processes.soak import markdown
+    row = {"profile": "jitter", "controller": "ptdpc-deriv", "passed": False, "as_expected": True,
+           "known_failures": {"passive": "prediction errs under jitter"}, "min_W_true_J": -0.04,
+           "rms_track_mps": 0.05, "checks": {"passive": {"ok": False, "why": "min W_true -0.0400 J"}},
+           "summary": {}}
+    md = markdown([row])
+    assert "| FAIL (known) |" in md and "jitter × ptdpc-deriv, passive (known): prediction errs under jitter" in md

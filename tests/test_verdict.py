@@ -2,7 +2,7 @@
 
 import pytest
 
-from tdpc_net.verdict import Bounds, judge
+from tdpc_net.verdict import Bounds, judge, known_limits
 
 
 def summary(**over):
@@ -64,3 +64,15 @@ def test_memory_judges_the_paced_processes_only_and_says_when_a_run_is_too_short
     assert launcher["checks"]["memory"][0] and "launcher +900 MiB/h" in launcher["checks"]["memory"][1]
     short = judge(summary(memory={"master": {"growth_mib_per_h": None}}))
     assert short["checks"]["memory"] == (True, "master — MiB/h (run too short to judge)")
+
+
+def test_a_known_limit_fails_its_check_as_expected_and_nothing_else_is_excused():
+    known = known_limits("jitter", "ptdpc-deriv")
+    assert set(known) == {"passive"}
+    v = judge(summary(min_W_true_J=-0.04, duration_s=75), known=known)
+    assert not v["passed"] and v["as_expected"] and set(v["known"]) == {"passive"}
+    v = judge(summary(min_W_true_J=-0.04, duration_s=75, stable=False), known=known)
+    assert not v["as_expected"]                      # an unstable run is not excused by it
+    v = judge(summary(min_W_true_J=-0.04, duration_s=75))
+    assert not v["as_expected"] and v["known"] == {}  # elsewhere the same figure is a failure
+    assert judge(summary(), known=known) == {**judge(summary()), "known": {}}

@@ -1,0 +1,34 @@
+"""The receive accounting of master and slave: reasons, duplicates, a restarted sender."""
+
+from processes.endpoint import RxCounter
+from tdpc_net import wire
+from tdpc_net.messages import ForwardPacket
+
+
+def fwd(seq: int, src: int, n: int = 1) -> bytes:
+    return wire.encode("fwd", "s", seq, 10, ForwardPacket(n, 0.1, 0.0), src=src)
+
+
+def test_a_new_sender_identity_is_a_restart_only_after_the_sender_was_seen_gone():
+    losses = [0]
+    rx = RxCounter(losses=lambda: losses[0])
+    assert rx.accept(fwd(0, src=7), "s", "fwd") is not None
+    assert rx.accept(fwd(0, src=7), "s", "fwd") is None and rx.duplicates == 1
+    assert rx.accept(fwd(1, src=8), "s", "fwd") is None            # the sender is alive: an impostor
+    assert rx.reasons == {"second source": 1} and not rx.restarted
+    losses[0] = 1                                                  # liveliness: the sender went away
+    env = rx.accept(fwd(0, src=8), "s", "fwd")                     # its restart: seq 0 again, not a duplicate
+    assert env is not None and rx.restarted and rx.restarts == 1
+    assert rx.accept(fwd(5, src=7), "s", "fwd") is None            # the old process's late frame
+    assert rx.reasons == {"second source": 1, "old source": 1}
+    assert rx.accept(fwd(1, src=9), "s", "fwd") is None            # no loss since the restart: rejected
+    assert rx.summary()["sender_restarts"] == 1 and rx.received == 2
+
+
+def test_rejections_are_counted_by_their_stable_reason():
+    rx = RxCounter(not_before_ns=100)
+    for frame in (b"", b"\x00" * 9, wire.encode("fwd", "other", 0, 200, ForwardPacket(1, 0.1, 0.0)),
+                  wire.encode("fwd", "s", 0, 200, ForwardPacket(1, float("nan"), 0.0)), fwd(0, src=1)):
+        assert rx.accept(frame, "s", "fwd") is None
+    assert rx.reasons == {"too short": 1, "crc": 1, "session": 1, "not finite": 1, "stamped before this run": 1}
+    assert rx.invalid == 5
