@@ -28,7 +28,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from tdpc_net.report import percentiles_us as percentiles
+from tdpc_net.histogram import LogHistogram
 
 ROLES = ("master", "slave", "relay")
 
@@ -239,10 +239,14 @@ class Pacer:
         self.first_tick = first_tick      #: a process that joins a running grid starts here
         self.n = first_tick
         self.missed = 0
+        self.executed = 0
+        #: per executed tick not yet folded (:meth:`fold`) into the histograms below
         self.period_error_ns = array("q")
         self.step_ns = array("q")
         self.tick_n = array("q")          #: index of every executed tick (period_error_ns, step_ns)
         self.missed_n = array("q")        #: missed deadlines so far, at every executed tick
+        #: what the summary's percentiles come from: fixed memory however long the run
+        self.period_error_hist, self.step_hist = LogHistogram(), LogHistogram()
         #: ticks skipped at the very end (the run was over before a next tick could run)
         self.trailing_skipped: list[int] = []
         self._work_start = 0
@@ -276,6 +280,7 @@ class Pacer:
         n = self.n
         self.tick_n.append(n)
         self.missed_n.append(self.missed)
+        self.executed += 1
         self.n += 1
         return n, skipped
 
@@ -289,17 +294,23 @@ class Pacer:
         """Monotonic deadline of the next tick."""
         return self.t0 + self.n * self.dt
 
+    def fold(self, end: int) -> None:
+        """Move the first ``end`` executed ticks' figures into the histograms (they are recorded)."""
+        self.period_error_hist.add(np.array(self.period_error_ns[:end], dtype=np.int64))
+        self.step_hist.add(np.array(self.step_ns[:end], dtype=np.int64))
+        for a in (self.period_error_ns, self.step_ns, self.tick_n, self.missed_n):
+            del a[:end]
+
     def summary(self) -> dict[str, Any]:
-        err = np.frombuffer(self.period_error_ns, dtype=np.int64) / 1e3 if self.period_error_ns else np.zeros(1)
-        step = np.frombuffer(self.step_ns, dtype=np.int64) / 1e3 if self.step_ns else np.zeros(1)
-        ticks = len(self.period_error_ns) + self.missed
+        """Counts, and p50/p99/max of period error and step time [µs] (within 1.2 %, tdpc_net.histogram)."""
+        self.fold(len(self.step_ns))
+        del self.period_error_ns[:]                 # a tick stopped before its step ended
+        ticks = self.executed + self.missed
         return {
             "ticks": ticks, "missed_deadlines": self.missed,
             "missed_fraction": self.missed / ticks if ticks else 0.0,
-            "period_error_us": {"p50": float(np.percentile(err, 50)), "p99": float(np.percentile(err, 99)),
-                                "max": float(err.max())},
-            "step_us": {"p50": float(np.percentile(step, 50)), "p99": float(np.percentile(step, 99)),
-                        "max": float(step.max())},
+            "period_error_us": self.period_error_hist.summary(1e-3),
+            "step_us": self.step_hist.summary(1e-3),
         }
 
 
@@ -462,35 +473,39 @@ class TimingLog:
         from tdpc_net.recording import TIMING_FIELDS
         self.recorder, self.pacer, self.t0_real_ns, self.block = recorder, pacer, t0_real_ns, block_ticks
         self.path = f"/timing/{role}"
-        self.sent = 0
-        self.record_ns = array("q")
+        self.record_ns = array("q")       #: per tick not yet recorded
+        self.record_hist = LogHistogram()
         recorder.names(self.path, TIMING_FIELDS)
 
     def recorded(self, ns: int) -> None:
         self.record_ns.append(ns)
 
     def record_summary_us(self) -> dict[str, float]:
-        """Percentiles of the per-tick recording time [µs]."""
-        return percentiles(np.array(self.record_ns, dtype=np.float64) / 1e3)
+        """p50/p99/max of the per-tick recording time [µs]."""
+        self.record_hist.add(np.array(self.record_ns, dtype=np.int64))
+        del self.record_ns[:]
+        return self.record_hist.summary(1e-3)
 
     def queue(self, final: bool = False) -> None:
         p = self.pacer
         # ticks whose step and recording times are both known; at the end, a tick that
         # never reached the recording (stopped in its step) records 0
         end = len(p.step_ns) if final else min(len(p.step_ns), len(self.record_ns))
-        if end - self.sent < (1 if final else self.block):
+        if end < (1 if final else self.block):
             return
-        a = self.sent
-        ticks = np.array(p.tick_n[a:end], dtype=np.int64)
-        rec = np.zeros(end - a)
-        got = np.array(self.record_ns[a:end], dtype=np.float64)
+        ticks = np.array(p.tick_n[:end], dtype=np.int64)
+        rec = np.zeros(end)
+        got = np.array(self.record_ns[:end], dtype=np.int64)     # copies: the arrays shrink below
         rec[:got.size] = got / 1e9
-        values = np.column_stack([np.array(p.period_error_ns[a:end], dtype=np.float64) / 1e9,
-                                  np.array(p.step_ns[a:end], dtype=np.float64) / 1e9, rec,
-                                  np.array(p.missed_n[a:end], dtype=np.float64)])
+        values = np.column_stack([np.array(p.period_error_ns[:end], dtype=np.float64) / 1e9,
+                                  np.array(p.step_ns[:end], dtype=np.float64) / 1e9, rec,
+                                  np.array(p.missed_n[:end], dtype=np.float64)])
         time_ns = ticks * p.dt
         self.recorder.queue(self.path, values, tick=ticks, time_ns=time_ns, wall_ns=self.t0_real_ns + time_ns)
-        self.sent = end
+        # recorded: only the histograms keep them now
+        self.record_hist.add(got)
+        del self.record_ns[:got.size]
+        p.fold(end)
 
 
 def block_ticks(dt_ns: int) -> int:

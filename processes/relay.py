@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from tdpc_net import profiles, recording, wire
+from tdpc_net.histogram import LogHistogram
 from tdpc_net.gc_pause import paused_gc
 
 from . import common
@@ -67,9 +68,9 @@ class Relay:
         self.invalid_reasons: dict[str, dict[str, int]] = {d: {} for d in DIRECTIONS}
         self._src: list[int | None] = [None, None]   # a restarted sender's sequence starts afresh
         self.log = {d: {k: array("q") for k in _LOG_FIELDS} for d in DIRECTIONS}
-        #: |applied − profile| [µs] of the messages already recorded (and dropped from ``log``):
-        #: all a long run keeps, 4 bytes a message, for the percentiles of its report
-        self.delay_error_us = {d: array("f") for d in DIRECTIONS}
+        #: |applied − profile| [ns] of the messages already recorded (and dropped from ``log``):
+        #: all a long run keeps of them, in fixed memory, for the percentiles of its report
+        self.delay_error_hist = {d: LogHistogram() for d in DIRECTIONS}
         self.heap: list[tuple] = []
         self._order = 0
 
@@ -151,9 +152,8 @@ class Relay:
     def _forget(self, d: str, end: int) -> None:
         """Drop the first ``end`` logged messages (recorded), keeping their delay error only."""
         L = self.log[d]
-        err = np.abs(np.array(L["applied_delay_ns"][:end], dtype=np.int64)
-                     - np.array(L["profile_delay_ns"][:end], dtype=np.int64)) / 1e3
-        self.delay_error_us[d].frombytes(err.astype(np.float32).tobytes())
+        self.delay_error_hist[d].add(np.abs(np.array(L["applied_delay_ns"][:end], dtype=np.int64)
+                                            - np.array(L["profile_delay_ns"][:end], dtype=np.int64)))
         for k in _LOG_FIELDS:
             del L[k][:end]
 
@@ -213,7 +213,7 @@ class Relay:
         delay_error = {}
         for d in DIRECTIONS:
             self._forget(d, len(self.log[d]["seq"]))          # without a recorder, nothing was yet
-            delay_error[d] = common.percentiles(np.array(self.delay_error_us[d], dtype=np.float64))
+            delay_error[d] = self.delay_error_hist[d].summary(1e-3)
         return {"counts": self.counts, "invalid_reasons": self.invalid_reasons, "delay_error_us": delay_error}
 
 
