@@ -77,7 +77,9 @@ def run_one(profile: str, controller: str, args: argparse.Namespace, save: Path,
             if tty or time.monotonic() >= next_plain:
                 t_run, min_w = _live(status)
                 elapsed = time.monotonic() - t_soak0
-                _progress(f"{label} {profile} {controller}: run {t_run:4.0f} / {args.duration:g} s, "
+                done = min(int(20 * elapsed / total_s), 20) if total_s > 0 else 0
+                _progress(f"[{'#' * done}{'.' * (20 - done)}] {label} {profile} {controller}: "
+                          f"run {t_run:4.0f} / {args.duration:g} s, "
                           f"min W_true {'—' if min_w is None else f'{min_w:+.4f} J'}; soak {elapsed / 60:.1f} min, "
                           f"~{max(total_s - elapsed, 0) / 60:.1f} min left", tty)
                 next_plain = time.monotonic() + PLAIN_EVERY_S

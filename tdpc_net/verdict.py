@@ -15,10 +15,10 @@ A run passes when every check passes:
 * ``memory`` — no paced process (master, slave, relay) grew its resident
   memory faster than ``rss_growth_mib_per_h_max`` (least-squares slope after
   the first quarter of the run, sampled every second by the launcher; a run
-  too short for five such samples is not judged on it).  What they keep by
-  design is ~40 B per tick (end-of-run timing percentiles) and the relay 4 B
-  per message: ~14 MiB/h at ΔT = 10 ms, ~150 MiB/h at 1 ms.  The launcher's own
-  growth — it holds the whole run for the summary — is reported, not judged;
+  too short for five such samples is not judged on it).  By design they keep
+  nothing per tick once it is recorded (percentiles come from fixed-size
+  histograms, :mod:`tdpc_net.histogram`).  The launcher's own growth — it
+  holds the whole run for the summary — is reported, not judged;
 * ``timing`` — every process missed at most ``missed_fraction_max`` of its
   deadlines and its p99 period error is at most ``period_error_p99_max_dt``·ΔT
   (a p99 wake-up later than a whole period: the process was not keeping time;

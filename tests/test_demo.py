@@ -40,8 +40,11 @@ def gone(pid: int) -> bool:
         os.kill(pid, 0)
     except ProcessLookupError:
         return True
-    # a zombie is gone for our purpose only once reaped; the launcher reaps its children
-    return Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z"
+    # a zombie has exited (its parent, the launcher, reaps it); it may be reaped between the calls
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z"
+    except FileNotFoundError:
+        return True
 
 
 def test_demo_runs_end_to_end_and_prints_one_json_object(demo, tmp_path):
