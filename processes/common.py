@@ -236,8 +236,7 @@ class Pacer:
         self.t0, self.dt, self.n_ticks = t0_mono_ns, dt_ns, n_ticks
         self.spin_ns = spin_ns
         self.stop = stop or threading.Event()
-        self.first_tick = first_tick      #: a process that joins a running grid starts here
-        self.n = first_tick
+        self.n = first_tick               # a process that joins a running grid starts there
         self.missed = 0
         self.executed = 0
         #: per executed tick not yet folded (:meth:`fold`) into the histograms below
@@ -304,7 +303,10 @@ class Pacer:
     def summary(self) -> dict[str, Any]:
         """Counts, and p50/p99/max of period error and step time [µs] (within 1.2 %, tdpc_net.histogram)."""
         self.fold(len(self.step_ns))
-        del self.period_error_ns[:]                 # a tick stopped before its step ended
+        # a tick stopped before its step ended has a period error only
+        self.period_error_hist.add(np.array(self.period_error_ns, dtype=np.int64))
+        for a in (self.period_error_ns, self.tick_n, self.missed_n):
+            del a[:]
         ticks = self.executed + self.missed
         return {
             "ticks": ticks, "missed_deadlines": self.missed,
