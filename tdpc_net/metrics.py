@@ -9,9 +9,11 @@ definitions are in ``docs/metrics.md``; in short:
 * ``E_cont = ∫ f_m v_m dt − ∫ f_s v_sd dt`` at the end of the run;
 * ``stable``: bounded and not growing: every signal finite, ``max(|v_m|, |v_s|)
   ≤ stable_v_factor · amplitude + stable_v_floor_mps`` over the run, and the
-  peak of |v_m|, |v_s| over the last quarter of the run at most
-  ``stable_growth_max`` times that over the second quarter (the first quarter
-  is start-up).  It says nothing about passivity; the energies do.
+  level of |v_m|, |v_s| over the last quarter of the run — its 99th percentile,
+  so that a burst shorter than 1 % of a quarter (a transient after missed
+  deadlines) does not decide — at most ``stable_growth_max`` times that over
+  the second quarter (the first quarter is start-up).  It says nothing about
+  passivity; the energies do.
 """
 
 from __future__ import annotations
@@ -55,12 +57,20 @@ def network_energy(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
     return slots, E_m - E_s
 
 
-def _quarter_peaks(*cols: np.ndarray) -> tuple[float, float]:
-    """Peak of |x| over the second and over the last quarter of the run."""
+#: the percentile of |v| that stands for a quarter's level in ``stable``
+LEVEL_PERCENTILE = 99.0
+
+
+def _level(x: np.ndarray) -> float:
+    return float(np.percentile(np.abs(x), LEVEL_PERCENTILE)) if x.size else 0.0
+
+
+def _quarter_levels(*cols: np.ndarray) -> tuple[float, float]:
+    """The level (99th percentile of |x|) over the second and over the last quarter of the run."""
     n = min(len(c) for c in cols)
     q = max(n // 4, 1)
-    second = max(_peak(c[q:2 * q]) for c in cols)
-    last = max(_peak(c[n - q:n]) for c in cols)
+    second = max(_level(c[q:2 * q]) for c in cols)
+    last = max(_level(c[n - q:n]) for c in cols)
     return second, last
 
 
@@ -87,7 +97,7 @@ def compute(result: SimResult) -> dict[str, Any]:
     bound = sc.metrics.stable_v_factor * sc.operator.amplitude_mps + sc.metrics.stable_v_floor_mps
     finite = all(bool(np.all(np.isfinite(col))) for col in (*M.values(), *S.values()))
     final_E_cont = result.final_E_m_cont_J - result.final_E_s_cont_J
-    second, last = _quarter_peaks(M["v_m_mps"], S["v_s_mps"])
+    second, last = _quarter_levels(M["v_m_mps"], S["v_s_mps"])
     growth = last / max(second, sc.operator.amplitude_mps, 1e-12)
     stable = (finite and math.isfinite(final_E_cont) and max(peak_v_m, peak_v_s) <= bound
               and growth <= sc.metrics.stable_growth_max)

@@ -216,7 +216,7 @@ class MetricsConfig(_Section):
     stable_v_floor_mps: float = _num(0.05, "m/s", min=0.0, doc="absolute slack of the velocity bound")
     stable_growth_max: float = _num(
         1.5, "-", min=1.0,
-        doc="stable only if the peak |v| of the last quarter ≤ this · the peak of the second quarter")
+        doc="stable only if the level (p99) of |v| over the last quarter ≤ this · that of the second quarter")
     passive_tolerance_J: float = _num(
         0.02, "J", min=0.0, doc="passive only if min W_true ≥ −passive_tolerance_J")
     settle_s: float = _num(5.0, "s", min=0.0,

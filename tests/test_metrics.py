@@ -84,3 +84,26 @@ def test_nan_propagates_and_empty_windows_are_nan():
     assert np.isnan(m["min_W_J"]) and not m["stable"]
     # the synthetic run is 30 ms long: nothing after the 5 s start-up
     assert np.isnan(metrics.compute(synthetic())["rms_track_settled_mps"])
+
+
+def quiet(n: int, v_m: np.ndarray, v_s: np.ndarray):
+    """n ticks at D = 0 with only the velocities moving."""
+    sc = Scenario().with_overrides({"delay.tf_s": 0.0, "delay.tb_s": 0.0, "delay.playout_ticks": 0,
+                                    "timing.duration_s": n * 0.01})
+    M = {k: np.zeros(n) for k in MASTER_FIELDS}
+    S = {k: np.zeros(n) for k in SLAVE_FIELDS}
+    M["n"], S["n"], S["m"] = np.arange(n), np.arange(n), np.arange(n)
+    M["v_m_mps"], S["v_s_mps"] = v_m, v_s
+    return SimResult(sc, M, S, 0.0, 0.0, {})
+
+
+def test_a_short_burst_in_the_last_quarter_is_not_growth_a_growing_envelope_is():
+    n = 4000
+    wave = 0.2 * np.sin(np.arange(n) / 50.0)
+    burst = wave.copy()
+    burst[3900:3905] = 0.9                              # 5 ticks, 0.5 % of a quarter: a transient
+    m = metrics.compute(quiet(n, wave, burst))
+    assert m["stable"] and m["peak_v_s_mps"] == 0.9 and m["v_growth_last_vs_second_quarter"] < 1.0
+    growing = wave * np.linspace(1.0, 6.0, n)           # the envelope grows ~1.7× between the quarters
+    m = metrics.compute(quiet(n, wave, growing))
+    assert not m["stable"] and m["v_growth_last_vs_second_quarter"] > 1.5
