@@ -14,7 +14,7 @@ One call of :meth:`MasterCore.step` is one master tick n (DESIGN §1.2, §2.1):
 6. advance the device to tick n+1.
 
 :meth:`MasterCore.safe` is the tick while a peer is gone (DESIGN §2.2): no
-force beyond the device's own damping, no packet, nothing booked that did not
+network force on the device, no packet, nothing booked that did not
 flow.  :meth:`MasterCore.slave_restarted` rebases the slave's port energy
 when a new slave process takes over.
 
@@ -235,8 +235,8 @@ class MasterCore:
     def safe(self, n: int, inbox: Sequence[BackwardPacket] = ()) -> MasterTick:
         """Tick ``n`` while the slave or the relay is gone: the safe state of DESIGN §2.2.
 
-        The device displays no network force (``f_m = 0``: only its own damping
-        acts on the operator), no packet goes out, and the slave is stopped or
+        The device displays no network force (``f_m = 0``: the operator moves
+        the bare device), no packet goes out, and the slave is stopped or
         unreachable, so slot n is booked with ``v_sd = 0``: the observer sees
         ``P_m = P_s = 0`` and ``W⁺`` stays where it was — no energy is counted
         that did not flow.  Backward packets that still arrive are measurements
