@@ -30,7 +30,7 @@ from .scenario import Scenario, check_history
 from .slave import SLAVE_FIELDS, SlaveCore
 
 _INT_FIELDS = {"n", "m", "horizon", "case", "W_true_n", "applied_n", "seq"}
-_BOOL_FIELDS = {"clipped", "guarded", "missed", "skipped", "corrupt"}
+_BOOL_FIELDS = {"clipped", "guarded", "missed", "skipped", "corrupt", "safe"}
 
 
 def typed_columns(table: np.ndarray, names: tuple[str, ...] | list[str]) -> dict[str, np.ndarray]:

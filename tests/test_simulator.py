@@ -109,3 +109,21 @@ def test_any_delay_model_plugs_in():
     assert result.counts["bwd_dropped"] == result.counts["bwd_sent"] // 2 + result.counts["bwd_sent"] % 2
     assert result.counts["master_stale"] == 0
     assert np.all(np.isfinite(result.master["W_plus_J"]))
+
+
+def test_the_prediction_horizon_is_the_measured_round_trip_and_follows_a_delay_step():
+    """The master predicts over k = n − newest echoed slot: D + Tb, measured, never configured.
+
+    time-varying: the backward delay steps 300 → 250 ms at 8 s (fifo order), so the first
+    packet sent after the step is due at 8.25 s and delivered at 8.29 s, behind the last
+    one sent before it.
+    """
+    from tdpc_net import profiles
+    prof = profiles.load("time-varying")
+    r = simulate(Scenario().with_overrides({"timing.duration_s": 12.0}), profile=prof)
+    h, D = r.master["horizon"], r.playout_ticks
+    before, after = D + 30, D + 25
+    assert np.all(h[100:800] == before)
+    first_after = 800 + int(np.flatnonzero(h[800:] == after)[0])   # (start-up counts up through it)
+    assert 825 <= first_after <= 829 + 3                     # within a few ticks of its arrival
+    assert np.all(h[first_after:] == after)
