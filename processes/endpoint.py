@@ -134,17 +134,31 @@ class _Link:
 
 
 class _Faults:
-    """The loop's view of its peers: safe while one is gone; every change noted (DESIGN §2.2)."""
+    """The loop's view of its peers: safe while one is gone; every change noted (DESIGN §2.2).
+
+    The safe state is left only once every peer has been back for ``RESUME_S``: a
+    resumed or reconnecting peer's liveliness may flap for a few hundred ms (seen: back,
+    lost 30 ms later, back again 0.36 s after that), and the loop should not follow it.
+    """
+
+    #: how long all peers must have been alive before the safe state is left
+    RESUME_S = 0.2
 
     def __init__(self, watch: common.PeerWatch, report: dict[str, Any], dt_ns: int):
         self.watch, self.dt_ns = watch, dt_ns
         self.events: list[dict[str, Any]] = report.setdefault("peer_events", [])
+        self.resume_ticks = max(1, round(self.RESUME_S * 1e9 / dt_ns))
+        self._up_since: int | None = None      # the tick since which all peers are alive; None: from the start
 
     def check(self, n: int) -> bool:
         """Whether tick ``n`` runs in the safe state."""
         for role, up in self.watch.poll():
             self.events.append({"tick": n, "peer": role, "alive": up, "wall_ns": time.time_ns()})
-        return not self.watch.all_up
+            if self.watch.all_up:
+                self._up_since = n
+        if not self.watch.all_up:
+            return True
+        return self._up_since is not None and n - self._up_since < self.resume_ticks
 
     def long_gap(self, skipped: list[int]) -> bool:
         """Missed ticks longer than a lease: the process was frozen, and its device is not held
