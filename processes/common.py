@@ -28,6 +28,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from tdpc_net import wire
 from tdpc_net.histogram import LogHistogram
 
 ROLES = ("master", "slave", "relay")
@@ -350,10 +351,14 @@ class StartService:
         if self.frame is not None:
             query.reply(self.keys.ctl_start, self.frame)
 
-    def publish(self, frame: bytes) -> None:
-        self.frame = frame
+    def start(self, *, dt_ns: int, n_ticks: int, playout_ticks: int, margin_s: float) -> int:
+        """Publish the run's ``start``, its grid start ``margin_s`` ahead; returns ``t0`` [ns, realtime]."""
+        t0 = time.time_ns() + int(margin_s * 1e9)
+        body = {"cmd": "start", "t0_ns": t0, "dt_ns": dt_ns, "n_ticks": n_ticks, "playout_ticks": playout_ticks}
+        self.frame = wire.encode("ctl", self.keys.session, 0, time.time_ns(), body)
         for _ in range(3):                   # idempotent: a process takes the first it sees
-            self._pub.put(frame)
+            self._pub.put(self.frame)
+        return t0
 
     def close(self) -> None:
         self._queryable.undeclare()

@@ -17,7 +17,7 @@ import sys
 import threading
 import time
 
-from tdpc_net import profiles, wire
+from tdpc_net import profiles
 from tdpc_net.scenario import Scenario, check_history
 
 from . import common
@@ -45,10 +45,8 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
             print(f"tdpc-net start: no {', '.join(missing)} on session {args.session} within "
                   f"{args.start_timeout:g} s", file=sys.stderr)
             return 3
-        t0 = time.time_ns() + int(START_MARGIN_S * 1e9)
-        body = {"cmd": "start", "t0_ns": t0, "dt_ns": scenario.dt_ns, "n_ticks": scenario.n_ticks,
-                "playout_ticks": playout}
-        starter.publish(wire.encode("ctl", args.session, 0, time.time_ns(), body))
+        t0 = starter.start(dt_ns=scenario.dt_ns, n_ticks=scenario.n_ticks, playout_ticks=playout,
+                           margin_s=START_MARGIN_S)
         print(f"running: t0 = {t0} ns (realtime), {scenario.n_ticks} ticks", file=sys.stderr, flush=True)
         end = t0 + scenario.n_ticks * scenario.dt_ns
         while not stop.is_set() and time.time_ns() < end + int(END_GRACE_S * 1e9):

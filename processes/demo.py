@@ -34,7 +34,6 @@ import argparse
 import importlib
 import json
 import os
-import queue
 import secrets
 import signal
 import socket
@@ -48,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from tdpc_net import profiles, recording, report, spool, wire
+from tdpc_net import profiles, recording, report, spool
 from tdpc_net.scenario import Scenario, check_history, to_dict
 
 from . import common
@@ -369,7 +368,6 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
     common.fault_detection(conf)
     # the children may come up after the launcher: keep retrying the connections
     conf.insert_json5("connect/timeout_ms", "-1")
-    alive_q: queue.SimpleQueue = queue.SimpleQueue()
     children: dict[str, subprocess.Popen] = {}
     collector: Collector | None = None
     memory: Memory | None = None
@@ -377,9 +375,7 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
     t_start = time.monotonic()
     try:
         with zenoh.open(conf) as z:
-            live = z.liveliness().declare_subscriber(
-                f"{keys.alive_prefix}/*",
-                lambda s: alive_q.put((str(s.key_expr).rsplit("/", 1)[-1], s.kind)), history=True)
+            watch = common.PeerWatch(z, keys, common.ROLES)
             starter = common.StartService(z, keys)
             for role in common.ROLES:
                 if stop.is_set():
@@ -391,27 +387,22 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
             print(f"demo {session}: relay {endpoints['relay']}, profile {profile.name}, "
                   f"{scenario.controller.name}, ΔT {scenario.timing.dt_s * 1e3:g} ms, "
                   f"{scenario.timing.duration_s:g} s", file=sys.stderr)
-            alive: set[str] = set()
             deadline = time.monotonic() + args.start_timeout
-            while alive != set(common.ROLES) and not stop.is_set():
+            while not stop.is_set():
+                watch.poll()
+                if watch.all_up:
+                    break
                 if time.monotonic() > deadline or any(p.poll() is not None for p in children.values()):
                     exited = ", ".join(f"{r} exit {p.poll()}" for r, p in children.items()
                                        if p.poll() is not None)
                     events.append(f"a process did not come up: {exited or 'timeout'}")
                     stop.set()
                     break
-                try:
-                    role, kind = alive_q.get(timeout=0.05)
-                except queue.Empty:
-                    continue
-                if kind == zenoh.SampleKind.PUT:
-                    alive.add(role)
+                stop.wait(0.05)
             t0 = 0
             if not stop.is_set():
-                t0 = time.time_ns() + int(START_MARGIN_S * 1e9)
-                body = {"cmd": "start", "t0_ns": t0, "dt_ns": scenario.dt_ns,
-                        "n_ticks": scenario.n_ticks, "playout_ticks": playout}
-                starter.publish(wire.encode("ctl", session, 0, time.time_ns(), body))
+                t0 = starter.start(dt_ns=scenario.dt_ns, n_ticks=scenario.n_ticks, playout_ticks=playout,
+                                   margin_s=START_MARGIN_S)
                 events.append(f"started all three, t0 = {t0}")
                 print(f"running: t0 = {t0} ns (realtime), {scenario.n_ticks} ticks", file=sys.stderr,
                       flush=True)
@@ -437,7 +428,7 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
                     if time.monotonic() > watchdog:
                         events.append(f"watchdog: the run did not end {WATCHDOG_S:g} s after its end")
                         stop.set()
-                    supervisor.liveliness(alive_q, zenoh.SampleKind.PUT)
+                    supervisor.liveliness(watch)
                     supervisor.exits()
                     if supervisor.due():
                         stop.set()
@@ -446,7 +437,7 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
                     yield_to_children(False)
             if stop.is_set():
                 events.append("stopping: SIGTERM to the children")
-            live.undeclare()
+            watch.close()
             starter.close()
     finally:
         _stop_children(children, events)
@@ -520,23 +511,17 @@ class Supervisor:
         self.children, self.collector, self.events, self.stop = children, collector, events, stop
         self.t0, self.end = t0_real_ns, end_real_ns
         self.restarts = {role: 0 for role in common.ROLES}
-        self.alive = set(common.ROLES)
         self.ending_at: float | None = None
 
     def _t(self) -> str:
         return f"t = {(time.time_ns() - self.t0) / 1e9:.2f} s"
 
-    def liveliness(self, q: queue.SimpleQueue, put: Any) -> None:
-        while not q.empty():
-            role, kind = q.get_nowait()
-            up = kind == put
-            if role in self.alive and not up:
-                self.alive.discard(role)
-                if time.time_ns() < self.end:          # not the normal end of the run
-                    self.events.append(f"fault: {role} lost (liveliness) at {self._t()}")
-            elif role not in self.alive and up:
-                self.alive.add(role)
+    def liveliness(self, watch: common.PeerWatch) -> None:
+        for role, up in watch.poll():
+            if up:
                 self.events.append(f"fault: {role} back (liveliness) at {self._t()}")
+            elif time.time_ns() < self.end:            # not the normal end of the run
+                self.events.append(f"fault: {role} lost (liveliness) at {self._t()}")
 
     def exits(self) -> None:
         for role, p in list(self.children.items()):
