@@ -102,7 +102,10 @@ def print_metrics(m: dict[str, Any]) -> None:
           f"(master port {m['final_E_m_cont_J']:.4f}, slave port {m['final_E_s_cont_J']:.4f})")
     print(f"tracking        rms {m['rms_track_mps']:.4f} m/s "
           f"({m['rms_track_settled_mps']:.4f} after start-up)")
-    print(f"prediction      rms {m['rms_f_pred_N']:.4f} N ({m['rms_f_pred_settled_N']:.4f} after start-up)")
+    if m["rms_f_pred_N"] == m["rms_f_pred_N"]:           # NaN: the controller predicts nothing
+        print(f"prediction      rms {m['rms_f_pred_N']:.4f} N ({m['rms_f_pred_settled_N']:.4f} after start-up)")
+    print(f"transparency    rms f_md − f_s {m['rms_force_transparency_N']:.4f} N "
+          f"({m['rms_force_transparency_settled_N']:.4f} after start-up)")
     print(f"corrections     peak f_PC {m['peak_f_pc_N']:.3f} N, peak v_PC {m['peak_v_pc_mps']:.3f} m/s, "
           f"{m['pc_activations']} ticks")
     print("Table I         " + ", ".join(f"case {c}: {cc[c]}" for c in "123456")

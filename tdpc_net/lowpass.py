@@ -17,5 +17,8 @@ class FirstOrderLowPass:
         self.y = y0
 
     def step(self, u: float) -> float:
-        self.y += self.a * (u - self.y)
+        if self.a == 1.0:       # inf: the input itself, not y + (u − y) rounded
+            self.y = u
+        else:
+            self.y += self.a * (u - self.y)
         return self.y

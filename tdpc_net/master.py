@@ -18,6 +18,14 @@ network force on the device, no packet, nothing booked that did not
 flow.  :meth:`MasterCore.slave_restarted` rebases the slave's port energy
 when a new slave process takes over.
 
+The controllers ``tdpn`` and ``wave`` replace steps 3–5: ``tdpn`` keeps the
+master port of the Time Delay Power Network (:mod:`tdpc_net.tdpn`; impedance
+correction α_m against the slave's received input energy, the slave runs its
+own port) and ``wave`` displays the wave-transformed force and sends the wave
+(:mod:`tdpc_net.wave`).  Neither runs the estimator or predictor (``f_hat`` is
+0).  Every controller books the master port's TDPN energies and sends its
+input energy, so that any run can be read with the TDPN's eyes.
+
 No clock and no network: the caller gives ``n`` and the inbox.
 """
 
@@ -32,8 +40,10 @@ from .master_plant import MasterPlant
 from .messages import BackwardPacket, ForwardPacket
 from .observer import PassivityObserver
 from .predictor import ArxPredictor
-from .scenario import Scenario
+from .scenario import PREDICTIVE, Scenario
 from .table1 import alphas, table1
+from .tdpn import TdpnPort
+from . import wave
 
 
 class MasterTick(NamedTuple):
@@ -76,6 +86,12 @@ class MasterTick(NamedTuple):
     th_g3: float
     skipped: bool             #: a missed deadline: no packet sent, no correction (see ``skip``)
     safe: bool               #: a peer is gone: safe state, no packet, no network force (see ``safe``)
+    E_in_m_J: float          #: master-port input energy ΔT·Σ max(f_m v_m, 0) (TDPN, every controller)
+    E_out_m_J: float         #: master-port output energy ΔT·Σ max(−f_m v_m, 0)
+    E_diss_m_J: float        #: energy dissipated by the master's correction, ΔT·Σ f_PC·v_m
+    E_in_s_rx_J: float       #: the slave's input energy, newest received (the TDPN master's budget)
+    u_sqrtW: float           #: forward wave sent (``wave``), √W
+    v_sqrtW: float           #: backward wave used this tick, after the filter (``wave``), √W
 
 
 MASTER_FIELDS = MasterTick._fields
@@ -93,7 +109,16 @@ class MasterCore:
         self.scenario = scenario
         self.dt_s = scenario.timing.dt_s
         self.variant = scenario.controller.name
+        self.predictive = self.variant in PREDICTIVE
         c = scenario.controller
+        self.wave_b_Nspm = c.wave_b_Nspm
+        self.port = TdpnPort(self.dt_s)     # the master port's TDPN energies (every controller)
+        self.v_rx_sqrtW = 0.0               # newest backward wave (``wave``)
+        self.wave_filter = FirstOrderLowPass(c.wave_filter_hz, self.dt_s)
+        self.v_used_sqrtW = 0.0             # the backward wave after the filter, as used
+        self._E_in_s_base_J = 0.0           # input energy of the slave processes before this one
+        self._E_out_s_base_J = 0.0          # output energy of the slave processes before this one
+        self._E_out_s_last_J = 0.0          # newest slave-port output energy, all slave processes
         self.eps_v2, self.eps_f2 = c.eps_v2, c.eps_f2
         self.f_pc_max_N, self.v_pc_max_mps = c.f_pc_max_N, c.v_pc_max_mps
         self.plant = MasterPlant(scenario.operator, scenario.master, self.dt_s)
@@ -144,12 +169,17 @@ class MasterCore:
         f_s = pkt.f_s_N
         self.f_hist[j] = f_s
         booked = self.v_hist[j - 1]
+        self.port.receive(self._E_in_s_base_J + pkt.E_in_J)
+        self._E_out_s_last_J = self._E_out_s_base_J + pkt.E_s_J + pkt.E_in_J   # E_s = E_out − E_in
+        self.v_rx_sqrtW = pkt.prev_v_sqrtW
+        if not self.predictive:                     # no observer to rebook, no estimator to feed
+            self.v_hist[j - 1] = pkt.prev_v_sd_mps
+            self._ingested(j, f_s, pkt.E_s_J)
+            return
         if j >= 1 and pkt.prev_v_sd_mps != booked:  # the slave held another command there
             self.observer.rebook(self._fhat_ring[(j - 1) & self._mask], booked, pkt.prev_v_sd_mps)
             self.n_rebooked += 1
         self.v_hist[j - 1] = pkt.prev_v_sd_mps
-        E_s = self._E_s_base_J + pkt.E_s_J
-        self._E_s_last_J = E_s
         mask, meas = self._mask, self._measured
         meas[j & mask] = 1
         if ((j < 1 or meas[(j - 1) & mask]) and (j < 2 or meas[(j - 2) & mask])
@@ -158,6 +188,11 @@ class MasterCore:
             i1, i2, i3 = (j - 1) & mask, (j - 2) & mask, (j - 3) & mask
             psi = (-fb[i1], -fb[i2], -fb[i3], vb[i1], vb[i2], vb[i3])   # ψ(j), eq. (9)
             self.kf.update(psi, f_s)
+        self._ingested(j, f_s, pkt.E_s_J)
+
+    def _ingested(self, j: int, f_s: float, E_s_J: float) -> None:
+        E_s = self._E_s_base_J + E_s_J
+        self._E_s_last_J = E_s
         self.newest_n = j
         self.f_md_N = f_s
         self.W_true_J = (self._E_m_ring[(j - 1) & self._mask] if j >= 1 else 0.0) - E_s
@@ -189,48 +224,82 @@ class MasterCore:
             for pkt in (sorted(inbox) if len(inbox) > 1 else inbox):
                 self.ingest(pkt)
         f_md = self.f_md_N
-
-        # k-step prediction from the newest measured slot (Section III-B)
-        j0 = self.newest_n
-        if n - j0 > self.max_horizon:
-            j0 = n - self.max_horizon
-            self.n_truncated += 1
         theta = self.kf.theta
-        f_raw = self.predictor.predict_raw(theta, self.f_hist, self.v_hist, j0, n)
-        f_hat = self.predictor.saturate(f_raw)
+        j0 = self.newest_n
+        u = 0.0
+        if self.predictive:
+            # k-step prediction from the newest measured slot (Section III-B)
+            if n - j0 > self.max_horizon:
+                j0 = n - self.max_horizon
+                self.n_truncated += 1
+            f_raw = self.predictor.predict_raw(theta, self.f_hist, self.v_hist, j0, n)
+            f_hat = self.predictor.saturate(f_raw)
 
-        # observer, eq. (20) with into-network powers (DESIGN §1.1)
-        P_m = f_md * v_m                           # (25)
-        P_s = -f_hat * v_m                         # (26), into the network, before correction
-        Wp = self.observer.W_plus_J
-        W = self.observer.observe(P_m, P_s)
+            # observer, eq. (20) with into-network powers (DESIGN §1.1)
+            P_m = f_md * v_m                           # (25)
+            P_s = -f_hat * v_m                         # (26), into the network, before correction
+            Wp = self.observer.W_plus_J
+            W = self.observer.observe(P_m, P_s)
 
-        # Table I, guards, α_s filter, caps
-        row = table1(self.variant, W, Wp, P_m, P_s, dt)
-        v_m2, f2 = v_m * v_m, f_hat * f_hat
-        a_m, a_s_req, guarded = alphas(row, v_m2, f2, dt, self.eps_v2, self.eps_f2)
-        a_s = self.alpha_s_filter.step(a_s_req)
-        f_pc = _clamp(a_m * v_m, self.f_pc_max_N)          # (23)
-        v_pc = _clamp(a_s * f_hat, self.v_pc_max_mps)      # (24)
-        if f_pc != a_m * v_m:
-            a_m = f_pc / v_m
-        if v_pc != a_s * f_hat:
-            a_s = v_pc / f_hat
-        W_plus = self.observer.correct(W, f_pc * v_m + v_pc * f_hat)
+            # Table I, guards, α_s filter, caps
+            row = table1(self.variant, W, Wp, P_m, P_s, dt)
+            v_m2, f2 = v_m * v_m, f_hat * f_hat
+            a_m, a_s_req, guarded = alphas(row, v_m2, f2, dt, self.eps_v2, self.eps_f2)
+            a_s = self.alpha_s_filter.step(a_s_req)
+            f_pc = _clamp(a_m * v_m, self.f_pc_max_N)          # (23)
+            v_pc = _clamp(a_s * f_hat, self.v_pc_max_mps)      # (24)
+            if f_pc != a_m * v_m:
+                a_m = f_pc / v_m
+            if v_pc != a_s * f_hat:
+                a_s = v_pc / f_hat
+            W_plus = self.observer.correct(W, f_pc * v_m + v_pc * f_hat)
+            W_table, case, clipped = W + row.E_m_J + row.E_s_J, row.case, row.clipped
+        elif self.variant == "tdpn":
+            # the master port of the TDPN: impedance correction against E_in,s received
+            f_hat = f_raw = P_s = a_s_req = a_s = v_pc = 0.0
+            P_m = f_md * v_m
+            W = self.port.observe(P_m)
+            a_m, case, clipped, guarded = 0.0, 0, False, False
+            if W < 0.0:
+                if v_m * v_m >= self.eps_v2:
+                    a_m, case = -W / (dt * v_m * v_m), 1
+                else:
+                    guarded = True
+            f_pc = _clamp(a_m * v_m, self.f_pc_max_N)
+            if f_pc != a_m * v_m:
+                a_m = f_pc / v_m
+            W_plus = W_table = W + dt * f_pc * v_m
+        else:
+            # wave variables: the displayed force and the forward wave from v_m and v
+            f_hat = f_raw = P_s = a_s_req = a_s = v_pc = f_pc = a_m = 0.0
+            case, clipped, guarded = 0, False, False
+            self.v_used_sqrtW = self.wave_filter.step(self.v_rx_sqrtW)
+            f_md, u = wave.master(self.wave_b_Nspm, v_m, self.v_used_sqrtW)
+            P_m = f_md * v_m
+            W = W_plus = W_table = 0.0
 
         f_m = f_md + f_pc
         v_sd = v_m - v_pc
         self._book(n, f_hat, v_sd, dt * f_m * v_m)
+        self.port.book(f_m * v_m, dt * f_pc * v_m)
         E_m_cont = plant.E_m_cont_J
 
         plant.advance(f_m)
         record = MasterTick(
             n, t_s, v_cmd, x_m, v_m, f_h, f_md, f_hat, f_raw, n - j0, P_m, P_s,
-            W, W_plus, W + row.E_m_J + row.E_s_J, row.case, row.clipped, guarded,
+            W, W_plus, W_table, case, clipped, guarded,
             a_m, a_s_req, a_s, f_pc, v_pc, v_sd, f_m, E_m_cont, self.E_m_J,
-            self.W_true_J, self.W_true_n, *theta, False, False)
+            self.W_true_J, self.W_true_n, *theta, False, False, *self._energies(u))
         self._last = (f_hat, f_m, v_sd)
-        return ForwardPacket(n, v_m, v_pc), record
+        return ForwardPacket(n, v_m, v_pc, self._budget_J(), u), record
+
+    def _budget_J(self) -> float:
+        """The master's input energy as the current slave's budget (minus what earlier slaves took)."""
+        return max(self.port.E_in_J - self._E_out_s_base_J, 0.0)
+
+    def _energies(self, u: float) -> tuple[float, ...]:
+        p = self.port
+        return p.E_in_J, p.E_out_J, p.E_diss_J, p.E_in_remote_J, u, self.v_used_sqrtW
 
     def safe(self, n: int, inbox: Sequence[BackwardPacket] = ()) -> MasterTick:
         """Tick ``n`` while the slave or the relay is gone: the safe state of DESIGN §2.2.
@@ -250,9 +319,10 @@ class MasterCore:
         self._tick = n
         for pkt in sorted(inbox):
             self.ingest(pkt)
-        W = self.observer.observe(0.0, 0.0)
+        W = self.observer.observe(0.0, 0.0) if self.predictive else self.port.W_plus_J
         self.observer.correct(W, 0.0)
         self._book(n, 0.0, 0.0, 0.0)
+        self.port.book(0.0, 0.0)
         E_m_cont = plant.E_m_cont_J
         plant.advance(0.0)
         self.n_safe += 1
@@ -260,7 +330,7 @@ class MasterCore:
         return MasterTick(
             n, t_s, v_cmd, x_m, v_m, f_h, 0.0, 0.0, 0.0, n - self.newest_n, 0.0, 0.0,
             W, W, W, 0, False, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, E_m_cont,
-            self.E_m_J, self.W_true_J, self.W_true_n, *self.kf.theta, False, True)
+            self.E_m_J, self.W_true_J, self.W_true_n, *self.kf.theta, False, True, *self._energies(0.0))
 
     def slave_restarted(self) -> None:
         """A new slave process took over: its port energy ``E_s`` counts from 0 again.
@@ -268,9 +338,14 @@ class MasterCore:
         Its reports are added to the slave-port energy of the processes before
         it, so ``W_true`` stays one account of the whole run.  What the killed
         process did after its last report died with it (it is in no packet);
-        the safe state it left in makes that a few ticks at most.
+        the safe state it left in makes that a few ticks at most.  For the TDPN
+        the same holds of its energies: the new slave's input energy adds to
+        the old ones', and its budget is the master's input energy less what
+        the old slaves took out.
         """
         self._E_s_base_J = self._E_s_last_J
+        self._E_in_s_base_J = self.port.E_in_remote_J
+        self._E_out_s_base_J = self._E_out_s_last_J
         self.n_slave_restarts += 1
 
     def skip(self, n: int) -> MasterTick:
@@ -287,10 +362,17 @@ class MasterCore:
         x_m, v_m, v_cmd, x_cmd, f_h = plant.sample(t_s)
         f_hat, f_m, v_sd = self._last
         P_m, P_s = f_m * v_m, -f_hat * v_sd
-        W = self.observer.observe(P_m, P_s)
-        self.observer.correct(W, 0.0)
+        if self.predictive:
+            W = self.observer.observe(P_m, P_s)
+            self.observer.correct(W, 0.0)
+        elif self.variant == "tdpn":
+            W = self.port.observe(P_m)
+        else:
+            W = 0.0
         self._tick = n
         self._book(n, f_hat, v_sd, dt * f_m * v_m)
+        W_port = self.port.book(P_m, 0.0)
+        W_plus = W_port if self.variant == "tdpn" else W
         E_m_cont = plant.E_m_cont_J
         plant.advance(f_m)
         self.n_skipped += 1
@@ -298,8 +380,8 @@ class MasterCore:
         # f_m = f_md + f_PC and P_m = f_md·v_m with f_PC = 0
         return MasterTick(
             n, t_s, v_cmd, x_m, v_m, f_h, f_m, f_hat, f_hat, n - self.newest_n, P_m, P_s,
-            W, W, W, 0, False, False, 0.0, 0.0, 0.0, 0.0, 0.0, v_sd, f_m, E_m_cont,
-            self.E_m_J, self.W_true_J, self.W_true_n, *self.kf.theta, True, False)
+            W, W_plus, W_plus, 0, False, False, 0.0, 0.0, 0.0, 0.0, 0.0, v_sd, f_m, E_m_cont,
+            self.E_m_J, self.W_true_J, self.W_true_n, *self.kf.theta, True, False, *self._energies(0.0))
 
 
 def _clamp(x: float, lim: float) -> float:

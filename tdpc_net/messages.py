@@ -15,6 +15,8 @@ class ForwardPacket(NamedTuple):
     n: int
     v_m_mps: float
     v_pc_mps: float
+    E_in_J: float = 0.0     #: master-port input energy through tick n (TDPN; monotone)
+    u_sqrtW: float = 0.0    #: forward wave variable u(n) (``wave``), √W
 
 
 class BackwardPacket(NamedTuple):
@@ -29,6 +31,9 @@ class BackwardPacket(NamedTuple):
     ``E_s_J`` is the slave's packet-indexed port energy ΔT·Σ f_s(i)·v_sd(i) over
     slots i ≤ n−1, and ``E_s_cont_J`` its continuous-time port energy so far:
     with them the master's confirmed W_true survives lost messages.
+    ``E_in_J`` is the slave-port input energy over slots i ≤ n−1 (TDPN,
+    monotone) and ``prev_v_sqrtW`` the backward wave variable of slot n−1
+    (``wave``).
     """
 
     n: int
@@ -38,3 +43,5 @@ class BackwardPacket(NamedTuple):
     prev_v_sd_mps: float
     E_s_J: float
     E_s_cont_J: float
+    E_in_J: float = 0.0
+    prev_v_sqrtW: float = 0.0

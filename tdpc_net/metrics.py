@@ -14,6 +14,11 @@ definitions are in ``docs/metrics.md``; in short:
   deadlines) does not decide — at most ``stable_growth_max`` times that over
   the second quarter (the first quarter is start-up).  It says nothing about
   passivity; the energies do.
+* force transparency: ``f_md(n) − f_s(j)`` with j the slot whose measurement
+  (or wave) made f_md(n), the newest the master had at tick n;
+* the corrections of both sides: the master's f_PC, v_PC (Table I, the TDPN's
+  α_m) and the slave's own v_PC (the TDPN's α_s); activations are the ticks
+  with a correction, master's and slave's summed.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from .scenario import PREDICTIVE
 from .simulator import SimResult
 
 
@@ -85,7 +91,18 @@ def compute(result: SimResult) -> dict[str, Any]:
     settled = slots * sc.timing.dt_s >= sc.metrics.settle_s
 
     case = M["case"]
-    fired = (case >= 1)
+    fired_m = case >= 1
+    fired_s = S["v_pc_slave_mps"] != 0.0
+    predictive = sc.controller.name in PREDICTIVE
+    # force transparency: f_md(n) against the f_s of the slot that made it
+    f_s_slot = S["f_s_N"][S["n"] >= 0]
+    made_by = np.asarray(M["W_true_n"]).astype(np.int64) + 1
+    shown = (made_by >= 0) & (made_by < len(f_s_slot)) & ~M["safe"].astype(bool)
+    f_err = M["f_md_N"][shown] - f_s_slot[made_by[shown]]
+    f_err_settled = f_err[M["t_s"][shown] >= sc.metrics.settle_s]
+    min_W = _min0(M["W_plus_J"])
+    if sc.controller.name == "tdpn":                 # the TDPN has an observer on each side
+        min_W = min(min_W, _min0(S["W_slave_J"]))
     case_counts: dict[str, int] = {str(c): int(np.sum(case == c)) for c in range(1, 7)}
     case_counts["clipped_negative_alpha"] = int(np.sum(M["clipped"]))
     case_counts["unmatched_negative_W"] = int(np.sum(case == -1))
@@ -116,7 +133,7 @@ def compute(result: SimResult) -> dict[str, Any]:
         "peak_v_s_mps": peak_v_s,
         "stable_v_bound_mps": bound,
         "v_growth_last_vs_second_quarter": float(growth),
-        "min_W_J": _min0(M["W_plus_J"]),
+        "min_W_J": min_W,
         "final_W_J": float(M["W_plus_J"][-1]),
         "min_W_true_J": _min0(W_true),
         "passive": bool(_min0(W_true) >= -sc.metrics.passive_tolerance_J),
@@ -126,11 +143,13 @@ def compute(result: SimResult) -> dict[str, Any]:
         "final_E_s_cont_J": float(result.final_E_s_cont_J),
         "rms_track_mps": _rms(v_s - v_m_at),
         "rms_track_settled_mps": _rms((v_s - v_m_at)[settled]),
-        "rms_f_pred_N": _rms(f_hat_at - f_s),
-        "rms_f_pred_settled_N": _rms((f_hat_at - f_s)[settled]),
+        "rms_f_pred_N": _rms(f_hat_at - f_s) if predictive else math.nan,
+        "rms_f_pred_settled_N": _rms((f_hat_at - f_s)[settled]) if predictive else math.nan,
+        "rms_force_transparency_N": _rms(f_err),
+        "rms_force_transparency_settled_N": _rms(f_err_settled),
         "peak_f_pc_N": _peak(M["f_pc_N"]),
-        "peak_v_pc_mps": _peak(M["v_pc_mps"]),
-        "pc_activations": int(np.sum(fired)),
+        "peak_v_pc_mps": max(_peak(M["v_pc_mps"]), _peak(S["v_pc_slave_mps"])),
+        "pc_activations": int(np.sum(fired_m)) + int(np.sum(fired_s)),
         "case_counts": case_counts,
         "case_min_residual_W_J": residual,
         "network": dict(result.counts),

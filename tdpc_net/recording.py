@@ -63,6 +63,8 @@ MASTER_GROUPS = (
     Group("/master/estimator/theta", ("th_b1", "th_b2", "th_b3", "th_g1", "th_g2", "th_g3")),
     Group("/master/network/horizon", ("horizon",)),
     Group("/master/network/confirmed", ("W_true_n",)),
+    Group("/master/tdpn/energy", ("E_in_m_J", "E_out_m_J", "E_diss_m_J", "E_in_s_rx_J")),
+    Group("/master/wave", ("u_sqrtW", "v_sqrtW")),
 )
 SLAVE_GROUPS = (
     Group("/slave/velocity", ("v_sd_mps", "v_s_mps")),
@@ -74,6 +76,9 @@ SLAVE_GROUPS = (
     Group("/slave/playout/slot", ("n", "applied_n")),
     Group("/slave/playout/late", ("missed",)),
     Group("/slave/network/safe", ("safe",)),
+    Group("/slave/tdpn/energy", ("E_in_s_J", "E_out_s_J", "E_diss_s_J", "E_in_m_rx_J", "W_slave_J")),
+    Group("/slave/tdpn/pc", ("v_pc_slave_mps", "alpha_slave")),
+    Group("/slave/wave", ("u_sqrtW", "v_sqrtW")),
 )
 #: the tick index of each side is the ``tick`` timeline, not a series
 TICK_FIELD = {"master": "n", "slave": "m"}

@@ -23,7 +23,9 @@ from typing import Any, Mapping
 
 from .tomlfile import read_toml
 
-CONTROLLERS = ("none", "tdpa", "ptdpc", "ptdpc-deriv")
+CONTROLLERS = ("none", "tdpa", "ptdpc", "ptdpc-deriv", "tdpn", "wave")
+#: the controllers that run the observer, estimator and predictor of the paper (Table I)
+PREDICTIVE = ("none", "tdpa", "ptdpc", "ptdpc-deriv")
 #: the records of a run live in memory (~300 B per tick): a bound that fails early
 MAX_TICKS = 20_000_000
 
@@ -178,6 +180,10 @@ class ControllerConfig(_Section):
                                doc="cap on |v_PC|")
     alpha_s_cutoff_hz: float = _num(10.0, "Hz", min=0.0, strict_min=True, allow_inf=True,
                                     doc="first-order low-pass on α_s; inf = unfiltered")
+    wave_b_Nspm: float = _num(1.0, "N·s/m", min=0.0, strict_min=True,
+                              doc="wave impedance b of the ``wave`` controller")
+    wave_filter_hz: float = _num(5.0, "Hz", min=0.0, strict_min=True, allow_inf=True,
+                                 doc="first-order low-pass on each received wave (``wave``); inf = none")
 
     def _validate(self) -> None:
         if self.name not in CONTROLLERS:
@@ -376,5 +382,5 @@ def describe() -> list[tuple[str, Any, str, str]]:
     return rows
 
 
-__all__ = ["Scenario", "ScenarioError", "CONTROLLERS", "load", "from_dict", "to_dict",
+__all__ = ["Scenario", "ScenarioError", "CONTROLLERS", "PREDICTIVE", "load", "from_dict", "to_dict",
            "parse_override", "paper_default_path", "describe", "ceil_ticks", "replace"]

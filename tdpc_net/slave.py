@@ -13,16 +13,36 @@ zero-delay loop is causal:
   DESIGN §2.2) it applies ``v_sd = 0`` instead: the velocity loop brings the
   arm to rest, and the port does no work.
 
+The controller decides the command applied from the packet:
+
+* the paper's controllers (``none``, ``tdpa``, ``ptdpc``, ``ptdpc-deriv``):
+  ``v_sd = v_m − v_PC`` as computed at the master;
+* ``tdpn``: the slave port of the Time Delay Power Network
+  (:mod:`tdpc_net.tdpn`): ``v_sd = v_m − v_PC`` with the slave's own admittance
+  correction ``v_PC = α_s·f_s`` from the *measured* f_s, against the master's
+  input energy carried by the packet it applies (unfiltered: nothing is
+  predicted);
+* ``wave``: ``v_sd = (√(2b)·u − f_s)/b`` from the packet's wave u
+  (:mod:`tdpc_net.wave`); the backward wave of the slot goes back in the next
+  slot's packet.
+
+A missed slot holds the previous packet (its v_m, v_PC, E_in or u).  Every
+controller books the slave port's TDPN energies.
+
 No clock and no network: the caller gives ``m`` and the inbox.
 """
+
 
 from __future__ import annotations
 
 from typing import Iterable, NamedTuple
 
+from . import wave
+from .lowpass import FirstOrderLowPass
 from .messages import BackwardPacket, ForwardPacket
-from .scenario import Scenario
+from .scenario import PREDICTIVE, Scenario
 from .slave_plant import SlavePlant
+from .tdpn import TdpnPort
 
 
 class SlaveTick(NamedTuple):
@@ -41,6 +61,15 @@ class SlaveTick(NamedTuple):
     E_s_cont_J: float      #: ∫ f_s v_sd dt up to the start of the slot
     E_s_J: float           #: ΔT·Σ_{i≤n} f_s(i)·v_sd(i), packet-indexed slave-port energy
     safe: bool             #: a peer is gone: v_sd = 0 whatever arrived
+    v_pc_slave_mps: float  #: the slave's own correction (``tdpn``), v_sd = v_m − v_PC,slave
+    alpha_slave: float     #: its α_s [m/(N·s)]
+    W_slave_J: float       #: the slave's TDPN observer W⁺ after the correction
+    E_in_s_J: float        #: slave-port input energy ΔT·Σ max(−f_s v_sd, 0), this slot included
+    E_out_s_J: float       #: slave-port output energy ΔT·Σ max(f_s v_sd, 0), this slot included
+    E_diss_s_J: float      #: energy dissipated by the slave's correction
+    E_in_m_rx_J: float     #: the master's input energy of the applied packet (the slave's budget)
+    u_sqrtW: float         #: forward wave applied, after the filter (``wave``), √W
+    v_sqrtW: float         #: backward wave of this slot (``wave``), √W
 
 
 SLAVE_FIELDS = SlaveTick._fields
@@ -59,6 +88,16 @@ class SlaveCore:
         self.dt_s = scenario.timing.dt_s
         self.playout_ticks = scenario.playout_ticks if playout_ticks is None else playout_ticks
         self.plant = SlavePlant(scenario.slave, scenario.environment, self.dt_s)
+        c = scenario.controller
+        self.variant = c.name
+        self.predictive = c.name in PREDICTIVE
+        self.eps_f2, self.v_pc_max_mps, self.wave_b_Nspm = c.eps_f2, c.v_pc_max_mps, c.wave_b_Nspm
+        self.port = TdpnPort(self.dt_s)   # the slave port's TDPN energies (every controller)
+        self.u_sqrtW = 0.0                # forward wave of the applied packet
+        self.u_used_sqrtW = 0.0           # the same after the filter, as used
+        self.v_sqrtW = 0.0                # backward wave of the last slot
+        self.n_guarded = 0                # tdpn: W < 0 with f_s² < eps_f2, no action
+        self.wave_filter = FirstOrderLowPass(c.wave_filter_hz, self.dt_s)
         self._buffer: dict[int, ForwardPacket] = {}
         self.applied_n = -1
         self.v_m_mps = 0.0
@@ -78,7 +117,7 @@ class SlaveCore:
             return None
         p = self.plant
         return BackwardPacket(n, p.f_s_N, p.v_s, self.applied_n, self.v_sd_mps,
-                              self.E_s_J, p.E_s_cont_J)
+                              self.E_s_J, p.E_s_cont_J, self.port.E_in_J, self.v_sqrtW)
 
     def actuate(self, m: int, inbox: Iterable[ForwardPacket] = (), *, safe: bool = False) -> SlaveTick:
         """Apply slot ``m − D`` with the packets that arrived, and advance one tick.
@@ -98,18 +137,45 @@ class SlaveCore:
                 buf[pkt.n] = pkt
         pkt = buf.pop(n, None)
         missed = False
-        if safe:
-            self.v_m_mps = self.v_pc_mps = self.v_sd_mps = 0.0
-            self.n_safe += 1
-        elif pkt is not None:
+        port = self.port
+        if pkt is not None and not safe:
             self.applied_n, self.v_m_mps, self.v_pc_mps = pkt.n, pkt.v_m_mps, pkt.v_pc_mps
-            self.v_sd_mps = pkt.v_m_mps - pkt.v_pc_mps
-        elif n >= 0:
+            self.u_sqrtW = pkt.u_sqrtW
+            port.receive(pkt.E_in_J)
+        elif pkt is None and n >= 0 and not safe:
             missed = True
             self.n_missed += 1
         p = self.plant
         f_s, v_s, x_s, E_s_cont = p.f_s_N, p.v_s, p.x_s, p.E_s_cont_J
-        self.E_s_J += self.dt_s * f_s * self.v_sd_mps
-        p.advance(self.v_sd_mps)
+        v_pc_slave = alpha = 0.0
+        if safe:
+            self.v_m_mps = self.v_pc_mps = self.v_sd_mps = self.v_sqrtW = 0.0
+            self.n_safe += 1
+        elif self.predictive:
+            self.v_sd_mps = self.v_m_mps - self.v_pc_mps
+        elif self.variant == "tdpn":
+            # the slave port of the TDPN: W = E_in,m − E_out,s with the uncorrected output
+            W = port.observe(-f_s * self.v_m_mps)
+            if W < 0.0:
+                if f_s * f_s >= self.eps_f2:
+                    alpha = -W / (self.dt_s * f_s * f_s)
+                    v_pc_slave = _clamp(alpha * f_s, self.v_pc_max_mps)
+                    alpha = v_pc_slave / f_s
+                else:
+                    self.n_guarded += 1
+            self.v_sd_mps = self.v_m_mps - v_pc_slave
+        else:
+            self.u_used_sqrtW = self.wave_filter.step(self.u_sqrtW)
+            self.v_sd_mps, self.v_sqrtW = wave.slave(self.wave_b_Nspm, self.u_used_sqrtW, f_s)
+        v_sd = self.v_sd_mps
+        W_slave = port.book(-f_s * v_sd, self.dt_s * v_pc_slave * f_s)
+        self.E_s_J += self.dt_s * f_s * v_sd
+        p.advance(v_sd)
         return SlaveTick(m, n, self.applied_n, missed, self.v_m_mps, self.v_pc_mps,
-                         self.v_sd_mps, f_s, v_s, x_s, E_s_cont, self.E_s_J, safe)
+                         v_sd, f_s, v_s, x_s, E_s_cont, self.E_s_J, safe,
+                         v_pc_slave, alpha, W_slave, port.E_in_J, port.E_out_J, port.E_diss_J,
+                         port.E_in_remote_J, self.u_used_sqrtW, self.v_sqrtW)
+
+
+def _clamp(x: float, lim: float) -> float:
+    return lim if x > lim else -lim if x < -lim else x

@@ -25,6 +25,7 @@ from .messages import BackwardPacket, ForwardPacket
 V_MAX_MPS = 1e3
 F_MAX_N = 1e6
 E_MAX_J = 1e12
+W_MAX_SQRTW = 1e6     #: wave variables, √W
 N_MAX = 1 << 53
 
 
@@ -72,19 +73,26 @@ def _float(name: str, v: Any, bound: float) -> float:
 
 
 def _fwd(f: list) -> ForwardPacket:
-    if len(f) != 3:
-        raise InvalidMessage(f"fwd: expected 3 fields, got {len(f)}", "field count")
+    if len(f) != 5:
+        raise InvalidMessage(f"fwd: expected 5 fields, got {len(f)}", "field count")
+    E_in = _float("E_in_J", f[3], E_MAX_J)
+    if E_in < 0.0:
+        raise InvalidMessage(f"E_in_J = {E_in!r} negative (an input energy is monotone from 0)", "out of range")
     return ForwardPacket(_int("n", f[0], 0), _float("v_m_mps", f[1], V_MAX_MPS),
-                         _float("v_pc_mps", f[2], V_MAX_MPS))
+                         _float("v_pc_mps", f[2], V_MAX_MPS), E_in, _float("u_sqrtW", f[4], W_MAX_SQRTW))
 
 
 def _bwd(f: list) -> BackwardPacket:
-    if len(f) != 7:
-        raise InvalidMessage(f"bwd: expected 7 fields, got {len(f)}", "field count")
+    if len(f) != 9:
+        raise InvalidMessage(f"bwd: expected 9 fields, got {len(f)}", "field count")
     n = _int("n", f[0], 0)
+    E_in = _float("E_in_J", f[7], E_MAX_J)
+    if E_in < 0.0:
+        raise InvalidMessage(f"E_in_J = {E_in!r} negative (an input energy is monotone from 0)", "out of range")
     return BackwardPacket(n, _float("f_s_N", f[1], F_MAX_N), _float("v_s_mps", f[2], V_MAX_MPS),
                           _int("prev_applied_n", f[3], -1, n), _float("prev_v_sd_mps", f[4], V_MAX_MPS),
-                          _float("E_s_J", f[5], E_MAX_J), _float("E_s_cont_J", f[6], E_MAX_J))
+                          _float("E_s_J", f[5], E_MAX_J), _float("E_s_cont_J", f[6], E_MAX_J),
+                          E_in, _float("prev_v_sqrtW", f[8], W_MAX_SQRTW))
 
 
 _START_KEYS = {"t0_ns": (0, 1 << 63), "dt_ns": (10_000, 1_000_000_000),
@@ -105,10 +113,10 @@ def _ctl(f: list) -> dict:
 
 #: kind → (schema version, field encoder, field decoder)
 SCHEMAS = {
-    "fwd": (2, lambda b: [b.n, b.v_m_mps, b.v_pc_mps], _fwd),
-    "bwd": (2, lambda b: [b.n, b.f_s_N, b.v_s_mps, b.prev_applied_n, b.prev_v_sd_mps,
-                          b.E_s_J, b.E_s_cont_J], _bwd),
-    "ctl": (2, lambda b: [b], _ctl),
+    "fwd": (3, lambda b: [b.n, b.v_m_mps, b.v_pc_mps, b.E_in_J, b.u_sqrtW], _fwd),
+    "bwd": (3, lambda b: [b.n, b.f_s_N, b.v_s_mps, b.prev_applied_n, b.prev_v_sd_mps,
+                          b.E_s_J, b.E_s_cont_J, b.E_in_J, b.prev_v_sqrtW], _bwd),
+    "ctl": (3, lambda b: [b], _ctl),
 }
 
 

@@ -24,6 +24,8 @@ def synthetic():
     M["W_plus_J"] = np.array([0.0, -0.001, 0.002])
     M["W_table_J"] = np.array([0.0, 0.0, 0.002])
     M["v_pc_mps"] = np.array([0.0, -0.3, 0.1])
+    M["W_true_n"] = np.array([-2, -1, 0])          # tick n shows the f_s of slot W_true_n + 1
+    M["f_md_N"] = np.array([0.0, 1.5, 1.0])
     S["n"] = np.array([-1, 0, 1])
     S["f_s_N"] = np.array([0.0, 1.0, 2.0])
     S["v_sd_mps"] = np.array([0.0, 0.4, 0.6])
@@ -45,6 +47,7 @@ def test_summary_by_hand():
     assert m["final_E_cont_J"] == pytest.approx(0.005)
     assert m["rms_track_mps"] == pytest.approx(np.sqrt((0.2**2 + 0.0**2) / 2))
     assert m["rms_f_pred_N"] == pytest.approx(np.sqrt((0.1**2 + 0.2**2) / 2))
+    assert m["rms_force_transparency_N"] == pytest.approx(np.sqrt((0.5**2 + 1.0**2) / 2))  # 1.5 − 1, 1 − 2
     assert m["peak_v_pc_mps"] == pytest.approx(0.3)
     assert m["pc_activations"] == 2
     assert m["case_counts"] == {"1": 0, "2": 1, "3": 0, "4": 0, "5": 0, "6": 1,
@@ -52,6 +55,18 @@ def test_summary_by_hand():
     assert m["case_min_residual_W_J"]["6"] == pytest.approx(0.002)
     assert m["case_min_residual_W_J"]["1"] is None
     assert m["stable"] and m["network"] == {"fwd_sent": 3}
+
+
+def test_the_slave_s_own_corrections_count_and_a_tdpn_run_has_two_observers():
+    r = synthetic()
+    r.slave["v_pc_slave_mps"] = np.array([0.0, 0.0, -0.4])
+    r.slave["W_slave_J"] = np.array([0.0, -0.003, 0.0])
+    m = metrics.compute(r)
+    assert m["peak_v_pc_mps"] == pytest.approx(0.4) and m["pc_activations"] == 3
+    assert m["min_W_J"] == pytest.approx(-0.001)                   # a Table I run: the master's observer
+    r.scenario = r.scenario.with_overrides({"controller.name": "tdpn"})
+    m = metrics.compute(r)
+    assert m["min_W_J"] == pytest.approx(-0.003) and np.isnan(m["rms_f_pred_N"])
 
 
 def test_unbounded_or_non_finite_motion_is_not_stable():

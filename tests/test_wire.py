@@ -9,8 +9,8 @@ from tdpc_net import wire
 from tdpc_net.messages import BackwardPacket, ForwardPacket
 from tdpc_net.wire import InvalidMessage
 
-FWD = ForwardPacket(12, 0.125, -0.02)
-BWD = BackwardPacket(7, 0.3, -0.1, 6, 0.11, 0.02, 0.021)
+FWD = ForwardPacket(12, 0.125, -0.02, 0.5, -0.3)
+BWD = BackwardPacket(7, 0.3, -0.1, 6, 0.11, 0.02, 0.021, 0.04, 0.2)
 
 
 def test_round_trip_of_every_kind():
@@ -33,20 +33,24 @@ def frame_of(items):
 
 
 @pytest.mark.parametrize("items, match, reason", [
-    (["fwd", 1, "s", 0, 0, 0, 1, 0.0, 0.0], r"fwd schema version 1, this build speaks 2", "version"),
-    (["xyz", 2, "s", 0, 0, 0], r"unknown kind 'xyz'", "unknown kind"),
-    (["fwd", 2, "other", 0, 0, 0, 1, 0.0, 0.0], r"session 'other', expected 's'", "session"),
-    (["fwd", 2, "s", 0, -1, 0, 1, 0.0, 0.0], r"seq = -1 out of range", "out of range"),
-    (["fwd", 2, "s", -1, 0, 0, 1, 0.0, 0.0], r"src = -1 out of range", "out of range"),
-    (["fwd", 2, "s", 0, 0, 0, 1, math.nan, 0.0], r"v_m_mps = nan not finite", "not finite"),
-    (["fwd", 2, "s", 0, 0, 0, 1, 0.0, -math.inf], r"v_pc_mps = -inf not finite", "not finite"),
-    (["fwd", 2, "s", 0, 0, 0, 1, 1e308, 0.0], r"v_m_mps = 1e\+308 beyond ±1000", "out of range"),
-    (["fwd", 2, "s", 0, 0, 0, "1", 0.0, 0.0], r"n: expected an integer, got str", "type"),
-    (["fwd", 2, "s", 0, 0, 0, 1, 0.0], r"fwd: expected 3 fields, got 2", "field count"),
-    (["bwd", 2, "s", 0, 0, 0, 4, 0.1, 0.0, 5, 0.0, 0.0, 0.0], r"prev_applied_n = 5 out of range \[-1, 4\]",
+    (["fwd", 2, "s", 0, 0, 0, 1, 0.0, 0.0], r"fwd schema version 2, this build speaks 3", "version"),
+    (["xyz", 3, "s", 0, 0, 0], r"unknown kind 'xyz'", "unknown kind"),
+    (["fwd", 3, "other", 0, 0, 0, 1, 0.0, 0.0, 0.0, 0.0], r"session 'other', expected 's'", "session"),
+    (["fwd", 3, "s", 0, -1, 0, 1, 0.0, 0.0, 0.0, 0.0], r"seq = -1 out of range", "out of range"),
+    (["fwd", 3, "s", -1, 0, 0, 1, 0.0, 0.0, 0.0, 0.0], r"src = -1 out of range", "out of range"),
+    (["fwd", 3, "s", 0, 0, 0, 1, math.nan, 0.0, 0.0, 0.0], r"v_m_mps = nan not finite", "not finite"),
+    (["fwd", 3, "s", 0, 0, 0, 1, 0.0, -math.inf, 0.0, 0.0], r"v_pc_mps = -inf not finite", "not finite"),
+    (["fwd", 3, "s", 0, 0, 0, 1, 1e308, 0.0, 0.0, 0.0], r"v_m_mps = 1e\+308 beyond ±1000", "out of range"),
+    (["fwd", 3, "s", 0, 0, 0, "1", 0.0, 0.0, 0.0, 0.0], r"n: expected an integer, got str", "type"),
+    (["fwd", 3, "s", 0, 0, 0, 1, 0.0, 0.0], r"fwd: expected 5 fields, got 3", "field count"),
+    (["fwd", 3, "s", 0, 0, 0, 1, 0.0, 0.0, -0.5, 0.0], r"E_in_J = -0.5 negative", "out of range"),
+    (["fwd", 3, "s", 0, 0, 0, 1, 0.0, 0.0, 0.0, math.inf], r"u_sqrtW = inf not finite", "not finite"),
+    (["bwd", 3, "s", 0, 0, 0, 4, 0.1, 0.0, 5, 0.0, 0.0, 0.0, 0.0, 0.0], r"prev_applied_n = 5 out of range \[-1, 4\]",
      "out of range"),
+    (["bwd", 3, "s", 0, 0, 0, 4, 0.1, 0.0, 3, 0.0, 0.0, 0.0, -1.0, 0.0], r"E_in_J = -1.0 negative", "out of range"),
+    (["bwd", 3, "s", 0, 0, 0, 4, 0.1, 0.0, 3, 0.0, 0.0, 0.0, 0.0, 1e7], r"prev_v_sqrtW = 10000000.0 beyond ±1e\+06", "out of range"),
     ({"a": 1}, r"not a tdpc-net frame", "not a frame"),
-    (["fwd", 2, "s", 0, 0, 0, True, 0.0, 0.0], r"n: expected an integer, got bool", "type"),
+    (["fwd", 3, "s", 0, 0, 0, True, 0.0, 0.0, 0.0, 0.0], r"n: expected an integer, got bool", "type"),
 ])
 def test_invalid_content_is_named(items, match, reason):
     with pytest.raises(InvalidMessage, match=match) as err:
@@ -89,7 +93,7 @@ nested = st.recursive(scalars, lambda c: st.lists(c, max_size=4) | st.dictionari
 
 
 @settings(max_examples=800, deadline=None)
-@given(kind=st.one_of(st.sampled_from(["fwd", "bwd", "ctl"]), nested), version=st.one_of(st.just(2), nested),
+@given(kind=st.one_of(st.sampled_from(["fwd", "bwd", "ctl"]), nested), version=st.one_of(st.just(3), nested),
        rest=st.lists(nested, max_size=9))
 def test_crc_valid_frames_with_anything_in_any_field_never_crash(kind, version, rest):
     try:

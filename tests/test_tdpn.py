@@ -1,0 +1,102 @@
+"""The Time Delay Power Network: one port's energies in closed form, and the whole
+scheme's observers on every shipped delay profile (issue 6)."""
+
+from functools import lru_cache
+
+import numpy as np
+import pytest
+
+from tdpc_net import metrics, profiles
+from tdpc_net.master import MasterCore
+from tdpc_net.messages import BackwardPacket
+from tdpc_net.scenario import Scenario
+from tdpc_net.simulator import simulate
+from tdpc_net.tdpn import TdpnPort
+
+
+def test_port_splits_its_power_into_monotone_input_and_output_energies():
+    port = TdpnPort(0.01)
+    for P in (2.0, -1.0, 0.0, 3.0, -0.5):
+        port.book(P, 0.0)
+    assert port.E_in_J == pytest.approx(0.05)          # ΔT·(2 + 3)
+    assert port.E_out_J == pytest.approx(0.015)        # ΔT·(1 + 0.5)
+
+
+def test_observer_is_remote_input_less_own_output_and_holds_the_largest_remote_value():
+    port = TdpnPort(0.01)
+    port.receive(0.02)
+    assert port.observe(-1.0) == pytest.approx(0.01)   # 0.02 − ΔT·1
+    assert port.observe(+5.0) == pytest.approx(0.02)   # an input costs no budget
+    port.receive(0.01)                                  # an older, smaller value (reordered): ignored
+    assert port.E_in_remote_J == 0.02
+    assert port.book(-3.0, 0.0) == pytest.approx(-0.01)
+    assert port.book(0.0, 0.004) == pytest.approx(-0.01) and port.E_diss_J == 0.004
+
+
+def tdpn(**overrides):
+    return Scenario().with_overrides({"controller.name": "tdpn", **overrides})
+
+
+def test_master_port_dissipates_exactly_the_output_beyond_the_slave_input_energy():
+    sc = tdpn()
+    core = MasterCore(sc)
+    dt = sc.timing.dt_s
+    core.plant.v_m = 0.2                                  # the operator pushes the device
+    core.ingest(BackwardPacket(0, -1.5, 0.0, -1, 0.0, 0.0, 0.0, 1e-3, 0.0))   # f_s = −1.5 N, E_in,s = 1 mJ
+    pkt, rec = core.step(1)
+    # uncorrected output ΔT·|f_md·v_m| = 0.01·0.3 = 3 mJ > 1 mJ: α_m takes the 2 mJ difference
+    assert rec.case == 1 and rec.W_J == pytest.approx(1e-3 - dt * 1.5 * 0.2)
+    assert rec.W_plus_J == pytest.approx(0.0, abs=1e-15)
+    assert rec.f_pc_N == pytest.approx(1.0) and rec.alpha_m == pytest.approx(5.0)   # 2 mJ/(ΔT·v_m²)·v_m
+    assert rec.E_out_m_J == pytest.approx(1e-3) and rec.E_in_s_rx_J == 1e-3
+    assert pkt.v_pc_mps == 0.0 and pkt.E_in_J == 0.0      # the slave corrects itself
+
+
+@lru_cache(maxsize=None)
+def run(profile: str, dt: float = 0.01):
+    r = simulate(tdpn(**{"timing.dt_s": dt}), profile=profiles.load(profile))
+    return r, metrics.compute(r)
+
+
+def guard_debt_J(r) -> tuple[float, float]:
+    """(master, slave): the most energy the guards can have let out uncorrected.
+
+    A guard vetoes the division where v_m² < eps_v2 (master) or f_s² < eps_f2
+    (slave); such a tick's uncorrected output is below ΔT·√eps·|f_md| or
+    ΔT·√eps·|v_m|, and the debt is carried, so the sum over those ticks bounds it.
+    """
+    c, dt, M, S = r.scenario.controller, r.scenario.timing.dt_s, r.master, r.slave
+    at_m = M["v_m_mps"] ** 2 < c.eps_v2
+    at_s = S["f_s_N"] ** 2 < c.eps_f2
+    return (dt * np.sqrt(c.eps_v2) * np.abs(M["f_md_N"][at_m]).sum(),
+            dt * np.sqrt(c.eps_f2) * np.abs(S["v_m_mps"][at_s]).sum())
+
+
+@pytest.mark.parametrize("profile", profiles.shipped())
+def test_both_observers_stay_non_negative_on_every_shipped_profile(profile):
+    r, m = run(profile)
+    debt_m, debt_s = guard_debt_J(r)
+    assert debt_m + debt_s < 1e-3                          # small against the run's ~0.1 J
+    assert r.master["W_plus_J"].min() >= -debt_m - 1e-15
+    assert r.slave["W_slave_J"].min() >= -debt_s - 1e-15
+    assert m["min_W_true_J"] >= -(debt_m + debt_s) - 1e-15   # and so is the network's true energy
+    assert m["stable"]
+    # the slave's correction did work, and what it dissipated is booked
+    assert m["pc_activations"] > 0 and r.slave["E_diss_s_J"][-1] > 0.0
+
+
+def test_loss_holds_the_last_input_energy():
+    r, _ = run("lossy")
+    assert r.counts["fwd_dropped"] > 0 and r.counts["bwd_dropped"] > 0
+    for side, col in (("master", "E_in_s_rx_J"), ("slave", "E_in_m_rx_J")):
+        rx = getattr(r, side)[col]
+        assert np.all(np.diff(rx) >= 0.0)
+    # the master's received value is the slave's own, some backward delay later
+    assert r.master["E_in_s_rx_J"][-1] <= r.slave["E_in_s_J"][-1]
+
+
+def test_the_paper_profile_at_1_ms():
+    r, m = run("paper", 0.001)
+    debt_m, debt_s = guard_debt_J(r)
+    assert r.master["W_plus_J"].min() >= -debt_m - 1e-15 and r.slave["W_slave_J"].min() >= -debt_s - 1e-15
+    assert m["stable"]

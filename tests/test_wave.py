@@ -1,0 +1,72 @@
+"""Wave variables: the transformation in closed form, and passivity for constant delay (issue 6)."""
+
+import math
+from functools import lru_cache
+
+import numpy as np
+import pytest
+
+from tdpc_net import metrics, wave
+from tdpc_net.scenario import Scenario
+from tdpc_net.simulator import simulate
+
+RNG = np.random.default_rng(6)
+
+
+@pytest.mark.parametrize("b", [0.3, 1.0, 7.5])
+def test_the_power_into_the_channel_is_half_the_difference_of_the_squared_waves(b):
+    for v_m, v_in, u_in, f_s in RNG.normal(size=(50, 4)):
+        f_md, u = wave.master(b, v_m, v_in)
+        assert f_md * v_m == pytest.approx(0.5 * (u * u - v_in * v_in), abs=1e-12)
+        assert u == pytest.approx((f_md + b * v_m) / math.sqrt(2 * b))     # u = (F + b·ẋ)/√(2b)
+        v_sd, v = wave.slave(b, u_in, f_s)
+        assert f_s * v_sd == pytest.approx(0.5 * (u_in * u_in - v * v), abs=1e-12)
+        assert u_in == pytest.approx((f_s + b * v_sd) / math.sqrt(2 * b))
+        assert v == pytest.approx((f_s - b * v_sd) / math.sqrt(2 * b))    # v = (F − b·ẋ)/√(2b)
+
+
+@lru_cache(maxsize=None)
+def run(tf, tb, filter_hz=5.0, b=1.0, duration=20.0):
+    sc = Scenario().with_overrides({"controller.name": "wave", "controller.wave_b_Nspm": b,
+                                    "controller.wave_filter_hz": filter_hz, "delay.tf_s": tf,
+                                    "delay.tb_s": tb, "timing.duration_s": duration})
+    r = simulate(sc)
+    return r, metrics.compute(r)
+
+
+DELAYS = [(0.0, 0.0), (0.2, 0.3), (0.3, 0.2), (0.5, 0.5)]
+
+
+@pytest.mark.parametrize("tf, tb", DELAYS)
+@pytest.mark.parametrize("b", [0.5, 1.0, 3.0])
+def test_wave_is_passive_and_stable_for_constant_delay(tf, tb, b):
+    r, m = run(tf, tb, b=b)
+    _, W_true = metrics.network_energy(r)
+    assert W_true.min() >= -1e-12
+    assert m["passive"] and m["stable"]
+
+
+@pytest.mark.parametrize("tf, tb", DELAYS[1:])
+def test_unfiltered_the_network_energy_is_the_energy_of_the_backward_waves_in_flight(tf, tb):
+    """Without the filter every wave is used exactly once: W_true(j) = ½ΔT·Σ of the last k+1 waves."""
+    r, _ = run(tf, tb, filter_hz=math.inf, duration=3.0)
+    M, S, dt = r.master, r.slave, r.scenario.timing.dt_s
+    k = int(M["horizon"][-1]) + 1            # the backward packet of slot j carries the wave of j − 1
+    assert np.all(M["horizon"][k + 1:] == k - 1)
+    v_s = S["v_sqrtW"][S["n"] >= 0]
+    N = len(M["n"])
+    np.testing.assert_array_equal(M["v_sqrtW"][k:], v_s[: N - k])          # v used = v sent, k ticks on
+    np.testing.assert_array_equal(S["u_sqrtW"][S["n"] >= 0], M["u_sqrtW"][: len(v_s)])   # u likewise
+    slots, W_true = metrics.network_energy(r)
+    e = 0.5 * dt * np.cumsum(v_s ** 2)
+    in_flight = e - np.concatenate([np.zeros(k), e[:-k]])
+    np.testing.assert_allclose(W_true, in_flight[: len(W_true)], rtol=1e-9, atol=1e-12)
+
+
+def test_without_the_wave_filter_the_sampled_loop_goes_unstable():
+    """A wave round trip of one tick reflects at Nyquist between the sampled device and the slave
+    loop; the discrete network stays passive (W_true ≥ 0) while the continuous energy runs away."""
+    r, m = run(0.0, 0.0, filter_hz=math.inf, duration=5.0)
+    assert not m["stable"]
+    assert m["min_W_true_J"] >= -1e-9 and m["final_E_cont_J"] < -1.0
+    assert run(0.0, 0.0, duration=5.0)[1]["stable"]
