@@ -104,7 +104,7 @@ def print_metrics(m: dict[str, Any]) -> None:
           f"({m['rms_track_settled_mps']:.4f} after start-up)")
     if m["rms_f_pred_N"] == m["rms_f_pred_N"]:           # NaN: the controller predicts nothing
         print(f"prediction      rms {m['rms_f_pred_N']:.4f} N ({m['rms_f_pred_settled_N']:.4f} after start-up)")
-    print(f"transparency    rms f_md − f_s {m['rms_force_transparency_N']:.4f} N "
+    print(f"transparency    rms f_m − f_s {m['rms_force_transparency_N']:.4f} N "
           f"({m['rms_force_transparency_settled_N']:.4f} after start-up)")
     print(f"corrections     peak f_PC {m['peak_f_pc_N']:.3f} N, peak v_PC {m['peak_v_pc_mps']:.3f} m/s, "
           f"{m['pc_activations']} ticks")
@@ -141,6 +141,18 @@ def cmd_report(args: argparse.Namespace) -> int:
     else:
         print_metrics(m)
     return 0
+
+
+#: what ``tdpc-net compare`` runs by default: the paper's baseline and scheme, and the field's others
+CONTROLLERS_COMPARED = ("none", "tdpa", "ptdpc-deriv", "tdpn", "wave")
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from processes import compare
+    if args.duration <= 0:
+        raise ScenarioError(f"compare: --duration {args.duration:g}: must be > 0")
+    base = _scenario_from_args(args)
+    return compare.run(args, base)
 
 
 def cmd_soak(args: argparse.Namespace) -> int:
@@ -312,6 +324,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="recordings and logs (default soak/<time>/)")
     p.add_argument("--report", metavar="PATH.md", help="the Markdown report (and PATH.json); default <out>/report.md")
     p.set_defaults(func=cmd_soak)
+
+    p = sub.add_parser("compare", help="controllers side by side on the same profiles; a Markdown table, "
+                                       "a recording per cell, optionally a parameter sweep")
+    p.add_argument("--controllers", nargs="+", choices=CONTROLLERS,
+                   help="controllers (default: " + " ".join(CONTROLLERS_COMPARED) + ")")
+    p.add_argument("--profiles", nargs="+", metavar="NAME|FILE", help="delay profiles (default: paper)")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--offline", action="store_true", help="through the simulator (the default)")
+    mode.add_argument("--realtime", action="store_true", help="as real-time demos (three processes each)")
+    p.add_argument("--duration", type=float, default=20.0, metavar="S", help="length of each run [s]")
+    p.add_argument("--dt", type=float, metavar="S", help="sample time ΔT [s] (default 0.01)")
+    p.add_argument("--sweep", metavar="KEY=V1,V2,…",
+                   help="offline: repeat over one scenario key (or round_trip_s) and draw <report>.svg")
+    p.add_argument("--save-sweep", action="store_true", help="also record every sweep cell")
+    p.add_argument("--out", metavar="DIR", help="recordings (default compare/<time>/)")
+    p.add_argument("--report", metavar="PATH.md", help="the Markdown table (and PATH.json, PATH.svg); "
+                   "default <out>/comparison.md")
+    _add_scenario_args(p)
+    p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("bench", help="timing figures as one JSON object")
     p.add_argument("--repeats", type=int, default=5, help="simulator runs per ΔT (median reported)")

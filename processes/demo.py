@@ -238,7 +238,9 @@ class Collector:
                 self.rerun.document(key, text)
             self.rerun.document("/run/summary", common.dumps(summary))
             if "error" not in summary:
-                recording.queue_derived(self.rerun, recording.load_result(recorded))
+                result = recording.load_result(recorded)
+                recording.queue_derived(self.rerun, result)
+                recording.queue_round_trip(self.rerun, recorded, result)
         finally:
             failed = common.close_recording(self.stream, self.rerun)
         return failed
@@ -591,7 +593,7 @@ def print_summary(m: dict[str, Any]) -> None:
     print(f"true W          min {m['min_W_true_J']:.5f} J, final {m['final_W_true_J']:.5f} J")
     print(f"continuous E    final {m['final_E_cont_J']:.5f} J")
     pred = f"; prediction rms {m['rms_f_pred_N']:.4f} N" if m["rms_f_pred_N"] == m["rms_f_pred_N"] else ""
-    print(f"tracking        rms {m['rms_track_mps']:.4f} m/s; force f_md − f_s rms "
+    print(f"tracking        rms {m['rms_track_mps']:.4f} m/s; force f_m − f_s rms "
           f"{m['rms_force_transparency_N']:.4f} N{pred}")
     print(f"corrections     peak f_PC {m['peak_f_pc_N']:.3f} N, peak v_PC {m['peak_v_pc_mps']:.3f} m/s, "
           f"{m['pc_activations']} ticks")

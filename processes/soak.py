@@ -23,7 +23,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 from tdpc_net import profiles
 from tdpc_net.verdict import Bounds, judge, known_limits
@@ -55,11 +55,12 @@ def _live(status: Path) -> tuple[float, float | None]:
 
 
 def run_one(profile: str, controller: str, args: argparse.Namespace, save: Path,
-            stop: threading.Event, label: str, t_soak0: float, total_s: float) -> dict[str, Any]:
-    """One demo as a child process; its summary (or an error) as a dict."""
+            stop: threading.Event, label: str, t_soak0: float, total_s: float,
+            extra: Sequence[str] = ()) -> dict[str, Any]:
+    """One demo as a child process (``extra``: more demo arguments); its summary (or an error)."""
     status = save.with_suffix(".status.json")
     cmd = [sys.executable, "-m", "processes.cli", "demo", "--profile", profile, "--controller", controller,
-           "--duration", repr(args.duration), "--json", "--save", str(save), "--status", str(status)]
+           "--duration", repr(args.duration), "--json", "--save", str(save), "--status", str(status), *extra]
     if args.dt is not None:
         cmd += ["--dt", repr(args.dt)]
     log, result = save.with_suffix(".log"), save.with_suffix(".json")

@@ -14,8 +14,9 @@ definitions are in ``docs/metrics.md``; in short:
   deadlines) does not decide — at most ``stable_growth_max`` times that over
   the second quarter (the first quarter is start-up).  It says nothing about
   passivity; the energies do.
-* force transparency: ``f_md(n) − f_s(j)`` with j the slot whose measurement
-  (or wave) made f_md(n), the newest the master had at tick n;
+* force transparency: ``f_m(n) − f_s(j)``, the force the operator feels
+  (corrections included) against the measured force of slot j, the newest
+  the master had at tick n (whose measurement, or wave, made f_md(n));
 * the corrections of both sides: the master's f_PC, v_PC (Table I, the TDPN's
   α_m) and the slave's own v_PC (the TDPN's α_s); activations are the ticks
   with a correction, master's and slave's summed.
@@ -94,11 +95,11 @@ def compute(result: SimResult) -> dict[str, Any]:
     fired_m = case >= 1
     fired_s = S["v_pc_slave_mps"] != 0.0
     predictive = sc.controller.name in PREDICTIVE
-    # force transparency: f_md(n) against the f_s of the slot that made it
+    # force transparency: f_m(n) against the f_s of the slot that made f_md(n)
     f_s_slot = S["f_s_N"][S["n"] >= 0]
     made_by = np.asarray(M["W_true_n"]).astype(np.int64) + 1
     shown = (made_by >= 0) & (made_by < len(f_s_slot)) & ~M["safe"].astype(bool)
-    f_err = M["f_md_N"][shown] - f_s_slot[made_by[shown]]
+    f_err = M["f_m_N"][shown] - f_s_slot[made_by[shown]]
     f_err_settled = f_err[M["t_s"][shown] >= sc.metrics.settle_s]
     min_W = _min0(M["W_plus_J"])
     if sc.controller.name == "tdpn":                 # the TDPN has an observer on each side

@@ -270,7 +270,7 @@ def open_stream(recording_id: str, *, save: str | Path | None = None, grpc_url: 
 
 
 def blueprint() -> Any:
-    """The default layout: the paper's Fig. 6 (a)–(f), then network, controller and timing tabs."""
+    """The default layout: the paper's Fig. 6 (a)–(f), then network, controller, tdpn/wave and timing tabs."""
     import rerun.blueprint as rrb
 
     def ts(name: str, *contents: str) -> Any:
@@ -290,6 +290,8 @@ def blueprint() -> Any:
         ts("relay counters (cumulative)", "/relay/fwd/counts", "/relay/bwd/counts"),
         ts("late at the slave (1: previous command held)", "/slave/playout/late"),
         ts("master horizon k [ticks]", "/master/network/horizon"),
+        ts("round trip: the master's estimate k·ΔT vs the relay's applied delays [s]",
+           "/run/network/round_trip"),
         ts("safe state (1: a peer is gone)", "/master/network/safe", "/slave/network/safe"),
         grid_columns=2, name="network")
     controller = rrb.Grid(
@@ -298,9 +300,15 @@ def blueprint() -> Any:
         ts("W left by the Table I row alone [J]", "/master/energy/table1"),
         ts("estimator θ", "/master/estimator/theta"),
         grid_columns=2, name="controller")
+    exchange = rrb.Grid(
+        ts("TDPN energies at the master [J]", "/master/tdpn/energy", "/master/energy/observer"),
+        ts("TDPN energies at the slave [J]", "/slave/tdpn/energy"),
+        ts("the slave's own correction (tdpn): v_PC [m/s], α_s", "/slave/tdpn/pc"),
+        ts("wave variables u, v [√W] (wave)", "/master/wave", "/slave/wave"),
+        grid_columns=2, name="tdpn / wave")
     timing = rrb.Vertical(ts("period error, step and recording time [s]; missed deadlines so far",
                              "/timing/**"), name="timing")
-    return rrb.Blueprint(rrb.Tabs(fig6, network, controller, timing), rrb.TimePanel(timeline="time"),
+    return rrb.Blueprint(rrb.Tabs(fig6, network, controller, exchange, timing), rrb.TimePanel(timeline="time"),
                          collapse_panels=False)
 
 
@@ -318,6 +326,18 @@ def queue_derived(recorder: Recorder, result: Any) -> None:
         recorder.names("/run/energy/continuous_net", ["E_cont_net_J"])
         net = M["E_m_cont_J"][:n] - S["E_s_cont_J"][:n]
         recorder.queue("/run/energy/continuous_net", net[:, None], tick=M["n"][:n], time_ns=M["n"][:n] * dt_ns)
+
+
+def queue_round_trip(recorder: Recorder, recorded: "Recorded", result: Any) -> None:
+    """``/run/network/round_trip``: the master's estimate k·ΔT against the relay's applied delays."""
+    from . import round_trip
+
+    dt_ns = result.scenario.dt_ns
+    rt = round_trip.from_recorded(recorded, result.master, dt_ns=dt_ns, playout_ticks=result.playout_ticks)
+    if rt is not None and len(rt["n"]):
+        recorder.names("/run/network/round_trip", round_trip.FIELDS)
+        recorder.queue("/run/network/round_trip", np.column_stack([rt[f] for f in round_trip.FIELDS]),
+                       tick=rt["n"], time_ns=rt["n"] * dt_ns)
 
 
 def spool_to_rrd(spool_path: str | Path, rrd_path: str | Path, *, recording_id: str) -> str | None:

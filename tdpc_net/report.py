@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from . import metrics
+from . import metrics, round_trip
 from .recording import Recorded, load_result
 
 ROLES = ("master", "slave", "relay")
@@ -125,4 +125,8 @@ def summarize(recorded: Recorded, *, source: str = "recording") -> dict[str, Any
         usage={role: reports[role].get("usage") for role in ROLES},
         relay_delay_error_us=relay_delay_error_us(recorded), network_directions=dirs, events=events,
         recording_id=recorded.recording_id)
+    rt = round_trip.from_recorded(recorded, result.master, dt_ns=result.scenario.dt_ns,
+                                  playout_ticks=result.playout_ticks)
+    if rt is not None:
+        summary["round_trip"] = round_trip.summary(rt, result.scenario.timing.dt_s)
     return summary

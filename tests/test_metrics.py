@@ -25,7 +25,6 @@ def synthetic():
     M["W_table_J"] = np.array([0.0, 0.0, 0.002])
     M["v_pc_mps"] = np.array([0.0, -0.3, 0.1])
     M["W_true_n"] = np.array([-2, -1, 0])          # tick n shows the f_s of slot W_true_n + 1
-    M["f_md_N"] = np.array([0.0, 1.5, 1.0])
     S["n"] = np.array([-1, 0, 1])
     S["f_s_N"] = np.array([0.0, 1.0, 2.0])
     S["v_sd_mps"] = np.array([0.0, 0.4, 0.6])
@@ -47,7 +46,7 @@ def test_summary_by_hand():
     assert m["final_E_cont_J"] == pytest.approx(0.005)
     assert m["rms_track_mps"] == pytest.approx(np.sqrt((0.2**2 + 0.0**2) / 2))
     assert m["rms_f_pred_N"] == pytest.approx(np.sqrt((0.1**2 + 0.2**2) / 2))
-    assert m["rms_force_transparency_N"] == pytest.approx(np.sqrt((0.5**2 + 1.0**2) / 2))  # 1.5 − 1, 1 − 2
+    assert m["rms_force_transparency_N"] == pytest.approx(1.0)      # f_m 2 − f_s 1, 3 − 2
     assert m["peak_v_pc_mps"] == pytest.approx(0.3)
     assert m["pc_activations"] == 2
     assert m["case_counts"] == {"1": 0, "2": 1, "3": 0, "4": 0, "5": 0, "6": 1,

@@ -1,0 +1,235 @@
+"""``tdpc-net compare``: the controllers side by side on the same network, operator and environment.
+
+Every profile × controller is one run — offline through the simulator (the
+default) or in real time as a three-process demo (``--realtime``, exactly as
+``tdpc-net soak`` runs them) — with one ``.rrd`` per cell in ``--out`` and a
+Markdown table per profile: stability, passivity, the lowest confirmed network
+energy W_true, the final continuous energy, rms tracking (v_s − v_m), rms force
+transparency (f_md − the f_s that made it), peak corrections f_PC and v_PC,
+and how many ticks corrected.  The same figures go to ``<report>.json``.
+
+``--sweep KEY=V1,V2,…`` (offline only) repeats the matrix over one scenario
+parameter (any ``section.key``, or ``round_trip_s``: constant delays, split
+evenly between the directions) and draws where each controller stays stable
+and passive: ``<report>.svg``, a cell per controller and value.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from tdpc_net import profiles
+from tdpc_net.scenario import Scenario, ScenarioError
+
+from . import common
+
+#: (heading, summary key, format) of the table's columns after "controller"
+COLUMNS = (
+    ("stable", "stable", "yes/no"),
+    ("passive", "passive", "yes/no"),
+    ("min W_true J", "min_W_true_J", "+.4f"),
+    ("final E_cont J", "final_E_cont_J", "+.4f"),
+    ("rms v_s − v_m m/s", "rms_track_mps", ".4f"),
+    ("rms f_m − f_s N", "rms_force_transparency_N", ".4f"),
+    ("peak f_PC N", "peak_f_pc_N", ".3f"),
+    ("peak v_PC m/s", "peak_v_pc_mps", ".3f"),
+    ("activations", "pc_activations", "d"),
+)
+#: the sweep's own parameter: a constant round trip, half each way
+ROUND_TRIP = "round_trip_s"
+
+
+def _fmt(value: Any, fmt: str) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "—" if value is None else str(value)
+    if fmt == "yes/no":
+        return "yes" if value else "**no**"
+    return format(value, fmt)
+
+
+def cell_offline(scenario: Scenario, profile: str | None, save: Path | None = None) -> dict[str, Any]:
+    """One offline cell: the simulator through the profile's sampler (or the scenario's
+    constant delays), recorded to ``save`` if given."""
+    from processes.cli import run_timed, with_profile
+    sc, prof = with_profile(scenario, profile)
+    return run_timed(sc, prof, save=save)
+
+
+def cell_realtime(profile: str, controller: str, args: argparse.Namespace, save: Path,
+                  stop: threading.Event, label: str, t0: float, total_s: float) -> dict[str, Any]:
+    """One real-time cell: ``tdpc-net demo`` as a child, its summary."""
+    from processes import soak
+    extra = [a for s in args.set for a in ("--set", s)]
+    if args.scenario:
+        extra += ["--scenario", str(args.scenario)]
+    return soak.run_one(profile, controller, args, save, stop, label, t0, total_s, extra=extra)
+
+
+def markdown(rows: list[dict[str, Any]], *, mode: str, duration_s: float, dt_s: float) -> str:
+    """One table per profile, a row per controller."""
+    out = [f"Mode: {mode}, {duration_s:g} s per run, ΔT = {dt_s * 1e3:g} ms.", ""]
+    for prof in dict.fromkeys(r["profile"] for r in rows):
+        out += [f"### {prof}", "",
+                "| controller | " + " | ".join(h for h, _, _ in COLUMNS) + " |",
+                "|---|" + "---|" * len(COLUMNS)]
+        for r in (r for r in rows if r["profile"] == prof):
+            s = r["summary"]
+            if "error" in s:
+                out.append(f"| {r['controller']} | " + f"error: {s['error']}".replace("|", "\\|")
+                           + " |" * len(COLUMNS))
+                continue
+            out.append(f"| {r['controller']} | "
+                       + " | ".join(_fmt(s.get(k), f) for _, k, f in COLUMNS) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
+def _sweep_cell(base: Scenario, key: str, value: float, profile: str, save: Path | None) -> dict[str, Any]:
+    """One sweep value; a round trip replaces the profile by constant delays."""
+    if key == ROUND_TRIP:
+        return cell_offline(base.with_overrides({"delay.tf_s": value / 2, "delay.tb_s": value / 2}), None, save)
+    return cell_offline(base.with_overrides({key: value}), profile, save)
+
+
+def parse_sweep(text: str) -> tuple[str, list[float]]:
+    """``KEY=V1,V2,…`` → (key, values); the key is checked against the scenario."""
+    key, sep, values = text.partition("=")
+    key = key.strip()
+    if not sep or not values.strip():
+        raise ScenarioError(f"--sweep {text!r}: expected KEY=V1,V2,… (e.g. environment.K=1,5,20)")
+    try:
+        vals = [float(v) for v in values.split(",") if v.strip()]
+    except ValueError:
+        raise ScenarioError(f"--sweep {text!r}: the values must be numbers") from None
+    if len(vals) < 2:
+        raise ScenarioError(f"--sweep {text!r}: give at least two values")
+    if key != ROUND_TRIP:
+        Scenario().with_overrides({key: vals[0]})       # names the key if it is unknown
+    elif min(vals) < 0:
+        raise ScenarioError(f"--sweep {text!r}: a round trip cannot be negative")
+    return key, vals
+
+
+def svg(key: str, values: list[float], controllers: list[str], cells: dict[tuple[str, float], dict],
+        *, title: str) -> str:
+    """A grid: a row per controller, a column per value; green stable and passive, amber
+    stable but not passive, red unstable; the lowest W_true written in each cell."""
+    cw, ch, left, top = 74, 34, 110, 58
+    w, h = left + cw * len(values) + 20, top + ch * len(controllers) + 70
+    colour = {"ok": "#4caf50", "active": "#ffb300", "unstable": "#e53935"}
+    parts = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" '
+             f'font-size="11">', f'<rect width="{w}" height="{h}" fill="white"/>',
+             f'<text x="{left}" y="18" font-size="13">{_esc(title)}</text>',
+             f'<text x="{left}" y="{top - 22}">{_esc(key)}</text>']
+    for i, v in enumerate(values):
+        parts.append(f'<text x="{left + cw * i + cw / 2}" y="{top - 6}" text-anchor="middle">{v:g}</text>')
+    for r, c in enumerate(controllers):
+        y = top + ch * r
+        parts.append(f'<text x="{left - 8}" y="{y + ch / 2 + 4}" text-anchor="end">{_esc(c)}</text>')
+        for i, v in enumerate(values):
+            s = cells[(c, v)]
+            state = "unstable" if not s["stable"] else "ok" if s["passive"] else "active"
+            w_true = s["min_W_true_J"]
+            label = f"{w_true:+.3f}" if math.isfinite(w_true) and abs(w_true) < 1e3 else "diverged"
+            x = left + cw * i
+            parts.append(f'<rect x="{x + 1}" y="{y + 1}" width="{cw - 2}" height="{ch - 2}" '
+                         f'fill="{colour[state]}"><title>{_esc(c)}, {_esc(key)} = {v:g}: {state}, '
+                         f'min W_true {label} J</title></rect>')
+            parts.append(f'<text x="{x + cw / 2}" y="{y + ch / 2 + 4}" text-anchor="middle">{label}</text>')
+    y = top + ch * len(controllers) + 22
+    for i, (state, text) in enumerate((("ok", "stable and passive"), ("active", "stable, not passive"),
+                                       ("unstable", "unstable"))):
+        x = left + 150 * i
+        parts.append(f'<rect x="{x}" y="{y - 10}" width="12" height="12" fill="{colour[state]}"/>')
+        parts.append(f'<text x="{x + 17}" y="{y}">{text}</text>')
+    parts.append(f'<text x="{left}" y="{y + 22}">cell text: min W_true [J]</text>')
+    parts.append("</svg>")
+    return "\n".join(parts) + "\n"
+
+
+def _esc(text: str) -> str:
+    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+
+
+def _row(profile: str, controller: str, summary: dict[str, Any], save: Path) -> dict[str, Any]:
+    keep = {k: summary.get(k) for _, k, _ in COLUMNS}
+    return {"profile": profile, "controller": controller, "recording": str(save), "summary": summary,
+            **keep}
+
+
+def run(args: argparse.Namespace, base: Scenario) -> int:
+    from processes.cli import CONTROLLERS_COMPARED
+    controllers = args.controllers or list(CONTROLLERS_COMPARED)
+    names = args.profiles or ["paper"]
+    for name in names:                         # a bad profile stops the comparison before it starts
+        profiles.load(name)
+    sweep = parse_sweep(args.sweep) if args.sweep else None
+    if sweep and args.realtime:
+        raise ScenarioError("compare --sweep runs offline only (each real-time cell takes its duration)")
+    out = Path(args.out) if args.out else Path("compare") / time.strftime("%Y%m%d-%H%M%S")
+    out.mkdir(parents=True, exist_ok=True)
+    report = Path(args.report) if args.report else out / "comparison.md"
+    report.parent.mkdir(parents=True, exist_ok=True)
+    mode = "real time (three processes over Zenoh, the relay applying the profile)" if args.realtime \
+        else "offline (the simulator, the relay's sampler)"
+    stop = threading.Event()
+    common.install_stop_handlers(stop)
+    rows: list[dict[str, Any]] = []
+    runs = [(p, c) for p in names for c in controllers]
+    t0 = time.monotonic()
+    total_s = len(runs) * (args.duration + 8)
+    for i, (prof, ctrl) in enumerate(runs, 1):
+        if stop.is_set():
+            break
+        stem = Path(prof).stem
+        save = out / f"{stem}-{ctrl}.rrd"
+        label = f"[{i}/{len(runs)}]"
+        if args.realtime:
+            summary = cell_realtime(prof, ctrl, args, save, stop, label, t0, total_s)
+        else:
+            summary = cell_offline(base.with_overrides({"controller.name": ctrl}), prof, save)
+        rows.append(_row(stem, ctrl, summary, save))
+        print(f"{label} {stem} {ctrl}: " + ("error: " + summary["error"] if "error" in summary else
+              f"stable {summary['stable']}, passive {summary['passive']}, "
+              f"min W_true {summary['min_W_true_J']:+.4f} J"), file=sys.stderr, flush=True)
+    text = markdown(rows, mode=mode, duration_s=args.duration, dt_s=base.timing.dt_s)
+    doc: dict[str, Any] = {"mode": "realtime" if args.realtime else "offline", "duration_s": args.duration,
+                           "dt_s": base.timing.dt_s, "stopped": stop.is_set(),
+                           "runs": [{k: v for k, v in r.items() if k != "summary"} | {"summary": r["summary"]}
+                                    for r in rows]}
+    if sweep and not stop.is_set():
+        key, values = sweep
+        prof = names[0]
+        cells: dict[tuple[str, float], dict] = {}
+        for c in controllers:
+            for v in values:
+                save = out / f"sweep-{c}-{v:g}.rrd" if args.save_sweep else None
+                m = _sweep_cell(base.with_overrides({"controller.name": c}), key, v, prof, save)
+                cells[(c, v)] = {k: m[k] for k in ("stable", "passive", "min_W_true_J", "final_E_cont_J",
+                                                   "rms_track_mps", "rms_force_transparency_N")}
+        where = "constant delays" if key == ROUND_TRIP else f"profile {Path(prof).stem}"
+        title = f"where each controller stays stable and passive ({where}, {args.duration:g} s)"
+        picture = report.with_suffix(".svg")
+        picture.write_text(svg(key, values, controllers, cells, title=title), encoding="utf-8")
+        doc["sweep"] = {"key": key, "values": values, "profile": None if key == ROUND_TRIP else prof,
+                        "cells": [{"controller": c, "value": v, **cells[(c, v)]} for c in controllers
+                                  for v in values]}
+        text += (f"\n### sweep of {key} ({where})\n\n![sweep]({picture.name})\n\n"
+                 "| controller | " + " | ".join(f"{v:g}" for v in values) + " |\n"
+                 "|---|" + "---|" * len(values) + "\n")
+        for c in controllers:
+            text += f"| {c} | " + " | ".join(
+                ("ok" if s["passive"] else "not passive") if s["stable"] else "**unstable**"
+                for s in (cells[(c, v)] for v in values)) + " |\n"
+    report.write_text(text, encoding="utf-8")
+    report.with_suffix(".json").write_text(common.dumps(doc), encoding="utf-8")
+    print(text, end="")
+    print(f"report: {report} and {report.with_suffix('.json')}; recordings in {out}", file=sys.stderr)
+    complete = len(rows) == len(runs) and not stop.is_set()
+    return 0 if complete and all("error" not in r["summary"] for r in rows) else 1

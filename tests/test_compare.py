@@ -1,0 +1,96 @@
+"""``tdpc-net compare`` as users run it: the matrix offline and in real time, a table, a
+recording per cell, and a parameter sweep drawn as a picture (issue 6)."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from processes.compare import parse_sweep
+from tdpc_net import metrics, profiles, recording
+from tdpc_net.scenario import Scenario, ScenarioError
+from tdpc_net.simulator import simulate
+from tests.realrun import verified
+
+
+def compare(*args, timeout=300):
+    proc = subprocess.Popen([sys.executable, "-m", "processes.cli", "compare", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+        return proc.returncode, out, err
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)          # the demos it started, if any is left
+        except ProcessLookupError:
+            pass
+        proc.wait()
+
+
+def test_offline_matrix_gives_a_table_a_json_and_a_recording_per_cell(tmp_path):
+    rc, out, err = compare("--profiles", "paper", "lossy", "--controllers", "ptdpc-deriv", "tdpn", "wave",
+                           "--duration", "6", "--out", str(tmp_path))
+    assert rc == 0, err
+    doc = json.loads((tmp_path / "comparison.json").read_text())
+    assert doc["mode"] == "offline"
+    cells = [(r["profile"], r["controller"]) for r in doc["runs"]]
+    assert cells == [(p, c) for p in ("paper", "lossy") for c in ("ptdpc-deriv", "tdpn", "wave")]
+    md = (tmp_path / "comparison.md").read_text()
+    assert md == out and md.count("| tdpn |") == 2 and "### lossy" in md
+    for r in doc["runs"]:
+        # each cell is the simulator's own result, and its recording reads back to the same figures
+        sc = Scenario().with_overrides({"controller.name": r["controller"], "timing.duration_s": 6.0})
+        direct = metrics.compute(simulate(sc, profile=profiles.load(r["profile"])))
+        assert r["min_W_true_J"] == pytest.approx(direct["min_W_true_J"], abs=1e-12)
+        assert r["rms_force_transparency_N"] == pytest.approx(direct["rms_force_transparency_N"])
+        rec = verified(r["recording"])
+        again = metrics.compute(recording.load_result(rec))
+        assert again["min_W_true_J"] == pytest.approx(r["min_W_true_J"], abs=1e-9)
+        assert f"| {r['controller']} | yes | yes | {r['min_W_true_J']:+.4f} |" in md
+
+
+def test_a_sweep_draws_where_each_controller_stays_passive(tmp_path):
+    rc, out, err = compare("--controllers", "none", "tdpn", "--duration", "8", "--sweep", "round_trip_s=0,0.5",
+                           "--out", str(tmp_path))
+    assert rc == 0, err
+    doc = json.loads((tmp_path / "comparison.json").read_text())
+    cell = {(c["controller"], c["value"]): c for c in doc["sweep"]["cells"]}
+    assert cell[("none", 0.0)]["passive"] and not cell[("none", 0.5)]["passive"]   # Fig. 3 vs Fig. 4
+    assert cell[("tdpn", 0.5)]["passive"] and cell[("tdpn", 0.5)]["stable"]
+    svg = (tmp_path / "comparison.svg").read_text()
+    assert svg.startswith("<svg") and svg.count("<rect x=") == 4 + 3                # 2×2 cells + legend
+    assert "![sweep](comparison.svg)" in out
+
+
+@pytest.mark.parametrize("text, match", [
+    ("environment.K", r"expected KEY=V1,V2"),
+    ("environment.Q=1,2", r"unknown key 'environment\.Q'"),
+    ("environment.K=1,x", r"the values must be numbers"),
+    ("environment.K=1", r"at least two values"),
+    ("round_trip_s=-1,1", r"cannot be negative"),
+])
+def test_a_bad_sweep_is_named(text, match):
+    with pytest.raises(ScenarioError, match=match):
+        parse_sweep(text)
+
+
+def test_realtime_cells_are_real_runs_of_both_new_controllers(tmp_path):
+    """tdpn and wave in the real processes, through a lossy relay: passive, stable, recorded."""
+    rc, out, err = compare("--realtime", "--profiles", "lossy", "--controllers", "tdpn", "wave",
+                           "--duration", "5", "--out", str(tmp_path))
+    assert rc == 0, err
+    doc = json.loads((tmp_path / "comparison.json").read_text())
+    assert doc["mode"] == "realtime" and len(doc["runs"]) == 2
+    for r in doc["runs"]:
+        s = r["summary"]
+        assert s["realtime"] and s["stable"] and s["passive"], s
+        assert s["network"]["fwd_dropped"] + s["network"]["bwd_dropped"] > 0      # the loss was real
+        rec = verified(r["recording"])
+        cols = rec.columns("slave")
+        if r["controller"] == "tdpn":
+            assert s["min_W_J"] >= -1e-4 and cols["E_diss_s_J"][-1] > 0.0       # the slave corrected itself
+        else:
+            assert abs(cols["u_sqrtW"]).max() > 0.0 and s["pc_activations"] == 0

@@ -1,0 +1,55 @@
+"""The master's round-trip estimate against the relay's applied delays (issue 6)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from tdpc_net import recording, round_trip
+
+DT_NS = 10_000_000
+
+
+def test_applied_delays_are_filed_by_the_sender_tick_first_copy_only():
+    t = np.array([3, 10_000_050, 10_000_070, 25_000_000])              # stamps − t0 [ns]
+    assert round_trip.by_tick(t, np.array([0.30, 0.25, 0.40, 0.2]), DT_NS) == {0: 0.30, 1: 0.25, 2: 0.2}
+
+
+def test_estimate_expected_and_applied_by_hand():
+    # D = 2; master ticks 5..7 echoed slots 1, 1, 3 (k = 4, 5, 4); tick 8 in the safe state
+    master = {"n": np.array([4, 5, 6, 7, 8]), "horizon": np.array([5, 4, 5, 4, 1]),
+              "safe": np.array([False, False, False, False, True])}
+    fwd = {1: 0.011, 3: 0.013}
+    bwd = {3: 0.012, 5: 0.0125}                                       # slot j's packet is slave tick j + 2
+    rt = round_trip.round_trip(master, dt_ns=DT_NS, playout_ticks=2, fwd=fwd, bwd=bwd)
+    np.testing.assert_array_equal(rt["n"], [5, 6, 7])                 # tick 4 echoed nothing yet (j = −1)
+    np.testing.assert_allclose(rt["estimate_s"], [0.04, 0.05, 0.04])
+    np.testing.assert_allclose(rt["expected_s"], [0.032, 0.032, 0.0325])
+    np.testing.assert_allclose(rt["applied_s"], [0.023, 0.023, 0.0255])
+    s = round_trip.summary(rt, 0.01)
+    assert s["ticks"] == 3 and s["lag_ticks_min"] == pytest.approx(0.75) and s["lag_ticks_max"] == pytest.approx(1.8)
+    assert s["within_one_tick"] == pytest.approx(2 / 3)              # the held slot is a tick behind
+
+
+def test_a_real_run_records_an_estimate_that_follows_the_profile_s_delay_step(demo):
+    """time-varying: the backward delay steps 300 → 250 ms at 8 s; the relay really applies it
+    and the master's k·ΔT follows within a tick of each backward packet's arrival."""
+    d = demo("--profile", "time-varying", "--duration", "10", "--json")
+    rc, out = d.finish()
+    assert rc == 0, "\n".join(d.lines)
+    summary = json.loads(out)
+    rt_summary = summary["round_trip"]
+    assert rt_summary["ticks"] > 900
+    assert rt_summary["within_one_tick"] >= 0.99                     # no loss on this profile
+    rec = recording.read(summary["recording"])
+    s = rec.series["/run/network/round_trip"]
+    t = s["@time_ns"] * 1e-9
+    lag = (s["estimate_s"] - s["expected_s"]) / 0.01
+    assert np.mean((lag > -0.05) & (lag < 1.05)) >= 0.99
+    D = summary["playout_ticks"]
+    before = s["estimate_s"][(t > 2.0) & (t < 8.0)]
+    after = s["estimate_s"][t > 8.7]
+    # 300 ms back + D ticks of playout, then 250 ms: the step of 5 ticks is in the estimate
+    assert np.median(before) == pytest.approx(D * 0.01 + 0.31, abs=0.0101)
+    assert np.median(after) == pytest.approx(D * 0.01 + 0.26, abs=0.0101)
+    assert np.median(s["expected_s"][t > 8.7]) == pytest.approx(D * 0.01 + 0.25, abs=0.002)
