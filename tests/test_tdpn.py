@@ -100,3 +100,18 @@ def test_the_paper_profile_at_1_ms():
     debt_m, debt_s = guard_debt_J(r)
     assert r.master["W_plus_J"].min() >= -debt_m - 1e-15 and r.slave["W_slave_J"].min() >= -debt_s - 1e-15
     assert m["stable"]
+
+
+def test_a_restarted_slave_is_budgeted_with_what_the_old_one_left():
+    core = MasterCore(tdpn())
+    for n in range(4):
+        core.step(n)
+    core.port.E_in_J = 0.05                            # the master has put 50 mJ in, say
+    # the old slave: E_in,s = 4 mJ, E_s = E_out − E_in = 26 mJ, so it took 30 mJ out
+    core.ingest(BackwardPacket(2, 0.5, 0.0, 1, 0.1, 0.026, 0.0, 0.004, 0.0))
+    core.slave_restarted()
+    core.ingest(BackwardPacket(3, 0.5, 0.0, -1, 0.0, 0.0, 0.0, 0.001, 0.0))   # the new one counts from 0
+    assert core.port.E_in_remote_J == pytest.approx(0.005)                      # 4 + 1 mJ
+    assert core._budget_J() == pytest.approx(0.05 - 0.030)
+    pkt, _ = core.step(4)
+    assert pkt.E_in_J == pytest.approx(core.port.E_in_J - 0.030)
