@@ -200,9 +200,7 @@ def run(args: argparse.Namespace, base: Scenario) -> int:
               f"min W_true {summary['min_W_true_J']:+.4f} J"), file=sys.stderr, flush=True)
     text = markdown(rows, mode=mode, duration_s=args.duration, dt_s=base.timing.dt_s)
     doc: dict[str, Any] = {"mode": "realtime" if args.realtime else "offline", "duration_s": args.duration,
-                           "dt_s": base.timing.dt_s, "stopped": stop.is_set(),
-                           "runs": [{k: v for k, v in r.items() if k != "summary"} | {"summary": r["summary"]}
-                                    for r in rows]}
+                           "dt_s": base.timing.dt_s, "stopped": stop.is_set(), "runs": rows}
     if sweep and not stop.is_set():
         key, values = sweep
         prof = names[0]

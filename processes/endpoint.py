@@ -216,7 +216,8 @@ def _core_counts(core: MasterCore | SlaveCore) -> dict[str, int]:
                 "too_old": core.n_too_old, "rebooked": core.n_rebooked, "from_future": core.n_from_future,
                 "safe": core.n_safe, "slave_restarts": core.n_slave_restarts}
     return {"late": core.n_late, "duplicate": core.n_duplicate, "missed": core.n_missed,
-            "from_future": core.n_from_future, "playout_ticks": core.playout_ticks, "safe": core.n_safe}
+            "from_future": core.n_from_future, "playout_ticks": core.playout_ticks, "safe": core.n_safe,
+            "guarded": core.n_guarded}
 
 
 def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:

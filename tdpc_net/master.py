@@ -33,6 +33,7 @@ from __future__ import annotations
 
 from typing import NamedTuple, Sequence
 
+from . import wave
 from .estimator import RandomWalkKalman
 from .history import SlotHistory, next_pow2
 from .lowpass import FirstOrderLowPass
@@ -43,7 +44,6 @@ from .predictor import ArxPredictor
 from .scenario import PREDICTIVE, Scenario
 from .table1 import alphas, table1
 from .tdpn import TdpnPort
-from . import wave
 
 
 class MasterTick(NamedTuple):
@@ -319,7 +319,8 @@ class MasterCore:
         self._tick = n
         for pkt in sorted(inbox):
             self.ingest(pkt)
-        W = self.observer.observe(0.0, 0.0) if self.predictive else self.port.W_plus_J
+        W = (self.observer.observe(0.0, 0.0) if self.predictive
+             else self.port.W_plus_J if self.variant == "tdpn" else 0.0)
         self.observer.correct(W, 0.0)
         self._book(n, 0.0, 0.0, 0.0)
         self.port.book(0.0, 0.0)

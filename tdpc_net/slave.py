@@ -159,7 +159,7 @@ class SlaveCore:
             if W < 0.0:
                 if f_s * f_s >= self.eps_f2:
                     alpha = -W / (self.dt_s * f_s * f_s)
-                    v_pc_slave = _clamp(alpha * f_s, self.v_pc_max_mps)
+                    v_pc_slave = max(-self.v_pc_max_mps, min(self.v_pc_max_mps, alpha * f_s))
                     alpha = v_pc_slave / f_s
                 else:
                     self.n_guarded += 1
@@ -175,7 +175,3 @@ class SlaveCore:
                          v_sd, f_s, v_s, x_s, E_s_cont, self.E_s_J, safe,
                          v_pc_slave, alpha, W_slave, port.E_in_J, port.E_out_J, port.E_diss_J,
                          port.E_in_remote_J, self.u_used_sqrtW, self.v_sqrtW)
-
-
-def _clamp(x: float, lim: float) -> float:
-    return lim if x > lim else -lim if x < -lim else x
