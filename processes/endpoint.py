@@ -49,7 +49,10 @@ class RxCounter:
     restart only after the sender was seen gone (``losses()`` has grown since
     the identity was pinned); then its sequence starts afresh and
     ``restarts`` counts it.  Otherwise it is rejected ("second source"), as
-    is a frame of an identity already replaced ("old source").
+    is a frame of an identity already replaced ("old source").  After
+    :meth:`mark_lost`, the first frame of the pinned identity stamped later than
+    the loss sets ``resumed``: the same process is back (a frozen one), not a
+    frame that was still in flight when it died.
     """
 
     def __init__(self, not_before_ns: int = 0, losses: Callable[[], int] = lambda: 0) -> None:
@@ -66,6 +69,13 @@ class RxCounter:
         self._losses_at_pin = 0
         #: set when a restarted sender was taken over; the loop resets it
         self.restarted = False
+        #: set when the pinned sender is heard from after ``mark_lost``; the loop resets it
+        self.resumed = False
+        self._lost_at_ns: int | None = None
+
+    def mark_lost(self, wall_ns: int) -> None:
+        """The sender was seen gone at ``wall_ns`` (its liveliness token vanished)."""
+        self._lost_at_ns = wall_ns
 
     def _reject(self, reason: str) -> None:
         self.invalid += 1
@@ -93,7 +103,11 @@ class RxCounter:
                 self.max_seq = -1
                 self.restarts += 1
                 self.restarted = True
+                self._lost_at_ns = None
             self.src, self._losses_at_pin = env.src, self._losses()
+        elif self._lost_at_ns is not None and env.stamp_ns > self._lost_at_ns:
+            self.resumed = True
+            self._lost_at_ns = None
         if env.seq in self._seen:
             self.duplicates += 1
             return None
@@ -149,11 +163,17 @@ class _Faults:
         self.events: list[dict[str, Any]] = report.setdefault("peer_events", [])
         self.resume_ticks = max(1, round(self.RESUME_S * 1e9 / dt_ns))
         self._up_since: int | None = None      # the tick since which all peers are alive; None: from the start
+        #: the roles seen gone at the last ``check``, with when
+        self.lost: list[tuple[str, int]] = []
 
     def check(self, n: int) -> bool:
         """Whether tick ``n`` runs in the safe state."""
+        self.lost = []
         for role, up in self.watch.poll():
-            self.events.append({"tick": n, "peer": role, "alive": up, "wall_ns": time.time_ns()})
+            now = time.time_ns()
+            self.events.append({"tick": n, "peer": role, "alive": up, "wall_ns": now})
+            if not up:
+                self.lost.append((role, now))
             if self.watch.all_up:
                 self._up_since = n
         if not self.watch.all_up:
@@ -174,10 +194,17 @@ def _master_loop(core: MasterCore, pacer: common.Pacer, link: _Link, record: Cal
         for i in skipped:                 # missed deadlines: no packet, nothing charged
             record(core.safe(i) if frozen else core.skip(i))
         safe = faults.check(n)
+        for role, wall_ns in faults.lost:
+            if role == "slave":           # it may come back as a new process: budget it as one
+                link.rx.mark_lost(wall_ns)
+                core.slave_lost()
         received = link.received()
         if link.rx.restarted:             # a new slave process: its energy counts from 0
             link.rx.restarted = False
             core.slave_restarted()
+        elif link.rx.resumed:             # the same process back (it was frozen)
+            link.rx.resumed = False
+            core.slave_back()
         if safe:
             record(core.safe(n, received))
         else:

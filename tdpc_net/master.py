@@ -119,6 +119,7 @@ class MasterCore:
         self._E_in_s_base_J = 0.0           # input energy of the slave processes before this one
         self._E_out_s_base_J = 0.0          # output energy of the slave processes before this one
         self._E_out_s_last_J = 0.0          # newest slave-port output energy, all slave processes
+        self._slave_unsure = False          # seen gone, not heard from since (``slave_lost``)
         self.eps_v2, self.eps_f2 = c.eps_v2, c.eps_f2
         self.f_pc_max_N, self.v_pc_max_mps = c.f_pc_max_N, c.v_pc_max_mps
         self.plant = MasterPlant(scenario.operator, scenario.master, self.dt_s)
@@ -295,7 +296,8 @@ class MasterCore:
 
     def _budget_J(self) -> float:
         """The master's input energy as the current slave's budget (minus what earlier slaves took)."""
-        return max(self.port.E_in_J - self._E_out_s_base_J, 0.0)
+        taken = self._E_out_s_last_J if self._slave_unsure else self._E_out_s_base_J
+        return max(self.port.E_in_J - taken, 0.0)
 
     def _energies(self, u: float) -> tuple[float, ...]:
         p = self.port
@@ -347,7 +349,24 @@ class MasterCore:
         self._E_s_base_J = self._E_s_last_J
         self._E_in_s_base_J = self.port.E_in_remote_J
         self._E_out_s_base_J = self._E_out_s_last_J
+        self._slave_unsure = False
         self.n_slave_restarts += 1
+
+    def slave_lost(self) -> None:
+        """The slave was seen gone: it may come back as a new process (``slave_restarted``).
+
+        Until it is heard from again, the budget sent is the one a new process
+        needs — the master's input energy less everything the slaves reported
+        taking out, reports still in flight included as they arrive — because
+        its first packets leave before its first report comes back.  The same
+        process back (``slave_back``) is not hurt: it keeps the largest budget
+        it has seen.
+        """
+        self._slave_unsure = True
+
+    def slave_back(self) -> None:
+        """The slave seen gone is back as the same process: its budget is its own again."""
+        self._slave_unsure = False
 
     def skip(self, n: int) -> MasterTick:
         """Tick ``n`` whose deadline the process missed: no packet goes out.

@@ -4,8 +4,9 @@ Everything is packet-indexed (slot n on both sides, DESIGN §1.2) except the
 continuous-time energies, which each side integrates on its own clock.  The
 definitions are in ``docs/metrics.md``; in short:
 
-* ``W_true(n) = ΔT·Σ_{i≤n} [f_m(i)·v_m(i) − f_s(i)·v_sd(i)]`` with the *measured*
-  f_s and the v_sd the slave really applied, over the slots it applied;
+* ``W_true(n) = ΔT·Σ_{i≤n} f_m(i)·v_m(i) − ΔT·Σ_{i≤n served} f_s(i)·v_sd(i)`` with
+  the *measured* f_s and the v_sd the slave really applied, over the slots a
+  slave served (all of them, unless a slave process died);
 * ``E_cont = ∫ f_m v_m dt − ∫ f_s v_sd dt`` at the end of the run;
 * ``stable``: bounded and not growing: every signal finite, ``max(|v_m|, |v_s|)
   ≤ stable_v_factor · amplitude + stable_v_floor_mps`` over the run, and the
@@ -60,7 +61,9 @@ def network_energy(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
     served = _served(result)
     slots = S["n"][served]
     E_s = dt * np.cumsum(S["f_s_N"][served] * S["v_sd_mps"][served])
-    E_m = dt * np.cumsum(M["f_m_N"][slots] * M["v_m_mps"][slots])
+    # every master tick up to the slot, served or not: a packet that a killed slave never
+    # applied still took its energy at the master port
+    E_m = dt * np.cumsum(M["f_m_N"] * M["v_m_mps"])[slots]
     return slots, E_m - E_s
 
 

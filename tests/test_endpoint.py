@@ -5,8 +5,8 @@ from tdpc_net import wire
 from tdpc_net.messages import ForwardPacket
 
 
-def fwd(seq: int, src: int, n: int = 1) -> bytes:
-    return wire.encode("fwd", "s", seq, 10, ForwardPacket(n, 0.1, 0.0), src=src)
+def fwd(seq: int, src: int, n: int = 1, stamp_ns: int = 10) -> bytes:
+    return wire.encode("fwd", "s", seq, stamp_ns, ForwardPacket(n, 0.1, 0.0), src=src)
 
 
 def test_a_new_sender_identity_is_a_restart_only_after_the_sender_was_seen_gone():
@@ -32,3 +32,19 @@ def test_rejections_are_counted_by_their_stable_reason():
         assert rx.accept(frame, "s", "fwd") is None
     assert rx.reasons == {"too short": 1, "crc": 1, "session": 1, "not finite": 1, "stamped before this run": 1}
     assert rx.invalid == 5
+
+
+def test_the_same_sender_is_back_only_with_a_frame_stamped_after_it_was_seen_gone():
+    losses = [0]
+    rx = RxCounter(losses=lambda: losses[0])
+    rx.accept(fwd(0, src=7, stamp_ns=100), "s", "fwd")
+    losses[0] = 1
+    rx.mark_lost(500)
+    rx.accept(fwd(1, src=7, stamp_ns=400), "s", "fwd")            # in flight when it went: not a sign of life
+    assert not rx.resumed
+    rx.accept(fwd(2, src=7, stamp_ns=600), "s", "fwd")            # sent after: the same process is back
+    assert rx.resumed and not rx.restarted
+    rx.resumed = False
+    rx.mark_lost(700)
+    rx.accept(fwd(0, src=8, stamp_ns=800), "s", "fwd")            # a new process instead: a restart
+    assert rx.restarted and not rx.resumed

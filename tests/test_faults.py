@@ -19,6 +19,7 @@ import threading
 import time
 
 import numpy as np
+import pytest
 
 from processes.common import LEASE_MS
 from tdpc_net.verdict import Bounds
@@ -65,15 +66,23 @@ def signal_at(d, grid_t0: int, t_s: float, role: str, sig: int) -> tuple[int, fl
     return pid, (time.time_ns() - grid_t0) / DT_NS
 
 
-def assert_safe_books_nothing(m: dict, span: tuple[int, int]) -> None:
-    """Over a safe span the master displays no force and W⁺ stays where it was."""
+def assert_safe_books_nothing(m: dict, span: tuple[int, int], controller: str = "ptdpc-deriv") -> None:
+    """Over a safe span the master displays no force and W⁺ stays where it was.
+
+    The TDPN's W⁺ = E_in,s − E_out,m may still rise: backward packets sent before
+    the fault bring the slave's input energy in, and the master takes nothing out.
+    """
     sel = (m["n"] >= span[0]) & (m["n"] <= span[1])
     assert np.all(m["f_m_N"][sel] == 0.0) and np.all(m["f_pc_N"][sel] == 0.0)
-    assert np.ptp(m["W_plus_J"][sel]) == 0.0
+    if controller == "tdpn":
+        assert np.ptp(m["E_out_m_J"][sel]) == 0.0 and np.all(np.diff(m["W_plus_J"][sel]) >= 0.0)
+    else:
+        assert np.ptp(m["W_plus_J"][sel]) == 0.0
 
 
-def test_a_killed_slave_is_seen_at_once_restarted_and_the_energy_account_goes_on(demo, tmp_path):
-    d, t0, save = start(demo, tmp_path, 14)
+@pytest.mark.parametrize("controller", ["ptdpc-deriv", "tdpn"])
+def test_a_killed_slave_is_seen_at_once_restarted_and_the_energy_account_goes_on(demo, tmp_path, controller):
+    d, t0, save = start(demo, tmp_path, 14, "--controller", controller)
     _, kill_tick = signal_at(d, t0, 4.0, "slave", signal.SIGKILL)
     rc, out = d.finish(timeout=60)
     summary = json.loads(out)
@@ -88,12 +97,27 @@ def test_a_killed_slave_is_seen_at_once_restarted_and_the_energy_account_goes_on
     first, last = spans[0]
     assert kill_tick <= first <= kill_tick + 10      # seen gone within 0.1 s (TCP closes at once)
     assert last < 1400 - 1                           # and the master resumed
-    assert_safe_books_nothing(m, spans[0])
+    assert_safe_books_nothing(m, spans[0], controller)
     assert rec.json("/master/report")["core"]["slave_restarts"] == 1
     assert s["m"].max() == 1399 and np.any(s["m"] > last)   # the new slave ran to the end
     # one energy account across the restart: W_true moves smoothly, the run stays passive
     assert np.max(np.abs(np.diff(m["W_true_J"]))) < 0.01
     assert summary["stable"] and summary["min_W_true_J"] >= Bounds().passive_bound_J(14)
+    if controller == "tdpn":
+        # the new slave's input energy adds to the old one's, and it is budgeted with what the
+        # master put in less what the old one took out: both observers stay at ≥ 0
+        assert np.all(np.diff(m["E_in_s_rx_J"]) >= 0.0)
+        gap = int(np.flatnonzero(np.diff(s["m"]) > 1)[0])          # the killed process's last row
+        new = np.arange(len(s["m"])) > gap
+        assert s["E_in_s_J"][new][0] < s["E_in_s_J"][~new].max()     # the new process counts from 0
+        # every packet the new slave applied was budgeted with one base: the old one's output
+        applied = s["applied_n"][new]
+        ok = applied >= 0
+        base = m["E_in_m_J"][applied[ok]] - s["E_in_m_rx_J"][new][ok]
+        old_out = s["E_out_s_J"][~new]
+        assert np.ptp(base) < 1e-12 and old_out[-3] <= base[0] <= old_out[-1]   # its last report, not more
+        # what is left is the old process's last slot or two, which no packet reported
+        assert summary["min_W_J"] >= -1e-4 and summary["min_W_true_J"] >= -(old_out[-1] - base[0]) - 1e-6
 
 
 def test_a_killed_relay_stops_both_sides_safely_and_both_resume(demo, tmp_path):

@@ -115,3 +115,18 @@ def test_a_restarted_slave_is_budgeted_with_what_the_old_one_left():
     assert core._budget_J() == pytest.approx(0.05 - 0.030)
     pkt, _ = core.step(4)
     assert pkt.E_in_J == pytest.approx(core.port.E_in_J - 0.030)
+
+
+def test_while_the_slave_is_gone_the_budget_is_the_one_a_new_process_would_need():
+    core = MasterCore(tdpn())
+    for n in range(4):
+        core.step(n)
+    core.port.E_in_J = 0.05
+    core.ingest(BackwardPacket(2, 0.5, 0.0, 1, 0.1, 0.026, 0.0, 0.004, 0.0))     # took 30 mJ out
+    assert core._budget_J() == pytest.approx(0.05)        # its own budget: everything the master put in
+    core.slave_lost()
+    assert core._budget_J() == pytest.approx(0.02)        # a new process may take over: less the 30 mJ
+    core.ingest(BackwardPacket(3, 0.5, 0.0, 2, 0.1, 0.030, 0.0, 0.004, 0.0))     # a report still in flight
+    assert core._budget_J() == pytest.approx(0.016)       # followed as it arrives
+    core.slave_back()                                     # it was the same process, frozen
+    assert core._budget_J() == pytest.approx(0.05)
