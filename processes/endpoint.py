@@ -188,11 +188,12 @@ class _Faults:
 
 def _master_loop(core: MasterCore, pacer: common.Pacer, link: _Link, record: Callable, idle: Callable,
                  faults: _Faults) -> None:
+    safe = False
     while (tick := pacer.next()) is not None:
         n, skipped = tick
-        frozen = faults.long_gap(skipped)
+        as_safe = faults.long_gap(skipped) or safe   # missed while in the safe state: still safe
         for i in skipped:                 # missed deadlines: no packet, nothing charged
-            record(core.safe(i) if frozen else core.skip(i))
+            record(core.safe(i) if as_safe else core.skip(i))
         safe = faults.check(n)
         for role, wall_ns in faults.lost:
             if role == "slave":           # it may come back as a new process: budget it as one
@@ -218,11 +219,12 @@ def _master_loop(core: MasterCore, pacer: common.Pacer, link: _Link, record: Cal
 
 def _slave_loop(core: SlaveCore, pacer: common.Pacer, link: _Link, record: Callable, idle: Callable,
                 faults: _Faults) -> None:
+    safe = False
     while (tick := pacer.next()) is not None:
         m, skipped = tick
-        frozen = faults.long_gap(skipped)
+        as_safe = faults.long_gap(skipped) or safe   # missed while in the safe state: still safe
         for i in skipped:                 # missed deadlines: hold, no backward packet
-            record(core.actuate(i, [], safe=frozen))
+            record(core.actuate(i, [], safe=as_safe))
         safe = faults.check(m)
         back = core.measure(m)
         if back is not None and not safe:

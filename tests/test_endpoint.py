@@ -48,3 +48,25 @@ def test_the_same_sender_is_back_only_with_a_frame_stamped_after_it_was_seen_gon
     rx.mark_lost(700)
     rx.accept(fwd(0, src=8, stamp_ns=800), "s", "fwd")            # a new process instead: a restart
     assert rx.restarted and not rx.resumed
+
+
+def test_deadlines_missed_in_the_safe_state_are_safe_ticks():
+    """The loop with the real core: a peer lost at tick 2, ticks 4 and 5 missed, back at 7."""
+    from types import SimpleNamespace
+
+    from processes.endpoint import _master_loop
+    from tdpc_net.master import MasterCore
+    from tdpc_net.scenario import Scenario
+
+    ticks = iter([(0, []), (1, []), (2, []), (3, []), (6, [4, 5]), (7, [])])
+    pacer = SimpleNamespace(next=lambda: next(ticks, None), trailing_skipped=[])
+    down = {2, 3, 6}                                        # ticks at which the peer is gone
+    faults = SimpleNamespace(long_gap=lambda skipped: False, lost=[],
+                             check=lambda n: n in down)
+    rx = SimpleNamespace(restarted=False, resumed=False, mark_lost=lambda wall_ns: None)
+    link = SimpleNamespace(received=lambda: [], rx=rx, send=lambda pkt: None)
+    records = []
+    _master_loop(MasterCore(Scenario()), pacer, link, records.append, lambda: None, faults)
+    assert [r.n for r in records] == list(range(8))
+    assert [r.safe for r in records] == [False, False, True, True, True, True, True, False]
+    assert [r.skipped for r in records] == [False] * 8      # booked as safe, not as held commands
