@@ -6,8 +6,13 @@ from tdpc_net import scenario as sc
 from tdpc_net.scenario import Scenario, ScenarioError
 
 
-def test_shipped_paper_file_is_the_defaults():
+def test_shipped_paper_file_is_the_defaults_and_lists_every_key():
+    import tomllib
     assert sc.load(sc.paper_default_path()) == Scenario()
+    written = tomllib.loads(sc.paper_default_path().read_text(encoding="utf-8"))
+    # every key with a value (TOML has no null: an optional key is a comment there)
+    expected = {k: {key for key, val in v.items() if val is not None} for k, v in sc.to_dict(Scenario()).items()}
+    assert {k: set(v) for k, v in written.items()} == expected
 
 
 def test_defaults_are_the_design_scenario():
