@@ -77,7 +77,8 @@ SLAVE_GROUPS = (
     Group("/slave/playout/late", ("missed",)),
     Group("/slave/network/safe", ("safe",)),
     Group("/slave/tdpn/energy", ("E_in_s_J", "E_out_s_J", "E_diss_s_J", "E_in_m_rx_J", "W_slave_J")),
-    Group("/slave/tdpn/pc", ("v_pc_slave_mps", "alpha_slave")),
+    Group("/slave/tdpn/v_pc", ("v_pc_slave_mps",)),
+    Group("/slave/tdpn/alpha", ("alpha_slave",)),
     Group("/slave/wave", ("u_sqrtW", "v_sqrtW")),
 )
 #: the tick index of each side is the ``tick`` timeline, not a series
@@ -282,7 +283,7 @@ def blueprint() -> Any:
            "/run/energy/continuous_net"),
         ts("(c) discrete energies [J]", "/master/energy/observer", "/run/energy/W_true"),
         ts("(d) f_PC [N]", "/master/pc/f_pc"),
-        ts("(e) v_PC [m/s]", "/master/pc/v_pc"),
+        ts("(e) v_PC [m/s]", "/master/pc/v_pc", "/slave/tdpn/v_pc"),
         ts("(f) predicted vs measured f_s [N]", "/master/force/predicted", "/slave/force"),
         grid_columns=2, name="Fig. 6")
     network = rrb.Grid(
@@ -296,14 +297,14 @@ def blueprint() -> Any:
         grid_columns=2, name="network")
     controller = rrb.Grid(
         ts("Table I case (0 none, −1 W < 0 unmatched) and flags", "/master/pc/case"),
-        ts("α_m [N·s/m], α_s [m/(N·s)]", "/master/pc/alpha"),
+        ts("α_m [N·s/m], α_s [m/(N·s)]", "/master/pc/alpha", "/slave/tdpn/alpha"),
         ts("W left by the Table I row alone [J]", "/master/energy/table1"),
         ts("estimator θ", "/master/estimator/theta"),
         grid_columns=2, name="controller")
     exchange = rrb.Grid(
         ts("TDPN energies at the master [J]", "/master/tdpn/energy", "/master/energy/observer"),
         ts("TDPN energies at the slave [J]", "/slave/tdpn/energy"),
-        ts("the slave's own correction (tdpn): v_PC [m/s], α_s", "/slave/tdpn/pc"),
+        ts("the slave's own correction (tdpn): v_PC [m/s]", "/slave/tdpn/v_pc"),
         ts("wave variables u, v [√W] (wave)", "/master/wave", "/slave/wave"),
         grid_columns=2, name="tdpn / wave")
     timing = rrb.Vertical(ts("period error, step and recording time [s]; missed deadlines so far",
