@@ -67,7 +67,7 @@ class RxCounter:
         self._old_srcs: set[int] = set()
         self._losses = losses
         self._losses_at_pin = 0
-        #: set when a restarted sender was taken over; the loop resets it
+        #: set when a restarted sender was taken over (``_Link.received`` says from which frame)
         self.restarted = False
         #: set when the pinned sender is heard from after ``mark_lost``; the loop resets it
         self.resumed = False
@@ -137,12 +137,26 @@ class _Link:
         self.src = src
         self.sent = 0
 
-    def received(self) -> list:
-        accept, session, kind = self.rx.accept, self.session, self.kind_in
-        return [env.body for f in self.inbox.drain() if (env := accept(f, session, kind)) is not None]
+    def received(self) -> tuple[list, int | None]:
+        """The bodies that arrived, and the index from which they are a restarted sender's (or None)."""
+        accept, session, kind, rx = self.rx.accept, self.session, self.kind_in, self.rx
+        out: list = []
+        restart_at = None
+        for f in self.inbox.drain():
+            was = rx.restarts
+            env = accept(f, session, kind)
+            if env is not None:
+                if rx.restarts != was:
+                    restart_at = len(out)
+                out.append(env.body)
+        return out, restart_at
+
+    def stamp_now_ns(self) -> int:
+        """Now, on the clock this process stamps its frames with (the realtime clock's estimate)."""
+        return time.monotonic_ns() + self.offset_ns
 
     def send(self, body: Any) -> None:
-        stamp = time.monotonic_ns() + self.offset_ns
+        stamp = self.stamp_now_ns()
         self.pub.put(wire.encode(self.kind_out, self.session, self.sent, stamp, body, self.src))
         self.sent += 1
 
@@ -195,21 +209,19 @@ def _master_loop(core: MasterCore, pacer: common.Pacer, link: _Link, record: Cal
         for i in skipped:                 # missed deadlines: no packet, nothing charged
             record(core.safe(i) if as_safe else core.skip(i))
         safe = faults.check(n)
-        for role, wall_ns in faults.lost:
+        for role, _ in faults.lost:
             if role == "slave":           # it may come back as a new process: budget it as one
-                link.rx.mark_lost(wall_ns)
+                # on the clock of the stamps, a tick on: a dead process's frames are older
+                link.rx.mark_lost(link.stamp_now_ns() + faults.dt_ns)
                 core.slave_lost()
-        received = link.received()
-        if link.rx.restarted:             # a new slave process: its energy counts from 0
-            link.rx.restarted = False
-            core.slave_restarted()
-        elif link.rx.resumed:             # the same process back (it was frozen)
+        received, restart_at = link.received()   # from restart_at on: a new slave process's
+        if link.rx.resumed:               # the same process back (it was frozen)
             link.rx.resumed = False
             core.slave_back()
         if safe:
-            record(core.safe(n, received))
+            record(core.safe(n, received, restart_at=restart_at))
         else:
-            pkt, rec = core.step(n, received)
+            pkt, rec = core.step(n, received, restart_at=restart_at)
             link.send(pkt)
             record(rec)
         idle()
@@ -229,7 +241,7 @@ def _slave_loop(core: SlaveCore, pacer: common.Pacer, link: _Link, record: Calla
         back = core.measure(m)
         if back is not None and not safe:
             link.send(back)
-        record(core.actuate(m, link.received(), safe=safe))
+        record(core.actuate(m, link.received()[0], safe=safe))
         idle()
     for i in pacer.trailing_skipped:
         record(core.actuate(i, []))

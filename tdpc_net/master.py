@@ -213,17 +213,31 @@ class MasterCore:
         self._E_m_ring[i] = self.E_m_J
 
     # -- one tick -----------------------------------------------------------------------
-    def step(self, n: int, inbox: Sequence[BackwardPacket] = ()) -> tuple[ForwardPacket, MasterTick]:
-        """Run master tick ``n`` with the backward packets that arrived since the last."""
+    def _take(self, inbox: Sequence[BackwardPacket], restart_at: int | None) -> None:
+        """Fold the inbox in slot order; from ``restart_at`` on it is a new slave process's."""
+        if restart_at is not None:
+            for pkt in sorted(inbox[:restart_at]):
+                self.ingest(pkt)
+            self.slave_restarted()
+            inbox = inbox[restart_at:]
+        if inbox:
+            for pkt in (sorted(inbox) if len(inbox) > 1 else inbox):
+                self.ingest(pkt)
+
+    def step(self, n: int, inbox: Sequence[BackwardPacket] = (), *,
+             restart_at: int | None = None) -> tuple[ForwardPacket, MasterTick]:
+        """Run master tick ``n`` with the backward packets that arrived since the last.
+
+        ``restart_at``: the inbox's packets from that index on come from a new
+        slave process (:meth:`slave_restarted` is called between the two parts).
+        """
         dt = self.dt_s
         plant = self.plant
         t_s = n * dt
         x_m, v_m, v_cmd, x_cmd, f_h = plant.sample(t_s)
 
         self._tick = n
-        if inbox:
-            for pkt in (sorted(inbox) if len(inbox) > 1 else inbox):
-                self.ingest(pkt)
+        self._take(inbox, restart_at)
         f_md = self.f_md_N
         theta = self.kf.theta
         j0 = self.newest_n
@@ -261,15 +275,15 @@ class MasterCore:
             P_m = f_md * v_m
             W = self.port.observe(P_m)
             a_m, case, clipped, guarded = 0.0, 0, False, False
-            if W < 0.0:
+            if W < 0.0 and P_m < 0.0:          # only an output is corrected, and never beyond it
                 if v_m * v_m >= self.eps_v2:
-                    a_m, case = -W / (dt * v_m * v_m), 1
+                    a_m, case = min(-W, -dt * P_m) / (dt * v_m * v_m), 1
                 else:
                     guarded = True
             f_pc = _clamp(a_m * v_m, self.f_pc_max_N)
             if f_pc != a_m * v_m:
                 a_m = f_pc / v_m
-            W_plus = W_table = W + dt * f_pc * v_m
+            W_plus = W_table = 0.0             # the port's, once booked below
         else:
             # wave variables: the displayed force and the forward wave from v_m and v
             f_hat = f_raw = P_s = a_s_req = a_s = v_pc = f_pc = a_m = 0.0
@@ -282,7 +296,9 @@ class MasterCore:
         f_m = f_md + f_pc
         v_sd = v_m - v_pc
         self._book(n, f_hat, v_sd, dt * f_m * v_m)
-        self.port.book(f_m * v_m, dt * f_pc * v_m)
+        W_port = self.port.book(f_m * v_m, dt * f_pc * v_m)
+        if self.variant == "tdpn":
+            W_plus = W_table = W_port
         E_m_cont = plant.E_m_cont_J
 
         plant.advance(f_m)
@@ -303,7 +319,7 @@ class MasterCore:
         p = self.port
         return p.E_in_J, p.E_out_J, p.E_diss_J, p.E_in_remote_J, u, self.v_used_sqrtW
 
-    def safe(self, n: int, inbox: Sequence[BackwardPacket] = ()) -> MasterTick:
+    def safe(self, n: int, inbox: Sequence[BackwardPacket] = (), *, restart_at: int | None = None) -> MasterTick:
         """Tick ``n`` while the slave or the relay is gone: the safe state of DESIGN §2.2.
 
         The device displays no network force (``f_m = 0``: the operator moves
@@ -319,10 +335,11 @@ class MasterCore:
         t_s = n * dt
         x_m, v_m, v_cmd, x_cmd, f_h = plant.sample(t_s)
         self._tick = n
-        for pkt in sorted(inbox):
-            self.ingest(pkt)
+        self._take(inbox, restart_at)
+        if self.variant == "wave":          # nothing flows: the held wave and its filter start afresh
+            self.v_rx_sqrtW = self.v_used_sqrtW = self.wave_filter.y = 0.0
         W = (self.observer.observe(0.0, 0.0) if self.predictive
-             else self.port.W_plus_J if self.variant == "tdpn" else 0.0)
+             else self.port.observe(0.0) if self.variant == "tdpn" else 0.0)
         self.observer.correct(W, 0.0)
         self._book(n, 0.0, 0.0, 0.0)
         self.port.book(0.0, 0.0)

@@ -99,11 +99,15 @@ def compute(result: SimResult) -> dict[str, Any]:
     fired_s = S["v_pc_slave_mps"] != 0.0
     predictive = sc.controller.name in PREDICTIVE
     # force transparency: f_m(n) against the f_s of the slot that made f_md(n)
-    f_s_slot = S["f_s_N"][S["n"] >= 0]
+    s_n = np.asarray(S["n"]).astype(np.int64)
+    f_s_slot = np.full(int(s_n.max(initial=-1)) + 1, np.nan)     # by slot: a dead slave leaves a gap
+    f_s_slot[s_n[s_n >= 0]] = S["f_s_N"][s_n >= 0]
     made_by = np.asarray(M["W_true_n"]).astype(np.int64) + 1
     shown = (made_by >= 0) & (made_by < len(f_s_slot)) & ~M["safe"].astype(bool)
     f_err = M["f_m_N"][shown] - f_s_slot[made_by[shown]]
-    f_err_settled = f_err[M["t_s"][shown] >= sc.metrics.settle_s]
+    known = np.isfinite(f_err)                      # a NaN: that slot's row died with its slave
+    f_err_settled = f_err[known & (M["t_s"][shown] >= sc.metrics.settle_s)]
+    f_err = f_err[known]
     min_W = _min0(M["W_plus_J"])
     if sc.controller.name == "tdpn":                 # the TDPN has an observer on each side
         min_W = min(min_W, _min0(S["W_slave_J"]))

@@ -148,17 +148,19 @@ class SlaveCore:
         p = self.plant
         f_s, v_s, x_s, E_s_cont = p.f_s_N, p.v_s, p.x_s, p.E_s_cont_J
         v_pc_slave = alpha = 0.0
-        if safe:
+        if safe:                          # nothing flows, and no held wave survives it
             self.v_m_mps = self.v_pc_mps = self.v_sd_mps = self.v_sqrtW = 0.0
+            self.u_sqrtW = self.u_used_sqrtW = self.wave_filter.y = 0.0
             self.n_safe += 1
         elif self.predictive:
             self.v_sd_mps = self.v_m_mps - self.v_pc_mps
         elif self.variant == "tdpn":
             # the slave port of the TDPN: W = E_in,m − E_out,s with the uncorrected output
-            W = port.observe(-f_s * self.v_m_mps)
-            if W < 0.0:
+            P = -f_s * self.v_m_mps
+            W = port.observe(P)
+            if W < 0.0 and P < 0.0:       # only an output is corrected, and never beyond it
                 if f_s * f_s >= self.eps_f2:
-                    alpha = -W / (self.dt_s * f_s * f_s)
+                    alpha = min(-W, -self.dt_s * P) / (self.dt_s * f_s * f_s)
                     v_pc_slave = max(-self.v_pc_max_mps, min(self.v_pc_max_mps, alpha * f_s))
                     alpha = v_pc_slave / f_s
                 else:

@@ -14,7 +14,9 @@ sends ``E_in`` along with its data, and keeps its own observer::
     W⁺(n) = W(n) + E_diss(n)                                         (corrected)
 
 with ``P'`` the port power before the correction and ``E_diss(n)`` the energy
-its passivity controller dissipates at tick n.  The output of this port can
+its passivity controller dissipates at tick n: only when the port outputs
+(P' < 0) and W(n) < 0, ``E_diss = min(−W(n), ΔT·|P'|)`` — it cancels at most
+the output, never turns the port into an input.  The output of this port can
 never exceed the energy that entered at the other port and has arrived: the
 network, whatever its delay or loss, is passive.  ``E_in,remote`` is the
 newest value received and only ever grows (a lost or reordered message leaves
@@ -22,9 +24,9 @@ the older, smaller value: safe).
 
 Written with the powers as applied, ``W⁺ = E_in,remote − E_out`` is the
 textbook ``E_in,remote − E_out' + E_diss`` (``E_out'`` summing the
-uncorrected outputs): the two agree while a correction only reduces an
-output, which is all it ever does unless a carried debt (a guard, a cap) is
-being paid back.
+uncorrected outputs), since a correction only ever reduces an output.  A debt
+left by a guard or a cap is carried until the other side's input energy
+arrives; it is never repaid by damping the port into an input.
 """
 
 from __future__ import annotations

@@ -21,8 +21,10 @@ at the master and ``ΔT·f_s·v_sd = ΔT·(½u² − ½v²)`` at the slave, so t
 packet-indexed network energy is the energy of the waves in flight — as long
 as every wave is used exactly once.  A wave used twice (a lost or late packet
 whose slot holds the previous one, or two backward waves arriving in one
-master tick) breaks that: see ``docs/comparison.md``.  No filter is applied
-to the received wave.
+master tick) breaks that: see ``docs/comparison.md``.  The cores pass each
+received wave through a first-order low-pass (``controller.wave_filter_hz``,
+gain ≤ 1, so it cannot add energy): without it the sampled loop is unstable
+even at zero delay (docs/design.md).
 """
 
 from __future__ import annotations

@@ -64,7 +64,7 @@ def test_deadlines_missed_in_the_safe_state_are_safe_ticks():
     faults = SimpleNamespace(long_gap=lambda skipped: False, lost=[],
                              check=lambda n: n in down)
     rx = SimpleNamespace(restarted=False, resumed=False, mark_lost=lambda wall_ns: None)
-    link = SimpleNamespace(received=lambda: [], rx=rx, send=lambda pkt: None)
+    link = SimpleNamespace(received=lambda: ([], None), rx=rx, send=lambda pkt: None, stamp_now_ns=lambda: 0)
     records = []
     _master_loop(MasterCore(Scenario()), pacer, link, records.append, lambda: None, faults)
     assert [r.n for r in records] == list(range(8))

@@ -106,10 +106,15 @@ def test_a_killed_slave_is_seen_at_once_restarted_and_the_energy_account_goes_on
     if controller == "tdpn":
         # the new slave's input energy adds to the old one's, and it is budgeted with what the
         # master put in less what the old one took out: both observers stay at ≥ 0
-        assert np.all(np.diff(m["E_in_s_rx_J"]) >= 0.0)
         gap = int(np.flatnonzero(np.diff(s["m"]) > 1)[0])          # the killed process's last row
         new = np.arange(len(s["m"])) > gap
         assert s["E_in_s_J"][new][0] < s["E_in_s_J"][~new].max()     # the new process counts from 0
+        # the master adds the new process's input energy to the old one's last report
+        new_in = dict(zip(s["n"][new].tolist(), s["E_in_s_J"][new].tolist()))
+        heard = np.isin(m["W_true_n"], list(new_in))
+        added = m["E_in_s_rx_J"][heard] - [new_in[j] for j in m["W_true_n"][heard].tolist()]
+        old_in = s["E_in_s_J"][~new]
+        assert heard.sum() > 500 and np.ptp(added) < 1e-12 and old_in[-3] <= added[0] <= old_in[-1]
         # every packet the new slave applied was budgeted with one base: the old one's output
         applied = s["applied_n"][new]
         ok = applied >= 0

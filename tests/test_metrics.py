@@ -68,6 +68,14 @@ def test_the_slave_s_own_corrections_count_and_a_tdpn_run_has_two_observers():
     assert m["min_W_J"] == pytest.approx(-0.003) and np.isnan(m["rms_f_pred_N"])
 
 
+def test_force_transparency_finds_the_slot_by_its_index_across_a_dead_slave_s_gap():
+    r = synthetic()
+    r.slave["n"] = np.array([-1, 0, 2])                 # slot 1's row died with its slave process
+    r.master["W_true_n"] = np.array([-1, 0, 1])         # ticks show slots 0, 1, 2
+    # tick 0: f_m 1 − f_s(0) 1 = 0; tick 1: slot 1 unknown; tick 2: f_m 3 − f_s(2) 2 = 1
+    assert metrics.compute(r)["rms_force_transparency_N"] == pytest.approx(np.sqrt(0.5))
+
+
 def test_unbounded_or_non_finite_motion_is_not_stable():
     r = synthetic()
     r.slave["v_s_mps"][1] = 2.5          # above 10·0.24 + 0.05

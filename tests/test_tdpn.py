@@ -85,14 +85,35 @@ def test_both_observers_stay_non_negative_on_every_shipped_profile(profile):
     assert m["pc_activations"] > 0 and r.slave["E_diss_s_J"][-1] > 0.0
 
 
-def test_loss_holds_the_last_input_energy():
+def test_loss_holds_the_last_input_energy_received():
+    """Each side budgets with exactly the value of the newest packet it got: lost ones cost nothing."""
     r, _ = run("lossy")
+    M, S = r.master, r.slave
     assert r.counts["fwd_dropped"] > 0 and r.counts["bwd_dropped"] > 0
-    for side, col in (("master", "E_in_s_rx_J"), ("slave", "E_in_m_rx_J")):
-        rx = getattr(r, side)[col]
-        assert np.all(np.diff(rx) >= 0.0)
-    # the master's received value is the slave's own, some backward delay later
-    assert r.master["E_in_s_rx_J"][-1] <= r.slave["E_in_s_J"][-1]
+    # master: backward packet j carries the slave's E_in through slot j − 1 = W_true_n
+    j1 = M["W_true_n"]
+    seen = j1 >= 0
+    slave_in = dict(zip(S["n"].tolist(), S["E_in_s_J"].tolist()))
+    np.testing.assert_array_equal(M["E_in_s_rx_J"][seen], [slave_in[j] for j in j1[seen].tolist()])
+    assert np.sum(np.diff(j1) == 0) > 20                  # ticks whose newest packet was an older one: held
+    # slave: the budget of the packet it applied; a missed slot holds the previous packet's
+    applied = S["applied_n"]
+    np.testing.assert_array_equal(S["E_in_m_rx_J"][applied >= 0], M["E_in_m_J"][applied[applied >= 0]])
+    assert S["missed"].sum() > 0
+
+
+def test_a_correction_cancels_at_most_the_output_it_corrects():
+    """Never damping a port into an input: a carried debt is not repaid by braking."""
+    for profile in ("paper", "lossy", "jitter"):
+        r, _ = run(profile)
+        M, S = r.master, r.slave
+        at_m, at_s = M["case"] == 1, S["v_pc_slave_mps"] != 0.0
+        assert at_m.sum() > 0 and at_s.sum() > 0
+        assert np.all(M["f_m_N"][at_m] * M["v_m_mps"][at_m] <= 1e-15)      # still an output, or none
+        assert np.all(S["f_s_N"][at_s] * S["v_sd_mps"][at_s] >= -1e-15)    # (slave: −f_s v_sd ≤ 0)
+        # and the recorded W⁺ is the port's own account
+        np.testing.assert_allclose(M["W_plus_J"], M["E_in_s_rx_J"] - M["E_out_m_J"], atol=1e-15)
+        np.testing.assert_allclose(S["W_slave_J"], S["E_in_m_rx_J"] - S["E_out_s_J"], atol=1e-15)
 
 
 def test_the_paper_profile_at_1_ms():

@@ -70,3 +70,28 @@ def test_without_the_wave_filter_the_sampled_loop_goes_unstable():
     assert not m["stable"]
     assert m["min_W_true_J"] >= -1e-9 and m["final_E_cont_J"] < -1.0
     assert run(0.0, 0.0, duration=5.0)[1]["stable"]
+
+
+def test_no_wave_survives_the_safe_state():
+    """After a fault the held waves start from 0: the slave yields to its force (v_sd = −f_s/b),
+    the master shows its device's damping alone — no wave from before the fault is used again."""
+    from tdpc_net.master import MasterCore
+    from tdpc_net.messages import BackwardPacket, ForwardPacket
+    from tdpc_net.slave import SlaveCore
+
+    sc = Scenario().with_overrides({"controller.name": "wave", "delay.playout_ticks": 0,
+                                    "delay.tf_s": 0.0, "delay.tb_s": 0.0})
+    s = SlaveCore(sc)
+    for m in range(20):
+        s.actuate(m, [ForwardPacket(m, 0.0, 0.0, 0.0, 0.5)])
+    assert s.actuate(20, [], safe=True).v_sd_mps == 0.0
+    rec = s.actuate(21, [])                               # a missed slot right after the fault
+    assert rec.missed and rec.u_sqrtW == 0.0
+    assert rec.v_sd_mps == pytest.approx(-rec.f_s_N / sc.controller.wave_b_Nspm)
+    mc = MasterCore(sc)
+    mc.plant.v_m = 0.1
+    for n in range(5):
+        mc.step(n, [BackwardPacket(n, 0.2, 0.0, n - 1, 0.0, 0.0, 0.0, 0.0, 0.8)])
+    mc.safe(5)
+    _, rec = mc.step(6)
+    assert rec.v_sqrtW == 0.0 and rec.f_md_N == pytest.approx(sc.controller.wave_b_Nspm * rec.v_m_mps)
