@@ -151,3 +151,15 @@ def test_while_the_slave_is_gone_the_budget_is_the_one_a_new_process_would_need(
     assert core._budget_J() == pytest.approx(0.016)       # followed as it arrives
     core.slave_back()                                     # it was the same process, frozen
     assert core._budget_J() == pytest.approx(0.05)
+
+
+def test_the_old_process_s_last_packets_in_the_restart_batch_count_for_the_old_process():
+    core = MasterCore(tdpn())
+    for n in range(4):
+        core.step(n)
+    core.port.E_in_J = 0.05
+    old = BackwardPacket(2, 0.5, 0.0, 1, 0.1, 0.026, 0.0, 0.004, 0.0)    # took 30 mJ out, put 4 in
+    new = BackwardPacket(3, 0.5, 0.0, -1, 0.0, 0.0, 0.0, 0.001, 0.0)     # the new process: 1 mJ in
+    pkt, rec = core.step(4, [old, new], restart_at=1)                     # the order they arrived in
+    assert rec.E_in_s_rx_J == pytest.approx(0.005) and core.n_slave_restarts == 1
+    assert pkt.E_in_J == pytest.approx(core.port.E_in_J - 0.030)
