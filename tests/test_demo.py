@@ -200,7 +200,9 @@ jitter_ms = 5
 p_pct = 2
 r_pct = 30
 """)
-    d = demo("--profile", str(chaos), "--duration", "8", "--json")   # 4 s: quarters too short for `stable`
+    # 16 s: a quarter is 400 ticks, so `stable`'s 99th percentile is not decided by a burst of a few
+    # ticks after missed deadlines on a loaded machine (one 8 s CI run failed on one: growth 1.57)
+    d = demo("--profile", str(chaos), "--duration", "16", "--json")
     rc, out = d.finish()
     m = json.loads(out)
     f, b = m["network_directions"]["fwd"], m["network_directions"]["bwd"]
