@@ -67,8 +67,6 @@ class RxCounter:
         self._old_srcs: set[int] = set()
         self._losses = losses
         self._losses_at_pin = 0
-        #: set when a restarted sender was taken over (``_Link.received`` says from which frame)
-        self.restarted = False
         #: set when the pinned sender is heard from after ``mark_lost``; the loop resets it
         self.resumed = False
         self._lost_at_ns: int | None = None
@@ -102,7 +100,6 @@ class RxCounter:
                 self._seen.clear()
                 self.max_seq = -1
                 self.restarts += 1
-                self.restarted = True
                 self._lost_at_ns = None
             self.src, self._losses_at_pin = env.src, self._losses()
         elif self._lost_at_ns is not None and env.stamp_ns > self._lost_at_ns:
@@ -177,17 +174,16 @@ class _Faults:
         self.events: list[dict[str, Any]] = report.setdefault("peer_events", [])
         self.resume_ticks = max(1, round(self.RESUME_S * 1e9 / dt_ns))
         self._up_since: int | None = None      # the tick since which all peers are alive; None: from the start
-        #: the roles seen gone at the last ``check``, with when
-        self.lost: list[tuple[str, int]] = []
+        #: the roles seen gone at the last ``check``
+        self.lost: list[str] = []
 
     def check(self, n: int) -> bool:
         """Whether tick ``n`` runs in the safe state."""
         self.lost = []
         for role, up in self.watch.poll():
-            now = time.time_ns()
-            self.events.append({"tick": n, "peer": role, "alive": up, "wall_ns": now})
+            self.events.append({"tick": n, "peer": role, "alive": up, "wall_ns": time.time_ns()})
             if not up:
-                self.lost.append((role, now))
+                self.lost.append(role)
             if self.watch.all_up:
                 self._up_since = n
         if not self.watch.all_up:
@@ -209,11 +205,10 @@ def _master_loop(core: MasterCore, pacer: common.Pacer, link: _Link, record: Cal
         for i in skipped:                 # missed deadlines: no packet, nothing charged
             record(core.safe(i) if as_safe else core.skip(i))
         safe = faults.check(n)
-        for role, _ in faults.lost:
-            if role == "slave":           # it may come back as a new process: budget it as one
-                # on the clock of the stamps, a tick on: a dead process's frames are older
-                link.rx.mark_lost(link.stamp_now_ns() + faults.dt_ns)
-                core.slave_lost()
+        if "slave" in faults.lost:        # it may come back as a new process: budget it as one
+            # on the clock of the stamps, a tick on: a dead process's frames are older
+            link.rx.mark_lost(link.stamp_now_ns() + faults.dt_ns)
+            core.slave_lost()
         received, restart_at = link.received()   # from restart_at on: a new slave process's
         if link.rx.resumed:               # the same process back (it was frozen)
             link.rx.resumed = False

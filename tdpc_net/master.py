@@ -173,26 +173,21 @@ class MasterCore:
         self.port.receive(self._E_in_s_base_J + pkt.E_in_J)
         self._E_out_s_last_J = self._E_out_s_base_J + pkt.E_s_J + pkt.E_in_J   # E_s = E_out − E_in
         self.v_rx_sqrtW = pkt.prev_v_sqrtW
-        if not self.predictive:                     # no observer to rebook, no estimator to feed
-            self.v_hist[j - 1] = pkt.prev_v_sd_mps
-            self._ingested(j, f_s, pkt.E_s_J)
-            return
-        if j >= 1 and pkt.prev_v_sd_mps != booked:  # the slave held another command there
+        # tdpn and wave have no observer to rebook and no estimator to feed
+        if self.predictive and j >= 1 and pkt.prev_v_sd_mps != booked:   # the slave held another command
             self.observer.rebook(self._fhat_ring[(j - 1) & self._mask], booked, pkt.prev_v_sd_mps)
             self.n_rebooked += 1
         self.v_hist[j - 1] = pkt.prev_v_sd_mps
-        mask, meas = self._mask, self._measured
-        meas[j & mask] = 1
-        if ((j < 1 or meas[(j - 1) & mask]) and (j < 2 or meas[(j - 2) & mask])
-                and (j < 3 or meas[(j - 3) & mask])):
-            fb, vb = self.f_hist.buf, self.v_hist.buf
-            i1, i2, i3 = (j - 1) & mask, (j - 2) & mask, (j - 3) & mask
-            psi = (-fb[i1], -fb[i2], -fb[i3], vb[i1], vb[i2], vb[i3])   # ψ(j), eq. (9)
-            self.kf.update(psi, f_s)
-        self._ingested(j, f_s, pkt.E_s_J)
-
-    def _ingested(self, j: int, f_s: float, E_s_J: float) -> None:
-        E_s = self._E_s_base_J + E_s_J
+        if self.predictive:
+            mask, meas = self._mask, self._measured
+            meas[j & mask] = 1
+            if ((j < 1 or meas[(j - 1) & mask]) and (j < 2 or meas[(j - 2) & mask])
+                    and (j < 3 or meas[(j - 3) & mask])):
+                fb, vb = self.f_hist.buf, self.v_hist.buf
+                i1, i2, i3 = (j - 1) & mask, (j - 2) & mask, (j - 3) & mask
+                psi = (-fb[i1], -fb[i2], -fb[i3], vb[i1], vb[i2], vb[i3])   # ψ(j), eq. (9)
+                self.kf.update(psi, f_s)
+        E_s = self._E_s_base_J + pkt.E_s_J
         self._E_s_last_J = E_s
         self.newest_n = j
         self.f_md_N = f_s

@@ -33,10 +33,8 @@ FIELDS = ("estimate_s", "expected_s", "applied_s")
 
 def by_tick(time_ns: np.ndarray, delay_s: np.ndarray, dt_ns: int) -> dict[int, float]:
     """The relay's applied delay per sender tick (a message stamped during tick m), first copy only."""
-    out: dict[int, float] = {}
-    for m, d in zip((np.asarray(time_ns, dtype=np.int64) // dt_ns).tolist(), np.asarray(delay_s).tolist()):
-        out.setdefault(m, d)
-    return out
+    ticks, first = np.unique(np.asarray(time_ns, dtype=np.int64) // dt_ns, return_index=True)
+    return dict(zip(ticks.tolist(), np.asarray(delay_s)[first].tolist()))
 
 
 def round_trip(master: dict[str, np.ndarray], *, dt_ns: int, playout_ticks: int,

@@ -15,10 +15,10 @@ def test_a_new_sender_identity_is_a_restart_only_after_the_sender_was_seen_gone(
     assert rx.accept(fwd(0, src=7), "s", "fwd") is not None
     assert rx.accept(fwd(0, src=7), "s", "fwd") is None and rx.duplicates == 1
     assert rx.accept(fwd(1, src=8), "s", "fwd") is None            # the sender is alive: an impostor
-    assert rx.reasons == {"second source": 1} and not rx.restarted
+    assert rx.reasons == {"second source": 1} and rx.restarts == 0
     losses[0] = 1                                                  # liveliness: the sender went away
     env = rx.accept(fwd(0, src=8), "s", "fwd")                     # its restart: seq 0 again, not a duplicate
-    assert env is not None and rx.restarted and rx.restarts == 1
+    assert env is not None and rx.restarts == 1
     assert rx.accept(fwd(5, src=7), "s", "fwd") is None            # the old process's late frame
     assert rx.reasons == {"second source": 1, "old source": 1}
     assert rx.accept(fwd(1, src=9), "s", "fwd") is None            # no loss since the restart: rejected
@@ -43,11 +43,11 @@ def test_the_same_sender_is_back_only_with_a_frame_stamped_after_it_was_seen_gon
     rx.accept(fwd(1, src=7, stamp_ns=400), "s", "fwd")            # in flight when it went: not a sign of life
     assert not rx.resumed
     rx.accept(fwd(2, src=7, stamp_ns=600), "s", "fwd")            # sent after: the same process is back
-    assert rx.resumed and not rx.restarted
+    assert rx.resumed and rx.restarts == 0
     rx.resumed = False
     rx.mark_lost(700)
     rx.accept(fwd(0, src=8, stamp_ns=800), "s", "fwd")            # a new process instead: a restart
-    assert rx.restarted and not rx.resumed
+    assert rx.restarts == 1 and not rx.resumed
 
 
 def test_deadlines_missed_in_the_safe_state_are_safe_ticks():
@@ -63,7 +63,7 @@ def test_deadlines_missed_in_the_safe_state_are_safe_ticks():
     down = {2, 3, 6}                                        # ticks at which the peer is gone
     faults = SimpleNamespace(long_gap=lambda skipped: False, lost=[],
                              check=lambda n: n in down)
-    rx = SimpleNamespace(restarted=False, resumed=False, mark_lost=lambda wall_ns: None)
+    rx = SimpleNamespace(resumed=False, mark_lost=lambda wall_ns: None)
     link = SimpleNamespace(received=lambda: ([], None), rx=rx, send=lambda pkt: None, stamp_now_ns=lambda: 0)
     records = []
     _master_loop(MasterCore(Scenario()), pacer, link, records.append, lambda: None, faults)
