@@ -12,7 +12,7 @@ and updated, eqs. (7), (16), (17)::
     P(j)  = P − P ψ ψᵀ P / (R2 + ψᵀ P ψ) + R1                     (17)
 
 The regressor is the synchronised pair of eq. (18) with the v_sd the slave
-*actually applied* (DESIGN §1.3), not v_m shifted by the nominal delay (19).
+*actually applied* (docs/design.md §1.3), not v_m shifted by the nominal delay (19).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Slot-indexed history of the master: a ring buffer with contiguous windows.
 
-The master keeps, for every slot index j (DESIGN §1.2), the best-known slave
+The master keeps, for every slot index j (docs/design.md §1.2), the best-known slave
 force f_s(j) and velocity command v_sd(j).  A slot first holds what the master
 expects (its prediction, the v_sd it sent) and is overwritten by what the slave
 reports.  Each value is written twice, at ``j mod C`` and ``j mod C + C``, so any

@@ -1,4 +1,4 @@
-"""First-order low-pass filter for α_s (Section III-B, DESIGN §1.4).
+"""First-order low-pass filter for α_s (Section III-B, docs/design.md §1.4).
 
 ``y(n) = y(n−1) + a·(u(n) − y(n−1))`` with ``a = 1 − exp(−2π f_c ΔT)``: the
 exact discretisation of ``τ ẏ = u − y`` for a held input, ``τ = 1/(2π f_c)``.

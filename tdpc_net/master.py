@@ -1,6 +1,6 @@
 """The master core: operator + master device + the whole predictive TDPC.
 
-One call of :meth:`MasterCore.step` is one master tick n (DESIGN §1.2, §2.1):
+One call of :meth:`MasterCore.step` is one master tick n (docs/design.md §1.2, §2.1):
 
 1. sample the device, ``v_m(n)``;
 2. fold in the backward packets that arrived: the displayed force
@@ -13,7 +13,7 @@ One call of :meth:`MasterCore.step` is one master tick n (DESIGN §1.2, §2.1):
    ``v_PC(n) = α_s(n)·f̂_s(n)`` (eq. 24);
 6. advance the device to tick n+1.
 
-:meth:`MasterCore.safe` is the tick while a peer is gone (DESIGN §2.2): no
+:meth:`MasterCore.safe` is the tick while a peer is gone (docs/design.md §2.2): no
 network force on the device, no packet, nothing booked that did not
 flow.  :meth:`MasterCore.slave_restarted` rebases the slave's port energy
 when a new slave process takes over.
@@ -245,7 +245,7 @@ class MasterCore:
             f_raw = self.predictor.predict_raw(theta, self.f_hist, self.v_hist, j0, n)
             f_hat = self.predictor.saturate(f_raw)
 
-            # observer, eq. (20) with into-network powers (DESIGN §1.1)
+            # observer, eq. (20) with into-network powers (docs/design.md §1.1)
             P_m = f_md * v_m                           # (25)
             P_s = -f_hat * v_m                         # (26), into the network, before correction
             Wp = self.observer.W_plus_J
@@ -315,7 +315,7 @@ class MasterCore:
         return p.E_in_J, p.E_out_J, p.E_diss_J, p.E_in_remote_J, u, self.v_used_sqrtW
 
     def safe(self, n: int, inbox: Sequence[BackwardPacket] = (), *, restart_at: int | None = None) -> MasterTick:
-        """Tick ``n`` while the slave or the relay is gone: the safe state of DESIGN §2.2.
+        """Tick ``n`` while the slave or the relay is gone: the safe state of docs/design.md §2.2.
 
         The device displays no network force (``f_m = 0``: the operator moves
         the bare device), no packet goes out, and the slave is stopped or

@@ -1,4 +1,4 @@
-"""Operator hand + master haptic device, discretised exactly (DESIGN §1.5).
+"""Operator hand + master haptic device, discretised exactly (docs/design.md §1.5).
 
 Continuous model, with the displayed force ``f_m`` held over each tick (ZOH, the
 force command of a sampled haptic device)::

@@ -1,4 +1,4 @@
-"""The two packets that cross the network, as the cores see them (DESIGN §1.2).
+"""The two packets that cross the network, as the cores see them (docs/design.md §1.2).
 
 Everything is indexed by the master sample index ``n``.  Transport adds its own
 envelope (session, sequence number, stamps); the cores need only these fields.

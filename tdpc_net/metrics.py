@@ -1,6 +1,6 @@
 """Metrics of a run, computed from the per-tick columns of both sides.
 
-Everything is packet-indexed (slot n on both sides, DESIGN §1.2) except the
+Everything is packet-indexed (slot n on both sides, docs/design.md §1.2) except the
 continuous-time energies, which each side integrates on its own clock.  The
 definitions are in ``docs/metrics.md``; in short:
 

@@ -1,4 +1,4 @@
-"""Passivity observer of the network 2-port, eq. (20) as read in DESIGN §1.1.
+"""Passivity observer of the network 2-port, eq. (20) as read in docs/design.md §1.1.
 
 Energies in joules, both port powers counted *into* the network::
 
@@ -32,6 +32,6 @@ class PassivityObserver:
         """The slave applied another command than the one booked for a past slot.
 
         Replace that slot's slave-port term −ΔT·f̂·v_sd(booked) by −ΔT·f̂·v_sd(applied):
-        the observer books what really happened at the port (DESIGN §1.2).
+        the observer books what really happened at the port (docs/design.md §1.2).
         """
         self.W_plus_J -= self.dt_s * f_hat_N * (v_sd_applied_mps - v_sd_booked_mps)

@@ -3,7 +3,7 @@
 From the newest measured slot ``j0`` the ARX(3,3) model of eq. (9), with the
 current θ, is run forward over the known inputs ``v_sd(j0 … n−1)`` to give
 f̂_s(n), the force the slave will meet when it applies the packet being sent
-now (DESIGN §1.2–1.3).  The horizon ``k = n − j0`` is whatever the echoed
+now (docs/design.md §1.2–1.3).  The horizon ``k = n − j0`` is whatever the echoed
 indices say: (Tf + Tb)/ΔT under constant delays.
 
 The recursion is a linear filter with initial conditions, so it runs in C

@@ -1,4 +1,4 @@
-"""Netem-style delay profiles (DESIGN §2.3): parsing, validation and sampling.
+"""Netem-style delay profiles (docs/design.md §2.3): parsing, validation and sampling.
 
 A profile is a TOML file with a ``[forward]`` (master → slave) and a
 ``[backward]`` (slave → master) table.  Each direction behaves like one Linux
@@ -46,6 +46,7 @@ import math
 import random
 from bisect import bisect_right
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from statistics import NormalDist
 from typing import Any, Mapping
@@ -54,7 +55,8 @@ from .tomlfile import read_text, read_toml
 
 DISTRIBUTIONS = ("uniform", "normal", "pareto", "paretonormal")
 ORDERS = ("netem", "fifo")
-PROFILE_DIR = Path(__file__).resolve().parent.parent / "netem_profiles"
+#: the package that holds the shipped profiles (the repository's ``netem_profiles/``)
+SHIPPED_PACKAGE = "tdpc_net.netem_profiles"
 _Z_CLIP = 4.0          # netem's tables are int16 / 8192: |Z| ≤ 4
 _NORMAL = NormalDist()
 
@@ -294,13 +296,24 @@ def parse(data: Mapping[str, Any], *, name: str, source: str, base_dir: Path) ->
 
 
 def load(path_or_name: str | Path) -> Profile:
-    """Load a profile file, or a shipped profile by name (``paper``, ``jitter``, …)."""
+    """Load a shipped profile by name (``paper``, ``jitter``, …), or else a profile file.
+
+    A shipped name is looked up first, so that a file or folder of that name in the
+    working directory does not shadow it; anything else must be an existing file.
+    """
+    name = str(path_or_name)
+    if name in shipped():
+        with resources.as_file(resources.files(SHIPPED_PACKAGE)) as folder:
+            return _load_file(Path(folder) / f"{name}.toml")
     path = Path(path_or_name)
-    if not path.suffix and not path.exists():
-        path = PROFILE_DIR / f"{path_or_name}.toml"
-        if not path.exists():
-            raise ProfileError(f"unknown profile {str(path_or_name)!r}; shipped profiles: "
-                               f"{', '.join(shipped())}")
+    if not path.is_file():
+        what = "is a folder, not a profile file" if path.is_dir() else "no such file"
+        raise ProfileError(f"unknown profile {name!r}: not a shipped profile ({', '.join(shipped())}) "
+                           f"and {what}")
+    return _load_file(path)
+
+
+def _load_file(path: Path) -> Profile:
     data = read_toml(path, ProfileError, "profile")
     return parse(data, name=path.stem, source=str(path), base_dir=path.parent)
 
@@ -323,7 +336,9 @@ def max_round_trip_ticks(profile: Profile, dt_ns: int) -> int:
 
 
 def shipped() -> list[str]:
-    return sorted(p.stem for p in PROFILE_DIR.glob("*.toml"))
+    """The names of the profiles that ship with the package, sorted."""
+    return sorted(r.name.removesuffix(".toml") for r in resources.files(SHIPPED_PACKAGE).iterdir()
+                  if r.name.endswith(".toml"))
 
 
 def constant(tf_s: float, tb_s: float, name: str = "constant") -> Profile:

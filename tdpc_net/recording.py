@@ -1,6 +1,6 @@
 """One run, one Rerun recording: entity layout, column blocks, blueprint, read-back.
 
-DESIGN §2.4 lists what a recording holds; ``docs/recording.md`` is the layout
+docs/design.md §2.4 lists what a recording holds; ``docs/recording.md`` is the layout
 for users.  Every per-tick record field of :class:`tdpc_net.master.MasterTick`
 and :class:`tdpc_net.slave.SlaveTick` goes into exactly one entity (a group of
 related series: a multi-column ``Scalars`` with the field names, units

@@ -1,4 +1,4 @@
-"""The master's round-trip estimate against the delays the relay really applied (DESIGN §1.2).
+"""The master's round-trip estimate against the delays the relay really applied (docs/design.md §1.2).
 
 The master never configures the prediction horizon: at tick n it predicts over
 ``k(n) = n − j``, j the newest slot the slave has echoed (the paper's

@@ -3,8 +3,8 @@
 A :class:`Scenario` is a tree of frozen dataclasses, one per section of a TOML
 file (``[operator]``, ``[master]``, ``[slave]``, ``[environment]``,
 ``[estimator]``, ``[predictor]``, ``[controller]``, ``[timing]``, ``[delay]``,
-``[metrics]``).  The defaults are the paper scenario of DESIGN §1.5 and the
-reference controller settings of DESIGN §1.3–1.4; ``tdpc_net/scenarios/paper.toml``
+``[metrics]``).  The defaults are the paper scenario of docs/design.md §1.5 and the
+reference controller settings of docs/design.md §1.3–1.4; ``tdpc_net/scenarios/paper.toml``
 spells them out.
 
 Every field carries its unit and its admissible range in ``metadata``; the
@@ -18,6 +18,7 @@ import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field, fields, replace
+from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -99,7 +100,7 @@ class _Section:
 
 @dataclass(frozen=True)
 class OperatorConfig(_Section):
-    """Operator hand: a PD tracking the command ``v_cmd = a·sin(2πft)`` (DESIGN §1.5)."""
+    """Operator hand: a PD tracking the command ``v_cmd = a·sin(2πft)`` (docs/design.md §1.5)."""
 
     _section = "operator"
     amplitude_mps: float = _num(0.24, "m/s", min=0.0, doc="command velocity amplitude a")
@@ -165,7 +166,7 @@ class PredictorConfig(_Section):
 
 @dataclass(frozen=True)
 class ControllerConfig(_Section):
-    """Passivity controllers (Table I) with guards, caps and the α_s filter (DESIGN §1.4)."""
+    """Passivity controllers (Table I) with guards, caps and the α_s filter (docs/design.md §1.4)."""
 
     _section = "controller"
     name: str = field(default="ptdpc-deriv", metadata=dict(
@@ -202,7 +203,7 @@ class TimingConfig(_Section):
 
 @dataclass(frozen=True)
 class DelayConfig(_Section):
-    """Constant one-way delays and the slave's playout buffer (DESIGN §1.2)."""
+    """Constant one-way delays and the slave's playout buffer (docs/design.md §1.2)."""
 
     _section = "delay"
     tf_s: float = _num(0.2, "s", min=0.0, max=60.0, doc="forward delay master→slave")
@@ -269,7 +270,7 @@ class Scenario:
 
     @property
     def playout_ticks(self) -> int:
-        """D: the slave applies packet n at its tick n + D (DESIGN §1.2)."""
+        """D: the slave applies packet n at its tick n + D (docs/design.md §1.2)."""
         if self.delay.playout_ticks is not None:
             return self.delay.playout_ticks
         return ceil_ticks(self.delay.tf_s, self.dt_ns)
@@ -367,8 +368,8 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 
 def paper_default_path() -> Path:
-    """The shipped scenario file that spells out the defaults."""
-    return Path(__file__).with_name("scenarios") / "paper.toml"
+    """The shipped scenario file that spells out the defaults (package data)."""
+    return Path(str(resources.files("tdpc_net.scenarios") / "paper.toml"))
 
 
 def describe() -> list[tuple[str, Any, str, str]]:

@@ -1,6 +1,6 @@
 """The slave core: slave arm + velocity loop + environment, with a playout buffer.
 
-Each slave tick m serves *slot* n = m − D (DESIGN §1.2): it applies packet n,
+Each slave tick m serves *slot* n = m − D (docs/design.md §1.2): it applies packet n,
 which the master sent D ticks earlier, so that under delay jitter smaller than
 the buffer the alignment stays exact.  A tick is two calls, so that even a
 zero-delay loop is causal:
@@ -10,7 +10,7 @@ zero-delay loop is causal:
 * :meth:`SlaveCore.actuate` takes the forward packets that arrived, applies
   packet n (or holds the previous command if it is missing: a missed slot),
   and advances the plant one tick.  With ``safe=True`` (a peer is gone,
-  DESIGN §2.2) it applies ``v_sd = 0`` instead: the velocity loop brings the
+  docs/design.md §2.2) it applies ``v_sd = 0`` instead: the velocity loop brings the
   arm to rest, and the port does no work.
 
 The controller decides the command applied from the packet:

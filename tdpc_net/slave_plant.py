@@ -1,4 +1,4 @@
-"""Slave arm + PI velocity loop + environment, discretised exactly (DESIGN §1.5).
+"""Slave arm + PI velocity loop + environment, discretised exactly (docs/design.md §1.5).
 
 Continuous model, with the velocity command ``v_sd`` held over each tick::
 

@@ -1,4 +1,4 @@
-"""Passivity controllers of Table I, into-network signs (DESIGN §1.4).
+"""Passivity controllers of Table I, into-network signs (docs/design.md §1.4).
 
 With ``W = W(n)``, ``Wp = W⁺(n−1)``, ``cm = Wp + ΔT·P_m``, ``cs = Wp + ΔT·P_s``:
 
@@ -89,7 +89,7 @@ def table1(variant: str, W: float, Wp: float, P_m: float, P_s: float, dt: float)
 
 def alphas(result: Table1Result, v_m2: float, f_hat2: float, dt: float,
            eps_v2: float, eps_f2: float) -> tuple[float, float, bool]:
-    """(α_m, α_s, guarded): Table I's α's with the denominator guards of DESIGN §1.4.
+    """(α_m, α_s, guarded): Table I's α's with the denominator guards of docs/design.md §1.4.
 
     A port whose denominator is below its ε (``v_m² < eps_v2``, ``f̂_s² < eps_f2``,
     or exactly 0) takes no action this tick: the energy debt stays in W⁺ and is

@@ -2,7 +2,7 @@
 
 Ryu, Artigas & Preusche (2010), "A passive bilateral control scheme for a
 teleoperator with time-varying communication delay", with the into-network
-signs of DESIGN §1.1.  Each side splits its port power into the monotone
+signs of docs/design.md §1.1.  Each side splits its port power into the monotone
 energies it put into the network and took out of it::
 
     E_in(n)  = ΔT·Σ_{i≤n} max( P(i), 0)

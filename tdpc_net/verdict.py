@@ -1,4 +1,4 @@
-"""The verdict of one soak run: which of the emulator's promises held (DESIGN §2.5).
+"""The verdict of one soak run: which of the emulator's promises held (docs/design.md §2.5).
 
 A run passes when every check passes:
 
@@ -32,6 +32,7 @@ misses 0.1–0.4 % of 1 ms deadlines, docs/runtime.md) is not the emulator's fau
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -84,13 +85,16 @@ def judge(summary: dict[str, Any], bounds: Bounds = Bounds(), known: dict[str, s
     if "error" in summary:
         checks["processes"] = (False, str(summary["error"]))
         return {"passed": False, "as_expected": False, "checks": checks, "known": {}}
-    duration = float(summary["duration_s"])
+    def num(key: str) -> float:          # a summary read back from JSON has null for a missing number
+        return math.nan if summary.get(key) is None else float(summary[key])
+
+    duration = num("duration_s")
     checks["stable"] = (bool(summary["stable"]),
-                        f"peak |v_m| {summary['peak_v_m_mps']:.3f}, |v_s| {summary['peak_v_s_mps']:.3f} m/s, "
-                        f"growth {summary['v_growth_last_vs_second_quarter']:.2f}")
+                        f"peak |v_m| {num('peak_v_m_mps'):.3f}, |v_s| {num('peak_v_s_mps'):.3f} m/s, "
+                        f"growth {num('v_growth_last_vs_second_quarter'):.2f}")
     bound = bounds.passive_bound_J(duration)
-    checks["passive"] = (summary["min_W_true_J"] >= bound,
-                         f"min W_true {summary['min_W_true_J']:.4f} J (bound {bound:.4f} J)")
+    checks["passive"] = (num("min_W_true_J") >= bound,          # a missing W_true is no pass
+                         f"min W_true {num('min_W_true_J'):.4f} J (bound {bound:.4f} J)")
     dirs = summary.get("network_directions", {})
     checks["accounted"] = (bool(dirs) and all(d["accounted"] for d in dirs.values()),
                            ", ".join(f"{k} {'ok' if d['accounted'] else 'NOT accounted'}" for k, d in dirs.items()))

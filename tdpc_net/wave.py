@@ -8,7 +8,7 @@ has the waves::
 
 and the power it puts into the channel is ``F·ẋ = ½u² − ½v²`` at every
 instant, so a channel that only delays the waves stores ``½∫u² + ½∫v²`` in
-flight and is passive for *any constant* delay.  Here (DESIGN §1.1 signs):
+flight and is passive for *any constant* delay.  Here (docs/design.md §1.1 signs):
 
 * master (impedance causality: ``v_m`` in, ``f_md`` out), with the newest
   backward wave ``v``:  ``f_md = b·v_m + √(2b)·v``,  ``u = √(2b)·v_m + v``;

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 from tdpc_net import recording
+from tdpc_net.runtime.child import command
 
 
 class Demo:
@@ -21,7 +22,7 @@ class Demo:
     def __init__(self, *args: str):
         # CI=1: a Rerun viewer started by the demo sends no usage analytics from a test
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "processes.cli", "demo", *args], stdout=subprocess.PIPE,
+            [*command(), "demo", *args], stdout=subprocess.PIPE,
             stderr=subprocess.PIPE, text=True, start_new_session=True, env={**os.environ, "CI": "1"})
         self.lines: list[str] = []
         self._cond = threading.Condition()

@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import pytest
+from tdpc_net.runtime.child import command
 
 REQUIRED = {"controller", "dt_s", "tf_s", "tb_s", "duration_s", "stable", "min_W_J", "final_W_J",
             "min_W_true_J", "final_E_cont_J", "rms_track_mps", "rms_f_pred_N", "peak_f_pc_N",
@@ -15,7 +16,7 @@ REQUIRED = {"controller", "dt_s", "tf_s", "tb_s", "duration_s", "stable", "min_W
 
 def tdpc(*args, timeout=120):
     exe = shutil.which("tdpc-net", path=os.path.dirname(sys.executable))
-    cmd = [exe] if exe else [sys.executable, "-m", "processes.cli"]
+    cmd = [exe] if exe else command()
     return subprocess.run([*cmd, *args], capture_output=True, text=True, timeout=timeout)
 
 
@@ -124,7 +125,7 @@ def test_profiles_lists_one_line_each_and_checks_a_file(tmp_path):
     assert p.returncode == 0
     lines = p.stdout.strip().splitlines()
     assert len(lines) == len(profiles.shipped()) and any(line.startswith("paper ") for line in lines)
-    p = tdpc("profiles", "check", str(profiles.PROFILE_DIR / "lossy.toml"))
+    p = tdpc("profiles", "check", str(profiles.load("lossy").path))
     assert p.returncode == 0 and "lossy.toml: ok" in p.stdout
     bad = tmp_path / "bad.toml"
     bad.write_text("[forward]\nloss_pct = 101\n[backward]\n")
@@ -138,3 +139,128 @@ def test_simulate_with_a_profile():
     m = json.loads(p.stdout)
     assert m["profile"] == "lossy" and m["network"]["fwd_dropped"] > 0
     assert (m["tf_s"], m["tb_s"], m["playout_ticks"]) == (0.2, 0.3, 21)
+
+
+# -- the command line's promises --------------------------------------------------------------
+
+def test_version():
+    import tdpc_net
+    p = tdpc("--version")
+    assert p.returncode == 0 and p.stdout.strip() == f"tdpc-net {tdpc_net.__version__}"
+
+
+def subcommands():
+    from tdpc_net.runtime.cli import build_parser
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, __import__("argparse")._SubParsersAction))
+    return sub.choices
+
+
+@pytest.mark.parametrize("name", sorted(subcommands()))
+def test_every_subcommand_describes_itself_and_shows_its_defaults(name):
+    parser = subcommands()[name]
+    text = parser.format_help()
+    description = parser.description.split("\n\n")
+    assert len(description) == 2 and len(description[1].split()) >= 20, parser.description
+    assert "-v, --verbose" in text and "-q, --quiet" in text
+    for action in parser._actions:
+        shown = action.default not in (None, False, [], "==SUPPRESS==") and action.nargs != 0
+        if action.option_strings and shown:
+            assert "default" in (action.help or "") or "(default: %(default)s)" in \
+                parser._get_formatter()._get_help_string(action), (name, action.option_strings)
+
+
+@pytest.mark.parametrize("argv", [
+    ["demo"], ["simulate"], ["compare"], ["soak"], ["start", "--session", "s"], ["paper"],
+    ["master", "--session", "s"], ["slave", "--session", "s"],
+])
+def test_a_scenario_files_duration_and_dt_are_used_unless_a_flag_says_otherwise(tmp_path, argv):
+    from tdpc_net.runtime.cli import build_parser, scenario_from_args
+    f = tmp_path / "long.toml"
+    f.write_text("[timing]\nduration_s = 60.0\ndt_s = 0.005\n")
+    parse = build_parser().parse_args
+    sc = scenario_from_args(parse([*argv, "--scenario", str(f)]))
+    assert (sc.timing.duration_s, sc.timing.dt_s) == (60.0, 0.005)
+    sc = scenario_from_args(parse([*argv, "--scenario", str(f), "--set", "timing.duration_s=7"]))
+    assert sc.timing.duration_s == 7.0
+    if "--duration" in subcommands()[argv[0]].format_help():
+        sc = scenario_from_args(parse([*argv, "--scenario", str(f), "--set", "timing.duration_s=7",
+                                       "--duration", "3"]))
+        assert sc.timing.duration_s == 3.0                       # the flag is the last word
+    assert scenario_from_args(parse(argv)).timing.duration_s == 20.0   # the paper scenario's
+
+
+def test_simulate_runs_a_scenario_files_duration(tmp_path):
+    f = tmp_path / "short.toml"
+    f.write_text("[timing]\nduration_s = 3.0\n")
+    p = tdpc("simulate", "--scenario", str(f), "--json")
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["duration_s"] == 3.0
+
+
+def test_the_session_is_required_where_it_is_required():
+    for name in ("master", "slave", "relay", "start"):
+        p = tdpc(name)
+        assert p.returncode == 2 and "the following arguments are required: --session" in p.stderr, name
+        assert "--session SESSION" in tdpc(name, "--help").stdout
+
+
+@pytest.mark.parametrize("argv, flag, path", [
+    (["simulate", "--save", "/proc/x.rrd"], "--save", "/proc/x.rrd"),
+    (["demo", "--save", "/proc/x.rrd"], "--save", "/proc/x.rrd"),
+    (["demo", "--out", "/proc/tdpc-net-out"], "--out", "/proc/tdpc-net-out"),
+    (["soak", "--report", "/proc/r/report.md", "--profile", "zero"], "--report", "/proc/r/report.md"),
+    (["soak", "--out", "/proc/s", "--profile", "zero"], "--out", "/proc/s"),
+    (["compare", "--out", "/proc/c"], "--out", "/proc/c"),
+    (["compare", "--report", "/proc/c/x.md"], "--report", "/proc/c/x.md"),
+    (["paper", "--save-dir", "/proc/runs"], "--save-dir", "/proc/runs"),
+])
+def test_an_unwritable_output_path_stops_the_command_before_it_runs(tmp_path, argv, flag, path):
+    p = subprocess.run([*command(), *argv], capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert p.returncode == 2, p.stderr
+    assert p.stdout == "" and p.stderr.count("\n") == 1, p.stderr       # one line, no traceback
+    assert p.stderr.startswith(f"tdpc-net: error: {flag} {path}: ")
+    assert list(tmp_path.iterdir()) == []                               # nothing ran, nothing written
+
+
+def test_a_file_where_a_folder_is_needed_is_named(tmp_path):
+    (tmp_path / "taken").write_text("")
+    p = tdpc("simulate", "--save", str(tmp_path / "taken" / "x.rrd"))
+    assert p.returncode == 2
+    assert p.stderr == f"tdpc-net: error: --save {tmp_path / 'taken' / 'x.rrd'}: {tmp_path / 'taken'} is a file, not a folder\n"
+
+
+def test_missing_output_folders_are_created(tmp_path):
+    rrd = tmp_path / "new" / "deeper" / "sim.rrd"
+    p = tdpc("simulate", "--duration", "1", "--save", str(rrd))
+    assert p.returncode == 0, p.stderr
+    assert verify(rrd).returncode == 0
+
+
+def test_json_writes_a_missing_number_as_null():
+    p = tdpc("simulate", "--controller", "tdpn", "--duration", "2", "--json")
+    assert p.returncode == 0, p.stderr
+
+    def no_constants(name):
+        raise AssertionError(f"{name} in the JSON output")
+    m = json.loads(p.stdout, parse_constant=no_constants)
+    assert m["rms_f_pred_N"] is None                   # tdpn predicts nothing
+    assert m["rms_track_settled_mps"] is None          # 2 s is shorter than the 5 s start-up
+
+
+def test_quiet_prints_only_results_and_verbose_more():
+    p = tdpc("simulate", "--duration", "1", "-q")
+    assert p.returncode == 0 and p.stderr == "" and "controller" in p.stdout
+    p = tdpc("simulate", "--duration", "1")
+    assert p.stderr.startswith("simulating ")
+    p = tdpc("simulate", "--duration", "1", "--set", "nope", "-q")
+    assert p.returncode == 2 and p.stderr.startswith("tdpc-net: error: --set 'nope'")
+
+
+def test_the_process_scripts_of_a_checkout_run_the_commands():
+    from pathlib import Path
+    scripts = Path(__file__).resolve().parent.parent / "processes"
+    for role in ("master", "slave", "relay", "demo"):
+        p = subprocess.run([sys.executable, str(scripts / f"{role}.py"), "--help"], capture_output=True,
+                           text=True, timeout=60)
+        assert p.returncode == 0 and p.stdout.startswith(f"usage: tdpc-net {role}"), p.stderr

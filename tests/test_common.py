@@ -2,7 +2,7 @@
 
 import pytest
 
-from processes.common import join_tick
+from tdpc_net.runtime.common import join_tick
 
 DT = 10_000_000
 

@@ -9,15 +9,16 @@ import sys
 
 import pytest
 
-from processes.compare import parse_sweep
+from tdpc_net.runtime.compare import parse_sweep
 from tdpc_net import metrics, profiles, recording
 from tdpc_net.scenario import Scenario, ScenarioError
 from tdpc_net.simulator import simulate
 from tests.realrun import verified
+from tdpc_net.runtime.child import command
 
 
 def compare(*args, timeout=300):
-    proc = subprocess.Popen([sys.executable, "-m", "processes.cli", "compare", *args], stdout=subprocess.PIPE,
+    proc = subprocess.Popen([*command(), "compare", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         out, err = proc.communicate(timeout=timeout)
@@ -31,7 +32,7 @@ def compare(*args, timeout=300):
 
 
 def test_offline_matrix_gives_a_table_a_json_and_a_recording_per_cell(tmp_path):
-    rc, out, err = compare("--profiles", "paper", "lossy", "--controllers", "ptdpc-deriv", "tdpn", "wave",
+    rc, out, err = compare("--profile", "paper", "lossy", "--controller", "ptdpc-deriv", "tdpn", "wave",
                            "--duration", "6", "--out", str(tmp_path))
     assert rc == 0, err
     doc = json.loads((tmp_path / "comparison.json").read_text())
@@ -53,7 +54,7 @@ def test_offline_matrix_gives_a_table_a_json_and_a_recording_per_cell(tmp_path):
 
 
 def test_a_sweep_draws_where_each_controller_stays_passive(tmp_path):
-    rc, out, err = compare("--controllers", "none", "tdpn", "--duration", "8", "--sweep", "round_trip_s=0,0.5",
+    rc, out, err = compare("--controller", "none", "tdpn", "--duration", "8", "--sweep", "round_trip_s=0,0.5",
                            "--out", str(tmp_path))
     assert rc == 0, err
     doc = json.loads((tmp_path / "comparison.json").read_text())
@@ -79,7 +80,7 @@ def test_a_bad_sweep_is_named(text, match):
 
 def test_realtime_cells_are_real_runs_of_both_new_controllers(tmp_path):
     """tdpn and wave in the real processes, through a lossy relay: passive, stable, recorded."""
-    rc, out, err = compare("--realtime", "--profiles", "lossy", "--controllers", "tdpn", "wave",
+    rc, out, err = compare("--realtime", "--profile", "lossy", "--controller", "tdpn", "wave",
                            "--duration", "5", "--out", str(tmp_path))
     assert rc == 0, err
     doc = json.loads((tmp_path / "comparison.json").read_text())

@@ -21,6 +21,7 @@ import pytest
 
 from realrun import verified
 from tdpc_net import recording, wire
+from tdpc_net.runtime.child import command
 
 REQUIRED = {"controller", "dt_s", "tf_s", "tb_s", "duration_s", "stable", "min_W_J", "final_W_J",
             "min_W_true_J", "final_E_cont_J", "rms_track_mps", "rms_f_pred_N", "peak_f_pc_N",
@@ -81,7 +82,7 @@ def test_demo_runs_end_to_end_and_prints_one_json_object(demo, tmp_path):
         counts = rec.series[f"/relay/{direction}/counts"]
         assert counts["delivered"][-1] == x["delivered"]
     # tdpc-net report reads it back and prints what the demo printed
-    p = subprocess.run([sys.executable, "-m", "processes.cli", "report", str(save), "--json"],
+    p = subprocess.run([*command(), "report", str(save), "--json"],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 0, p.stderr
     again = json.loads(p.stdout)
@@ -94,12 +95,28 @@ def test_demo_runs_end_to_end_and_prints_one_json_object(demo, tmp_path):
     assert again == m
 
 
+@pytest.mark.parametrize("how", ["set", "scenario file"])
+def test_the_scenarios_duration_is_the_runs_when_no_flag_says_otherwise(demo, tmp_path, how):
+    if how == "set":
+        args, ticks = ("--set", "timing.duration_s=4"), 400
+    else:
+        f = tmp_path / "three.toml"
+        f.write_text("[timing]\nduration_s = 3.0\n")
+        args, ticks = ("--scenario", str(f)), 300
+    d = demo(*args, "--json")
+    rc, out = d.finish()
+    assert rc == 0, "\n".join(d.lines)
+    m = json.loads(out)
+    assert m["duration_s"] == ticks / 100
+    assert m["timing"]["master"]["ticks"] == m["timing"]["slave"]["ticks"] == ticks
+
+
 def test_realtime_agrees_with_the_offline_simulation(demo):
     d = demo("--duration", "10", "--json")
     rc, out = d.finish()
     assert rc == 0, "\n".join(d.lines)
     rt = json.loads(out)
-    p = subprocess.run([sys.executable, "-m", "processes.cli", "simulate", "--profile", "paper",
+    p = subprocess.run([*command(), "simulate", "--profile", "paper",
                         "--duration", "10", "--json"], capture_output=True, text=True, timeout=60)
     off = json.loads(p.stdout)
     assert rt["stable"] and off["stable"]
@@ -273,7 +290,7 @@ def test_the_relay_applies_the_delays_the_offline_sampler_draws(demo, tmp_path):
 
 
 def test_a_process_on_its_own_turns_its_spool_into_its_own_recording(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "processes.cli", "relay", "--session", "alone-" + os.urandom(3).hex(),
+    p = subprocess.run([*command(), "relay", "--session", "alone-" + os.urandom(3).hex(),
                         "--start-timeout", "1", "--out", str(tmp_path)],
                        capture_output=True, text=True, timeout=60, start_new_session=True)
     assert p.returncode == 3, p.stderr                         # nobody sent a start

@@ -1,6 +1,6 @@
 """The receive accounting of master and slave: reasons, duplicates, a restarted sender."""
 
-from processes.endpoint import RxCounter
+from tdpc_net.runtime.endpoint import RxCounter
 from tdpc_net import wire
 from tdpc_net.messages import ForwardPacket
 
@@ -54,7 +54,7 @@ def test_deadlines_missed_in_the_safe_state_are_safe_ticks():
     """The loop with the real core: a peer lost at tick 2, ticks 4 and 5 missed, back at 7."""
     from types import SimpleNamespace
 
-    from processes.endpoint import _master_loop
+    from tdpc_net.runtime.endpoint import _master_loop
     from tdpc_net.master import MasterCore
     from tdpc_net.scenario import Scenario
 

@@ -2,7 +2,7 @@
 
 What each test checks is docs/faults.md: the survivors see the peer gone
 through liveliness (a killed one at once, a frozen one within the lease), go to
-the safe state of DESIGN §2.2 and record it, resume when the peer is back, the
+the safe state of docs/design.md §2.2 and record it, resume when the peer is back, the
 observer books no energy that did not flow, and the launcher says what
 happened.  Every test stops what it started (the demo fixture kills the
 launcher's process group).
@@ -21,9 +21,10 @@ import time
 import numpy as np
 import pytest
 
-from processes.common import LEASE_MS
+from tdpc_net.runtime.common import LEASE_MS
 from tdpc_net.verdict import Bounds
 from realrun import verified
+from tdpc_net.runtime.child import command
 
 DT_NS = 10_000_000
 
@@ -192,7 +193,7 @@ def test_a_master_cannot_join_a_running_run(demo, tmp_path):
     d, t0, save = start(demo, tmp_path, 10)
     relay = d.child_endpoints()["relay"]
     session = d.wait_line(r"^demo (\S+):").group(1)
-    p = subprocess.run([sys.executable, "-m", "processes.cli", "master", "--session", session,
+    p = subprocess.run([*command(), "master", "--session", session,
                         "--connect", relay, "--out", str(tmp_path / "late"), "--no-rrd", "--start-timeout", "10"],
                        capture_output=True, text=True, timeout=40)
     assert p.returncode == 4, p.stderr

@@ -21,8 +21,9 @@ import pytest
 
 from realrun import verified
 from tdpc_net import report
+from tdpc_net.runtime.child import command
 
-CLI = [sys.executable, "-m", "processes.cli"]
+CLI = command()
 
 
 def ip(*args: str) -> None:

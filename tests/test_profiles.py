@@ -90,8 +90,28 @@ def test_default_distribution_is_netems_uniform():
 
 
 def test_unknown_profile_name_lists_the_shipped_ones():
-    with pytest.raises(ProfileError, match=r"unknown profile 'papr'; shipped profiles: .*paper"):
+    with pytest.raises(ProfileError, match=r"unknown profile 'papr': not a shipped profile \(.*paper.*\) "
+                                           r"and no such file"):
         profiles.load("papr")
+
+
+def test_a_shipped_name_wins_over_a_folder_or_file_of_that_name(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "paper").mkdir()
+    (tmp_path / "jitter").write_text("not a profile", encoding="utf-8")
+    assert profiles.load("paper").forward.delay_ms == 200.0
+    assert profiles.load("jitter").forward.jitter_ms == 10.0
+    with pytest.raises(ProfileError, match=r"unknown profile 'paper/': .* is a folder"):
+        profiles.load("paper/")
+
+
+def test_shipped_profiles_are_package_data():
+    """Read through importlib.resources from the installed package, trace file beside them."""
+    from importlib import resources
+    folder = resources.files(profiles.SHIPPED_PACKAGE)
+    assert {f"{n}.toml" for n in profiles.shipped()} <= {r.name for r in folder.iterdir()}
+    trace = profiles.load("trace")
+    assert trace.forward.trace and trace.forward.trace_file.endswith("trace.csv")
 
 
 def test_constant_delay_is_exact():

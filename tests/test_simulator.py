@@ -69,7 +69,7 @@ def test_swapping_the_delay_order_leaves_packet_indexed_results_unchanged(contro
 
 @pytest.mark.parametrize("controller", ["ptdpc", "ptdpc-deriv"])
 def test_without_guards_and_caps_the_controlled_run_misbehaves(controller):
-    """DESIGN §1.4: dividing by a tiny predicted force makes v_PC explode."""
+    """docs/design.md §1.4: dividing by a tiny predicted force makes v_PC explode."""
     _, guarded = run(controller, 0.2, 0.3, 0.01)
     _, bare = run(controller, 0.2, 0.3, 0.01, NO_GUARDS)
     assert guarded["stable"] and guarded["peak_v_pc_mps"] <= 0.5

@@ -6,17 +6,18 @@ import sys
 from pathlib import Path
 
 from tdpc_net import recording
+from tdpc_net.runtime.child import command
 
 RERUN = str(Path(sys.executable).parent / "rerun")
 
 
 def soak(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "processes.cli", "soak", *args],
+    return subprocess.run([*command(), "soak", *args],
                           capture_output=True, text=True, timeout=timeout, start_new_session=True)
 
 
 def test_a_short_soak_passes_and_reports_every_run(tmp_path):
-    p = soak("--profiles", "zero", "paper", "lossy", "--duration", "15", "--out", str(tmp_path))
+    p = soak("--profile", "zero", "paper", "lossy", "--duration", "15", "--out", str(tmp_path))
     assert p.returncode == 0, p.stdout + p.stderr
     report = json.loads((tmp_path / "report.json").read_text())
     assert [r["profile"] for r in report["runs"]] == ["zero", "paper", "lossy"]
@@ -31,7 +32,7 @@ def test_a_short_soak_passes_and_reports_every_run(tmp_path):
 
 def test_an_unstable_run_fails_the_soak_and_says_why(tmp_path):
     # no controller under the paper's 0.2/0.3 s delays: the network generates energy (Fig. 4)
-    p = soak("--profiles", "paper", "--controller", "none", "--duration", "10", "--out", str(tmp_path))
+    p = soak("--profile", "paper", "--controller", "none", "--duration", "10", "--out", str(tmp_path))
     assert p.returncode == 1
     run = json.loads((tmp_path / "report.json").read_text())["runs"][0]
     assert not run["passed"]
@@ -43,7 +44,7 @@ def test_an_unstable_run_fails_the_soak_and_says_why(tmp_path):
 def test_a_bad_profile_stops_the_soak_before_any_run(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("[forward]\nloss_pct = 150\n[backward]\n")
-    p = soak("--profiles", "zero", str(bad), "--duration", "5", "--out", str(tmp_path / "out"))
+    p = soak("--profile", "zero", str(bad), "--duration", "5", "--out", str(tmp_path / "out"))
     assert p.returncode == 2 and "bad.toml" in p.stderr and "loss_pct" in p.stderr
     assert not list((tmp_path / "out").glob("*.rrd"))
 
@@ -54,7 +55,7 @@ def test_ctrl_c_stops_the_current_run_and_still_leaves_a_report(tmp_path):
     import threading
     import time
 
-    proc = subprocess.Popen([sys.executable, "-m", "processes.cli", "soak", "--profiles", "zero", "jitter",
+    proc = subprocess.Popen([*command(), "soak", "--profile", "zero", "jitter",
                              "--duration", "30", "--out", str(tmp_path)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
@@ -85,7 +86,7 @@ def test_the_known_passivity_limit_under_jitter_reproduces_offline(tmp_path):
     jitter = tmp_path / "jitter7.toml"
     text = (Path(__file__).resolve().parent.parent / "netem_profiles" / "jitter.toml").read_text()
     jitter.write_text(text.replace("seed = 1", "seed = 7"))
-    p = subprocess.run([sys.executable, "-m", "processes.cli", "simulate", "--profile", str(jitter),
+    p = subprocess.run([*command(), "simulate", "--profile", str(jitter),
                         "--duration", "75", "--json"], capture_output=True, text=True, timeout=300)
     m = json.loads(p.stdout)
     assert m["stable"] and m["min_W_J"] > -1e-3                   # the observer sees a passive network
@@ -93,10 +94,61 @@ def test_the_known_passivity_limit_under_jitter_reproduces_offline(tmp_path):
 
 
 def test_a_known_limit_is_reported_as_such_and_does_not_fail_the_soak():
-    from processes.soak import markdown
+    from tdpc_net.runtime.soak import markdown
     row = {"profile": "jitter", "controller": "ptdpc-deriv", "passed": False, "as_expected": True,
            "known_failures": {"passive": "prediction errs under jitter"}, "min_W_true_J": -0.04,
            "rms_track_mps": 0.05, "checks": {"passive": {"ok": False, "why": "min W_true -0.0400 J"}},
            "summary": {}}
     md = markdown([row])
     assert "| FAIL (known) |" in md and "jitter × ptdpc-deriv, passive (known): prediction errs under jitter" in md
+
+
+def test_the_report_folder_is_made_and_the_progress_line_fits_80_columns(tmp_path):
+    """In a pseudo-terminal of 80 columns, every rewrite of the progress line is < 80 characters."""
+    import fcntl
+    import os
+    import pty
+    import re
+    import struct
+    import termios
+    import threading
+
+    leader, follower = pty.openpty()
+    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 80, 0, 0))
+    env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS", "LINES")}
+    report = tmp_path / "new" / "deeper" / "report.md"
+    proc = subprocess.Popen([*command(), "soak", "--profile", "zero", "--duration", "3", "--out",
+                             str(tmp_path / "runs"), "--report", str(report)],
+                            stdout=subprocess.PIPE, stderr=follower, stdin=subprocess.DEVNULL, env=env,
+                            start_new_session=True)
+    os.close(follower)
+    chunks: list[bytes] = []
+
+    def read():
+        while True:
+            try:
+                data = os.read(leader, 4096)
+            except OSError:                  # EIO: the last writer closed the terminal
+                return
+            if not data:
+                return
+            chunks.append(data)
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    try:
+        out, _ = proc.communicate(timeout=180)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, 9)
+            proc.wait()
+    reader.join(timeout=10)
+    os.close(leader)
+    assert proc.returncode == 0, b"".join(chunks).decode(errors="replace")
+    assert report.is_file() and report.with_suffix(".json").is_file() and out.decode() == report.read_text()
+    text = b"".join(chunks).decode()
+    # every progress update starts with carriage return + erase-line and ends where the next begins
+    updates = [re.split(r"[\r\n]", part, maxsplit=1)[0] for part in text.split("\r\x1b[K")[1:]]
+    shown = [u for u in updates if u]
+    assert any("zero ptdpc-deriv" in u and "min W_true" in u for u in shown), text
+    assert any(u.endswith("…") for u in shown)          # the full line is longer than 80 columns: cut
+    assert all(len(u) <= 79 for u in shown), [u for u in shown if len(u) > 79]

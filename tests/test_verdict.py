@@ -49,6 +49,12 @@ def test_each_broken_promise_fails_its_check_alone(over, check):
     assert [k for k, (ok, _) in v["checks"].items() if not ok] == [check]
 
 
+def test_a_missing_number_read_back_as_null_fails_its_check():
+    v = judge(summary(min_W_true_J=None, v_growth_last_vs_second_quarter=None))
+    assert [k for k, (ok, _) in v["checks"].items() if not ok] == ["passive"]
+    assert v["checks"]["passive"][1].startswith("min W_true nan J")
+
+
 def test_a_run_without_metrics_fails_with_its_error():
     v = judge({"error": "no report from slave", "events": []})
     assert not v["passed"] and v["checks"] == {"processes": (False, "no report from slave")}

@@ -17,18 +17,26 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import signal
 import subprocess
-import sys
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 from tdpc_net import profiles
+from tdpc_net.scenario import Scenario, check_history
 from tdpc_net.verdict import Bounds, judge, known_limits
 
-from . import common
+from . import common, exit_status
+from .child import command
+from .outputs import output_file, output_folder
+from .progress import ProgressLine
+from .verbosity import NORMAL, argv as verbosity_argv
+
+log = logging.getLogger("tdpc_net.soak")
 
 #: how long a demo may take beyond its duration (start-up, recording, summary)
 OVERHEAD_S = 60.0
@@ -36,13 +44,6 @@ OVERHEAD_S = 60.0
 
 #: off a terminal, a plain progress line this often
 PLAIN_EVERY_S = 30.0
-
-
-def _progress(text: str, tty: bool) -> None:
-    if tty:
-        print(f"\r\x1b[K{text}", end="", file=sys.stderr, flush=True)
-    else:
-        print(text, file=sys.stderr, flush=True)
 
 
 def _live(status: Path) -> tuple[float, float | None]:
@@ -54,45 +55,66 @@ def _live(status: Path) -> tuple[float, float | None]:
         return 0.0, None
 
 
-def run_one(profile: str, controller: str, args: argparse.Namespace, save: Path,
-            stop: threading.Event, label: str, t_soak0: float, total_s: float,
-            extra: Sequence[str] = ()) -> dict[str, Any]:
-    """One demo as a child process (``extra``: more demo arguments); its summary (or an error)."""
+@dataclass(frozen=True)
+class Plan:
+    """What every demo of a soak (or of ``compare --realtime``) shares."""
+
+    duration_s: float
+    #: the demo arguments after profile and controller: the scenario flags, the verbosity
+    demo_args: tuple[str, ...]
+    progress: ProgressLine
+    t0: float
+    total_s: float
+
+
+def demo_args(args: argparse.Namespace, scenario: Scenario) -> tuple[str, ...]:
+    """The scenario as the demos are given it: file, overrides, ΔT and the resolved duration."""
+    out = ["--duration", repr(scenario.timing.duration_s), "--dt", repr(scenario.timing.dt_s)]
+    if args.scenario:
+        out += ["--scenario", str(args.scenario)]
+    for s in args.set:
+        out += ["--set", s]
+    return tuple(out + verbosity_argv(args.log_level))
+
+
+def plan(args: argparse.Namespace, scenario: Scenario, n_runs: int) -> Plan:
+    return Plan(duration_s=scenario.timing.duration_s, demo_args=demo_args(args, scenario),
+                progress=ProgressLine(plain_every_s=PLAIN_EVERY_S, enabled=args.log_level <= NORMAL),
+                t0=time.monotonic(), total_s=n_runs * (scenario.timing.duration_s + 8))
+
+
+def run_one(profile: str, controller: str, plan: Plan, save: Path, stop: threading.Event,
+            label: str) -> dict[str, Any]:
+    """One demo as a child process; its summary (or an error)."""
     status = save.with_suffix(".status.json")
-    cmd = [sys.executable, "-m", "processes.cli", "demo", "--profile", profile, "--controller", controller,
-           "--duration", repr(args.duration), "--json", "--save", str(save), "--status", str(status), *extra]
-    if args.dt is not None:
-        cmd += ["--dt", repr(args.dt)]
-    log, result = save.with_suffix(".log"), save.with_suffix(".json")
-    tty = sys.stderr.isatty()
-    with open(log, "w", encoding="utf-8") as err, open(result, "w", encoding="utf-8") as res:
+    cmd = [*command(), "demo", "--profile", profile, "--controller", controller, "--json", "--save", str(save),
+           "--status", str(status), *plan.demo_args]
+    log_path, result = save.with_suffix(".log"), save.with_suffix(".json")
+    with open(log_path, "w", encoding="utf-8") as err, open(result, "w", encoding="utf-8") as res:
         proc = subprocess.Popen(cmd, stdout=res, stderr=err, stdin=subprocess.DEVNULL)
-        t0 = time.monotonic()
-        deadline = t0 + args.duration + OVERHEAD_S
+        deadline = time.monotonic() + plan.duration_s + OVERHEAD_S
         signalled = False
-        next_plain = time.monotonic() + PLAIN_EVERY_S
         while proc.poll() is None:
             if (stop.is_set() or time.monotonic() > deadline) and not signalled:
                 proc.send_signal(signal.SIGTERM)           # the demo stops, records, reports
                 signalled = True
-            if tty or time.monotonic() >= next_plain:
+            if plan.progress.due():
                 t_run, min_w = _live(status)
-                elapsed = time.monotonic() - t_soak0
-                done = min(int(20 * elapsed / total_s), 20) if total_s > 0 else 0
-                _progress(f"[{'#' * done}{'.' * (20 - done)}] {label} {profile} {controller}: "
-                          f"run {t_run:4.0f} / {args.duration:g} s, "
-                          f"min W_true {'—' if min_w is None else f'{min_w:+.4f} J'}; soak {elapsed / 60:.1f} min, "
-                          f"~{max(total_s - elapsed, 0) / 60:.1f} min left", tty)
-                next_plain = time.monotonic() + PLAIN_EVERY_S
-            threading.Event().wait(0.25)
-    if tty:
-        _progress("", tty)
+                elapsed = time.monotonic() - plan.t0
+                done = min(int(20 * elapsed / plan.total_s), 20) if plan.total_s > 0 else 0
+                plan.progress.show(
+                    f"[{'#' * done}{'.' * (20 - done)}] {label} {Path(profile).stem} {controller}: "
+                    f"run {t_run:4.0f} / {plan.duration_s:g} s, "
+                    f"min W_true {'—' if min_w is None else f'{min_w:+.4f} J'}; soak {elapsed / 60:.1f} min, "
+                    f"~{max(plan.total_s - elapsed, 0) / 60:.1f} min left")
+            stop.wait(0.25)
+    plan.progress.clear()
     status.unlink(missing_ok=True)
     out = result.read_text(encoding="utf-8")
     try:
         summary = json.loads(out)
     except ValueError:
-        summary = {"error": f"demo exited with status {proc.returncode} and no summary (see {log})"}
+        summary = {"error": f"demo exited with status {proc.returncode} and no summary (see {log_path})"}
     summary["demo_exit_status"] = proc.returncode
     return summary
 
@@ -135,39 +157,41 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines + ([""] + notes if notes else [])) + "\n"
 
 
-def run(args: argparse.Namespace) -> int:
-    names = args.profiles or profiles.shipped()
+def run(args: argparse.Namespace, scenario: Scenario) -> int:
+    names = args.profile or profiles.shipped()
     for name in names:                                 # a bad profile stops the soak before it starts
-        profiles.load(name)
-    controllers = args.controller or ["ptdpc-deriv"]
-    out = Path(args.out) if args.out else Path("soak") / time.strftime("%Y%m%d-%H%M%S")
-    out.mkdir(parents=True, exist_ok=True)
-    report = Path(args.report) if args.report else out / "report.md"
+        check_history(scenario, profiles.max_round_trip_ticks(profiles.load(name), scenario.dt_ns))
+    controllers = args.controller
+    out = output_folder(args.out or Path("soak") / time.strftime("%Y%m%d-%H%M%S"), "--out")
+    report = output_file(args.report or out / "report.md", "--report")
     bounds = Bounds()
     stop = threading.Event()
     common.install_stop_handlers(stop)
     runs = [(p, c) for p in names for c in controllers]
-    total_s = len(runs) * (args.duration + 8)
+    how = plan(args, scenario, len(runs))
     rows: list[dict[str, Any]] = []
-    t_soak0 = time.monotonic()
     for i, (prof, ctrl) in enumerate(runs, 1):
         if stop.is_set():
             break
         label = f"[{i}/{len(runs)}]"
         save = out / f"{Path(prof).stem}-{ctrl}.rrd"
-        summary = run_one(prof, ctrl, args, save, stop, label, t_soak0, total_s)
+        summary = run_one(prof, ctrl, how, save, stop, label)
         verdict = judge(summary, bounds, known_limits(Path(prof).stem, ctrl))
         rows.append(_row(Path(prof).stem, ctrl, summary, verdict, save))
         word = "pass" if verdict["passed"] else "FAIL (known)" if verdict["as_expected"] else "FAIL"
-        print(f"{label} {Path(prof).stem} {ctrl}: {word}"
-              + "".join(f"; {k}: {why}" for k, (ok, why) in verdict["checks"].items() if not ok),
-              file=sys.stderr, flush=True)
-        report.write_text(markdown(rows), encoding="utf-8")
-        report.with_suffix(".json").write_text(common.dumps(
-            {"bounds": bounds.__dict__, "stopped": stop.is_set(), "runs": rows}), encoding="utf-8")
+        log.info(f"{label} {Path(prof).stem} {ctrl}: {word}"
+                 + "".join(f"; {k}: {why}" for k, (ok, why) in verdict["checks"].items() if not ok))
+        write_report(report, rows, bounds, stop.is_set())
     if not rows:
-        report.write_text(markdown(rows), encoding="utf-8")
+        write_report(report, rows, bounds, stop.is_set())
     print(markdown(rows), end="")
-    print(f"report: {report} and {report.with_suffix('.json')}", file=sys.stderr)
+    log.info(f"report: {report} and {report.with_suffix('.json')}")
     ok = bool(rows) and len(rows) == len(runs) and all(r["as_expected"] for r in rows)
-    return 0 if ok else 1
+    return exit_status.OK if ok else exit_status.FAILED
+
+
+def write_report(report: Path, rows: list[dict[str, Any]], bounds: Bounds, stopped: bool) -> None:
+    """report.md and report.json, rewritten after every run."""
+    report.write_text(markdown(rows), encoding="utf-8")
+    report.with_suffix(".json").write_text(common.dumps(
+        {"bounds": bounds.__dict__, "stopped": stopped, "runs": rows}), encoding="utf-8")

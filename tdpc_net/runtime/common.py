@@ -2,7 +2,7 @@
 
 * Zenoh: peer mode, multicast scouting off, explicit endpoints on 127.0.0.1 by
   default (``--connect``, ``--listen``, ``--mode``, ``--zenoh-config FILE.json5``).
-* Keys (DESIGN §2.2): ``tdpc/<session>/{fwd,bwd}/{tx,rx}``, liveliness tokens
+* Keys (docs/design.md §2.2): ``tdpc/<session>/{fwd,bwd}/{tx,rx}``, liveliness tokens
   ``tdpc/<session>/alive/<role>``, control under ``tdpc/<session>/ctl/…``.
 * Clocks: the launcher fixes the grid start ``t0`` on the realtime clock (so
   that hosts synchronised by NTP/PTP share it); each process maps it once to
@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
+import logging
 import math
+import re
 import os
 import queue
 import signal
@@ -32,10 +33,11 @@ from tdpc_net import wire
 from tdpc_net.histogram import LogHistogram
 
 ROLES = ("master", "slave", "relay")
+log = logging.getLogger("tdpc_net.runtime")
 
 
 class Keys:
-    """Key expressions of one session (DESIGN §2.2)."""
+    """Key expressions of one session (docs/design.md §2.2)."""
 
     def __init__(self, session: str):
         if not session or any(c in session for c in "/*$?#"):
@@ -54,14 +56,19 @@ class Keys:
 
 # -- Zenoh ----------------------------------------------------------------------------------
 
-def add_zenoh_args(p: argparse.ArgumentParser) -> None:
+def add_zenoh_args(p: argparse.ArgumentParser, *, session_required: bool = False) -> None:
     g = p.add_argument_group("Zenoh")
-    g.add_argument("--session", help="session name scoping every key (default: unique per launch)")
+    if session_required:
+        g.add_argument("--session", required=True,
+                       help="session name scoping every key; every process of one run is given the same")
+    else:
+        g.add_argument("--session", help="session name scoping every key (default: unique per launch)")
     g.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
                    help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)")
     g.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
                    help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:0 (repeatable)")
-    g.add_argument("--mode", choices=["peer", "client", "router"], default="peer")
+    g.add_argument("--mode", choices=["peer", "client", "router"], default="peer",
+                   help="Zenoh mode: peers (one host), or a router and its clients (several hosts)")
     g.add_argument("--zenoh-config", metavar="FILE.json5", type=Path,
                    help="a Zenoh configuration file (TLS, access control, …); "
                         "--mode/--connect/--listen given on the command line override it")
@@ -77,6 +84,8 @@ def zenoh_config(args: argparse.Namespace):
     listens on an ephemeral port of 127.0.0.1 only, never on all interfaces.
     """
     import zenoh
+    from .verbosity import start_zenoh_log
+    start_zenoh_log()
     if args.zenoh_config is not None:
         if not args.zenoh_config.exists():
             raise FileNotFoundError(f"--zenoh-config {args.zenoh_config}: no such file")
@@ -119,7 +128,7 @@ def fault_detection(conf: Any) -> None:
 
 
 class PeerWatch:
-    """Liveliness of the other processes of the session (DESIGN §2.2).
+    """Liveliness of the other processes of the session (docs/design.md §2.2).
 
     The Zenoh callback only enqueues ``(role, alive)``; the tick loop calls
     :meth:`poll`, which applies the changes and returns them.  ``losses[role]``
@@ -438,7 +447,7 @@ def close_spool(spool: Any, args: argparse.Namespace, role: str, out: Path) -> N
         error = recording.spool_to_rrd(spool.path, args.rrd or out / f"{file_stem(role, args)}.rrd",
                                        recording_id=args.recording_id or args.session)
         if error:
-            print(f"{role}: {error}", file=sys.stderr)
+            log.error(f"{role}: {error}")
 
 
 def close_recording(stream: Any, recorder: Any) -> str | None:
@@ -522,7 +531,7 @@ def block_ticks(dt_ns: int) -> int:
 
 def write_json(path: Path, obj: Any) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(obj, default=_json_default), encoding="utf-8")
+    tmp.write_text(dumps(obj), encoding="utf-8")
     os.replace(tmp, path)
 
 
@@ -535,10 +544,16 @@ def _json_default(o: Any) -> Any:
 
 
 def dumps(obj: Any) -> str:
-    """JSON for stdout; JSON has no inf/nan, so they are written as strings."""
+    """JSON for stdout and the run files.
+
+    JSON has no NaN or infinity: a missing number (NaN, e.g. the prediction error of a
+    controller that predicts nothing) is written as ``null``; an infinite value (a
+    disabled cap, ``inf`` in a scenario) as the string ``"inf"`` or ``"-inf"``, which
+    ``float()`` reads back (docs/metrics.md).
+    """
     def clean(x: Any) -> Any:
         if isinstance(x, (float, np.floating)) and not math.isfinite(x):
-            return str(float(x))
+            return None if math.isnan(x) else str(float(x))
         if isinstance(x, dict):
             return {k: clean(v) for k, v in x.items()}
         if isinstance(x, (list, tuple)):

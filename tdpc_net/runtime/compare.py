@@ -17,17 +17,21 @@ and passive: ``<report>.svg``, a cell per controller and value.
 from __future__ import annotations
 
 import argparse
+import logging
 import math
-import sys
 import threading
 import time
 from pathlib import Path
 from typing import Any
 
 from tdpc_net import profiles
-from tdpc_net.scenario import Scenario, ScenarioError
+from tdpc_net.scenario import Scenario, ScenarioError, check_history
 
-from . import common
+from . import common, exit_status, soak
+from .offline import run_timed, with_profile
+from .outputs import output_file, output_folder
+
+log = logging.getLogger("tdpc_net.compare")
 
 #: (heading, summary key, format) of the table's columns after "controller"
 COLUMNS = (
@@ -56,19 +60,8 @@ def _fmt(value: Any, fmt: str) -> str:
 def cell_offline(scenario: Scenario, profile: str | None, save: Path | None = None) -> dict[str, Any]:
     """One offline cell: the simulator through the profile's sampler (or the scenario's
     constant delays), recorded to ``save`` if given."""
-    from processes.cli import run_timed, with_profile
     sc, prof = with_profile(scenario, profile)
     return run_timed(sc, prof, save=save)
-
-
-def cell_realtime(profile: str, controller: str, args: argparse.Namespace, save: Path,
-                  stop: threading.Event, label: str, t0: float, total_s: float) -> dict[str, Any]:
-    """One real-time cell: ``tdpc-net demo`` as a child, its summary."""
-    from processes import soak
-    extra = [a for s in args.set for a in ("--set", s)]
-    if args.scenario:
-        extra += ["--scenario", str(args.scenario)]
-    return soak.run_one(profile, controller, args, save, stop, label, t0, total_s, extra=extra)
 
 
 def markdown(rows: list[dict[str, Any]], *, mode: str, duration_s: float, dt_s: float) -> str:
@@ -164,26 +157,22 @@ def _row(profile: str, controller: str, summary: dict[str, Any], save: Path) -> 
 
 
 def run(args: argparse.Namespace, base: Scenario) -> int:
-    from processes.cli import CONTROLLERS_COMPARED
-    controllers = args.controllers or list(CONTROLLERS_COMPARED)
-    names = args.profiles or ["paper"]
+    controllers = args.controller
+    names = args.profile or ["paper"]
     for name in names:                         # a bad profile stops the comparison before it starts
-        profiles.load(name)
+        check_history(base, profiles.max_round_trip_ticks(profiles.load(name), base.dt_ns))
     sweep = parse_sweep(args.sweep) if args.sweep else None
     if sweep and args.realtime:
         raise ScenarioError("compare --sweep runs offline only (each real-time cell takes its duration)")
-    out = Path(args.out) if args.out else Path("compare") / time.strftime("%Y%m%d-%H%M%S")
-    out.mkdir(parents=True, exist_ok=True)
-    report = Path(args.report) if args.report else out / "comparison.md"
-    report.parent.mkdir(parents=True, exist_ok=True)
+    out = output_folder(args.out or Path("compare") / time.strftime("%Y%m%d-%H%M%S"), "--out")
+    report = output_file(args.report or out / "comparison.md", "--report")
     mode = "real time (three processes over Zenoh, the relay applying the profile)" if args.realtime \
         else "offline (the simulator, the relay's sampler)"
     stop = threading.Event()
     common.install_stop_handlers(stop)
     rows: list[dict[str, Any]] = []
     runs = [(p, c) for p in names for c in controllers]
-    t0 = time.monotonic()
-    total_s = len(runs) * (args.duration + 8)
+    how = soak.plan(args, base, len(runs))
     for i, (prof, ctrl) in enumerate(runs, 1):
         if stop.is_set():
             break
@@ -191,15 +180,15 @@ def run(args: argparse.Namespace, base: Scenario) -> int:
         save = out / f"{stem}-{ctrl}.rrd"
         label = f"[{i}/{len(runs)}]"
         if args.realtime:
-            summary = cell_realtime(prof, ctrl, args, save, stop, label, t0, total_s)
+            summary = soak.run_one(prof, ctrl, how, save, stop, label)
         else:
             summary = cell_offline(base.with_overrides({"controller.name": ctrl}), prof, save)
         rows.append(_row(stem, ctrl, summary, save))
-        print(f"{label} {stem} {ctrl}: " + ("error: " + summary["error"] if "error" in summary else
+        log.info(f"{label} {stem} {ctrl}: " + ("error: " + summary["error"] if "error" in summary else
               f"stable {summary['stable']}, passive {summary['passive']}, "
-              f"min W_true {summary['min_W_true_J']:+.4f} J"), file=sys.stderr, flush=True)
-    text = markdown(rows, mode=mode, duration_s=args.duration, dt_s=base.timing.dt_s)
-    doc: dict[str, Any] = {"mode": "realtime" if args.realtime else "offline", "duration_s": args.duration,
+              f"min W_true {summary['min_W_true_J']:+.4f} J"))
+    text = markdown(rows, mode=mode, duration_s=base.timing.duration_s, dt_s=base.timing.dt_s)
+    doc: dict[str, Any] = {"mode": "realtime" if args.realtime else "offline", "duration_s": base.timing.duration_s,
                            "dt_s": base.timing.dt_s, "stopped": stop.is_set(), "runs": rows}
     if sweep and not stop.is_set():
         key, values = sweep
@@ -212,7 +201,7 @@ def run(args: argparse.Namespace, base: Scenario) -> int:
                 cells[(c, v)] = {k: m[k] for k in ("stable", "passive", "min_W_true_J", "final_E_cont_J",
                                                    "rms_track_mps", "rms_force_transparency_N")}
         where = "constant delays" if key == ROUND_TRIP else f"profile {Path(prof).stem}"
-        title = f"where each controller stays stable and passive ({where}, {args.duration:g} s)"
+        title = f"where each controller stays stable and passive ({where}, {base.timing.duration_s:g} s)"
         picture = report.with_suffix(".svg")
         picture.write_text(svg(key, values, controllers, cells, title=title), encoding="utf-8")
         doc["sweep"] = {"key": key, "values": values, "profile": None if key == ROUND_TRIP else prof,
@@ -228,6 +217,7 @@ def run(args: argparse.Namespace, base: Scenario) -> int:
     report.write_text(text, encoding="utf-8")
     report.with_suffix(".json").write_text(common.dumps(doc), encoding="utf-8")
     print(text, end="")
-    print(f"report: {report} and {report.with_suffix('.json')}; recordings in {out}", file=sys.stderr)
+    log.info(f"report: {report} and {report.with_suffix('.json')}; recordings in {out}")
     complete = len(rows) == len(runs) and not stop.is_set()
-    return 0 if complete and all("error" not in r["summary"] for r in rows) else 1
+    ok = complete and all("error" not in r["summary"] for r in rows)
+    return exit_status.OK if ok else exit_status.FAILED

@@ -33,6 +33,8 @@ import numpy as np
 from tdpc_net.scenario import Scenario
 from tdpc_net.simulator import simulate
 
+from .child import command
+
 TARGETS = {"master_step_median_us_max": 30.0, "rtf_10ms_min": 300.0, "rtf_1ms_min": 30.0}
 
 
@@ -160,7 +162,7 @@ def _steal_since(start_ms: float | None) -> float | None:
 
 def _bare_loop(dt_s: float, duration_s: float) -> dict[str, Any]:
     """The machine's own floor: the project's Pacer with no work, alone, for ``duration_s``."""
-    from processes.common import Pacer
+    from .common import Pacer
     dt_ns = round(dt_s * 1e9)
     steal0 = _steal_ms()
     pacer = Pacer(time.monotonic_ns() + 50_000_000, dt_ns, round(duration_s / dt_s))
@@ -175,7 +177,7 @@ def _bare_loop(dt_s: float, duration_s: float) -> dict[str, Any]:
 def _demo(dt_s: float, duration_s: float, tmp: Path) -> dict[str, Any]:
     steal0 = _steal_ms()
     save = tmp / f"demo-{dt_s * 1e3:g}ms.rrd"
-    p = subprocess.run([sys.executable, "-m", "processes.cli", "demo", "--dt", repr(dt_s),
+    p = subprocess.run([*command(), "demo", "--dt", repr(dt_s),
                         "--duration", repr(duration_s), "--json", "--save", str(save)],
                        capture_output=True, text=True, timeout=duration_s + 120)
     if p.returncode != 0:

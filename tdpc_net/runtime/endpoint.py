@@ -38,7 +38,7 @@ from tdpc_net.scenario import Scenario
 from tdpc_net.slave import SlaveCore
 from tdpc_net.spool import SpoolWriter
 
-from . import common
+from . import common, exit_status
 
 
 class RxCounter:
@@ -159,7 +159,7 @@ class _Link:
 
 
 class _Faults:
-    """The loop's view of its peers: safe while one is gone; every change noted (DESIGN §2.2).
+    """The loop's view of its peers: safe while one is gone; every change noted (docs/design.md §2.2).
 
     The safe state is left only once every peer has been back for ``RESUME_S``: a
     resumed or reconnecting peer's liveliness may flap for a few hundred ms (seen: back,
@@ -296,11 +296,11 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     if start is None:
         report["error"] = "no start message" if not stop.is_set() else "stopped before start"
         token.undeclare()
-        return 0 if stop.is_set() else 3
+        return exit_status.OK if stop.is_set() else exit_status.NO_PEERS
     dt_ns = int(start["dt_ns"])
     if dt_ns != scenario.dt_ns:
         report["error"] = f"start says ΔT = {dt_ns} ns, this process was given {scenario.dt_ns} ns"
-        return 2
+        return exit_status.BAD_INPUT
     t0_real = int(start["t0_ns"])
     offset = common.realtime_offset_ns()
     first = common.join_tick(t0_real, dt_ns, time.time_ns())
@@ -308,11 +308,11 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
         # the controller's state (observer, estimator, history) died with the master that ran
         report["error"] = (f"the run started {(time.time_ns() - t0_real) / 1e9:.1f} s ago: a master cannot "
                            "join a running run (docs/faults.md); start a new run")
-        return 4
+        return exit_status.REFUSED
     report["first_tick"] = first
     if not watch.wait_all(stop, 5.0):
         report["error"] = f"peers not alive at the start: {sorted(set(watch.roles) - watch.alive)}"
-        return 3
+        return exit_status.NO_PEERS
     rx = RxCounter(not_before_ns=t0_real - common.STAMP_SLACK_NS, losses=lambda: watch.losses[peer])
     pacer = common.Pacer(t0_real - offset, dt_ns, int(start["n_ticks"]), stop=stop, first_tick=first)
     link = _Link(pub, rx, inbox, args.session, kind_in, kind_out, offset, secrets.randbits(32))
@@ -361,4 +361,4 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     watch.close()
     sub.undeclare()
     ctl_sub.undeclare()
-    return 0
+    return exit_status.OK

@@ -13,6 +13,7 @@ until the run is over.  Each process writes its own recording
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 import threading
 import time
@@ -20,7 +21,9 @@ import time
 from tdpc_net import profiles
 from tdpc_net.scenario import Scenario, check_history
 
-from . import common
+from . import common, exit_status
+
+log = logging.getLogger("tdpc_net.conductor")
 
 START_MARGIN_S = 1.0
 #: after the grid's end, how long the processes may take to finish and drop their tokens
@@ -39,26 +42,25 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
     with zenoh.open(common.zenoh_config(args)) as z:
         watch = common.PeerWatch(z, keys, common.ROLES)
         starter = common.StartService(z, keys)
-        print(f"session {args.session}: waiting for master, slave and relay", file=sys.stderr, flush=True)
+        log.info(f"session {args.session}: waiting for master, slave and relay")
         if not watch.wait_all(stop, args.start_timeout):
             missing = sorted(set(common.ROLES) - watch.alive)
-            print(f"tdpc-net start: no {', '.join(missing)} on session {args.session} within "
-                  f"{args.start_timeout:g} s", file=sys.stderr)
-            return 3
+            log.error(f"start: no {', '.join(missing)} on session {args.session} within "
+                      f"{args.start_timeout:g} s")
+            return exit_status.NO_PEERS
         t0 = starter.start(dt_ns=scenario.dt_ns, n_ticks=scenario.n_ticks, playout_ticks=playout,
                            margin_s=START_MARGIN_S)
-        print(f"running: t0 = {t0} ns (realtime), {scenario.n_ticks} ticks", file=sys.stderr, flush=True)
+        log.info(f"running: t0 = {t0} ns (realtime), {scenario.n_ticks} ticks")
         end = t0 + scenario.n_ticks * scenario.dt_ns
         while not stop.is_set() and time.time_ns() < end + int(END_GRACE_S * 1e9):
             for role, up in watch.poll():
                 t = (time.time_ns() - t0) / 1e9
                 if up or time.time_ns() < end:
-                    print(f"{'fault: ' if t > 0 else ''}{role} {'back' if up else 'lost'} at t = {t:.2f} s",
-                          file=sys.stderr, flush=True)
+                    log.info(f"{'fault: ' if t > 0 else ''}{role} {'back' if up else 'lost'} at t = {t:.2f} s")
             if time.time_ns() >= end and not watch.alive:
                 break
             stop.wait(0.05)
         starter.close()
         watch.close()
-    print("stopped" if stop.is_set() else "done: every process finished", file=sys.stderr)
-    return 0
+    log.info("stopped" if stop.is_set() else "done: every process finished")
+    return exit_status.OK

@@ -1,0 +1,428 @@
+"""The ``tdpc-net`` command: one subcommand for each thing a user runs.
+
+Results go to stdout (with ``--json`` exactly one JSON object); progress,
+warnings and errors go to stderr through :mod:`logging` (``-v``/``-q``).  The
+exit statuses are those of :mod:`tdpc_net.runtime.exit_status` (README, "Exit
+status"): bad input exits 2 before anything runs, with a message that names
+the file, key or flag and the value.  This module is the top of the runtime:
+it imports the commands' modules, none of them imports it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import textwrap
+from pathlib import Path
+from typing import Any, Sequence
+
+import tdpc_net
+from tdpc_net import profiles
+from tdpc_net.profiles import ProfileError
+from tdpc_net.scenario import CONTROLLERS, Scenario, ScenarioError, load, parse_override
+
+from . import common, exit_status, verbosity
+from .outputs import output_file, output_folder
+
+# The commands import what they run when they run it: a bad flag or path is
+# reported before scipy, Rerun and Zenoh are loaded (exit 2 in well under a second).
+
+log = logging.getLogger("tdpc_net.cli")
+
+#: what ``tdpc-net compare`` runs by default: the paper's baseline and scheme, and the field's others
+CONTROLLERS_COMPARED = ("none", "tdpa", "ptdpc-deriv", "tdpn", "wave")
+
+#: flags that mirror a scenario key: (attribute, key); None means "the scenario's value"
+SCENARIO_FLAGS = (("controller", "controller.name"), ("tf", "delay.tf_s"), ("tb", "delay.tb_s"),
+                  ("dt", "timing.dt_s"), ("duration", "timing.duration_s"))
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    """``--scenario`` (or the paper scenario), then ``--set``, then the flags that mirror a key."""
+    base = load(args.scenario) if getattr(args, "scenario", None) else Scenario()
+    overrides = dict(parse_override(s) for s in getattr(args, "set", []))
+    for attr, key in SCENARIO_FLAGS:
+        value = getattr(args, attr, None)
+        if value is not None and not isinstance(value, list):
+            overrides[key] = value
+    return base.with_overrides(overrides)
+
+
+# -- the commands ------------------------------------------------------------------------
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from .offline import print_metrics, run_timed, with_profile
+    scenario, prof = with_profile(scenario_from_args(args), args.profile)
+    channel = (f"profile {prof.name}" if prof else
+               f"Tf/Tb = {scenario.delay.tf_s:g}/{scenario.delay.tb_s:g} s")
+    log.info(f"simulating {scenario.controller.name}, {channel}, ΔT = {scenario.timing.dt_s * 1e3:g} ms, "
+             f"{scenario.n_ticks} ticks")
+    m = run_timed(scenario, prof, save=args.save)
+    if args.json:
+        print(common.dumps(m))
+        return exit_status.OK
+    print_metrics(m)
+    print(f"wall            {m['wall_s']:.3f} s ({m['real_time_factor']:.0f}× real time)")
+    return exit_status.OK
+
+
+def cmd_paper(args: argparse.Namespace) -> int:
+    from tdpc_net import paper
+    from .offline import run_timed
+    base = scenario_from_args(args)
+    rows = []
+    exps = paper.experiments()
+    for i, exp in enumerate(exps, 1):
+        log.info(f"[{i}/{len(exps)}] {exp.label} {exp.controller} Tf/Tb {exp.tf_s:g}/{exp.tb_s:g} s "
+                 f"ΔT {exp.dt_s * 1e3:g} ms")
+        save = None if args.save_dir is None else args.save_dir / f"{exp.slug}.rrd"
+        rows.append((exp, run_timed(exp.scenario(base), save=save)))
+    if args.json:
+        print(common.dumps([{"label": e.label, **m} for e, m in rows]))
+    else:
+        print(paper.table(rows, markdown=args.markdown))
+    return exit_status.OK
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from tdpc_net import recording, report
+    from .offline import print_metrics
+    m = report.summarize(recording.read(args.recording), source=str(args.recording))
+    if args.json:
+        print(common.dumps(m))
+    elif m.get("realtime") or "error" in m:
+        from .demo import print_summary
+        print_summary(m)
+    else:
+        print_metrics(m)
+    return exit_status.OK
+
+
+def cmd_profiles(args: argparse.Namespace) -> int:
+    if args.action == "check":
+        if not args.file:
+            raise ProfileError("profiles check: give a profile FILE (or a shipped name)")
+        prof = profiles.load(args.file)
+        print(f"{prof.path}: ok")
+        print(profiles.summary_line(prof))
+        return exit_status.OK
+    if args.file:
+        raise ProfileError(f"profiles list: takes no file (got {args.file!r}); did you mean `profiles check`?")
+    for name in profiles.shipped():
+        print(profiles.summary_line(profiles.load(name)))
+    return exit_status.OK
+
+
+def cmd_endpoint(args: argparse.Namespace) -> int:
+    from . import endpoint
+    return endpoint.run(args.command, scenario_from_args(args), args)
+
+
+def cmd_relay(args: argparse.Namespace) -> int:
+    from . import relay
+    return relay.run(args)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from . import demo
+    scenario = scenario_from_args(args)
+    if args.zenoh_config is not None and not args.zenoh_config.is_file():
+        raise FileNotFoundError(f"--zenoh-config {args.zenoh_config}: no such file")
+    if args.protocol == "tls" and args.zenoh_config is None:
+        raise ScenarioError("demo --protocol tls: give --zenoh-config FILE with the TLS certificates (README, TLS)")
+    profiles.load(args.profile)          # validate before anything starts
+    return demo.run(args, scenario)
+
+
+def cmd_start(args: argparse.Namespace) -> int:
+    from . import conductor
+    return conductor.run(args, scenario_from_args(args))
+
+
+def cmd_soak(args: argparse.Namespace) -> int:
+    from . import soak
+    return soak.run(args, scenario_from_args(args))
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from . import compare
+    return compare.run(args, scenario_from_args(args))
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from . import bench
+    if args.repeats < 1:
+        raise ScenarioError(f"bench: --repeats {args.repeats}: need at least 1 run")
+    if args.duration < 1.0:
+        raise ScenarioError(f"bench: --duration {args.duration:g}: need at least 1 s (the round trip is 0.5 s)")
+    if args.realtime:
+        print(common.dumps(bench.run_realtime(duration_1ms_s=args.duration_1ms, duration_10ms_s=args.duration_10ms)))
+        return exit_status.OK
+    print(common.dumps(bench.run(repeats=args.repeats, duration_s=args.duration)))
+    return exit_status.OK
+
+
+# -- output paths, checked before anything runs --------------------------------------------
+
+#: (attribute, flag, file or folder) of every output path a command may take
+OUTPUTS = (("save", "--save", "file"), ("report", "--report", "file"), ("out", "--out", "folder"),
+           ("save_dir", "--save-dir", "folder"), ("rrd", "--rrd", "file"), ("status", "--status", "file"))
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """Create missing parent folders and probe every output path given; exit 2 on one that fails."""
+    for attr, flag, kind in OUTPUTS:
+        value = getattr(args, attr, None)
+        if value is not None:
+            setattr(args, attr, output_file(value, flag) if kind == "file" else output_folder(value, flag))
+
+
+# -- the parser ----------------------------------------------------------------------------
+
+class _Help(argparse.RawDescriptionHelpFormatter):
+    """Descriptions as written; every option's default shown unless it has none to show."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if ("default" in text or action.default in (None, False, [], argparse.SUPPRESS)
+                or action.nargs == 0 or not action.option_strings):
+            return text
+        return text + " (default: %(default)s)"
+
+
+SCENARIO_DEFAULT = "default: the scenario's {key}, {value} in the paper scenario"
+
+
+def _mirror(p: argparse.ArgumentParser, *flags: str, attr: str, key: str, help: str, **kw: Any) -> None:
+    """A flag that mirrors a scenario key: None unless given, so the scenario decides."""
+    section, name = key.split(".")
+    value = getattr(getattr(Scenario(), section), name)
+    p.add_argument(*flags, dest=attr, default=None, **kw,
+                   help=f"{help} ({SCENARIO_DEFAULT.format(key=key, value=value)})")
+
+
+def _add_scenario_args(p: argparse.ArgumentParser, *, dt: bool = True, duration: bool = True,
+                       controller: str | None = "one") -> None:
+    g = p.add_argument_group("scenario (every flag here overrides one key of the scenario file)")
+    g.add_argument("--scenario", metavar="FILE", type=Path,
+                   help="scenario TOML file (default: the paper scenario, tdpc_net/scenarios/paper.toml)")
+    g.add_argument("--set", metavar="KEY=VALUE", action="append", default=[],
+                   help="override one scenario key, e.g. --set slave.Kp=40 (repeatable)")
+    if controller == "one":
+        _mirror(g, "--controller", attr="controller", key="controller.name", choices=CONTROLLERS,
+                help="passivity controller")
+    if dt:
+        _mirror(g, "--dt", attr="dt", key="timing.dt_s", type=float, metavar="S", help="sample time ΔT [s]")
+    if duration:
+        _mirror(g, "--duration", attr="duration", key="timing.duration_s", type=float, metavar="S",
+                help="run length [s]")
+
+
+def _add_controllers(p: argparse.ArgumentParser, default: Sequence[str]) -> None:
+    p.add_argument("--controller", nargs="+", choices=CONTROLLERS, metavar="NAME", default=list(default),
+                   help=f"passivity controllers, one run each; choose from {', '.join(CONTROLLERS)} "
+                        f"(default: {' '.join(default)})")
+
+
+def _add_profile(p: argparse.ArgumentParser, *, default: str | None, help: str) -> None:
+    p.add_argument("--profile", default=default, metavar="NAME|FILE",
+                   help=f"{help}: a shipped name (`tdpc-net profiles`) or a profile file")
+
+
+def _add_profiles(p: argparse.ArgumentParser, default_help: str) -> None:
+    p.add_argument("--profile", nargs="+", metavar="NAME|FILE", dest="profile",
+                   help=f"delay profiles, one run each: shipped names or files (default: {default_help})")
+
+
+def _subcommand(sub: Any, name: str, summary: str, description: str, common_flags: argparse.ArgumentParser,
+                func: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser(name, help=summary, parents=[common_flags], formatter_class=_Help,
+                       description=summary[0].upper() + summary[1:] + ".\n\n"
+                       + textwrap.fill(" ".join(description.split()), 88))
+    p.set_defaults(func=func)
+    return p
+
+
+def _add_process_args(p: argparse.ArgumentParser, *, drain_s: float, start_timeout_s: float) -> None:
+    p.add_argument("--out", default=Path("."), type=Path, metavar="DIR",
+                   help="where to write this process's records: <role>.json, .spool, .rrd")
+    p.add_argument("--start-timeout", type=float, default=start_timeout_s, metavar="S",
+                   help="give up (exit 3) when no start message comes within S seconds")
+    p.add_argument("--drain-s", type=float, default=drain_s, metavar="S",
+                   help="after the last tick, keep counting arrivals for S seconds")
+    common.add_zenoh_args(p, session_required=True)
+    common.add_recording_args(p)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="tdpc-net", formatter_class=_Help,
+        description="tdpc-net: delayed bilateral teleoperation over Eclipse Zenoh, stabilised by "
+                    "predictive Time Domain Passivity Control.  `tdpc-net COMMAND --help` describes "
+                    "each command.")
+    parser.add_argument("--version", action="version", version=f"tdpc-net {tdpc_net.__version__}")
+    common_flags = argparse.ArgumentParser(add_help=False)
+    verbosity.add_args(common_flags)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = _subcommand(sub, "demo", "master, slave and relay as three processes over Zenoh, one run", """
+        Starts the relay, the master and the slave as three processes on this machine (Zenoh peers on
+        127.0.0.1), waits for their liveliness, starts them on one tick grid, and prints one summary when
+        the run ends (the metrics of `simulate --json`, plus every message accounted for, pacing, memory).
+        The run is recorded into one Rerun file; Ctrl-C at any moment still leaves a valid recording.
+        A killed slave or relay is restarted into the run.""", common_flags, cmd_demo)
+    _add_profile(p, default="paper", help="the relay's delay profile")
+    p.add_argument("--session", help="session name scoping every Zenoh key (default: unique per launch)")
+    p.add_argument("--out", type=Path, metavar="DIR",
+                   help="keep the processes' own records (spools, reports) in DIR (default: a temporary folder)")
+    p.add_argument("--save", metavar="FILE.rrd", type=Path,
+                   help="the run's Rerun recording (default: recordings/<session>-<time>.rrd)")
+    live = p.add_mutually_exclusive_group()
+    live.add_argument("--viewer", action="store_true", help="show the run live in the native Rerun viewer")
+    live.add_argument("--web", action="store_true",
+                      help="serve the web viewer on 127.0.0.1 and print its URL (serves until Ctrl-C)")
+    p.add_argument("--start-timeout", type=float, default=20.0, metavar="S",
+                   help="how long the processes may take to come up")
+    p.add_argument("--protocol", choices=["tcp", "tls"], default="tcp",
+                   help="Zenoh transport between the processes (tls needs --zenoh-config with the certificates)")
+    p.add_argument("--zenoh-config", metavar="FILE.json5", type=Path,
+                   help="Zenoh configuration for every process of the run (TLS certificates, …)")
+    p.add_argument("--status", metavar="FILE.json", type=Path,
+                   help="keep FILE.json up to date with the run's progress (time, lowest W_true so far)")
+    p.add_argument("--no-restart", action="store_true",
+                   help="end the run when the slave or the relay dies, instead of restarting it into the run")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    _add_scenario_args(p)
+
+    p = _subcommand(sub, "simulate", "offline run of one scenario, both cores on a virtual clock", """
+        Steps the master and slave cores in lockstep through constant delays (--tf/--tb) or through the
+        relay's sampler of a delay profile (--profile), as fast as the machine goes, and prints the run's
+        metrics (docs/metrics.md).  --save writes the run as a Rerun recording with the layout of a
+        real-time run's.""", common_flags, cmd_simulate)
+    _add_profile(p, default=None, help="delay profile instead of constant delays")
+    _mirror(p, "--tf", attr="tf", key="delay.tf_s", type=float, metavar="S", help="forward delay master→slave [s]")
+    _mirror(p, "--tb", attr="tb", key="delay.tb_s", type=float, metavar="S", help="backward delay slave→master [s]")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    p.add_argument("--save", metavar="FILE.rrd", type=Path, help="also write the run as a Rerun recording")
+    _add_scenario_args(p)
+
+    p = _subcommand(sub, "profiles", "list the shipped delay profiles, or check one", """
+        `tdpc-net profiles` prints one line per shipped netem-style delay profile; `tdpc-net profiles
+        check FILE` validates a profile file (or a shipped name) and prints its summary, or exits 2 with
+        a message that names the file, the key and the bad value.""", common_flags, cmd_profiles)
+    p.add_argument("action", nargs="?", choices=["list", "check"], default="list",
+                   help="list (the default) or check")
+    p.add_argument("file", nargs="?", help="the profile file (or shipped name) to check")
+
+    p = _subcommand(sub, "paper", "the paper's experiments (Figs. 3–6) offline, one table", """
+        Runs the paper's experiments — no delay, delay without controller, ptdpc, ptdpc-deriv, both delay
+        orders, at 10 and 1 ms — through the simulator and prints one table (docs/paper-reproduction.md
+        discusses it).""", common_flags, cmd_paper)
+    p.add_argument("--markdown", action="store_true", help="a Markdown table")
+    p.add_argument("--json", action="store_true", help="one JSON array of the runs' metrics")
+    p.add_argument("--save-dir", metavar="DIR", type=Path, help="write every run as DIR/<run>.rrd")
+    _add_scenario_args(p, dt=False, duration=False, controller=None)
+
+    p = _subcommand(sub, "report", "a saved run's metrics, recomputed from its .rrd", """
+        Reads a recording written by demo, simulate --save, paper --save-dir or a process, recomputes
+        the metrics from the recorded streams and prints what the run printed.""", common_flags, cmd_report)
+    p.add_argument("recording", type=Path, metavar="RUN.rrd", help="the recording")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object")
+
+    for role, what in (("master", "operator, master device and the passivity controller"),
+                       ("slave", "robot arm, velocity loop and environment")):
+        p = _subcommand(sub, role, f"run the {role} process ({what})", f"""
+            One {role} on the wall clock over Zenoh, normally started by `tdpc-net demo`; on other hosts
+            started by hand and begun by `tdpc-net start` (README, "More than one machine").  It waits
+            for the start message of its session, runs the ticks it is given, and writes its records
+            into --out.""", common_flags, cmd_endpoint)
+        _add_process_args(p, drain_s=0.2, start_timeout_s=30.0)
+        _add_scenario_args(p, duration=False)
+
+    p = _subcommand(sub, "relay", "run the delay relay (the network between master and slave)", """
+        Subscribes to both directions and republishes every message at its due time according to a delay
+        profile, recording the delay it applied to each; normally started by `tdpc-net demo`.""",
+                    common_flags, cmd_relay)
+    _add_profile(p, default="paper", help="the delay profile")
+    _add_process_args(p, drain_s=0.3, start_timeout_s=30.0)
+
+    p = _subcommand(sub, "start", "start a run of master, slave and relay started elsewhere", """
+        Waits for the three processes of --session (on other hosts, README "More than one machine") and
+        publishes the start message: a tick grid a moment ahead on the realtime clock, the duration and
+        the slave's playout delay (from --profile).  Exits 3 when they do not all come within
+        --start-timeout.""", common_flags, cmd_start)
+    _add_profile(p, default="paper", help="the relay's delay profile (the slave's playout delay comes from it)")
+    p.add_argument("--start-timeout", type=float, default=60.0, metavar="S",
+                   help="how long to wait for the three processes")
+    common.add_zenoh_args(p, session_required=True)
+    _add_scenario_args(p, controller=None)
+
+    p = _subcommand(sub, "soak", "every profile × controller as a real-time demo, judged; a report", """
+        Runs each profile × controller as a real-time demo, one after another, judges each run (stable,
+        passive, every message accounted for, no process lost, pacing, memory; tdpc_net/verdict.py) and
+        writes report.md and report.json after every run, so that a stopped soak still leaves its report.
+        Exits 1 when a run failed a check that is not a known limit of its profile and controller.""",
+                    common_flags, cmd_soak)
+    _add_profiles(p, "every shipped profile")
+    _add_controllers(p, ["ptdpc-deriv"])
+    p.add_argument("--out", type=Path, metavar="DIR", help="recordings and logs (default: soak/<time>/)")
+    p.add_argument("--report", type=Path, metavar="PATH.md",
+                   help="the Markdown report (and PATH.json) (default: <out>/report.md)")
+    _add_scenario_args(p, controller=None)
+
+    p = _subcommand(sub, "compare", "controllers side by side on the same profiles; a table per profile", """
+        Runs every profile × controller offline (the simulator, the default) or in real time (--realtime,
+        as soak runs them), one recording per cell, and prints a Markdown table per profile: stability,
+        passivity, W_true, tracking, transparency, corrections.  --sweep repeats the offline matrix over
+        one scenario key and draws where each controller stays stable and passive as an SVG.""",
+                    common_flags, cmd_compare)
+    _add_profiles(p, "paper")
+    _add_controllers(p, CONTROLLERS_COMPARED)
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--offline", action="store_true", help="through the simulator (the default)")
+    mode.add_argument("--realtime", action="store_true", help="as real-time demos (three processes each)")
+    p.add_argument("--sweep", metavar="KEY=V1,V2,…",
+                   help="offline: repeat over one scenario key (or round_trip_s) and draw <report>.svg")
+    p.add_argument("--save-sweep", action="store_true", help="also record every sweep cell")
+    p.add_argument("--out", type=Path, metavar="DIR", help="recordings (default: compare/<time>/)")
+    p.add_argument("--report", type=Path, metavar="PATH.md",
+                   help="the Markdown table (and PATH.json, PATH.svg) (default: <out>/comparison.md)")
+    _add_scenario_args(p, controller=None)
+
+    p = _subcommand(sub, "bench", "timing figures as one JSON object", """
+        Times the master step (k = 50 and 500), the offline simulator at 10 and 1 ms and the recording's
+        cost, and prints one JSON object; --realtime instead runs real demos at 1 ms and 10 ms and
+        reports the relay's delay error and each process's pacing.""", common_flags, cmd_bench)
+    p.add_argument("--repeats", type=int, default=5, help="simulator runs per ΔT (median reported)")
+    p.add_argument("--duration", type=float, default=20.0, metavar="S", help="simulated seconds per run")
+    p.add_argument("--realtime", action="store_true",
+                   help="instead: relay accuracy and pacing of real demos at 1 ms and 10 ms")
+    p.add_argument("--duration-1ms", type=float, default=20.0, metavar="S", help="1 kHz demo length")
+    p.add_argument("--duration-10ms", type=float, default=60.0, metavar="S", help="100 Hz demo length")
+    return parser
+
+
+#: what bad input raises; each becomes exit status 2 and one line naming what was wrong
+BAD_INPUT = (ScenarioError, ProfileError, FileNotFoundError, ValueError)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    verbosity.configure(args.log_level)
+    try:
+        check_outputs(args)
+        return args.func(args)
+    except BAD_INPUT as exc:
+        log.error(str(exc))
+        return exit_status.BAD_INPUT
+    except KeyboardInterrupt:
+        log.error("interrupted")
+        return exit_status.INTERRUPTED
+    except Exception:
+        log.exception("unexpected error (a bug in tdpc-net: please report it with this traceback)")
+        return exit_status.INTERNAL
+
+
+if __name__ == "__main__":
+    sys.exit(main())

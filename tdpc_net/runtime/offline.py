@@ -1,0 +1,75 @@
+"""Offline runs: the simulator on a scenario (and a profile), timed, summarised, optionally recorded.
+
+``tdpc-net simulate``, ``paper`` and ``compare`` (offline cells and sweeps) run
+through :func:`run_timed`; :func:`print_metrics` is the human-readable summary.
+"""
+
+from __future__ import annotations
+
+import math
+import secrets
+import time
+from pathlib import Path
+from typing import Any
+
+from tdpc_net import metrics, profiles
+from tdpc_net.profiles import Profile
+from tdpc_net.scenario import Scenario
+from tdpc_net.simulator import simulate
+
+
+def run_timed(scenario: Scenario, profile: Profile | None = None, *,
+              save: Path | None = None) -> dict[str, Any]:
+    """Simulate and summarise; ``wall_s`` is the simulation's own wall time.
+
+    With ``save``, the run is also written as a Rerun recording (the layout of
+    a real-time run's, :mod:`tdpc_net.recording`).
+    """
+    t0 = time.perf_counter()
+    result = simulate(scenario, profile=profile)
+    wall = time.perf_counter() - t0
+    out = metrics.compute(result)
+    out["wall_s"] = wall
+    out["real_time_factor"] = out["duration_s"] / wall if wall > 0 else math.inf
+    if save is not None:
+        from tdpc_net import recording
+        save.parent.mkdir(parents=True, exist_ok=True)
+        rec_id = f"sim-{save.stem}-{secrets.token_hex(3)}"
+        recording.save_result(result, save, recording_id=rec_id, summary=out)
+        out["recording"] = str(save)
+        out["recording_id"] = rec_id
+    return out
+
+
+def with_profile(scenario: Scenario, name: str | None) -> tuple[Scenario, Profile | None]:
+    """Load a profile and record its initial base delays as the scenario's Tf, Tb."""
+    if name is None:
+        return scenario, None
+    prof = profiles.load(name)
+    return scenario.with_overrides({
+        "delay.tf_s": prof.forward.base_delay_ms(0.0) / 1e3,
+        "delay.tb_s": prof.backward.base_delay_ms(0.0) / 1e3}), prof
+
+
+def print_metrics(m: dict[str, Any]) -> None:
+    """The human-readable summary of an offline run's metrics."""
+    cc = m["case_counts"]
+    print(f"controller      {m['controller']}   (k = {m['round_trip_ticks']} ticks, "
+          f"playout D = {m['playout_ticks']})")
+    print(f"stable          {'yes' if m['stable'] else 'NO'}  (peak |v_m| {m['peak_v_m_mps']:.3f}, "
+          f"|v_s| {m['peak_v_s_mps']:.3f}, bound {m['stable_v_bound_mps']:.3f} m/s)")
+    print(f"observer W⁺     min {m['min_W_J']:.5f} J, final {m['final_W_J']:.5f} J")
+    print(f"true W          min {m['min_W_true_J']:.5f} J, final {m['final_W_true_J']:.5f} J")
+    print(f"continuous E    final {m['final_E_cont_J']:.5f} J "
+          f"(master port {m['final_E_m_cont_J']:.4f}, slave port {m['final_E_s_cont_J']:.4f})")
+    print(f"tracking        rms {m['rms_track_mps']:.4f} m/s "
+          f"({m['rms_track_settled_mps']:.4f} after start-up)")
+    if m["rms_f_pred_N"] == m["rms_f_pred_N"]:           # NaN: the controller predicts nothing
+        print(f"prediction      rms {m['rms_f_pred_N']:.4f} N ({m['rms_f_pred_settled_N']:.4f} after start-up)")
+    print(f"transparency    rms f_m − f_s {m['rms_force_transparency_N']:.4f} N "
+          f"({m['rms_force_transparency_settled_N']:.4f} after start-up)")
+    print(f"corrections     peak f_PC {m['peak_f_pc_N']:.3f} N, peak v_PC {m['peak_v_pc_mps']:.3f} m/s, "
+          f"{m['pc_activations']} ticks")
+    print("Table I         " + ", ".join(f"case {c}: {cc[c]}" for c in "123456")
+          + f"; clipped α: {cc['clipped_negative_alpha']}; W<0 no row: {cc['unmatched_negative_W']};"
+          f" guarded: {cc['guarded']}")

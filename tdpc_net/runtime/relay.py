@@ -1,0 +1,265 @@
+"""The relay process: the network between master and slave (docs/design.md §2.1, §2.3).
+
+It subscribes to ``…/fwd/tx`` and ``…/bwd/tx``, decides each message's fate
+with the profile's sampler (:mod:`tdpc_net.profiles`) from the sender's stamp
+relative to the grid start, and republishes each copy on ``…/fwd/rx`` or
+``…/bwd/rx`` at ``stamp + delay`` (a corrupted copy with one bit flipped).  It
+reads only the envelope (kind, session, sequence number, stamp), never the
+control data.  Per message it records the delay the profile asked for and the
+delay it really applied (publication time − stamp) and streams both, in
+blocks, into its recording spool ``<out>/relay.spool`` (``/relay/<dir>/delay``, ``…/message``,
+cumulative counters ``/relay/<dir>/counts``; :mod:`tdpc_net.recording`).  At the
+end it adds its report (counts, delay-error percentiles) as ``/relay/report``
+and writes it to ``<out>/relay.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import heapq
+import os
+import queue
+import threading
+import time
+from array import array
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tdpc_net import profiles, recording, wire
+from tdpc_net.histogram import LogHistogram
+from tdpc_net.gc_pause import paused_gc
+
+from . import common, exit_status
+
+DIRECTIONS = ("fwd", "bwd")
+_LOG_FIELDS = ("seq", "stamp_ns", "profile_delay_ns", "applied_delay_ns", "corrupt")
+
+
+class _Tagged:
+    """Zenoh callback: enqueue (direction, bytes); nothing else."""
+
+    def __init__(self, q: queue.SimpleQueue, direction: int):
+        self.q, self.direction = q, direction
+
+    def __call__(self, sample: Any) -> None:
+        self.q.put((self.direction, sample.payload.to_bytes()))
+
+
+class Relay:
+    """Scheduling and accounting of both directions; Zenoh and clocks are given."""
+
+    def __init__(self, profile: profiles.Profile, session: str, t0_ns: int, pubs: list, offset_ns: int,
+                 recorder: Any = None, block: int = 100):
+        self.session, self.t0_ns, self.pubs, self.offset_ns = session, t0_ns, pubs, offset_ns
+        self.recorder, self.block = recorder, block
+        if recorder is not None:
+            for d in DIRECTIONS:
+                recorder.names(f"/relay/{d}/delay", recording.RELAY_DELAY_FIELDS)
+                recorder.names(f"/relay/{d}/message", recording.RELAY_MESSAGE_FIELDS)
+                recorder.names(f"/relay/{d}/counts", recording.RELAY_COUNT_FIELDS)
+        self.samplers = [profile.sampler("forward"), profile.sampler("backward")]
+        self.counts = {d: dict(received=0, invalid=0, dropped=0, duplicated=0, reordered=0,
+                               out_of_order=0, corrupted=0, delivered=0, in_flight_at_end=0)
+                       for d in DIRECTIONS}
+        self._max_seq = [-1, -1]
+        #: rejected frames by reason (wire.REASONS, "stamped before this run"), per direction
+        self.invalid_reasons: dict[str, dict[str, int]] = {d: {} for d in DIRECTIONS}
+        self._src: list[int | None] = [None, None]   # a restarted sender's sequence starts afresh
+        self.log = {d: {k: array("q") for k in _LOG_FIELDS} for d in DIRECTIONS}
+        #: |applied − profile| [ns] of the messages already recorded (and dropped from ``log``):
+        #: all a long run keeps of them, in fixed memory, for the percentiles of its report
+        self.delay_error_hist = {d: LogHistogram() for d in DIRECTIONS}
+        self.heap: list[tuple] = []
+        self._order = 0
+
+    def now_real_ns(self) -> int:
+        return time.monotonic_ns() + self.offset_ns
+
+    def schedule(self, d: int, frame: bytes) -> None:
+        """Validate the envelope and queue each copy the profile lets through."""
+        c = self.counts[DIRECTIONS[d]]
+        try:
+            env = wire.decode(frame, session=self.session, kind=DIRECTIONS[d])
+        except wire.InvalidMessage as exc:
+            self._reject(d, exc.reason)
+            return
+        if env.stamp_ns < self.t0_ns - common.STAMP_SLACK_NS:    # an earlier run's process
+            self._reject(d, "stamped before this run")
+            return
+        c["received"] += 1
+        if env.src != self._src[d]:
+            self._src[d], self._max_seq[d] = env.src, -1
+        sampler = self.samplers[d]
+        reordered = sampler.n_reordered
+        copies = sampler.sample(env.stamp_ns - self.t0_ns)
+        c["reordered"] += sampler.n_reordered - reordered
+        if not copies:
+            c["dropped"] += 1
+            return
+        c["duplicated"] += len(copies) - 1
+        for delay_ns, corrupt in copies:
+            out = wire.flip_bit(frame, corrupt) if corrupt else frame
+            heapq.heappush(self.heap, (env.stamp_ns + delay_ns, self._order, d, out, env.seq,
+                                       env.stamp_ns, delay_ns, corrupt))
+            self._order += 1
+
+    def _reject(self, d: int, reason: str) -> None:
+        self.counts[DIRECTIONS[d]]["invalid"] += 1
+        r = self.invalid_reasons[DIRECTIONS[d]]
+        r[reason] = r.get(reason, 0) + 1
+
+    def publish_due(self) -> None:
+        heap = self.heap
+        while heap and heap[0][0] <= self.now_real_ns():
+            _, _, d, frame, seq, stamp, pdelay, corrupt = heapq.heappop(heap)
+            self.pubs[d].put(frame)
+            applied = self.now_real_ns() - stamp
+            c, L = self.counts[DIRECTIONS[d]], self.log[DIRECTIONS[d]]
+            c["delivered"] += 1
+            if seq < self._max_seq[d]:          # delivered behind a later message (jitter, reorder)
+                c["out_of_order"] += 1
+            else:
+                self._max_seq[d] = seq
+            c["corrupted"] += 1 if corrupt else 0
+            for k, v in zip(_LOG_FIELDS, (seq, stamp, pdelay, applied, 1 if corrupt else 0)):
+                L[k].append(v)
+
+    def queue_log(self, final: bool = False) -> None:
+        """Queue the delivered messages' delays (and the counters) on the recorder, in blocks."""
+        if self.recorder is None:
+            return
+        for d in DIRECTIONS:
+            L = self.log[d]
+            end = len(L["seq"])
+            if end < (1 if final else self.block):
+                if final:                # the last counters, also when nothing was delivered since
+                    self._queue_counts(d, self.now_real_ns())
+                continue
+            stamp = np.array(L["stamp_ns"], dtype=np.int64)
+            applied = np.array(L["applied_delay_ns"], dtype=np.int64)
+            lines = {"time_ns": stamp - self.t0_ns, "wall_ns": stamp + applied}
+            delays = np.column_stack([np.array(L["profile_delay_ns"], dtype=np.float64) / 1e9,
+                                      applied / 1e9])
+            self.recorder.queue(f"/relay/{d}/delay", delays, **lines)
+            ids = np.column_stack([np.array(L["seq"], dtype=np.float64),
+                                   np.array(L["corrupt"], dtype=np.float64)])
+            self.recorder.queue(f"/relay/{d}/message", ids, **lines)
+            self._queue_counts(d, self.now_real_ns() if final else int(stamp[-1] + applied[-1]))
+            self._forget(d, end)
+
+    def _forget(self, d: str, end: int) -> None:
+        """Drop the first ``end`` logged messages (recorded), keeping their delay error only."""
+        L = self.log[d]
+        self.delay_error_hist[d].add(np.abs(np.array(L["applied_delay_ns"][:end], dtype=np.int64)
+                                            - np.array(L["profile_delay_ns"][:end], dtype=np.int64)))
+        for k in _LOG_FIELDS:
+            del L[k][:end]
+
+    def _queue_counts(self, d: str, now_real_ns: int) -> None:
+        """One row of the cumulative counters, at ``now`` (``time`` = now − t0)."""
+        c = self.counts[d]
+        self.recorder.queue(f"/relay/{d}/counts",
+                            np.array([[c[k] for k in recording.RELAY_COUNT_FIELDS]], dtype=np.float64),
+                            time_ns=np.array([now_real_ns - self.t0_ns]), wall_ns=np.array([now_real_ns]))
+
+    def run(self, q: queue.SimpleQueue, end_real_ns: int, stop: threading.Event,
+            spin_ns: int = 100_000, poll_ns: int = 50_000_000) -> None:
+        """Until the grid's end: publish what is due, wait for the next arrival or due time.
+
+        The wait never exceeds ``poll_ns``, so that a stop is seen within 50 ms.
+        """
+        while not stop.is_set():
+            self.publish_due()
+            now = self.now_real_ns()
+            if now >= end_real_ns:
+                return
+            wait_ns = min(self.heap[0][0] if self.heap else end_real_ns, end_real_ns, now + poll_ns) - now
+            # idle (nothing due soon, nothing waiting to be scheduled): record
+            if self.recorder is not None and wait_ns > 2 * common.PUMP_MARGIN_NS and q.empty():
+                self.queue_log()
+                if self.recorder.pump():
+                    continue
+            try:
+                item = q.get(timeout=(wait_ns - spin_ns) / 1e9) if wait_ns > spin_ns else q.get_nowait()
+            except queue.Empty:
+                continue
+            self.schedule(*item)
+
+    def finish(self, q: queue.SimpleQueue, drain_s: float) -> dict[str, Any]:
+        """Count what is left and summarise.
+
+        Still in flight: the copies not yet due, and whatever the senders' last
+        ticks publish until ``drain_s`` after the end (received, never scheduled).
+        """
+        for item in self.heap:
+            self.counts[DIRECTIONS[item[2]]]["in_flight_at_end"] += 1
+        deadline = time.monotonic() + drain_s
+        while (left := deadline - time.monotonic()) > 0:
+            try:
+                d, frame = q.get(timeout=left)
+            except queue.Empty:
+                break
+            c = self.counts[DIRECTIONS[d]]
+            try:
+                wire.decode(frame, session=self.session, kind=DIRECTIONS[d])
+            except wire.InvalidMessage as exc:
+                self._reject(d, exc.reason)
+                continue
+            c["received"] += 1
+            c["in_flight_at_end"] += 1
+        self.queue_log(final=True)
+        delay_error = {}
+        for d in DIRECTIONS:
+            self._forget(d, len(self.log[d]["seq"]))          # without a recorder, nothing was yet
+            delay_error[d] = self.delay_error_hist[d].summary(1e-3)
+        return {"counts": self.counts, "invalid_reasons": self.invalid_reasons, "delay_error_us": delay_error}
+
+
+def run(args: argparse.Namespace) -> int:
+    import zenoh
+
+    profile = profiles.load(args.profile)      # a bad profile stops here, before any traffic
+    keys = common.Keys(args.session)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stop = threading.Event()
+    common.install_stop_handlers(stop)
+    q: queue.SimpleQueue = queue.SimpleQueue()
+    ctl = common.Inbox()
+    report: dict[str, Any] = {"role": "relay", "session": args.session, "pid": os.getpid(),
+                              "profile": profile.name}
+    stem = common.file_stem("relay", args)
+    rec = common.open_spool(out, stem)
+    try:
+        with zenoh.open(common.zenoh_config(args)) as session:
+            subs = [session.declare_subscriber(keys.fwd_tx, _Tagged(q, 0)),
+                    session.declare_subscriber(keys.bwd_tx, _Tagged(q, 1)),
+                    session.declare_subscriber(keys.ctl_start, ctl.callback)]
+            pubs = [common.publisher(session, keys.fwd_rx), common.publisher(session, keys.bwd_rx)]
+            token = session.liveliness().declare_token(keys.alive("relay"))
+            start = common.wait_for_start(ctl, args.session, stop, args.start_timeout, wire.decode,
+                                          session, keys.ctl_start)
+            if start is None:
+                report["error"] = "no start message" if not stop.is_set() else "stopped before start"
+                return exit_status.OK if stop.is_set() else exit_status.NO_PEERS
+            t0_ns = int(start["t0_ns"])
+            report["joined_late_s"] = max(time.time_ns() - t0_ns, 0) / 1e9   # > 0: restarted into the run
+            relay = Relay(profile, args.session, t0_ns, pubs, common.realtime_offset_ns(), rec)
+            try:
+                with paused_gc(collect_first=True):
+                    relay.run(q, t0_ns + int(start["n_ticks"]) * int(start["dt_ns"]), stop)
+            finally:
+                result = relay.finish(q, args.drain_s)
+                report.update(stopped_early=stop.is_set(), counts=result["counts"], usage=common.cpu_usage(),
+                              invalid_reasons=result["invalid_reasons"],
+                              t0_ns=t0_ns, delay_error_us=result["delay_error_us"])
+            token.undeclare()
+            for s in subs:
+                s.undeclare()
+    finally:
+        common.write_json(out / f"{stem}.json", report)
+        rec.document("/relay/report", common.dumps(report))
+        common.close_spool(rec, args, "relay", out)
+    return exit_status.OK
