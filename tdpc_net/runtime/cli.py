@@ -410,6 +410,8 @@ BAD_INPUT = (ScenarioError, ProfileError, FileNotFoundError, ValueError)
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     verbosity.configure(args.log_level)
+    log.debug(f"tdpc-net {args.command}: " + ", ".join(f"{k}={v!r}" for k, v in sorted(vars(args).items())
+                                                      if k not in ("func", "command")))
     try:
         check_outputs(args)
         return args.func(args)

@@ -389,8 +389,9 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
             for role in common.ROLES:
                 if stop.is_set():
                     break
-                children[role] = subprocess.Popen(child_command(role, args, session, endpoints, out),
-                                                  stdout=sys.stderr, stdin=subprocess.DEVNULL)
+                cmd = child_command(role, args, session, endpoints, out)
+                log.debug(" ".join(cmd))
+                children[role] = subprocess.Popen(cmd, stdout=sys.stderr, stdin=subprocess.DEVNULL)
                 log.info(f"{role} pid {children[role].pid} on {endpoints[role]}")
             collector = Collector(save, session, out, viewer_url)
             log.info(f"demo {session}: relay {endpoints['relay']}, profile {profile.name}, "
