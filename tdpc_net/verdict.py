@@ -5,7 +5,7 @@ A run passes when every check passes:
 * ``stable`` — the run's ``stable`` metric (bounded and not growing, docs/metrics.md);
 * ``passive`` — ``min_W_true_J ≥ −(passive_base_J + passive_rate_J_per_s · duration_s)``:
   the confirmed network energy may dip by numerical and estimator noise, which
-  grows with the run (issue 2 measured ≈ −0.2 mJ/s of drift at ΔT = 1 ms with
+  grows with the run (≈ −0.2 mJ/s measured of drift at ΔT = 1 ms with
   the paper's R1), so the bound grows with the duration;
 * ``accounted`` — every message of both directions accounted for
   (sent = delivered + dropped by the profile + duplicates, end to end);
@@ -25,8 +25,8 @@ A run passes when every check passes:
   ΔT/2 was tried and failed on this machine's noisy minutes with 0 missed
   deadlines, p99 5 ms at ΔT = 10 ms).
 
-The bounds are deliberately looser than the pacing targets of the runtime
-issue: a soak judges the emulator, and this machine's own floor (an empty loop
+The bounds are deliberately looser than the pacing targets of
+``tdpc-net bench --realtime``: a soak judges the emulator, and this machine's own floor (an empty loop
 misses 0.1–0.4 % of 1 ms deadlines, docs/runtime.md) is not the emulator's fault.
 """
 

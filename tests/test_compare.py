@@ -1,5 +1,5 @@
 """``tdpc-net compare`` as users run it: the matrix offline and in real time, a table, a
-recording per cell, and a parameter sweep drawn as a picture (issue 6)."""
+recording per cell, and a parameter sweep drawn as a picture."""
 
 import json
 import os

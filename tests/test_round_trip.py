@@ -1,4 +1,4 @@
-"""The master's round-trip estimate against the relay's applied delays (issue 6)."""
+"""The master's round-trip estimate against the relay's applied delays."""
 
 import json
 

@@ -1,4 +1,4 @@
-"""The paper scenario, 20 s, end to end through the offline simulator (issue 2)."""
+"""The paper scenario, 20 s, end to end through the offline simulator."""
 
 from functools import lru_cache
 

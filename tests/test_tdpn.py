@@ -1,5 +1,5 @@
 """The Time Delay Power Network: one port's energies in closed form, and the whole
-scheme's observers on every shipped delay profile (issue 6)."""
+scheme's observers on every shipped delay profile."""
 
 from functools import lru_cache
 

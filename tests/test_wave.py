@@ -1,4 +1,4 @@
-"""Wave variables: the transformation in closed form, and passivity for constant delay (issue 6)."""
+"""Wave variables: the transformation in closed form, and passivity for constant delay."""
 
 import math
 from functools import lru_cache

@@ -1,4 +1,4 @@
-"""``tdpc-net bench``: the figures issue 2 names, measured, as one JSON object.
+"""``tdpc-net bench``: the figures of the README's "Performance" section, measured, as one JSON object.
 
 * master step time, median and p99, at k = 50 (ΔT = 10 ms) and k = 500
   (ΔT = 1 ms, the same 0.5 s round trip): every ``MasterCore.step`` of a full

@@ -107,7 +107,10 @@ def run_one(profile: str, controller: str, plan: Plan, save: Path, stop: threadi
                     f"run {t_run:4.0f} / {plan.duration_s:g} s, "
                     f"min W_true {'—' if min_w is None else f'{min_w:+.4f} J'}; soak {elapsed / 60:.1f} min, "
                     f"~{max(plan.total_s - elapsed, 0) / 60:.1f} min left")
-            stop.wait(0.25)
+            try:
+                proc.wait(timeout=0.25)
+            except subprocess.TimeoutExpired:
+                pass
     plan.progress.clear()
     status.unlink(missing_ok=True)
     out = result.read_text(encoding="utf-8")

@@ -1,0 +1,63 @@
+"""Refactors keep the behaviour bit for bit: every offline metric against figures recorded before.
+
+``tests/data/simulate-44372c6.json`` holds ``tdpc-net simulate --json`` of commit
+44372c6 (before the controller interface and the runtime split) for every
+controller × no profile and the profiles paper, jitter, lossy, time-varying and
+intercontinental, at ΔT = 10 ms over 20 s (``wall_s`` and ``real_time_factor``
+left out).  Every metric must come out the same: integers, booleans and strings
+exactly, floating values to 1e-12 relative.  In that file a NaN was written as
+the string ``"nan"`` (the JSON of the time).
+"""
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from tdpc_net.runtime.offline import run_timed, with_profile
+from tdpc_net.scenario import Scenario
+
+RECORDED = json.loads((Path(__file__).parent / "data" / "simulate-44372c6.json").read_text(encoding="utf-8"))
+REL = 1e-12
+
+
+def differences(old, new, where="") -> list[str]:
+    if isinstance(old, dict):
+        if not isinstance(new, dict) or set(old) != set(new):
+            return [f"{where}: keys {sorted(set(old) ^ set(new or {}))} differ"]
+        return [d for k in old for d in differences(old[k], new[k], f"{where}.{k}")]
+    if isinstance(old, list):
+        if not isinstance(new, (list, tuple)) or len(old) != len(new):
+            return [f"{where}: {old!r} != {new!r}"]
+        return [d for i, (a, b) in enumerate(zip(old, new)) for d in differences(a, b, f"{where}[{i}]")]
+    if old in ("nan", "inf", "-inf"):
+        old = float(old)
+    if isinstance(old, bool) or isinstance(new, bool) or isinstance(old, (str, type(None))):
+        return [] if old == new and type(old) is type(new) else [f"{where}: {old!r} != {new!r}"]
+    if isinstance(old, int) and not isinstance(new, float):
+        return [] if old == new else [f"{where}: {old} != {new}"]
+    a, b = float(old), float(new)
+    if a == b or (math.isnan(a) and math.isnan(b)):
+        return []
+    if abs(a - b) <= REL * max(abs(a), abs(b)):
+        return []
+    return [f"{where}: {a!r} != {b!r} (relative {abs(a - b) / max(abs(a), abs(b)):.1e})"]
+
+
+@pytest.mark.parametrize("cell", sorted(RECORDED))
+def test_every_metric_is_the_one_recorded_before(cell):
+    controller, profile = cell.split("/")
+    sc = Scenario().with_overrides({"controller.name": controller, "timing.dt_s": 0.01,
+                                    "timing.duration_s": 20.0})
+    sc, prof = with_profile(sc, None if profile == "constant" else profile)
+    m = run_timed(sc, prof)
+    m.pop("wall_s"), m.pop("real_time_factor")
+    assert not differences(RECORDED[cell], m), differences(RECORDED[cell], m)
+
+
+def test_the_comparison_sees_a_difference():
+    assert differences({"x": 1.0, "n": 3, "s": "a"}, {"x": 1.0 + 1e-9, "n": 3, "s": "a"})
+    assert differences({"n": 3}, {"n": 4}) and differences({"b": True}, {"b": 1})
+    assert not differences({"x": "nan", "y": 1.0}, {"x": math.nan, "y": 1.0 + 1e-15})
+    assert len(RECORDED) == 36
