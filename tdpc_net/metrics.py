@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from .scenario import PREDICTIVE
+from . import controllers
 from .simulator import SimResult
 
 
@@ -97,7 +97,7 @@ def compute(result: SimResult) -> dict[str, Any]:
     case = M["case"]
     fired_m = case >= 1
     fired_s = S["v_pc_slave_mps"] != 0.0
-    predictive = sc.controller.name in PREDICTIVE
+    spec = controllers.spec(sc.controller.name)
     # force transparency: f_m(n) against the f_s of the slot that made f_md(n)
     s_n = np.asarray(S["n"]).astype(np.int64)
     f_s_slot = np.full(int(s_n.max(initial=-1)) + 1, np.nan)     # by slot: a dead slave leaves a gap
@@ -109,7 +109,7 @@ def compute(result: SimResult) -> dict[str, Any]:
     f_err_settled = f_err[known & (M["t_s"][shown] >= sc.metrics.settle_s)]
     f_err = f_err[known]
     min_W = _min0(M["W_plus_J"])
-    if sc.controller.name == "tdpn":                 # the TDPN has an observer on each side
+    if spec.slave_observer:                          # e.g. the TDPN: an observer on each side
         min_W = min(min_W, _min0(S["W_slave_J"]))
     case_counts: dict[str, int] = {str(c): int(np.sum(case == c)) for c in range(1, 7)}
     case_counts["clipped_negative_alpha"] = int(np.sum(M["clipped"]))
@@ -151,8 +151,8 @@ def compute(result: SimResult) -> dict[str, Any]:
         "final_E_s_cont_J": float(result.final_E_s_cont_J),
         "rms_track_mps": _rms(v_s - v_m_at),
         "rms_track_settled_mps": _rms((v_s - v_m_at)[settled]),
-        "rms_f_pred_N": _rms(f_hat_at - f_s) if predictive else math.nan,
-        "rms_f_pred_settled_N": _rms((f_hat_at - f_s)[settled]) if predictive else math.nan,
+        "rms_f_pred_N": _rms(f_hat_at - f_s) if spec.predicts else math.nan,
+        "rms_f_pred_settled_N": _rms((f_hat_at - f_s)[settled]) if spec.predicts else math.nan,
         "rms_force_transparency_N": _rms(f_err),
         "rms_force_transparency_settled_N": _rms(f_err_settled),
         "peak_f_pc_N": _peak(M["f_pc_N"]),

@@ -16,15 +16,21 @@ release moves it, the public ``lfilter`` is used, with the same result.
 
 from __future__ import annotations
 
-import numpy as np
-from scipy.signal import lfilter
+from typing import Callable
 
-try:  # the C core of lfilter: same algorithm, without the wrapper's overhead
-    from scipy.signal._sigtools import _linear_filter
-except ImportError:  # pragma: no cover - depends on the scipy release
-    _linear_filter = None
+import numpy as np
 
 from .history import SlotHistory
+
+
+def _linear_filter() -> Callable:
+    """scipy's filter, imported with the first predictor (scipy.signal takes ~0.5 s to import)."""
+    try:  # the C core of lfilter: same algorithm, without the wrapper's overhead
+        from scipy.signal._sigtools import _linear_filter as c_filter
+        return lambda b, a, x, zi: c_filter(b, a, x, -1, zi)
+    except ImportError:  # pragma: no cover - depends on the scipy release
+        from scipy.signal import lfilter
+        return lambda b, a, x, zi: lfilter(b, a, x, zi=zi)
 
 #: Below this horizon the plain recursion is cheaper than a call into scipy.
 _PLAIN_MAX_HORIZON = 12
@@ -56,6 +62,7 @@ class ArxPredictor:
         self._b = np.zeros(4)
         self._a = np.array([1.0, 0.0, 0.0, 0.0])
         self._zi = np.zeros(3)
+        self._filter = _linear_filter()
 
     def predict_raw(self, theta, f: SlotHistory, v: SlotHistory, j0: int, n: int) -> float:
         """Unsaturated f̂_s(n) from the measurement at slot ``j0`` (``theta`` a 6-sequence)."""
@@ -74,11 +81,7 @@ class ArxPredictor:
         zi[0] = g2 * x1 + g3 * x2 - b1 * y1 - b2 * y2 - b3 * y3
         zi[1] = g3 * x1 - b2 * y1 - b3 * y2
         zi[2] = -b3 * y1
-        x = v.window(j0, h)
-        if _linear_filter is not None:
-            y, _ = _linear_filter(self._b, self._a, x, -1, zi)
-        else:  # pragma: no cover
-            y, _ = lfilter(self._b, self._a, x, zi=zi)
+        y, _ = self._filter(self._b, self._a, v.window(j0, h), zi)
         return float(y[-1])
 
     def saturate(self, f_N: float) -> float:

@@ -31,8 +31,8 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from .columns import RelayMessage, typed_columns
 from .master import MASTER_FIELDS
-from .simulator import typed_columns
 from .slave import SLAVE_FIELDS
 
 APPLICATION_ID = "tdpc-net"
@@ -91,7 +91,7 @@ TIMING_FIELDS = ("period_error_s", "step_s", "record_s", "missed_total")
 #: per message the relay delivered, on ``time`` = stamp − t0 and ``wall`` = delivery:
 #: ``/relay/<dir>/delay`` and ``/relay/<dir>/message``
 RELAY_DELAY_FIELDS = ("profile_delay_s", "applied_delay_s")
-RELAY_MESSAGE_FIELDS = ("seq", "corrupt")
+RELAY_MESSAGE_FIELDS = RelayMessage._fields
 #: cumulative counters of the relay, one row per block: ``/relay/<dir>/counts``
 RELAY_COUNT_FIELDS = ("received", "invalid", "dropped", "duplicated", "reordered", "corrupted", "delivered")
 

@@ -2,8 +2,8 @@
 
 A :class:`Scenario` is a tree of frozen dataclasses, one per section of a TOML
 file (``[operator]``, ``[master]``, ``[slave]``, ``[environment]``,
-``[estimator]``, ``[predictor]``, ``[controller]``, ``[timing]``, ``[delay]``,
-``[metrics]``).  The defaults are the paper scenario of docs/design.md §1.5 and the
+``[estimator]``, ``[predictor]``, ``[controller]``, ``[table1]``, ``[wave]``,
+``[timing]``, ``[delay]``, ``[metrics]``).  The defaults are the paper scenario of docs/design.md §1.5 and the
 reference controller settings of docs/design.md §1.3–1.4; ``tdpc_net/scenarios/paper.toml``
 spells them out.
 
@@ -22,11 +22,10 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
+from . import controllers
+from .controllers import NAMES as CONTROLLERS
 from .tomlfile import read_toml
 
-CONTROLLERS = ("none", "tdpa", "ptdpc", "ptdpc-deriv", "tdpn", "wave")
-#: the controllers that run the observer, estimator and predictor of the paper (Table I)
-PREDICTIVE = ("none", "tdpa", "ptdpc", "ptdpc-deriv")
 #: the records of a run live in memory (~300 B per tick): a bound that fails early
 MAX_TICKS = 20_000_000
 
@@ -166,7 +165,7 @@ class PredictorConfig(_Section):
 
 @dataclass(frozen=True)
 class ControllerConfig(_Section):
-    """Passivity controllers (Table I) with guards, caps and the α_s filter (docs/design.md §1.4)."""
+    """The controller by name, and the guards and caps its corrections share (docs/design.md §1.4)."""
 
     _section = "controller"
     name: str = field(default="ptdpc-deriv", metadata=dict(
@@ -179,17 +178,30 @@ class ControllerConfig(_Section):
                              doc="cap on |f_PC|")
     v_pc_max_mps: float = _num(0.5, "m/s", min=0.0, strict_min=True, allow_inf=True,
                                doc="cap on |v_PC|")
-    alpha_s_cutoff_hz: float = _num(10.0, "Hz", min=0.0, strict_min=True, allow_inf=True,
-                                    doc="first-order low-pass on α_s; inf = unfiltered")
-    wave_b_Nspm: float = _num(1.0, "N·s/m", min=0.0, strict_min=True,
-                              doc="wave impedance b of the ``wave`` controller")
-    wave_filter_hz: float = _num(5.0, "Hz", min=0.0, strict_min=True, allow_inf=True,
-                                 doc="first-order low-pass on each received wave (``wave``); inf = none")
 
     def _validate(self) -> None:
-        if self.name not in CONTROLLERS:
-            raise ScenarioError(
-                f"controller.name: unknown controller {self.name!r}; choose one of {', '.join(CONTROLLERS)}")
+        if self.name not in controllers.REGISTRY:
+            raise ScenarioError(f"controller.name: unknown controller {self.name!r}; "
+                                f"choose one of {', '.join(controllers.REGISTRY)}")
+
+
+@dataclass(frozen=True)
+class Table1Config(_Section):
+    """The Table I controllers' own settings (``none``, ``tdpa``, ``ptdpc``, ``ptdpc-deriv``)."""
+
+    _section = "table1"
+    alpha_s_cutoff_hz: float = _num(10.0, "Hz", min=0.0, strict_min=True, allow_inf=True,
+                                    doc="first-order low-pass on α_s; inf = unfiltered")
+
+
+@dataclass(frozen=True)
+class WaveConfig(_Section):
+    """The wave-variable controller's own settings (``wave``)."""
+
+    _section = "wave"
+    b_Nspm: float = _num(1.0, "N·s/m", min=0.0, strict_min=True, doc="wave impedance b")
+    filter_hz: float = _num(5.0, "Hz", min=0.0, strict_min=True, allow_inf=True,
+                            doc="first-order low-pass on each received wave; inf = none")
 
 
 @dataclass(frozen=True)
@@ -241,6 +253,8 @@ class Scenario:
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     predictor: PredictorConfig = field(default_factory=PredictorConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
+    table1: Table1Config = field(default_factory=Table1Config)
+    wave: WaveConfig = field(default_factory=WaveConfig)
     timing: TimingConfig = field(default_factory=TimingConfig)
     delay: DelayConfig = field(default_factory=DelayConfig)
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
@@ -383,5 +397,5 @@ def describe() -> list[tuple[str, Any, str, str]]:
     return rows
 
 
-__all__ = ["Scenario", "ScenarioError", "CONTROLLERS", "PREDICTIVE", "load", "from_dict", "to_dict",
+__all__ = ["Scenario", "ScenarioError", "CONTROLLERS", "load", "from_dict", "to_dict",
            "parse_override", "paper_default_path", "describe", "ceil_ticks", "replace"]

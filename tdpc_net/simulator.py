@@ -22,34 +22,13 @@ from typing import Callable
 import numpy as np
 
 from . import profiles as _profiles
+from .columns import records_to_columns
 from .delay import ConstantDelay, DelayLine, DelayModel
 from .gc_pause import paused_gc
 from .master import MASTER_FIELDS, MasterCore
 from .profiles import Profile
 from .scenario import Scenario, check_history
 from .slave import SLAVE_FIELDS, SlaveCore
-
-_INT_FIELDS = {"n", "m", "horizon", "case", "W_true_n", "applied_n", "seq"}
-_BOOL_FIELDS = {"clipped", "guarded", "missed", "skipped", "corrupt", "safe"}
-
-
-def typed_columns(table: np.ndarray, names: tuple[str, ...] | list[str]) -> dict[str, np.ndarray]:
-    """Columns of a float table (rows × fields), integer and boolean fields restored."""
-    cols = {}
-    for i, name in enumerate(names):
-        col = table[:, i]
-        if name in _INT_FIELDS:
-            col = np.rint(col).astype(np.int64)
-        elif name in _BOOL_FIELDS:
-            col = col != 0
-        cols[name] = col
-    return cols
-
-
-def records_to_columns(rows: list[tuple], names: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """Per-tick records (NamedTuples) as one typed column per field."""
-    return typed_columns(np.array(rows, dtype=float).reshape(len(rows), len(names)), names)
-
 
 @dataclass
 class SimResult:

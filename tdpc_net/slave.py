@@ -13,18 +13,13 @@ zero-delay loop is causal:
   docs/design.md §2.2) it applies ``v_sd = 0`` instead: the velocity loop brings the
   arm to rest, and the port does no work.
 
-The controller decides the command applied from the packet:
-
-* the paper's controllers (``none``, ``tdpa``, ``ptdpc``, ``ptdpc-deriv``):
-  ``v_sd = v_m − v_PC`` as computed at the master;
-* ``tdpn``: the slave port of the Time Delay Power Network
-  (:mod:`tdpc_net.tdpn`): ``v_sd = v_m − v_PC`` with the slave's own admittance
-  correction ``v_PC = α_s·f_s`` from the *measured* f_s, against the master's
-  input energy carried by the packet it applies (unfiltered: nothing is
-  predicted);
-* ``wave``: ``v_sd = (√(2b)·u − f_s)/b`` from the packet's wave u
-  (:mod:`tdpc_net.wave`); the backward wave of the slot goes back in the next
-  slot's packet.
+The controller decides the command applied from the packet
+(:mod:`tdpc_net.control`): the Table I family applies ``v_sd = v_m − v_PC`` as
+computed at the master; ``tdpn`` corrects with the slave's own admittance
+``v_PC = α_s·f_s`` from the *measured* f_s against the master's input energy
+carried by the packet it applies (:mod:`tdpc_net.tdpn`); ``wave`` commands
+``v_sd = (√(2b)·u − f_s)/b`` from the packet's wave u and returns the backward
+wave of the slot in the next slot's packet (:mod:`tdpc_net.wave`).
 
 A missed slot holds the previous packet (its v_m, v_PC, E_in or u).  Every
 controller books the slave port's TDPN energies.
@@ -37,10 +32,10 @@ from __future__ import annotations
 
 from typing import Iterable, NamedTuple
 
-from . import wave
-from .lowpass import FirstOrderLowPass
+from . import controllers
+from .control import SlaveCommand
 from .messages import BackwardPacket, ForwardPacket
-from .scenario import PREDICTIVE, Scenario
+from .scenario import Scenario
 from .slave_plant import SlavePlant
 from .tdpn import TdpnPort
 
@@ -88,16 +83,8 @@ class SlaveCore:
         self.dt_s = scenario.timing.dt_s
         self.playout_ticks = scenario.playout_ticks if playout_ticks is None else playout_ticks
         self.plant = SlavePlant(scenario.slave, scenario.environment, self.dt_s)
-        c = scenario.controller
-        self.variant = c.name
-        self.predictive = c.name in PREDICTIVE
-        self.eps_f2, self.v_pc_max_mps, self.wave_b_Nspm = c.eps_f2, c.v_pc_max_mps, c.wave_b_Nspm
+        self.control = controllers.slave(scenario)
         self.port = TdpnPort(self.dt_s)   # the slave port's TDPN energies (every controller)
-        self.u_sqrtW = 0.0                # forward wave of the applied packet
-        self.u_used_sqrtW = 0.0           # the same after the filter, as used
-        self.v_sqrtW = 0.0                # backward wave of the last slot
-        self.n_guarded = 0                # tdpn: W < 0 with f_s² < eps_f2, no action
-        self.wave_filter = FirstOrderLowPass(c.wave_filter_hz, self.dt_s)
         self._buffer: dict[int, ForwardPacket] = {}
         self.applied_n = -1
         self.v_m_mps = 0.0
@@ -110,6 +97,11 @@ class SlaveCore:
         self.n_from_future = 0   # packets for a slot the master has not reached
         self.n_safe = 0          # ticks in the safe state
 
+    @property
+    def n_guarded(self) -> int:
+        """Slots on which a guard vetoed the slave's own correction (the controller counts them)."""
+        return self.control.n_guarded
+
     def measure(self, m: int) -> BackwardPacket | None:
         """Sample slot ``m − D``; ``None`` before slot 0 (the arm is at rest)."""
         n = m - self.playout_ticks
@@ -117,7 +109,7 @@ class SlaveCore:
             return None
         p = self.plant
         return BackwardPacket(n, p.f_s_N, p.v_s, self.applied_n, self.v_sd_mps,
-                              self.E_s_J, p.E_s_cont_J, self.port.E_in_J, self.v_sqrtW)
+                              self.E_s_J, p.E_s_cont_J, self.port.E_in_J, self.control.wave_out_sqrtW)
 
     def actuate(self, m: int, inbox: Iterable[ForwardPacket] = (), *, safe: bool = False) -> SlaveTick:
         """Apply slot ``m − D`` with the packets that arrived, and advance one tick.
@@ -140,40 +132,27 @@ class SlaveCore:
         port = self.port
         if pkt is not None and not safe:
             self.applied_n, self.v_m_mps, self.v_pc_mps = pkt.n, pkt.v_m_mps, pkt.v_pc_mps
-            self.u_sqrtW = pkt.u_sqrtW
+            self.control.apply(pkt)
             port.receive(pkt.E_in_J)
         elif pkt is None and n >= 0 and not safe:
             missed = True
             self.n_missed += 1
         p = self.plant
         f_s, v_s, x_s, E_s_cont = p.f_s_N, p.v_s, p.x_s, p.E_s_cont_J
-        v_pc_slave = alpha = 0.0
-        if safe:                          # nothing flows, and no held wave survives it
-            self.v_m_mps = self.v_pc_mps = self.v_sd_mps = self.v_sqrtW = 0.0
-            self.u_sqrtW = self.u_used_sqrtW = self.wave_filter.y = 0.0
+        if safe:                          # nothing flows
+            self.v_m_mps = self.v_pc_mps = 0.0
+            self.control.safe()
             self.n_safe += 1
-        elif self.predictive:
-            self.v_sd_mps = self.v_m_mps - self.v_pc_mps
-        elif self.variant == "tdpn":
-            # the slave port of the TDPN: W = E_in,m − E_out,s with the uncorrected output
-            P = -f_s * self.v_m_mps
-            W = port.observe(P)
-            if W < 0.0 and P < 0.0:       # only an output is corrected, and never beyond it
-                if f_s * f_s >= self.eps_f2:
-                    alpha = min(-W, -self.dt_s * P) / (self.dt_s * f_s * f_s)
-                    v_pc_slave = max(-self.v_pc_max_mps, min(self.v_pc_max_mps, alpha * f_s))
-                    alpha = v_pc_slave / f_s
-                else:
-                    self.n_guarded += 1
-            self.v_sd_mps = self.v_m_mps - v_pc_slave
+            cmd = SlaveCommand(v_sd_mps=0.0)
         else:
-            self.u_used_sqrtW = self.wave_filter.step(self.u_sqrtW)
-            self.v_sd_mps, self.v_sqrtW = wave.slave(self.wave_b_Nspm, self.u_used_sqrtW, f_s)
-        v_sd = self.v_sd_mps
-        W_slave = port.book(-f_s * v_sd, self.dt_s * v_pc_slave * f_s)
+            cmd = self.control.command(f_s, self.v_m_mps, self.v_pc_mps, port)
+        v_sd = self.v_sd_mps = cmd.v_sd_mps
+        W_slave = port.book(-f_s * v_sd, self.dt_s * cmd.v_pc_slave_mps * f_s)
         self.E_s_J += self.dt_s * f_s * v_sd
         p.advance(v_sd)
-        return SlaveTick(m, n, self.applied_n, missed, self.v_m_mps, self.v_pc_mps,
-                         v_sd, f_s, v_s, x_s, E_s_cont, self.E_s_J, safe,
-                         v_pc_slave, alpha, W_slave, port.E_in_J, port.E_out_J, port.E_diss_J,
-                         port.E_in_remote_J, self.u_used_sqrtW, self.v_sqrtW)
+        return SlaveTick(
+            m=m, n=n, applied_n=self.applied_n, missed=missed, v_m_mps=self.v_m_mps, v_pc_mps=self.v_pc_mps,
+            v_sd_mps=v_sd, f_s_N=f_s, v_s_mps=v_s, x_s_m=x_s, E_s_cont_J=E_s_cont, E_s_J=self.E_s_J, safe=safe,
+            v_pc_slave_mps=cmd.v_pc_slave_mps, alpha_slave=cmd.alpha_slave, W_slave_J=W_slave,
+            E_in_s_J=port.E_in_J, E_out_s_J=port.E_out_J, E_diss_s_J=port.E_diss_J,
+            E_in_m_rx_J=port.E_in_remote_J, u_sqrtW=cmd.u_sqrtW, v_sqrtW=self.control.wave_out_sqrtW)

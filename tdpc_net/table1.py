@@ -13,9 +13,10 @@ case 6: W ≥ 0, ΔW < 0, P_m ≥ 0, P_s ≤ 0          α_m = 0,             α
         with ΔW = W − Wp, the energy derivative times ΔT.
 
 The OCR'd headers "(W(n−1)+P)/P < 0" are read as the signs of cm and cs, and
-"f_s γ̂(n)²" as f̂_s(n)².  Variants: ``tdpa`` = cases 1–5 with Ryu's rows 4/5
-(the paper's baseline [5]); ``ptdpc`` = cases 1–5 as printed (Fig. 5);
-``ptdpc-deriv`` = cases 1–6 (Fig. 6); ``none`` observes only.
+"f_s γ̂(n)²" as f̂_s(n)².  Which rows act is a :class:`Rows`: :data:`RYU` =
+cases 1–5 with Ryu's rows 4/5 (``tdpa``, the paper's baseline [5]); :data:`PRINTED`
+= cases 1–5 as printed (``ptdpc``, Fig. 5); :data:`WITH_DERIVATIVE` = cases 1–6
+(``ptdpc-deriv``, Fig. 6); :data:`OBSERVE_ONLY` acts on no row (``none``).
 
 An α asked to be negative (it would inject energy) is clipped to 0 and flagged.
 W < 0 with no matching row takes no action and is flagged.  The denominator
@@ -31,6 +32,20 @@ NO_CASE = 0
 UNMATCHED = -1
 
 
+class Rows(NamedTuple):
+    """Which rows of Table I act."""
+
+    acts: bool = True          #: False: observe only, no row acts
+    ryu_4_5: bool = False      #: rows 4 and 5 as Ryu et al. (−cs, −cm) instead of as printed
+    case6: bool = False        #: the energy-derivative row 6
+
+
+OBSERVE_ONLY = Rows(acts=False)
+RYU = Rows(ryu_4_5=True)
+PRINTED = Rows()
+WITH_DERIVATIVE = Rows(case6=True)
+
+
 class Table1Result(NamedTuple):
     case: int         #: 1..6, NO_CASE (nothing to do) or UNMATCHED (W < 0, no row)
     E_m_J: float      #: energy the master port must dissipate this tick, ΔT·α_m·v_m² ≥ 0
@@ -38,7 +53,7 @@ class Table1Result(NamedTuple):
     clipped: bool     #: a row asked for a negative α (energy injection) and was clipped to 0
 
 
-def table1(variant: str, W: float, Wp: float, P_m: float, P_s: float, dt: float) -> Table1Result:
+def table1(rows: Rows, W: float, Wp: float, P_m: float, P_s: float, dt: float) -> Table1Result:
     """Select the Table I row for one tick and the energy each port must dissipate.
 
     Table I's α's are these energies divided by their denominators,
@@ -48,13 +63,13 @@ def table1(variant: str, W: float, Wp: float, P_m: float, P_s: float, dt: float)
 
     Parameters
     ----------
-    variant : ``none``, ``tdpa``, ``ptdpc`` or ``ptdpc-deriv``.
+    rows : which rows act (:data:`OBSERVE_ONLY`, :data:`RYU`, :data:`PRINTED`, :data:`WITH_DERIVATIVE`).
     W : W(n), observed energy before the correction [J].
     Wp : W⁺(n−1), corrected energy of the previous tick [J].
     P_m, P_s : port powers into the network [W].
     dt : ΔT [s].
     """
-    if variant == "none":
+    if not rows.acts:
         return Table1Result(NO_CASE if W >= 0.0 else UNMATCHED, 0.0, 0.0, False)
     Em = Es = 0.0
     if W < 0.0:
@@ -68,14 +83,14 @@ def table1(variant: str, W: float, Wp: float, P_m: float, P_s: float, dt: float)
             if cm < 0.0 and cs < 0.0:
                 case, Em, Es = 3, -dt * P_m, -cs
             elif cm >= 0.0 and cs < 0.0:
-                case, Es = 4, -(cs if variant == "tdpa" else Wp + dt * (P_s - P_m))
+                case, Es = 4, -(cs if rows.ryu_4_5 else Wp + dt * (P_s - P_m))
             elif cm < 0.0 and cs >= 0.0:
-                case, Em = 5, -(cm if variant == "tdpa" else Wp + dt * (P_m - P_s))
+                case, Em = 5, -(cm if rows.ryu_4_5 else Wp + dt * (P_m - P_s))
             else:
                 return Table1Result(UNMATCHED, 0.0, 0.0, False)
         else:
             return Table1Result(UNMATCHED, 0.0, 0.0, False)
-    elif variant == "ptdpc-deriv":
+    elif rows.case6:
         dW = W - Wp                                  # ΔW = ΔT·(P_m + P_s) = ΔT·dW/dt
         if dW < 0.0 and P_m >= 0.0 and P_s <= 0.0:
             case, Es = 6, -dW

@@ -31,6 +31,13 @@ arrives; it is never repaid by damping the port into an input.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+from .control import MasterControl, MasterCorrection, SlaveCommand, SlaveControl
+
+if TYPE_CHECKING:
+    from .scenario import Scenario
+
 
 class TdpnPort:
     """The energies of one port and its observer; ``observe`` then ``book`` once per tick.
@@ -67,3 +74,73 @@ class TdpnPort:
         self.E_diss_J += dissipated_J
         self.W_plus_J = self.E_in_remote_J - self.E_out_J
         return self.W_plus_J
+
+
+def output_correction(W: float, P: float, y: float, eps2: float, cap: float,
+                      dt: float) -> tuple[float, float, bool]:
+    """(α, correction, guarded): a port's TDPN correction ``α·y``, the same on both sides.
+
+    Only an output (``P < 0``) is corrected, only when the observer is negative,
+    and never beyond the output: ``E_diss = min(−W, ΔT·|P|) = ΔT·α·y²``.  ``y``
+    is the port's flow — ``v_m`` at the master (impedance correction
+    ``f_PC = α_m·v_m``), ``f_s`` at the slave (admittance correction
+    ``v_PC = α_s·f_s``).  ``y² < eps2`` (the guard) takes no action and says
+    so; a correction beyond ``cap`` is capped, and α with it.
+    """
+    if W < 0.0 and P < 0.0:
+        if y * y >= eps2:
+            a = min(-W, -dt * P) / (dt * y * y)
+            c = a * y
+            capped = cap if c > cap else -cap if c < -cap else c
+            if capped != c:
+                a = capped / y
+            return a, capped, False
+        return 0.0, 0.0, True
+    return 0.0, 0.0, False
+
+
+class TdpnMaster(MasterControl):
+    """The master port of the TDPN: impedance correction against the slave's input energy received.
+
+    Its observer is the master port's ledger (``observer_is_port``), which the core
+    keeps for every controller and books after the tick.
+    """
+
+    observer_is_port = True
+
+    def __init__(self, scenario: Scenario):
+        c = scenario.controller
+        self.dt_s = scenario.timing.dt_s
+        self.eps_v2, self.f_pc_max_N = c.eps_v2, c.f_pc_max_N
+
+    def step(self, n: int, v_m: float, f_md: float, newest_n: int, port: TdpnPort) -> MasterCorrection:
+        P_m = f_md * v_m
+        W = port.observe(P_m)
+        a_m, f_pc, guarded = output_correction(W, P_m, v_m, self.eps_v2, self.f_pc_max_N, self.dt_s)
+        acted = W < 0.0 and P_m < 0.0 and not guarded
+        return MasterCorrection(f_md_N=f_md, f_pc_N=f_pc, P_m_W=P_m, W_J=W, case=1 if acted else 0,
+                                guarded=guarded, alpha_m=a_m, horizon=n - newest_n)
+
+    def safe(self, n: int, newest_n: int, port: TdpnPort) -> float:
+        return port.observe(0.0)
+
+    def skip(self, n: int, P_m: float, P_s: float, port: TdpnPort) -> float:
+        return port.observe(P_m)
+
+
+class TdpnSlave(SlaveControl):
+    """The slave port of the TDPN: admittance correction on the *measured* f_s (nothing predicted)."""
+
+    def __init__(self, scenario: Scenario):
+        c = scenario.controller
+        self.dt_s = scenario.timing.dt_s
+        self.eps_f2, self.v_pc_max_mps = c.eps_f2, c.v_pc_max_mps
+        self.n_guarded = 0                # W < 0 with f_s² < eps_f2: no action
+
+    def command(self, f_s: float, v_m: float, v_pc: float, port: TdpnPort) -> SlaveCommand:
+        # W = E_in,m − E_out,s with the uncorrected output
+        P = -f_s * v_m
+        W = port.observe(P)
+        alpha, v_pc_slave, guarded = output_correction(W, P, f_s, self.eps_f2, self.v_pc_max_mps, self.dt_s)
+        self.n_guarded += guarded
+        return SlaveCommand(v_sd_mps=v_m - v_pc_slave, v_pc_slave_mps=v_pc_slave, alpha_slave=alpha)

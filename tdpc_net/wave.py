@@ -22,7 +22,7 @@ packet-indexed network energy is the energy of the waves in flight — as long
 as every wave is used exactly once.  A wave used twice (a lost or late packet
 whose slot holds the previous one, or two backward waves arriving in one
 master tick) breaks that: see ``docs/comparison.md``.  The cores pass each
-received wave through a first-order low-pass (``controller.wave_filter_hz``,
+received wave through a first-order low-pass (``wave.filter_hz``,
 gain ≤ 1, so it cannot add energy): without it the sampled loop is unstable
 even at zero delay (docs/design.md).
 """
@@ -30,6 +30,15 @@ even at zero delay (docs/design.md).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
+
+from .control import MasterControl, MasterCorrection, SlaveCommand, SlaveControl
+from .lowpass import FirstOrderLowPass
+
+if TYPE_CHECKING:
+    from .messages import BackwardPacket, ForwardPacket
+    from .scenario import Scenario
+    from .tdpn import TdpnPort
 
 
 def master(b_Nspm: float, v_m_mps: float, v_sqrtW: float) -> tuple[float, float]:
@@ -41,3 +50,58 @@ def master(b_Nspm: float, v_m_mps: float, v_sqrtW: float) -> tuple[float, float]
 def slave(b_Nspm: float, u_sqrtW: float, f_s_N: float) -> tuple[float, float]:
     """(v_sd [m/s], v [√W]) at the slave from the received forward wave and the measured force."""
     return (math.sqrt(2.0 * b_Nspm) * u_sqrtW - f_s_N) / b_Nspm, math.sqrt(2.0 / b_Nspm) * f_s_N - u_sqrtW
+
+
+class WaveMaster(MasterControl):
+    """The master of the wave controller: displays the wave-transformed force, sends the wave u."""
+
+    def __init__(self, scenario: Scenario):
+        w = scenario.wave
+        self.b_Nspm = w.b_Nspm
+        self.filter = FirstOrderLowPass(w.filter_hz, scenario.timing.dt_s)
+        self.v_rx_sqrtW = 0.0               # newest backward wave received
+        self._v_used_sqrtW = 0.0            # the same after the filter, as used
+
+    @property
+    def v_used_sqrtW(self) -> float:
+        return self._v_used_sqrtW
+
+    def receive(self, j: int, pkt: BackwardPacket) -> None:
+        self.v_rx_sqrtW = pkt.prev_v_sqrtW
+
+    def step(self, n: int, v_m: float, f_md: float, newest_n: int, port: TdpnPort) -> MasterCorrection:
+        v = self._v_used_sqrtW = self.filter.step(self.v_rx_sqrtW)
+        f_md, u = master(self.b_Nspm, v_m, v)
+        return MasterCorrection(f_md_N=f_md, P_m_W=f_md * v_m, horizon=n - newest_n, u_sqrtW=u, v_sqrtW=v)
+
+    def safe(self, n: int, newest_n: int, port: TdpnPort) -> float:
+        # nothing flows: the held wave and its filter start afresh
+        self.v_rx_sqrtW = self._v_used_sqrtW = self.filter.y = 0.0
+        return 0.0
+
+
+class WaveSlave(SlaveControl):
+    """The slave of the wave controller: ``v_sd`` from the forward wave of its slot and the measured f_s."""
+
+    def __init__(self, scenario: Scenario):
+        w = scenario.wave
+        self.b_Nspm = w.b_Nspm
+        self.filter = FirstOrderLowPass(w.filter_hz, scenario.timing.dt_s)
+        self.u_sqrtW = 0.0                  # forward wave of the applied packet
+        self.v_sqrtW = 0.0                  # backward wave of the last slot
+
+    @property
+    def wave_out_sqrtW(self) -> float:
+        return self.v_sqrtW
+
+    def apply(self, pkt: ForwardPacket) -> None:
+        self.u_sqrtW = pkt.u_sqrtW
+
+    def command(self, f_s: float, v_m: float, v_pc: float, port: TdpnPort) -> SlaveCommand:
+        u = self.filter.step(self.u_sqrtW)
+        v_sd, self.v_sqrtW = slave(self.b_Nspm, u, f_s)
+        return SlaveCommand(v_sd_mps=v_sd, u_sqrtW=u)
+
+    def safe(self) -> None:
+        # nothing flows, and no held wave survives it
+        self.u_sqrtW = self.v_sqrtW = self.filter.y = 0.0

@@ -39,13 +39,13 @@ def test_estimator_skips_regressors_with_a_lost_slot():
         m.step(n)
     for j in range(5):
         m.ingest(bp(j))
-    assert m.kf.n_updates == 5
+    assert m.control.kf.n_updates == 5
     m.ingest(bp(7))      # slot 6 lost: ψ(7) would hold a guess, not a measurement
     m.ingest(bp(8))      # ψ(8) needs slots 5, 6, 7: still incomplete
     m.ingest(bp(9))
-    assert m.kf.n_updates == 5
+    assert m.control.kf.n_updates == 5
     m.ingest(bp(10))     # 7, 8, 9 measured again
-    assert m.kf.n_updates == 6
+    assert m.control.kf.n_updates == 6
 
 
 def test_W_true_uses_the_slave_energy_it_reports():
@@ -92,14 +92,14 @@ def test_a_skipped_tick_books_the_held_commands_and_no_correction():
     for n in range(60):
         m.step(n, [bp(n - 50, f=0.2, v_prev=0.05)] if n >= 50 else [])
     _, last = m.step(60, [bp(10, f=0.2, v_prev=0.05)])
-    W_before = m.observer.W_plus_J
+    W_before = m.control.observer.W_plus_J
     rec = m.skip(61)
     assert rec.skipped and rec.case == 0 and rec.f_pc_N == 0.0 and rec.v_pc_mps == 0.0
     assert rec.f_m_N == last.f_m_N and rec.v_sd_mps == last.v_sd_mps and rec.f_hat_N == last.f_hat_N
     dt = sc.timing.dt_s
     assert rec.W_plus_J == rec.W_J == pytest.approx(
         W_before + dt * (last.f_m_N * rec.v_m_mps - last.f_hat_N * last.v_sd_mps))
-    assert m.v_hist[61] == last.v_sd_mps and m.n_skipped == 1
+    assert m.control.v_hist[61] == last.v_sd_mps and m.n_skipped == 1
     _, after = m.step(62)
     assert not after.skipped and after.n == 62
 
@@ -108,12 +108,12 @@ def test_a_held_slot_is_rebooked_with_what_the_slave_applied():
     sc = Scenario()
     m = MasterCore(sc)
     recs = [m.step(n)[1] for n in range(10)]
-    W_before = m.observer.W_plus_J
+    W_before = m.control.observer.W_plus_J
     # slot 4 reported applied with another command than the one booked (a held value)
     m.ingest(bp(5, f=0.2, v_prev=recs[4].v_sd_mps + 0.1))
     assert m.n_rebooked == 1
-    assert m.v_hist[4] == pytest.approx(recs[4].v_sd_mps + 0.1)
-    assert m.observer.W_plus_J == pytest.approx(W_before - sc.timing.dt_s * recs[4].f_hat_N * 0.1)
+    assert m.control.v_hist[4] == pytest.approx(recs[4].v_sd_mps + 0.1)
+    assert m.control.observer.W_plus_J == pytest.approx(W_before - sc.timing.dt_s * recs[4].f_hat_N * 0.1)
     m.ingest(bp(6, f=0.2, v_prev=recs[5].v_sd_mps))     # applied as booked: nothing to do
     assert m.n_rebooked == 1
 
@@ -165,7 +165,7 @@ def test_the_safe_state_displays_no_force_sends_nothing_and_books_no_energy():
     m = MasterCore(Scenario())
     for n in range(200):                               # the operator moves, corrections act
         m.step(n, [bp(n - 50, f=0.5, v_prev=0.01)] if n >= 50 else [])
-    W_plus, E_m = m.observer.W_plus_J, m.E_m_J
+    W_plus, E_m = m.control.observer.W_plus_J, m.E_m_J
     recs = [m.safe(n) for n in range(200, 260)]
     assert all(r.safe and not r.skipped and r.f_m_N == 0.0 and r.f_pc_N == 0.0 and r.v_sd_mps == 0.0
                for r in recs)

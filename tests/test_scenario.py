@@ -64,7 +64,7 @@ def test_parse_override(text, expected):
     ({"environment.K": math.inf}, r"environment\.K: inf is not allowed"),
     ({"controller.v_pc_max_mps": -math.inf}, r"controller\.v_pc_max_mps: -inf is not allowed"),
     ({"controller.name": "smith"}, r"controller\.name: unknown controller 'smith'"),
-    ({"controller.wave_b_Nspm": 0.0}, r"controller\.wave_b_Nspm: must be > 0"),
+    ({"wave.b_Nspm": 0.0}, r"wave\.b_Nspm: must be > 0"),
     ({"predictor.history_ticks": 100.5}, r"predictor\.history_ticks: expected an integer"),
     ({"estimator.theta0": [0, 0]}, r"estimator\.theta0: expected 6 numbers"),
     ({"delay.tf_s": -0.1}, r"delay\.tf_s: must be >= 0"),

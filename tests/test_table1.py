@@ -4,15 +4,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tdpc_net.table1 import NO_CASE, UNMATCHED, alphas, table1
+from tdpc_net.table1 import NO_CASE, OBSERVE_ONLY, PRINTED, RYU, UNMATCHED, WITH_DERIVATIVE, alphas, table1
 
 DT = 0.01
 VARIANTS = ("tdpa", "ptdpc", "ptdpc-deriv")
+#: the rows each controller of the Table I family uses (tdpc_net/controllers.py)
+ROWS = {"tdpa": RYU, "ptdpc": PRINTED, "ptdpc-deriv": WITH_DERIVATIVE, "none": OBSERVE_ONLY}
 
 
 def run(variant, Wp, P_m, P_s):
     W = Wp + DT * (P_m + P_s)
-    r = table1(variant, W, Wp, P_m, P_s, DT)
+    r = table1(ROWS[variant], W, Wp, P_m, P_s, DT)
     return W, r, W + r.E_m_J + r.E_s_J   # W⁺ the row leaves
 
 
@@ -111,7 +113,7 @@ finite = dict(allow_nan=False, allow_infinity=False)
        v_m2=st.floats(0.0, 4.0, **finite), f2=st.floats(0.0, 4.0, **finite))
 def test_alphas_never_negative_and_cases_1_to_3_restore_passivity(variant, Wp, P_m, P_s, dt, v_m2, f2):
     W = Wp + dt * (P_m + P_s)
-    r = table1(variant, W, Wp, P_m, P_s, dt)
+    r = table1(ROWS[variant], W, Wp, P_m, P_s, dt)
     assert r.E_m_J >= 0.0 and r.E_s_J >= 0.0
     a_m, a_s, guarded = alphas(r, v_m2, f2, dt, eps_v2=1e-8, eps_f2=1e-6)
     assert a_m >= 0.0 and a_s >= 0.0

@@ -27,8 +27,8 @@ def test_the_power_into_the_channel_is_half_the_difference_of_the_squared_waves(
 
 @lru_cache(maxsize=None)
 def run(tf, tb, filter_hz=5.0, b=1.0, duration=20.0):
-    sc = Scenario().with_overrides({"controller.name": "wave", "controller.wave_b_Nspm": b,
-                                    "controller.wave_filter_hz": filter_hz, "delay.tf_s": tf,
+    sc = Scenario().with_overrides({"controller.name": "wave", "wave.b_Nspm": b,
+                                    "wave.filter_hz": filter_hz, "delay.tf_s": tf,
                                     "delay.tb_s": tb, "timing.duration_s": duration})
     r = simulate(sc)
     return r, metrics.compute(r)
@@ -87,11 +87,11 @@ def test_no_wave_survives_the_safe_state():
     assert s.actuate(20, [], safe=True).v_sd_mps == 0.0
     rec = s.actuate(21, [])                               # a missed slot right after the fault
     assert rec.missed and rec.u_sqrtW == 0.0
-    assert rec.v_sd_mps == pytest.approx(-rec.f_s_N / sc.controller.wave_b_Nspm)
+    assert rec.v_sd_mps == pytest.approx(-rec.f_s_N / sc.wave.b_Nspm)
     mc = MasterCore(sc)
     mc.plant.v_m = 0.1
     for n in range(5):
         mc.step(n, [BackwardPacket(n, 0.2, 0.0, n - 1, 0.0, 0.0, 0.0, 0.0, 0.8)])
     mc.safe(5)
     _, rec = mc.step(6)
-    assert rec.v_sqrtW == 0.0 and rec.f_md_N == pytest.approx(sc.controller.wave_b_Nspm * rec.v_m_mps)
+    assert rec.v_sqrtW == 0.0 and rec.f_md_N == pytest.approx(sc.wave.b_Nspm * rec.v_m_mps)

@@ -1,0 +1,68 @@
+"""One interface for every controller: the registry builds both sides, the cores never ask a name."""
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tdpc_net import controllers, metrics
+from tdpc_net.control import MasterControl, MasterCorrection, SlaveControl
+from tdpc_net.controllers import REGISTRY
+from tdpc_net.master import MasterCore
+from tdpc_net.scenario import CONTROLLERS, Scenario
+from tdpc_net.simulator import simulate
+from tdpc_net.slave import SlaveCore
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_the_registry_holds_the_names():
+    assert tuple(REGISTRY) == CONTROLLERS == ("none", "tdpa", "ptdpc", "ptdpc-deriv", "tdpn", "wave")
+    for name, spec in REGISTRY.items():
+        sc = Scenario().with_overrides({"controller.name": name})
+        assert isinstance(controllers.master(sc), MasterControl) and isinstance(controllers.slave(sc), SlaveControl)
+        assert spec.summary
+
+
+def test_the_cores_never_compare_a_controllers_name():
+    pattern = re.compile(r'"(tdpn|wave|ptdpc|ptdpc-deriv|tdpa|none)"|PREDICTIVE|variant')
+    for module in ("master.py", "slave.py", "metrics.py"):
+        text = (ROOT / "tdpc_net" / module).read_text(encoding="utf-8")
+        assert not pattern.search(text), (module, pattern.search(text).group(0))
+
+
+@pytest.mark.parametrize("name", CONTROLLERS)
+def test_a_core_holds_no_state_of_a_controller_that_is_not_running(name):
+    sc = Scenario().with_overrides({"controller.name": name})
+    reference = Scenario()
+    assert set(vars(MasterCore(sc))) == set(vars(MasterCore(reference)))
+    assert set(vars(SlaveCore(sc))) == set(vars(SlaveCore(reference)))
+    master = MasterCore(sc).control
+    assert hasattr(master, "kf") == REGISTRY[name].predicts
+    assert hasattr(master, "filter") == (name == "wave")
+
+
+class DamperMaster(MasterControl):
+    """docs/design.md §3.12's example: a constant damping at the master."""
+
+    def __init__(self, scenario):
+        self.alpha_m = 0.5
+
+    def step(self, n, v_m, f_md, newest_n, port):
+        f_pc = self.alpha_m * v_m
+        return MasterCorrection(f_md_N=f_md, f_pc_N=f_pc, P_m_W=f_md * v_m, alpha_m=self.alpha_m,
+                                horizon=n - newest_n)
+
+
+def test_adding_a_controller_is_one_class_and_one_registry_line(monkeypatch):
+    monkeypatch.setitem(REGISTRY, "damper", controllers.ControllerSpec(
+        "damper", DamperMaster, lambda scenario: SlaveControl(), summary="constant damping at the master"))
+    sc = Scenario().with_overrides({"controller.name": "damper", "timing.duration_s": 4.0})
+    r = simulate(sc)
+    M = r.master
+    assert np.array_equal(M["f_pc_N"], 0.5 * M["v_m_mps"])
+    assert np.array_equal(M["f_m_N"], M["f_md_N"] + M["f_pc_N"])
+    assert np.all(M["v_pc_mps"] == 0.0) and np.all(M["case"] == 0)
+    m = metrics.compute(r)
+    assert m["controller"] == "damper" and np.isnan(m["rms_f_pred_N"]) and m["peak_f_pc_N"] > 0
