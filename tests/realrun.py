@@ -12,7 +12,7 @@ import threading
 import time
 from pathlib import Path
 
-from tdpc_net import recording
+from tdpc_net.io import recording
 from tdpc_net.runtime.child import command
 
 

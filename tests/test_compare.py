@@ -10,7 +10,8 @@ import sys
 import pytest
 
 from tdpc_net.runtime.compare import parse_sweep
-from tdpc_net import metrics, profiles, recording
+from tdpc_net import metrics, profiles
+from tdpc_net.io import recording
 from tdpc_net.scenario import Scenario, ScenarioError
 from tdpc_net.simulator import simulate
 from tests.realrun import verified

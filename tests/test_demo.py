@@ -20,7 +20,8 @@ from pathlib import Path
 import pytest
 
 from realrun import verified
-from tdpc_net import recording, wire
+from tdpc_net import wire
+from tdpc_net.io import recording
 from tdpc_net.runtime.child import command
 
 REQUIRED = {"controller", "dt_s", "tf_s", "tb_s", "duration_s", "stable", "min_W_J", "final_W_J",

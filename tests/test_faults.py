@@ -21,8 +21,8 @@ import time
 import numpy as np
 import pytest
 
-from tdpc_net.runtime.common import LEASE_MS
-from tdpc_net.verdict import Bounds
+from tdpc_net.runtime.transport import LEASE_MS
+from tdpc_net.analysis.verdict import Bounds
 from realrun import verified
 from tdpc_net.runtime.child import command
 

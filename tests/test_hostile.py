@@ -23,7 +23,7 @@ import numpy as np
 
 from tdpc_net import wire
 from tdpc_net.messages import BackwardPacket, ForwardPacket
-from tdpc_net.verdict import Bounds
+from tdpc_net.analysis.verdict import Bounds
 from realrun import verified
 
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from realrun import verified
-from tdpc_net import report
+from tdpc_net.analysis import report
 from tdpc_net.runtime.child import command
 
 CLI = command()

@@ -10,7 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tdpc_net import metrics, profiles, recording, report
+from tdpc_net import metrics, profiles
+
+from tdpc_net.io import recording
+
+from tdpc_net.analysis import report
 from tdpc_net.master import MASTER_FIELDS
 from tdpc_net.scenario import Scenario
 from tdpc_net.simulator import simulate
@@ -120,7 +124,7 @@ def test_a_killed_writer_keeps_what_it_flushed_and_rerun_recovers_the_file(tmp_p
     path = tmp_path / "killed.rrd"
     code = textwrap.dedent(f"""
         import os, signal, sys
-        from tdpc_net import recording
+        from tdpc_net.io import recording
         from tdpc_net.scenario import Scenario
         from tdpc_net.slave import SlaveCore
         stream = recording.open_stream("test-killed", save={str(path)!r})

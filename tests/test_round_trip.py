@@ -5,7 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from tdpc_net import recording, round_trip
+from tdpc_net.io import recording
+
+from tdpc_net.analysis import round_trip
 
 DT_NS = 10_000_000
 

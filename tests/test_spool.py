@@ -7,7 +7,7 @@ import re
 import numpy as np
 import pytest
 
-from tdpc_net import recording, spool
+from tdpc_net.io import recording, spool
 
 
 def _write(path, blocks=3, rows=4):

@@ -2,7 +2,7 @@
 
 import pytest
 
-from tdpc_net.verdict import Bounds, judge, known_limits
+from tdpc_net.analysis.verdict import Bounds, judge, known_limits
 
 
 def summary(**over):

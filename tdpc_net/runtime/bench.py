@@ -22,7 +22,6 @@ import os
 import platform
 import statistics
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -60,7 +59,7 @@ def _rtf(dt_s: float, duration_s: float, repeats: int) -> dict[str, Any]:
 
 def _recording_cost(duration_s: float, tmp: Path) -> dict[str, Any]:
     """Per-sample cost of the recording path, on a 1 ms run's real records."""
-    from tdpc_net import recording, spool
+    from tdpc_net.io import recording, spool
 
     sc = Scenario().with_overrides({"timing.dt_s": 0.001, "timing.duration_s": duration_s})
     res = simulate(sc)
@@ -97,7 +96,7 @@ def _recording_cost(duration_s: float, tmp: Path) -> dict[str, Any]:
 
 def _paced_send_cost(path: Path, ticks: int = 3000) -> dict[str, float]:
     """``send_columns`` of a 100-row block, once per tick of a 1 kHz loop that sleeps between ticks."""
-    from tdpc_net import recording
+    from tdpc_net.io import recording
 
     stream = recording.open_stream("bench-paced", save=path)
     rec = recording.Recorder(stream)
@@ -162,7 +161,7 @@ def _steal_since(start_ms: float | None) -> float | None:
 
 def _bare_loop(dt_s: float, duration_s: float) -> dict[str, Any]:
     """The machine's own floor: the project's Pacer with no work, alone, for ``duration_s``."""
-    from .common import Pacer
+    from .pacing import Pacer
     dt_ns = round(dt_s * 1e9)
     steal0 = _steal_ms()
     pacer = Pacer(time.monotonic_ns() + 50_000_000, dt_ns, round(duration_s / dt_s))

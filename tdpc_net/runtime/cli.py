@@ -22,7 +22,7 @@ from tdpc_net import profiles
 from tdpc_net.profiles import ProfileError
 from tdpc_net.scenario import CONTROLLERS, Scenario, ScenarioError, load, parse_override
 
-from . import common, exit_status, verbosity
+from . import exit_status, runfiles, transport, verbosity
 from .outputs import output_file, output_folder
 
 # The commands import what they run when they run it: a bad flag or path is
@@ -60,7 +60,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
              f"{scenario.n_ticks} ticks")
     m = run_timed(scenario, prof, save=args.save)
     if args.json:
-        print(common.dumps(m))
+        print(runfiles.dumps(m))
         return exit_status.OK
     print_metrics(m)
     print(f"wall            {m['wall_s']:.3f} s ({m['real_time_factor']:.0f}× real time)")
@@ -68,7 +68,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_paper(args: argparse.Namespace) -> int:
-    from tdpc_net import paper
+    from tdpc_net.analysis import paper
     from .offline import run_timed
     base = scenario_from_args(args)
     rows = []
@@ -79,18 +79,19 @@ def cmd_paper(args: argparse.Namespace) -> int:
         save = None if args.save_dir is None else args.save_dir / f"{exp.slug}.rrd"
         rows.append((exp, run_timed(exp.scenario(base), save=save)))
     if args.json:
-        print(common.dumps([{"label": e.label, **m} for e, m in rows]))
+        print(runfiles.dumps([{"label": e.label, **m} for e, m in rows]))
     else:
         print(paper.table(rows, markdown=args.markdown))
     return exit_status.OK
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from tdpc_net import recording, report
+    from tdpc_net.io import recording
+    from tdpc_net.analysis import report
     from .offline import print_metrics
     m = report.summarize(recording.read(args.recording), source=str(args.recording))
     if args.json:
-        print(common.dumps(m))
+        print(runfiles.dumps(m))
     elif m.get("realtime") or "error" in m:
         from .demo import print_summary
         print_summary(m)
@@ -157,9 +158,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.duration < 1.0:
         raise ScenarioError(f"bench: --duration {args.duration:g}: need at least 1 s (the round trip is 0.5 s)")
     if args.realtime:
-        print(common.dumps(bench.run_realtime(duration_1ms_s=args.duration_1ms, duration_10ms_s=args.duration_10ms)))
+        print(runfiles.dumps(bench.run_realtime(duration_1ms_s=args.duration_1ms, duration_10ms_s=args.duration_10ms)))
         return exit_status.OK
-    print(common.dumps(bench.run(repeats=args.repeats, duration_s=args.duration)))
+    print(runfiles.dumps(bench.run(repeats=args.repeats, duration_s=args.duration)))
     return exit_status.OK
 
 
@@ -251,8 +252,8 @@ def _add_process_args(p: argparse.ArgumentParser, *, drain_s: float, start_timeo
                    help="give up (exit 3) when no start message comes within S seconds")
     p.add_argument("--drain-s", type=float, default=drain_s, metavar="S",
                    help="after the last tick, keep counting arrivals for S seconds")
-    common.add_zenoh_args(p, session_required=True)
-    common.add_recording_args(p)
+    transport.add_zenoh_args(p, session_required=True)
+    runfiles.add_recording_args(p)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -355,7 +356,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_profile(p, default="paper", help="the relay's delay profile (the slave's playout delay comes from it)")
     p.add_argument("--start-timeout", type=float, default=60.0, metavar="S",
                    help="how long to wait for the three processes")
-    common.add_zenoh_args(p, session_required=True)
+    transport.add_zenoh_args(p, session_required=True)
     _add_scenario_args(p, controller=None)
 
     p = _subcommand(sub, "soak", "every profile × controller as a real-time demo, judged; a report", """

@@ -27,7 +27,7 @@ from typing import Any
 from tdpc_net import profiles
 from tdpc_net.scenario import Scenario, ScenarioError, check_history
 
-from . import common, exit_status, soak
+from . import exit_status, runfiles, signals, soak
 from .offline import run_timed, with_profile
 from .outputs import output_file, output_folder
 
@@ -169,7 +169,7 @@ def run(args: argparse.Namespace, base: Scenario) -> int:
     mode = "real time (three processes over Zenoh, the relay applying the profile)" if args.realtime \
         else "offline (the simulator, the relay's sampler)"
     stop = threading.Event()
-    common.install_stop_handlers(stop)
+    signals.install_stop_handlers(stop)
     rows: list[dict[str, Any]] = []
     runs = [(p, c) for p in names for c in controllers]
     how = soak.plan(args, base, len(runs))
@@ -215,7 +215,7 @@ def run(args: argparse.Namespace, base: Scenario) -> int:
                 ("ok" if s["passive"] else "not passive") if s["stable"] else "**unstable**"
                 for s in (cells[(c, v)] for v in values)) + " |\n"
     report.write_text(text, encoding="utf-8")
-    report.with_suffix(".json").write_text(common.dumps(doc), encoding="utf-8")
+    report.with_suffix(".json").write_text(runfiles.dumps(doc), encoding="utf-8")
     print(text, end="")
     log.info(f"report: {report} and {report.with_suffix('.json')}; recordings in {out}")
     complete = len(rows) == len(runs) and not stop.is_set()

@@ -14,14 +14,13 @@ from __future__ import annotations
 
 import argparse
 import logging
-import sys
 import threading
 import time
 
 from tdpc_net import profiles
 from tdpc_net.scenario import Scenario, check_history
 
-from . import common, exit_status
+from . import exit_status, liveliness, signals, start_message, transport
 
 log = logging.getLogger("tdpc_net.conductor")
 
@@ -36,15 +35,15 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
     profile = profiles.load(args.profile)             # the playout delay comes from the profile
     playout = profiles.playout_ticks(profile, scenario.dt_ns)
     check_history(scenario, profiles.max_round_trip_ticks(profile, scenario.dt_ns))
-    keys = common.Keys(args.session)
+    keys = transport.Keys(args.session)
     stop = threading.Event()
-    common.install_stop_handlers(stop)
-    with zenoh.open(common.zenoh_config(args)) as z:
-        watch = common.PeerWatch(z, keys, common.ROLES)
-        starter = common.StartService(z, keys)
+    signals.install_stop_handlers(stop)
+    with zenoh.open(transport.zenoh_config(args)) as z:
+        watch = liveliness.PeerWatch(z, keys, transport.ROLES)
+        starter = start_message.StartService(z, keys)
         log.info(f"session {args.session}: waiting for master, slave and relay")
         if not watch.wait_all(stop, args.start_timeout):
-            missing = sorted(set(common.ROLES) - watch.alive)
+            missing = sorted(set(transport.ROLES) - watch.alive)
             log.error(f"start: no {', '.join(missing)} on session {args.session} within "
                       f"{args.start_timeout:g} s")
             return exit_status.NO_PEERS

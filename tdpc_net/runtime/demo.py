@@ -12,8 +12,8 @@ Sequence: validate scenario and profile (a bad one stops here) → open the
 launcher's session → spawn the children → wait for their liveliness tokens → publish
 ``start`` with a grid start ``t0`` a moment ahead → wait for the children to
 finish → one summary, with the metric names of ``tdpc-net simulate --json``
-(:func:`tdpc_net.report.summarize`).  Recording: the children write spools
-(:mod:`tdpc_net.spool`); the launcher tails them while the run goes on into
+(:func:`tdpc_net.analysis.report.summarize`).  Recording: the children write spools
+(:mod:`tdpc_net.io.spool`); the launcher tails them while the run goes on into
 the run's one Rerun stream (``--save`` file, and the live viewer if any), and
 adds the blueprint, the scenario, the run info, the summary and the streams
 that need both sides.  SIGINT/SIGTERM at any moment: the children are sent
@@ -48,10 +48,14 @@ from typing import Any
 
 import numpy as np
 
-from tdpc_net import profiles, recording, report, spool
+from tdpc_net import profiles
+
+from tdpc_net.io import recording, spool
+
+from tdpc_net.analysis import report
 from tdpc_net.scenario import Scenario, check_history, to_dict
 
-from . import common, exit_status
+from . import exit_status, liveliness, runfiles, signals, start_message, transport
 from .child import command
 from .outputs import output_file, output_folder
 from .verbosity import argv as verbosity_argv, start_zenoh_log
@@ -210,7 +214,7 @@ class Collector:
         self.built = recording.RecordedBuilder(session)
         self.out = out
         #: per role, the spools of its processes in order (a restarted one writes <role>.K.spool)
-        self.readers = {role: [spool.SpoolReader(out / f"{role}.spool")] for role in common.ROLES}
+        self.readers = {role: [spool.SpoolReader(out / f"{role}.spool")] for role in transport.ROLES}
         self.live = LiveFigures()
         self.tee = recording.Tee(self.rerun, self.built, self.live)
 
@@ -243,13 +247,13 @@ class Collector:
         try:
             for key, text in documents.items():
                 self.rerun.document(key, text)
-            self.rerun.document("/run/summary", common.dumps(summary))
+            self.rerun.document("/run/summary", runfiles.dumps(summary))
             if "error" not in summary:
                 result = recording.load_result(recorded)
                 recording.queue_derived(self.rerun, result)
                 recording.queue_round_trip(self.rerun, recorded, result)
         finally:
-            failed = common.close_recording(self.stream, self.rerun)
+            failed = runfiles.close_recording(self.stream, self.rerun)
         return failed
 
     def recorded(self) -> recording.Recorded:
@@ -322,21 +326,21 @@ def start_viewer(kind: str, events: list[str]) -> tuple[subprocess.Popen, str, s
 def run(args: argparse.Namespace, scenario: Scenario) -> int:
     profile = profiles.load(args.profile)              # a bad profile stops the demo here
     session = args.session or f"demo-{os.getpid()}-{secrets.token_hex(3)}"
-    keys = common.Keys(session)
+    keys = transport.Keys(session)
     playout = profiles.playout_ticks(profile, scenario.dt_ns)
     check_history(scenario, profiles.max_round_trip_ticks(profile, scenario.dt_ns))
     tmp = None
     save = output_file(args.save or default_save_path(session), "--save")
     if args.out:
         out = output_folder(args.out, "--out")
-        for role in common.ROLES:                  # never report an earlier run's files
+        for role in transport.ROLES:                  # never report an earlier run's files
             for suffix in (".json", ".spool", ".rrd"):
                 (out / f"{role}{suffix}").unlink(missing_ok=True)
     else:
         tmp = tempfile.TemporaryDirectory(prefix=f"tdpc-{session}-")
         out = Path(tmp.name)
     stop = threading.Event()
-    common.install_stop_handlers(stop)
+    signals.install_stop_handlers(stop)
     events: list[str] = []
     viewers: list[subprocess.Popen] = []
     try:
@@ -354,7 +358,7 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
 
 
 def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile, session: str,
-         keys: common.Keys, playout: int, out: Path, save: Path, stop: threading.Event,
+         keys: transport.Keys, playout: int, out: Path, save: Path, stop: threading.Event,
          events: list[str], viewers: list[subprocess.Popen]) -> int:
     import zenoh
 
@@ -367,14 +371,14 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
             log.info(f"web viewer: {web_url}")
     # TLS names the host it verifies: the certificate is for "localhost"
     host = "localhost" if args.protocol == "tls" else "127.0.0.1"
-    endpoints = {role: f"{args.protocol}/{host}:{port}" for role, port in zip(common.ROLES, free_ports(3))}
+    endpoints = {role: f"{args.protocol}/{host}:{port}" for role, port in zip(transport.ROLES, free_ports(3))}
     start_zenoh_log()
     conf = zenoh.Config.from_file(str(args.zenoh_config)) if args.zenoh_config else zenoh.Config()
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("connect/endpoints", json.dumps(list(endpoints.values())))
-    conf.insert_json5("listen/endpoints", json.dumps(common.DEFAULT_LISTEN))   # Zenoh's default: all interfaces
-    common.fault_detection(conf)
+    conf.insert_json5("listen/endpoints", json.dumps(transport.DEFAULT_LISTEN))   # Zenoh's default: all interfaces
+    transport.fault_detection(conf)
     # the children may come up after the launcher: keep retrying the connections
     conf.insert_json5("connect/timeout_ms", "-1")
     children: dict[str, subprocess.Popen] = {}
@@ -384,9 +388,9 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
     t_start = time.monotonic()
     try:
         with zenoh.open(conf) as z:
-            watch = common.PeerWatch(z, keys, common.ROLES)
-            starter = common.StartService(z, keys)
-            for role in common.ROLES:
+            watch = liveliness.PeerWatch(z, keys, transport.ROLES)
+            starter = start_message.StartService(z, keys)
+            for role in transport.ROLES:
                 if stop.is_set():
                     break
                 cmd = child_command(role, args, session, endpoints, out)
@@ -429,7 +433,7 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
                         collector.poll()
                         next_poll = time.monotonic() + (COLLECT_PERIOD_LIVE_S if viewer else COLLECT_PERIOD_S)
                         if args.status:
-                            common.write_json(Path(args.status), {
+                            runfiles.write_json(Path(args.status), {
                                 "t_s": collector.live.t_s, "duration_s": scenario.timing.duration_s,
                                 "min_W_true_J": collector.live.min_W_true_J, "events": events})
                     memory.sample((time.time_ns() - t0) / 1e9,
@@ -462,14 +466,14 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
             "playout_ticks": playout, "wall_s": wall, "events": events,
             "final_E_m_cont_J": (reports["master"] or {}).get("final_E_cont_J", float("nan")),
             "final_E_s_cont_J": (reports["slave"] or {}).get("final_E_cont_J", float("nan"))}
-    documents = {"/run/scenario": common.dumps(to_dict(scenario)), "/run/info": common.dumps(info)}
+    documents = {"/run/scenario": runfiles.dumps(to_dict(scenario)), "/run/info": runfiles.dumps(info)}
     recorded.documents.update(documents)
     try:
         summary = report.summarize(recorded)
     except ValueError as exc:                    # e.g. a process recorded some groups but not others
         summary = {"error": str(exc), "events": events}
     if "usage" in summary:
-        summary["usage"]["launcher"] = common.cpu_usage()
+        summary["usage"]["launcher"] = runfiles.cpu_usage()
     if memory is not None and "error" not in summary:
         summary["memory"] = memory.summary(scenario.timing.duration_s)
     failed = collector.finish(recorded, documents, summary)
@@ -478,7 +482,7 @@ def _run(args: argparse.Namespace, scenario: Scenario, profile: profiles.Profile
     summary["recording"] = str(save)
     log.info(f"recording: {save}")
     if args.json:
-        print(common.dumps(summary))
+        print(runfiles.dumps(summary))
     else:
         print_summary(summary)
     if web_url and not stop.is_set():
@@ -519,13 +523,13 @@ class Supervisor:
         self.args, self.session, self.endpoints, self.out = args, session, endpoints, out
         self.children, self.collector, self.events, self.stop = children, collector, events, stop
         self.t0, self.end = t0_real_ns, end_real_ns
-        self.restarts = {role: 0 for role in common.ROLES}
+        self.restarts = {role: 0 for role in transport.ROLES}
         self.ending_at: float | None = None
 
     def _t(self) -> str:
         return f"t = {(time.time_ns() - self.t0) / 1e9:.2f} s"
 
-    def liveliness(self, watch: common.PeerWatch) -> None:
+    def liveliness(self, watch: liveliness.PeerWatch) -> None:
         for role, up in watch.poll():
             if up:
                 self.events.append(f"fault: {role} back (liveliness) at {self._t()}")

@@ -11,8 +11,8 @@ Both run the same loop around their core (``tdpc_net.master`` /
 3. pace on absolute deadlines; per tick decode and validate everything that
    arrived (an invalid frame is dropped and counted), step the core, publish;
 4. write every tick's record, in blocks of 0.1 s, to the spool
-   ``<out>/<role>.spool`` (:mod:`tdpc_net.spool`; layout
-   :mod:`tdpc_net.recording`), in the idle time after a tick's work, never
+   ``<out>/<role>.spool`` (:mod:`tdpc_net.io.spool`; layout
+   :mod:`tdpc_net.io.recording`), in the idle time after a tick's work, never
    close to the next deadline — the launcher tails the spool into the run's
    Rerun recording while the run goes on;
 5. at the end, or on SIGINT/SIGTERM, add the process's report (timing,
@@ -31,14 +31,16 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
-from tdpc_net import recording, wire
+from tdpc_net import wire
+
+from tdpc_net.io import recording
 from tdpc_net.gc_pause import paused_gc
 from tdpc_net.master import MasterCore
 from tdpc_net.scenario import Scenario
 from tdpc_net.slave import SlaveCore
-from tdpc_net.spool import SpoolWriter
+from tdpc_net.io.spool import SpoolWriter
 
-from . import common, exit_status
+from . import exit_status, liveliness, pacing, runfiles, signals, start_message, transport
 
 
 class RxCounter:
@@ -127,7 +129,7 @@ class RxCounter:
 class _Link:
     """The process's side of the network: decode what arrived, encode and publish."""
 
-    def __init__(self, pub: Any, rx: RxCounter, inbox: common.Inbox, session: str,
+    def __init__(self, pub: Any, rx: RxCounter, inbox: transport.Inbox, session: str,
                  kind_in: str, kind_out: str, offset_ns: int, src: int):
         self.pub, self.rx, self.inbox, self.session = pub, rx, inbox, session
         self.kind_in, self.kind_out, self.offset_ns = kind_in, kind_out, offset_ns
@@ -169,7 +171,7 @@ class _Faults:
     #: how long all peers must have been alive before the safe state is left
     RESUME_S = 0.2
 
-    def __init__(self, watch: common.PeerWatch, report: dict[str, Any], dt_ns: int):
+    def __init__(self, watch: liveliness.PeerWatch, report: dict[str, Any], dt_ns: int):
         self.watch, self.dt_ns = watch, dt_ns
         self.events: list[dict[str, Any]] = report.setdefault("peer_events", [])
         self.resume_ticks = max(1, round(self.RESUME_S * 1e9 / dt_ns))
@@ -193,10 +195,10 @@ class _Faults:
     def long_gap(self, skipped: list[int]) -> bool:
         """Missed ticks longer than a lease: the process was frozen, and its device is not held
         at its last command over them (they are booked as safe ticks)."""
-        return len(skipped) * self.dt_ns > common.LEASE_MS * 1_000_000
+        return len(skipped) * self.dt_ns > transport.LEASE_MS * 1_000_000
 
 
-def _master_loop(core: MasterCore, pacer: common.Pacer, link: _Link, record: Callable, idle: Callable,
+def _master_loop(core: MasterCore, pacer: pacing.Pacer, link: _Link, record: Callable, idle: Callable,
                  faults: _Faults) -> None:
     safe = False
     while (tick := pacer.next()) is not None:
@@ -224,7 +226,7 @@ def _master_loop(core: MasterCore, pacer: common.Pacer, link: _Link, record: Cal
         record(core.skip(i))
 
 
-def _slave_loop(core: SlaveCore, pacer: common.Pacer, link: _Link, record: Callable, idle: Callable,
+def _slave_loop(core: SlaveCore, pacer: pacing.Pacer, link: _Link, record: Callable, idle: Callable,
                 faults: _Faults) -> None:
     safe = False
     while (tick := pacer.next()) is not None:
@@ -259,39 +261,39 @@ def _core_counts(core: MasterCore | SlaveCore) -> dict[str, int]:
 def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
     import zenoh
 
-    keys = common.Keys(args.session)
+    keys = transport.Keys(args.session)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     stop = threading.Event()
-    common.install_stop_handlers(stop)
+    signals.install_stop_handlers(stop)
     rx_key, tx_key, kind_in, kind_out = (
         (keys.bwd_rx, keys.fwd_tx, "bwd", "fwd") if role == "master" else
         (keys.fwd_rx, keys.bwd_tx, "fwd", "bwd"))
-    inbox, ctl = common.Inbox(), common.Inbox()
+    inbox, ctl = transport.Inbox(), transport.Inbox()
     report: dict[str, Any] = {"role": role, "session": args.session, "pid": os.getpid()}
-    stem = common.file_stem(role, args)
-    rec = common.open_spool(out, stem)
+    stem = runfiles.file_stem(role, args)
+    rec = runfiles.open_spool(out, stem)
     try:
-        with zenoh.open(common.zenoh_config(args)) as session:
+        with zenoh.open(transport.zenoh_config(args)) as session:
             return _run(role, scenario, args, session, keys, (rx_key, tx_key, kind_in, kind_out),
                         inbox, ctl, stop, rec, report)
     finally:
-        common.write_json(out / f"{stem}.json", report)
-        rec.document(f"/{role}/report", common.dumps(report))
-        common.close_spool(rec, args, role, out)
+        runfiles.write_json(out / f"{stem}.json", report)
+        rec.document(f"/{role}/report", runfiles.dumps(report))
+        runfiles.close_spool(rec, args, role, out)
 
 
-def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, keys: common.Keys,
-         link_keys: tuple[str, str, str, str], inbox: common.Inbox, ctl: common.Inbox,
+def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, keys: transport.Keys,
+         link_keys: tuple[str, str, str, str], inbox: transport.Inbox, ctl: transport.Inbox,
          stop: threading.Event, rec: SpoolWriter, report: dict[str, Any]) -> int:
     rx_key, tx_key, kind_in, kind_out = link_keys
     sub = session.declare_subscriber(rx_key, inbox.callback)
     ctl_sub = session.declare_subscriber(keys.ctl_start, ctl.callback)
-    pub = common.publisher(session, tx_key)
+    pub = transport.publisher(session, tx_key)
     token = session.liveliness().declare_token(keys.alive(role))
     peer = "slave" if role == "master" else "master"
-    watch = common.PeerWatch(session, keys, ("relay", peer))
-    start = common.wait_for_start(ctl, args.session, stop, args.start_timeout, wire.decode,
+    watch = liveliness.PeerWatch(session, keys, ("relay", peer))
+    start = start_message.wait_for_start(ctl, args.session, stop, args.start_timeout, wire.decode,
                                   session, keys.ctl_start)
     if start is None:
         report["error"] = "no start message" if not stop.is_set() else "stopped before start"
@@ -302,8 +304,8 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
         report["error"] = f"start says ΔT = {dt_ns} ns, this process was given {scenario.dt_ns} ns"
         return exit_status.BAD_INPUT
     t0_real = int(start["t0_ns"])
-    offset = common.realtime_offset_ns()
-    first = common.join_tick(t0_real, dt_ns, time.time_ns())
+    offset = pacing.realtime_offset_ns()
+    first = pacing.join_tick(t0_real, dt_ns, time.time_ns())
     if first > 0 and role == "master":
         # the controller's state (observer, estimator, history) died with the master that ran
         report["error"] = (f"the run started {(time.time_ns() - t0_real) / 1e9:.1f} s ago: a master cannot "
@@ -313,8 +315,8 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     if not watch.wait_all(stop, 5.0):
         report["error"] = f"peers not alive at the start: {sorted(set(watch.roles) - watch.alive)}"
         return exit_status.NO_PEERS
-    rx = RxCounter(not_before_ns=t0_real - common.STAMP_SLACK_NS, losses=lambda: watch.losses[peer])
-    pacer = common.Pacer(t0_real - offset, dt_ns, int(start["n_ticks"]), stop=stop, first_tick=first)
+    rx = RxCounter(not_before_ns=t0_real - transport.STAMP_SLACK_NS, losses=lambda: watch.losses[peer])
+    pacer = pacing.Pacer(t0_real - offset, dt_ns, int(start["n_ticks"]), stop=stop, first_tick=first)
     link = _Link(pub, rx, inbox, args.session, kind_in, kind_out, offset, secrets.randbits(32))
     if role == "master":
         core: Any = MasterCore(scenario)
@@ -322,18 +324,18 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     else:
         core = SlaveCore(scenario, int(start["playout_ticks"]))
         loop = _slave_loop
-    block = common.block_ticks(dt_ns)
+    block = pacing.block_ticks(dt_ns)
     table = recording.TickTable(rec, role, dt_ns, block, t0_ns=t0_real)
     faults = _Faults(watch, report, dt_ns)
-    timing = common.TimingLog(rec, role, pacer, t0_real, block)
+    timing = runfiles.TimingLog(rec, role, pacer, t0_real, block)
 
     def idle() -> None:               # after a tick's work: record in the time left
         pacer.done()
         t = time.monotonic_ns()
-        if t < pacer.next_deadline_ns() - 2 * common.PUMP_MARGIN_NS:   # queueing a block: ~50–150 µs
+        if t < pacer.next_deadline_ns() - 2 * runfiles.PUMP_MARGIN_NS:   # queueing a block: ~50–150 µs
             table.poll()
             timing.queue()
-        common.pump_until(rec, pacer.next_deadline_ns())
+        runfiles.pump_until(rec, pacer.next_deadline_ns())
         timing.recorded(time.monotonic_ns() - t)
 
     try:
@@ -354,7 +356,7 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
             if frame is not None:
                 rx.accept(frame, args.session, kind_in)
         report.update(core=_core_counts(core), stopped_early=stop.is_set(), sent=link.sent,
-                      rx=rx.summary(), usage=common.cpu_usage(), timing={**pacer.summary(), "record_us": timing.record_summary_us()},
+                      rx=rx.summary(), usage=runfiles.cpu_usage(), timing={**pacer.summary(), "record_us": timing.record_summary_us()},
                       t0_ns=t0_real, dt_ns=dt_ns, final_E_cont_J=_port_energy(core),
                       recorded_blocks=rec.n_blocks + len(rec.pending))
     token.undeclare()

@@ -23,7 +23,7 @@ def run_timed(scenario: Scenario, profile: Profile | None = None, *,
     """Simulate and summarise; ``wall_s`` is the simulation's own wall time.
 
     With ``save``, the run is also written as a Rerun recording (the layout of
-    a real-time run's, :mod:`tdpc_net.recording`).
+    a real-time run's, :mod:`tdpc_net.io.recording`).
     """
     t0 = time.perf_counter()
     result = simulate(scenario, profile=profile)
@@ -32,7 +32,7 @@ def run_timed(scenario: Scenario, profile: Profile | None = None, *,
     out["wall_s"] = wall
     out["real_time_factor"] = out["duration_s"] / wall if wall > 0 else math.inf
     if save is not None:
-        from tdpc_net import recording
+        from tdpc_net.io import recording
         save.parent.mkdir(parents=True, exist_ok=True)
         rec_id = f"sim-{save.stem}-{secrets.token_hex(3)}"
         recording.save_result(result, save, recording_id=rec_id, summary=out)

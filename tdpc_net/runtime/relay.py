@@ -8,7 +8,7 @@ reads only the envelope (kind, session, sequence number, stamp), never the
 control data.  Per message it records the delay the profile asked for and the
 delay it really applied (publication time − stamp) and streams both, in
 blocks, into its recording spool ``<out>/relay.spool`` (``/relay/<dir>/delay``, ``…/message``,
-cumulative counters ``/relay/<dir>/counts``; :mod:`tdpc_net.recording`).  At the
+cumulative counters ``/relay/<dir>/counts``; :mod:`tdpc_net.io.recording`).  At the
 end it adds its report (counts, delay-error percentiles) as ``/relay/report``
 and writes it to ``<out>/relay.json``.
 """
@@ -27,11 +27,13 @@ from typing import Any
 
 import numpy as np
 
-from tdpc_net import profiles, recording, wire
+from tdpc_net import profiles, wire
+
+from tdpc_net.io import recording
 from tdpc_net.histogram import LogHistogram
 from tdpc_net.gc_pause import paused_gc
 
-from . import common, exit_status
+from . import exit_status, pacing, runfiles, signals, start_message, transport
 
 DIRECTIONS = ("fwd", "bwd")
 _LOG_FIELDS = ("seq", "stamp_ns", "profile_delay_ns", "applied_delay_ns", "corrupt")
@@ -85,7 +87,7 @@ class Relay:
         except wire.InvalidMessage as exc:
             self._reject(d, exc.reason)
             return
-        if env.stamp_ns < self.t0_ns - common.STAMP_SLACK_NS:    # an earlier run's process
+        if env.stamp_ns < self.t0_ns - transport.STAMP_SLACK_NS:    # an earlier run's process
             self._reject(d, "stamped before this run")
             return
         c["received"] += 1
@@ -177,7 +179,7 @@ class Relay:
                 return
             wait_ns = min(self.heap[0][0] if self.heap else end_real_ns, end_real_ns, now + poll_ns) - now
             # idle (nothing due soon, nothing waiting to be scheduled): record
-            if self.recorder is not None and wait_ns > 2 * common.PUMP_MARGIN_NS and q.empty():
+            if self.recorder is not None and wait_ns > 2 * runfiles.PUMP_MARGIN_NS and q.empty():
                 self.queue_log()
                 if self.recorder.pump():
                     continue
@@ -221,45 +223,45 @@ def run(args: argparse.Namespace) -> int:
     import zenoh
 
     profile = profiles.load(args.profile)      # a bad profile stops here, before any traffic
-    keys = common.Keys(args.session)
+    keys = transport.Keys(args.session)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     stop = threading.Event()
-    common.install_stop_handlers(stop)
+    signals.install_stop_handlers(stop)
     q: queue.SimpleQueue = queue.SimpleQueue()
-    ctl = common.Inbox()
+    ctl = transport.Inbox()
     report: dict[str, Any] = {"role": "relay", "session": args.session, "pid": os.getpid(),
                               "profile": profile.name}
-    stem = common.file_stem("relay", args)
-    rec = common.open_spool(out, stem)
+    stem = runfiles.file_stem("relay", args)
+    rec = runfiles.open_spool(out, stem)
     try:
-        with zenoh.open(common.zenoh_config(args)) as session:
+        with zenoh.open(transport.zenoh_config(args)) as session:
             subs = [session.declare_subscriber(keys.fwd_tx, _Tagged(q, 0)),
                     session.declare_subscriber(keys.bwd_tx, _Tagged(q, 1)),
                     session.declare_subscriber(keys.ctl_start, ctl.callback)]
-            pubs = [common.publisher(session, keys.fwd_rx), common.publisher(session, keys.bwd_rx)]
+            pubs = [transport.publisher(session, keys.fwd_rx), transport.publisher(session, keys.bwd_rx)]
             token = session.liveliness().declare_token(keys.alive("relay"))
-            start = common.wait_for_start(ctl, args.session, stop, args.start_timeout, wire.decode,
+            start = start_message.wait_for_start(ctl, args.session, stop, args.start_timeout, wire.decode,
                                           session, keys.ctl_start)
             if start is None:
                 report["error"] = "no start message" if not stop.is_set() else "stopped before start"
                 return exit_status.OK if stop.is_set() else exit_status.NO_PEERS
             t0_ns = int(start["t0_ns"])
             report["joined_late_s"] = max(time.time_ns() - t0_ns, 0) / 1e9   # > 0: restarted into the run
-            relay = Relay(profile, args.session, t0_ns, pubs, common.realtime_offset_ns(), rec)
+            relay = Relay(profile, args.session, t0_ns, pubs, pacing.realtime_offset_ns(), rec)
             try:
                 with paused_gc(collect_first=True):
                     relay.run(q, t0_ns + int(start["n_ticks"]) * int(start["dt_ns"]), stop)
             finally:
                 result = relay.finish(q, args.drain_s)
-                report.update(stopped_early=stop.is_set(), counts=result["counts"], usage=common.cpu_usage(),
+                report.update(stopped_early=stop.is_set(), counts=result["counts"], usage=runfiles.cpu_usage(),
                               invalid_reasons=result["invalid_reasons"],
                               t0_ns=t0_ns, delay_error_us=result["delay_error_us"])
             token.undeclare()
             for s in subs:
                 s.undeclare()
     finally:
-        common.write_json(out / f"{stem}.json", report)
-        rec.document("/relay/report", common.dumps(report))
-        common.close_spool(rec, args, "relay", out)
+        runfiles.write_json(out / f"{stem}.json", report)
+        rec.document("/relay/report", runfiles.dumps(report))
+        runfiles.close_spool(rec, args, "relay", out)
     return exit_status.OK

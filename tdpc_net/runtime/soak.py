@@ -1,11 +1,11 @@
 """``tdpc-net soak``: every profile × controller as a real-time demo, one after another, judged.
 
 Each run is ``tdpc-net demo --json --save <out>/<profile>-<controller>.rrd`` as a
-child process; its summary is judged by :func:`tdpc_net.verdict.judge`.  The
+child process; its summary is judged by :func:`tdpc_net.analysis.verdict.judge`.  The
 report — one row per run — is written as Markdown and JSON after every run, so
 that a stopped soak still leaves one; the exit status is 1 when any run failed a
 check that is not a known limit of its profile and controller
-(:data:`tdpc_net.verdict.KNOWN_LIMITS`; the report names those and why).
+(:data:`tdpc_net.analysis.verdict.KNOWN_LIMITS`; the report names those and why).
 Progress goes to stderr: one line rewritten in place on a terminal (run,
 profile, controller, run time, the lowest W_true so far from the demo's
 ``--status`` file, soak time elapsed and left), the same as a plain line every
@@ -28,9 +28,9 @@ from typing import Any
 
 from tdpc_net import profiles
 from tdpc_net.scenario import Scenario, check_history
-from tdpc_net.verdict import Bounds, judge, known_limits
+from tdpc_net.analysis.verdict import Bounds, judge, known_limits
 
-from . import common, exit_status
+from . import exit_status, runfiles, signals
 from .child import command
 from .outputs import output_file, output_folder
 from .progress import ProgressLine
@@ -169,7 +169,7 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
     report = output_file(args.report or out / "report.md", "--report")
     bounds = Bounds()
     stop = threading.Event()
-    common.install_stop_handlers(stop)
+    signals.install_stop_handlers(stop)
     runs = [(p, c) for p in names for c in controllers]
     how = plan(args, scenario, len(runs))
     rows: list[dict[str, Any]] = []
@@ -196,5 +196,5 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
 def write_report(report: Path, rows: list[dict[str, Any]], bounds: Bounds, stopped: bool) -> None:
     """report.md and report.json, rewritten after every run."""
     report.write_text(markdown(rows), encoding="utf-8")
-    report.with_suffix(".json").write_text(common.dumps(
+    report.with_suffix(".json").write_text(runfiles.dumps(
         {"bounds": bounds.__dict__, "stopped": stopped, "runs": rows}), encoding="utf-8")

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Iterable
 
-from .scenario import Scenario
+from ..scenario import Scenario
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""The summary of a run, computed from its recording (:mod:`tdpc_net.recording`).
+"""The summary of a run, computed from its recording (:mod:`tdpc_net.io.recording`).
 
 ``tdpc-net demo`` prints it for the run it just made and ``tdpc-net report
 RUN.rrd`` prints it again from the saved file: both call :func:`summarize`
@@ -15,8 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from . import metrics, round_trip
-from .recording import Recorded, load_result
+from .. import metrics
+from ..io.recording import Recorded, load_result
+from . import round_trip
 
 ROLES = ("master", "slave", "relay")
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from tdpc_net.runtime.common import join_tick
+from tdpc_net.runtime.pacing import join_tick
 
 DT = 10_000_000
 

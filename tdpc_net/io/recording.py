@@ -16,7 +16,7 @@ from it.  Timelines:
 
 Three writers share one interface (``names``, ``document``, ``queue``,
 ``pump``, ``drain``): :class:`Recorder` (the Rerun SDK), the loops' spool
-(:class:`tdpc_net.spool.SpoolWriter`) and :class:`RecordedBuilder` (in memory,
+(:class:`tdpc_net.io.spool.SpoolWriter`) and :class:`RecordedBuilder` (in memory,
 what :func:`read` returns).  Nothing here reads a clock: block writes are paced
 by the caller (``pump`` after each tick's work).
 """
@@ -31,9 +31,9 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from .columns import RelayMessage, typed_columns
-from .master import MASTER_FIELDS
-from .slave import SLAVE_FIELDS
+from ..columns import RelayMessage, typed_columns
+from ..master import MASTER_FIELDS
+from ..slave import SLAVE_FIELDS
 
 APPLICATION_ID = "tdpc-net"
 
@@ -113,7 +113,7 @@ class Recorder:
 
     Used where nothing is paced (the launcher, offline runs, spool conversion):
     one ``send_columns`` costs ~275 µs from a 1 kHz loop, which is why the
-    loops write :mod:`tdpc_net.spool` instead.
+    loops write :mod:`tdpc_net.io.spool` instead.
     """
 
     def __init__(self, stream: Any):
@@ -315,7 +315,7 @@ def blueprint() -> Any:
 
 def queue_derived(recorder: Recorder, result: Any) -> None:
     """Streams that need both sides: W_true per slot and the net continuous energy per tick."""
-    from .metrics import network_energy
+    from ..metrics import network_energy
 
     dt_ns = result.scenario.dt_ns
     slots, W_true = network_energy(result)
@@ -331,7 +331,7 @@ def queue_derived(recorder: Recorder, result: Any) -> None:
 
 def queue_round_trip(recorder: Recorder, recorded: "Recorded", result: Any) -> None:
     """``/run/network/round_trip``: the master's estimate k·ΔT against the relay's applied delays."""
-    from . import round_trip
+    from ..analysis import round_trip
 
     dt_ns = result.scenario.dt_ns
     rt = round_trip.from_recorded(recorded, result.master, dt_ns=dt_ns, playout_ticks=result.playout_ticks)
@@ -342,7 +342,7 @@ def queue_round_trip(recorder: Recorder, recorded: "Recorded", result: Any) -> N
 
 
 def spool_to_rrd(spool_path: str | Path, rrd_path: str | Path, *, recording_id: str) -> str | None:
-    """Turn a process's spool (:mod:`tdpc_net.spool`) into a ``.rrd`` of the shared recording id.
+    """Turn a process's spool (:mod:`tdpc_net.io.spool`) into a ``.rrd`` of the shared recording id.
 
     Returns why the spool could not be read to its end (what came before is
     in the file), or None.
@@ -373,7 +373,7 @@ def run_info(result: Any) -> dict[str, Any]:
 def save_result(result: Any, path: str | Path, *, recording_id: str,
                 summary: dict[str, Any] | None = None) -> None:
     """Write an offline run (:class:`tdpc_net.simulator.SimResult`) as one ``.rrd``."""
-    from .scenario import to_dict
+    from ..scenario import to_dict
 
     stream = open_stream(recording_id, save=path)
     try:
@@ -560,8 +560,8 @@ def read(path: str | Path) -> Recorded:
 
 def load_result(recorded: Recorded, *, source: str = "recording") -> Any:
     """Rebuild a :class:`tdpc_net.simulator.SimResult` from a recording's columns and documents."""
-    from .scenario import from_dict
-    from .simulator import SimResult
+    from ..scenario import from_dict
+    from ..simulator import SimResult
 
     sc, info = recorded.json("/run/scenario"), recorded.json("/run/info")
     if sc is None or info is None:

@@ -38,7 +38,7 @@ def _i64(a: np.ndarray | None) -> bytes | None:
 
 
 class SpoolWriter:
-    """The :class:`tdpc_net.recording.Recorder` interface, onto a spool file.
+    """The :class:`tdpc_net.io.recording.Recorder` interface, onto a spool file.
 
     Blocks are queued and written one per :meth:`pump` (the caller's idle time);
     names and documents are written at once.
@@ -197,7 +197,7 @@ def blocks(frames: Iterable[dict[str, Any]]) -> Iterator[tuple[str, Any]]:
 
 
 def replay(frames: Iterable[dict[str, Any]], recorder: Any) -> None:
-    """Re-issue spool frames on a recorder (e.g. :class:`tdpc_net.recording.Recorder`).
+    """Re-issue spool frames on a recorder (e.g. :class:`tdpc_net.io.recording.Recorder`).
 
     The blocks of one entity are joined into one (in order), so that a batch of
     frames costs the recorder one block per entity.

@@ -1,0 +1,138 @@
+"""Clocks and pacing: the realtime grid start mapped to the monotonic clock, absolute deadlines.
+
+The launcher fixes the grid start ``t0`` on the realtime clock (so that hosts
+synchronised by NTP/PTP share it); each process maps it once to its monotonic
+clock (:func:`realtime_offset_ns`) and paces on absolute deadlines
+``t0 + n·ΔT`` (:class:`Pacer`).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from array import array
+from typing import Any
+
+import numpy as np
+
+from tdpc_net.histogram import LogHistogram
+
+
+def realtime_offset_ns() -> int:
+    """realtime − monotonic, sampled tightly (the smallest of a few bracketed reads)."""
+    best, offset = None, 0
+    for _ in range(5):
+        a = time.monotonic_ns()
+        r = time.time_ns()
+        b = time.monotonic_ns()
+        if best is None or b - a < best:
+            best, offset = b - a, r - (a + b) // 2
+    return offset
+
+
+class Pacer:
+    """Absolute-deadline pacing on the monotonic clock.
+
+    ``next()`` sleeps until the deadline ``t0 + n·ΔT`` of the next tick and
+    returns ``(n, skipped)``: a tick that could only start more than half a
+    period after its deadline is skipped — counted as a missed deadline, never
+    run late in a burst with the next — and ``skipped`` lists the indices.  Period error (lateness of the wake-up
+    against the deadline) and step time are recorded for every tick.
+    """
+
+    def __init__(self, t0_mono_ns: int, dt_ns: int, n_ticks: int, *,
+                 spin_ns: int = 200_000, stop: threading.Event | None = None, first_tick: int = 0):
+        self.t0, self.dt, self.n_ticks = t0_mono_ns, dt_ns, n_ticks
+        self.spin_ns = spin_ns
+        self.stop = stop or threading.Event()
+        self.n = first_tick               # a process that joins a running grid starts there
+        self.missed = 0
+        self.executed = 0
+        #: per executed tick not yet folded (:meth:`fold`) into the histograms below
+        self.period_error_ns = array("q")
+        self.step_ns = array("q")
+        self.tick_n = array("q")          #: index of every executed tick (period_error_ns, step_ns)
+        self.missed_n = array("q")        #: missed deadlines so far, at every executed tick
+        #: what the summary's percentiles come from: fixed memory however long the run
+        self.period_error_hist, self.step_hist = LogHistogram(), LogHistogram()
+        #: ticks skipped at the very end (the run was over before a next tick could run)
+        self.trailing_skipped: list[int] = []
+        self._work_start = 0
+
+    def next(self) -> tuple[int, list[int]] | None:
+        """Wait for the next tick; ``None`` when the run is over or stopped."""
+        self.done()
+        if self.n >= self.n_ticks or self.stop.is_set():
+            return None
+        now = time.monotonic_ns()
+        skipped = []
+        deadline = self.t0 + self.n * self.dt
+        if now > deadline + self.dt // 2:              # too late for this tick: skip to the next
+            late = (now - deadline - self.dt // 2) // self.dt + 1
+            skipped = list(range(self.n, min(self.n + late, self.n_ticks)))
+            self.missed += len(skipped)
+            self.n += late
+            if self.n >= self.n_ticks:
+                self.trailing_skipped = skipped
+                return None
+            deadline = self.t0 + self.n * self.dt
+        remaining = deadline - now
+        if remaining > self.spin_ns:                   # sleep, then spin the last bit
+            if self.stop.wait((remaining - self.spin_ns) / 1e9):
+                return None
+        while time.monotonic_ns() < deadline:
+            pass
+        woke = time.monotonic_ns()
+        self.period_error_ns.append(woke - deadline)
+        self._work_start = woke
+        n = self.n
+        self.tick_n.append(n)
+        self.missed_n.append(self.missed)
+        self.executed += 1
+        self.n += 1
+        return n, skipped
+
+    def done(self) -> None:
+        """The tick's work is done: its step time ends here (recording after it is not counted)."""
+        if self._work_start:
+            self.step_ns.append(time.monotonic_ns() - self._work_start)
+            self._work_start = 0
+
+    def next_deadline_ns(self) -> int:
+        """Monotonic deadline of the next tick."""
+        return self.t0 + self.n * self.dt
+
+    def fold(self, end: int) -> None:
+        """Move the first ``end`` executed ticks' figures into the histograms (they are recorded)."""
+        self.period_error_hist.add(np.array(self.period_error_ns[:end], dtype=np.int64))
+        self.step_hist.add(np.array(self.step_ns[:end], dtype=np.int64))
+        for a in (self.period_error_ns, self.step_ns, self.tick_n, self.missed_n):
+            del a[:end]
+
+    def summary(self) -> dict[str, Any]:
+        """Counts, and p50/p99/max of period error and step time [µs] (within 1.2 %, tdpc_net.histogram)."""
+        self.fold(len(self.step_ns))
+        # a tick stopped before its step ended has a period error only
+        self.period_error_hist.add(np.array(self.period_error_ns, dtype=np.int64))
+        for a in (self.period_error_ns, self.tick_n, self.missed_n):
+            del a[:]
+        ticks = self.executed + self.missed
+        return {
+            "ticks": ticks, "missed_deadlines": self.missed,
+            "missed_fraction": self.missed / ticks if ticks else 0.0,
+            "period_error_us": self.period_error_hist.summary(1e-3),
+            "step_us": self.step_hist.summary(1e-3),
+        }
+
+
+def join_tick(t0_real_ns: int, dt_ns: int, now_real_ns: int, margin_ns: int = 20_000_000) -> int:
+    """The first tick a process can still make: 0 before the grid starts, else the next
+    one at least ``margin_ns`` ahead (a process restarted into a running run)."""
+    if now_real_ns + margin_ns <= t0_real_ns:
+        return 0
+    return -(-(now_real_ns + margin_ns - t0_real_ns) // dt_ns)
+
+
+def block_ticks(dt_ns: int) -> int:
+    """Rows per recording block: 0.1 s of ticks (what a SIGKILL may lose)."""
+    return max(1, 100_000_000 // dt_ns)

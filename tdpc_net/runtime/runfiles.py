@@ -1,0 +1,177 @@
+"""A run's files: the recording spool, the timing log, the JSON reports, resource usage.
+
+Each process writes ``<out>/<role>.spool`` while it runs (:mod:`tdpc_net.io.spool`),
+its timing into the recording (:class:`TimingLog`), and ``<out>/<role>.json``
+at the end (:func:`write_json`); :func:`dumps` is the JSON of stdout too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import os
+import time
+from array import array
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tdpc_net.histogram import LogHistogram
+
+from .pacing import Pacer
+
+log = logging.getLogger("tdpc_net.runtime")
+
+
+def cpu_usage() -> dict[str, float]:
+    """This process's CPU seconds and peak RSS so far."""
+    import resource
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return {"cpu_user_s": r.ru_utime, "cpu_sys_s": r.ru_stime, "max_rss_mib": r.ru_maxrss / 1024}
+
+
+def add_recording_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("recording")
+    g.add_argument("--recording-id", metavar="ID",
+                   help="Rerun recording id shared by every process of the run (default: the session name)")
+    g.add_argument("--rrd", metavar="FILE", type=Path,
+                   help="after the run, turn the spool into this Rerun recording (default <out>/<role>.rrd)")
+    g.add_argument("--no-rrd", action="store_true",
+                   help="write the spool <out>/<role>.spool only (the demo launcher records it)")
+    g.add_argument("--incarnation", type=int, default=0, metavar="K",
+                   help="a process restarted into a running run: its files are <out>/<role>.K.* (K ≥ 1)")
+
+
+def file_stem(role: str, args: argparse.Namespace) -> str:
+    """``<role>``, or ``<role>.K`` for the K-th restart of that process (``--incarnation``)."""
+    k = getattr(args, "incarnation", 0)
+    if k < 0:
+        raise ValueError(f"--incarnation {k}: must be ≥ 0")
+    return role if k == 0 else f"{role}.{k}"
+
+
+def open_spool(out: Path, stem: str) -> Any:
+    """This process's recording spool ``<out>/<stem>.spool`` (see :mod:`tdpc_net.io.spool`)."""
+    from tdpc_net.io.spool import SpoolWriter
+    return SpoolWriter(out / f"{stem}.spool")
+
+
+def close_spool(spool: Any, args: argparse.Namespace, role: str, out: Path) -> None:
+    """Close the spool; unless ``--no-rrd``, turn it into ``<out>/<stem>.rrd`` (or ``--rrd``)."""
+    from tdpc_net.io import recording
+    spool.close()
+    if not args.no_rrd:
+        error = recording.spool_to_rrd(spool.path, args.rrd or out / f"{file_stem(role, args)}.rrd",
+                                       recording_id=args.recording_id or args.session)
+        if error:
+            log.error(f"{role}: {error}")
+
+
+def close_recording(stream: Any, recorder: Any) -> str | None:
+    """Send what is queued, flush the file (footer included) and close it.
+
+    A sink that has gone (a live viewer closed mid-run: "gRPC connection
+    severed") does not stop the others: the error is returned, not raised.
+    """
+    error = None
+    try:
+        recorder.drain()
+        stream.flush()
+    except RuntimeError as exc:
+        error = f"recording: {exc}"
+    finally:
+        stream.disconnect()
+    return error
+
+
+#: a spool block write may start only this long before the next deadline (one costs 10–30 µs)
+PUMP_MARGIN_NS = 300_000
+
+
+def pump_until(recorder: Any, deadline_ns: int, margin_ns: int = PUMP_MARGIN_NS) -> None:
+    """Write queued recording blocks while the next deadline is more than ``margin_ns`` away."""
+    while recorder.pending and time.monotonic_ns() < deadline_ns - margin_ns:
+        recorder.pump()
+
+
+class TimingLog:
+    """``/timing/<role>``: period error, step and recording time, missed deadlines so far — every
+    executed tick, in blocks.
+
+    The recording time (``record_s``) is what writing the spool cost after the
+    tick's work; the loop calls :meth:`recorded` with it.
+    """
+
+    def __init__(self, recorder: Any, role: str, pacer: "Pacer", t0_real_ns: int, block_ticks: int):
+        from tdpc_net.io.recording import TIMING_FIELDS
+        self.recorder, self.pacer, self.t0_real_ns, self.block = recorder, pacer, t0_real_ns, block_ticks
+        self.path = f"/timing/{role}"
+        self.record_ns = array("q")       #: per tick not yet recorded
+        self.record_hist = LogHistogram()
+        recorder.names(self.path, TIMING_FIELDS)
+
+    def recorded(self, ns: int) -> None:
+        self.record_ns.append(ns)
+
+    def record_summary_us(self) -> dict[str, float]:
+        """p50/p99/max of the per-tick recording time [µs]."""
+        self.record_hist.add(np.array(self.record_ns, dtype=np.int64))
+        del self.record_ns[:]
+        return self.record_hist.summary(1e-3)
+
+    def queue(self, final: bool = False) -> None:
+        p = self.pacer
+        # ticks whose step and recording times are both known; at the end, a tick that
+        # never reached the recording (stopped in its step) records 0
+        end = len(p.step_ns) if final else min(len(p.step_ns), len(self.record_ns))
+        if end < (1 if final else self.block):
+            return
+        ticks = np.array(p.tick_n[:end], dtype=np.int64)
+        rec = np.zeros(end)
+        got = np.array(self.record_ns[:end], dtype=np.int64)     # copies: the arrays shrink below
+        rec[:got.size] = got / 1e9
+        values = np.column_stack([np.array(p.period_error_ns[:end], dtype=np.float64) / 1e9,
+                                  np.array(p.step_ns[:end], dtype=np.float64) / 1e9, rec,
+                                  np.array(p.missed_n[:end], dtype=np.float64)])
+        time_ns = ticks * p.dt
+        self.recorder.queue(self.path, values, tick=ticks, time_ns=time_ns, wall_ns=self.t0_real_ns + time_ns)
+        # recorded: only the histograms keep them now
+        self.record_hist.add(got)
+        del self.record_ns[:got.size]
+        p.fold(end)
+
+
+def write_json(path: Path, obj: Any) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(dumps(obj), encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    raise TypeError(repr(o))
+
+
+def dumps(obj: Any) -> str:
+    """JSON for stdout and the run files.
+
+    JSON has no NaN or infinity: a missing number (NaN, e.g. the prediction error of a
+    controller that predicts nothing) is written as ``null``; an infinite value (a
+    disabled cap, ``inf`` in a scenario) as the string ``"inf"`` or ``"-inf"``, which
+    ``float()`` reads back (docs/metrics.md).
+    """
+    def clean(x: Any) -> Any:
+        if isinstance(x, (float, np.floating)) and not math.isfinite(x):
+            return None if math.isnan(x) else str(float(x))
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [clean(v) for v in x]
+        return x
+    return json.dumps(clean(obj), default=_json_default)

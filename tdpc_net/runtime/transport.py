@@ -1,0 +1,152 @@
+"""Zenoh for the processes of a run: configuration, the session's keys, inboxes, publishers.
+
+* Zenoh: peer mode, multicast scouting off, explicit endpoints on 127.0.0.1 by
+  default (``--connect``, ``--listen``, ``--mode``, ``--zenoh-config FILE.json5``).
+* Keys (docs/design.md §2.2): ``tdpc/<session>/{fwd,bwd}/{tx,rx}``, liveliness tokens
+  ``tdpc/<session>/alive/<role>``, control under ``tdpc/<session>/ctl/…``.
+* Callbacks only hand the payload to a queue (:class:`Inbox`); the tick loop does the work.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import queue
+import re
+from pathlib import Path
+from typing import Any
+
+
+ROLES = ("master", "slave", "relay")
+
+
+
+
+class Keys:
+    """Key expressions of one session (docs/design.md §2.2)."""
+
+    def __init__(self, session: str):
+        if not session or any(c in session for c in "/*$?#"):
+            raise ValueError(f"session name {session!r} must be non-empty and free of / * $ ? #")
+        base = f"tdpc/{session}"
+        self.session = session
+        self.fwd_tx, self.fwd_rx = f"{base}/fwd/tx", f"{base}/fwd/rx"
+        self.bwd_tx, self.bwd_rx = f"{base}/bwd/tx", f"{base}/bwd/rx"
+        self.alive_prefix = f"{base}/alive"
+        self.ctl_start, self.ctl_stop = f"{base}/ctl/start", f"{base}/ctl/stop"
+        self.ctl_done = f"{base}/ctl/done"
+
+    def alive(self, role: str) -> str:
+        return f"{self.alive_prefix}/{role}"
+
+
+def add_zenoh_args(p: argparse.ArgumentParser, *, session_required: bool = False) -> None:
+    g = p.add_argument_group("Zenoh")
+    if session_required:
+        g.add_argument("--session", required=True,
+                       help="session name scoping every key; every process of one run is given the same")
+    else:
+        g.add_argument("--session", help="session name scoping every key (default: unique per launch)")
+    g.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                   help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)")
+    g.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
+                   help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:0 (repeatable)")
+    g.add_argument("--mode", choices=["peer", "client", "router"], default="peer",
+                   help="Zenoh mode: peers (one host), or a router and its clients (several hosts)")
+    g.add_argument("--zenoh-config", metavar="FILE.json5", type=Path,
+                   help="a Zenoh configuration file (TLS, access control, …); "
+                        "--mode/--connect/--listen given on the command line override it")
+
+
+DEFAULT_LISTEN = ["tcp/127.0.0.1:0"]
+
+
+def zenoh_config(args: argparse.Namespace):
+    """A zenoh.Config: the file (if any), then mode and endpoints; multicast scouting off.
+
+    Without ``--listen`` (and without a file that says where to listen) a process
+    listens on an ephemeral port of 127.0.0.1 only, never on all interfaces.
+    """
+    import zenoh
+    from .verbosity import start_zenoh_log
+    start_zenoh_log()
+    if args.zenoh_config is not None:
+        if not args.zenoh_config.exists():
+            raise FileNotFoundError(f"--zenoh-config {args.zenoh_config}: no such file")
+        conf = zenoh.Config.from_file(str(args.zenoh_config))
+        # Zenoh's own default listens on all interfaces: keep the file's endpoints
+        # only when the file names some
+        file_listens = re.search(r"\blisten\b", args.zenoh_config.read_text(encoding="utf-8")) is not None
+    else:
+        conf = zenoh.Config()
+        file_listens = False
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("mode", json.dumps(args.mode))
+    fault_detection(conf)
+    listen = args.listen or (None if file_listens else DEFAULT_LISTEN)
+    if listen:
+        conf.insert_json5("listen/endpoints", json.dumps(listen))
+    if args.connect:
+        conf.insert_json5("connect/endpoints", json.dumps(args.connect))
+    # the hosts of a run come up in any order: wait for the endpoints (a client fails at once
+    # otherwise), as long as the process waits for its start
+    conf.insert_json5("connect/timeout_ms", str(int(1000 * getattr(args, "start_timeout", 30.0))))
+    conf.insert_json5("connect/exit_on_failure", "false")
+    return conf
+
+
+#: Zenoh link lease [ms]: a peer that stops answering (frozen, unplugged) is declared gone —
+#: its liveliness token dropped — after at most this long; a killed one at once (its TCP
+#: connection closes).  Keep-alives go out 4 times per lease.
+LEASE_MS = 1000
+
+
+#: how soon a lost connection to a configured endpoint is retried (then doubling up to 1 s)
+RECONNECT_MS = 100
+
+
+def fault_detection(conf: Any) -> None:
+    """The lease and reconnection settings every process of a run uses (docs/faults.md)."""
+    conf.insert_json5("transport/link/tx/lease", str(LEASE_MS))
+    conf.insert_json5("transport/link/tx/keep_alive", "4")
+    conf.insert_json5("connect/retry", json.dumps({"period_init_ms": RECONNECT_MS, "period_max_ms": 1000,
+                                                   "period_increase_factor": 2}))
+
+
+class Inbox:
+    """Zenoh callback → tick loop hand-off: the callback only enqueues bytes."""
+
+    def __init__(self) -> None:
+        self._q: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+
+    def callback(self, sample: Any) -> None:
+        self._q.put(sample.payload.to_bytes())
+
+    def put(self, frame: bytes) -> None:
+        self._q.put(frame)
+
+    def drain(self) -> list[bytes]:
+        out = []
+        get = self._q.get_nowait
+        try:
+            while True:
+                out.append(get())
+        except queue.Empty:
+            return out
+
+    def get(self, timeout: float) -> bytes | None:
+        try:
+            return self._q.get(timeout=max(timeout, 0.0))
+        except queue.Empty:
+            return None
+
+
+def publisher(session: Any, key: str):
+    """A publisher that never drops silently: congestion control BLOCK."""
+    import zenoh
+    return session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK,
+                                      express=True)
+
+
+#: a frame may be stamped this much before the grid start (clock reads, start margin)
+STAMP_SLACK_NS = 2_000_000_000
