@@ -93,40 +93,11 @@ def compute(result: SimResult) -> dict[str, Any]:
     v_s, f_s = S["v_s_mps"][served], S["f_s_N"][served]
     v_m_at, f_hat_at = M["v_m_mps"][slots], M["f_hat_N"][slots]
     settled = slots * sc.timing.dt_s >= sc.metrics.settle_s
-
-    case = M["case"]
-    fired_m = case >= 1
-    fired_s = S["v_pc_slave_mps"] != 0.0
     spec = controllers.spec(sc.controller.name)
-    # force transparency: f_m(n) against the f_s of the slot that made f_md(n)
-    s_n = np.asarray(S["n"]).astype(np.int64)
-    f_s_slot = np.full(int(s_n.max(initial=-1)) + 1, np.nan)     # by slot: a dead slave leaves a gap
-    f_s_slot[s_n[s_n >= 0]] = S["f_s_N"][s_n >= 0]
-    made_by = np.asarray(M["W_true_n"]).astype(np.int64) + 1
-    shown = (made_by >= 0) & (made_by < len(f_s_slot)) & ~M["safe"].astype(bool)
-    f_err = M["f_m_N"][shown] - f_s_slot[made_by[shown]]
-    known = np.isfinite(f_err)                      # a NaN: that slot's row died with its slave
-    f_err_settled = f_err[known & (M["t_s"][shown] >= sc.metrics.settle_s)]
-    f_err = f_err[known]
+    f_err, f_err_settled = _force_errors(result)
     min_W = _min0(M["W_plus_J"])
     if spec.slave_observer:                          # e.g. the TDPN: an observer on each side
         min_W = min(min_W, _min0(S["W_slave_J"]))
-    case_counts: dict[str, int] = {str(c): int(np.sum(case == c)) for c in range(1, 7)}
-    case_counts["clipped_negative_alpha"] = int(np.sum(M["clipped"]))
-    case_counts["unmatched_negative_W"] = int(np.sum(case == -1))
-    case_counts["guarded"] = int(np.sum(M["guarded"]))
-    residual = {str(c): (float(np.min(M["W_table_J"][case == c])) if np.any(case == c) else None)
-                for c in range(1, 7)}
-
-    peak_v_m, peak_v_s = _peak(M["v_m_mps"]), _peak(S["v_s_mps"])
-    bound = sc.metrics.stable_v_factor * sc.operator.amplitude_mps + sc.metrics.stable_v_floor_mps
-    finite = all(bool(np.all(np.isfinite(col))) for col in (*M.values(), *S.values()))
-    final_E_cont = result.final_E_m_cont_J - result.final_E_s_cont_J
-    second, last = _quarter_levels(M["v_m_mps"], S["v_s_mps"])
-    growth = last / max(second, sc.operator.amplitude_mps, 1e-12)
-    stable = (finite and math.isfinite(final_E_cont) and max(peak_v_m, peak_v_s) <= bound
-              and growth <= sc.metrics.stable_growth_max)
-
     return {
         "controller": sc.controller.name,
         "dt_s": sc.timing.dt_s,
@@ -136,17 +107,13 @@ def compute(result: SimResult) -> dict[str, Any]:
         "profile": result.profile,
         "playout_ticks": result.playout_ticks,
         "round_trip_ticks": int(np.median(M["horizon"][len(M["horizon"]) // 2:])),
-        "stable": bool(stable),
-        "peak_v_m_mps": peak_v_m,
-        "peak_v_s_mps": peak_v_s,
-        "stable_v_bound_mps": bound,
-        "v_growth_last_vs_second_quarter": float(growth),
+        **_stability(result),
         "min_W_J": min_W,
         "final_W_J": float(M["W_plus_J"][-1]),
         "min_W_true_J": _min0(W_true),
         "passive": bool(_min0(W_true) >= -sc.metrics.passive_tolerance_J),
         "final_W_true_J": float(W_true[-1]) if W_true.size else 0.0,
-        "final_E_cont_J": float(final_E_cont),
+        "final_E_cont_J": float(result.final_E_m_cont_J - result.final_E_s_cont_J),
         "final_E_m_cont_J": float(result.final_E_m_cont_J),
         "final_E_s_cont_J": float(result.final_E_s_cont_J),
         "rms_track_mps": _rms(v_s - v_m_at),
@@ -157,8 +124,47 @@ def compute(result: SimResult) -> dict[str, Any]:
         "rms_force_transparency_settled_N": _rms(f_err_settled),
         "peak_f_pc_N": _peak(M["f_pc_N"]),
         "peak_v_pc_mps": max(_peak(M["v_pc_mps"]), _peak(S["v_pc_slave_mps"])),
-        "pc_activations": int(np.sum(fired_m)) + int(np.sum(fired_s)),
-        "case_counts": case_counts,
-        "case_min_residual_W_J": residual,
+        "pc_activations": int(np.sum(M["case"] >= 1)) + int(np.sum(S["v_pc_slave_mps"] != 0.0)),
+        **_cases(M),
         "network": dict(result.counts),
     }
+
+
+def _force_errors(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
+    """Force transparency: f_m(n) against the f_s of the slot that made f_md(n); whole run, settled."""
+    sc, M, S = result.scenario, result.master, result.slave
+    s_n = np.asarray(S["n"]).astype(np.int64)
+    f_s_slot = np.full(int(s_n.max(initial=-1)) + 1, np.nan)     # by slot: a dead slave leaves a gap
+    f_s_slot[s_n[s_n >= 0]] = S["f_s_N"][s_n >= 0]
+    made_by = np.asarray(M["W_true_n"]).astype(np.int64) + 1
+    shown = (made_by >= 0) & (made_by < len(f_s_slot)) & ~M["safe"].astype(bool)
+    f_err = M["f_m_N"][shown] - f_s_slot[made_by[shown]]
+    known = np.isfinite(f_err)                      # a NaN: that slot's row died with its slave
+    return f_err[known], f_err[known & (M["t_s"][shown] >= sc.metrics.settle_s)]
+
+
+def _stability(result: SimResult) -> dict[str, Any]:
+    """``stable``: bounded and not growing (docs/metrics.md), with the figures that decide it."""
+    sc, M, S = result.scenario, result.master, result.slave
+    peak_v_m, peak_v_s = _peak(M["v_m_mps"]), _peak(S["v_s_mps"])
+    bound = sc.metrics.stable_v_factor * sc.operator.amplitude_mps + sc.metrics.stable_v_floor_mps
+    finite = all(bool(np.all(np.isfinite(col))) for col in (*M.values(), *S.values()))
+    final_E_cont = result.final_E_m_cont_J - result.final_E_s_cont_J
+    second, last = _quarter_levels(M["v_m_mps"], S["v_s_mps"])
+    growth = last / max(second, sc.operator.amplitude_mps, 1e-12)
+    stable = (finite and math.isfinite(final_E_cont) and max(peak_v_m, peak_v_s) <= bound
+              and growth <= sc.metrics.stable_growth_max)
+    return {"stable": bool(stable), "peak_v_m_mps": peak_v_m, "peak_v_s_mps": peak_v_s,
+            "stable_v_bound_mps": bound, "v_growth_last_vs_second_quarter": float(growth)}
+
+
+def _cases(M: dict[str, np.ndarray]) -> dict[str, Any]:
+    """How often each rule acted, and the lowest W⁺ each Table I row alone would leave."""
+    case = M["case"]
+    counts: dict[str, int] = {str(c): int(np.sum(case == c)) for c in range(1, 7)}
+    counts["clipped_negative_alpha"] = int(np.sum(M["clipped"]))
+    counts["unmatched_negative_W"] = int(np.sum(case == -1))
+    counts["guarded"] = int(np.sum(M["guarded"]))
+    residual = {str(c): (float(np.min(M["W_table_J"][case == c])) if np.any(case == c) else None)
+                for c in range(1, 7)}
+    return {"case_counts": counts, "case_min_residual_W_J": residual}

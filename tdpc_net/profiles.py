@@ -201,6 +201,43 @@ def _read_trace(where: str, path: Path) -> tuple[tuple[float, float], ...]:
     return tuple(rows)
 
 
+def _gemodel(gw: str, g: Any) -> GilbertElliott:
+    """A Gilbert–Elliott loss model table (netem's ``loss gemodel p r 1-h 1-k``)."""
+    if not isinstance(g, Mapping):
+        raise ProfileError(f"{gw}: expected a table, got {g!r}")
+    allowed = {"p_pct", "r_pct", "loss_bad_pct", "loss_good_pct"}
+    if set(g) - allowed:
+        raise ProfileError(f"{gw}: unknown key {sorted(set(g) - allowed)[0]!r}; known keys: "
+                           f"{', '.join(sorted(allowed))}")
+    if "p_pct" not in g:
+        raise ProfileError(f"{gw}: p_pct is required")
+    p = _pct(gw, "p_pct", g["p_pct"])
+    return GilbertElliott(
+        p, _pct(gw, "r_pct", g.get("r_pct", 100.0 - p)),
+        _pct(gw, "loss_bad_pct", g.get("loss_bad_pct", 100.0)),
+        _pct(gw, "loss_good_pct", g.get("loss_good_pct", 0.0)))
+
+
+def _schedule(where: str, steps: Any) -> tuple[Step, ...]:
+    """The ``[[…schedule]]`` of base-delay steps and ramps, in time order."""
+    if not isinstance(steps, list):
+        raise ProfileError(f"{where}: schedule must be an array of tables ([[…schedule]])")
+    out, last = [], -math.inf
+    for i, s in enumerate(steps):
+        sw = f"{where}.schedule[{i}]"
+        if not isinstance(s, Mapping) or set(s) - {"at_s", "delay_ms", "ramp_s"} \
+                or not {"at_s", "delay_ms"} <= set(s):
+            raise ProfileError(f"{sw}: expected {{at_s, delay_ms[, ramp_s]}}, got {s!r}")
+        step = Step(float(_number(sw, "at_s", s["at_s"])),
+                    float(_number(sw, "delay_ms", s["delay_ms"], hi=60_000.0)),
+                    float(_number(sw, "ramp_s", s.get("ramp_s", 0.0))))
+        if step.at_s < last:
+            raise ProfileError(f"{sw}: at_s = {step.at_s:g} before the previous step's end")
+        last = step.at_s + step.ramp_s
+        out.append(step)
+    return tuple(out)
+
+
 def _direction(where: str, data: Any, base_dir: Path) -> DirectionProfile:
     if not isinstance(data, Mapping):
         raise ProfileError(f"{where}: expected a table, got {data!r}")
@@ -224,41 +261,11 @@ def _direction(where: str, data: Any, base_dir: Path) -> DirectionProfile:
                 raise ProfileError(f"{where}: {key} = {data[key]!r}: choose one of {', '.join(choices)}")
             kw[key] = data[key]
     if "gemodel" in data:
-        g = data["gemodel"]
-        gw = f"{where}.gemodel"
-        if not isinstance(g, Mapping):
-            raise ProfileError(f"{gw}: expected a table, got {g!r}")
-        allowed = {"p_pct", "r_pct", "loss_bad_pct", "loss_good_pct"}
-        if set(g) - allowed:
-            raise ProfileError(f"{gw}: unknown key {sorted(set(g) - allowed)[0]!r}; known keys: "
-                               f"{', '.join(sorted(allowed))}")
-        if "p_pct" not in g:
-            raise ProfileError(f"{gw}: p_pct is required")
-        p = _pct(gw, "p_pct", g["p_pct"])
-        kw["gemodel"] = GilbertElliott(
-            p, _pct(gw, "r_pct", g.get("r_pct", 100.0 - p)),
-            _pct(gw, "loss_bad_pct", g.get("loss_bad_pct", 100.0)),
-            _pct(gw, "loss_good_pct", g.get("loss_good_pct", 0.0)))
+        kw["gemodel"] = _gemodel(f"{where}.gemodel", data["gemodel"])
         if kw.get("loss_pct", 0.0) > 0:
             raise ProfileError(f"{where}: loss_pct and gemodel are exclusive; give one loss model")
     if "schedule" in data:
-        steps = data["schedule"]
-        if not isinstance(steps, list):
-            raise ProfileError(f"{where}: schedule must be an array of tables ([[…schedule]])")
-        out, last = [], -math.inf
-        for i, s in enumerate(steps):
-            sw = f"{where}.schedule[{i}]"
-            if not isinstance(s, Mapping) or set(s) - {"at_s", "delay_ms", "ramp_s"} \
-                    or not {"at_s", "delay_ms"} <= set(s):
-                raise ProfileError(f"{sw}: expected {{at_s, delay_ms[, ramp_s]}}, got {s!r}")
-            step = Step(float(_number(sw, "at_s", s["at_s"])),
-                        float(_number(sw, "delay_ms", s["delay_ms"], hi=60_000.0)),
-                        float(_number(sw, "ramp_s", s.get("ramp_s", 0.0))))
-            if step.at_s < last:
-                raise ProfileError(f"{sw}: at_s = {step.at_s:g} before the previous step's end")
-            last = step.at_s + step.ramp_s
-            out.append(step)
-        kw["schedule"] = tuple(out)
+        kw["schedule"] = _schedule(where, data["schedule"])
     if "trace" in data:
         if "schedule" in data:
             raise ProfileError(f"{where}: schedule and trace are exclusive")

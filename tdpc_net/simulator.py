@@ -101,6 +101,14 @@ def simulate(scenario: Scenario, *, profile: Profile | None = None,
         m_cols = records_to_columns(m_rows, MASTER_FIELDS)
         s_cols = records_to_columns(s_rows, SLAVE_FIELDS)
         del m_rows, s_rows, m_append, s_append, rec
+    return SimResult(scenario, m_cols, s_cols,
+                     master.plant.E_m_cont_J, slave.plant.E_s_cont_J, _counts(master, slave, fwd, bwd),
+                     slave.playout_ticks, profile.name if profile else None,
+                     np.array(step_ns, dtype=np.int64) if clock_ns is not None else None)
+
+
+def _counts(master: MasterCore, slave: SlaveCore, fwd: DelayLine, bwd: DelayLine) -> dict[str, int]:
+    """Every message of both directions and what each core did with it."""
     counts = {}
     for name, line in (("fwd", fwd), ("bwd", bwd)):
         counts.update({f"{name}_sent": line.n_sent, f"{name}_delivered": line.n_delivered,
@@ -110,8 +118,5 @@ def simulate(scenario: Scenario, *, profile: Profile | None = None,
                   slave_missed=slave.n_missed, master_stale=master.n_stale,
                   master_truncated=master.n_truncated, master_too_old=master.n_too_old,
                   master_rebooked=master.n_rebooked)
-    return SimResult(scenario, m_cols, s_cols,
-                     master.plant.E_m_cont_J, slave.plant.E_s_cont_J, counts,
-                     slave.playout_ticks, profile.name if profile else None,
-                     np.array(step_ns, dtype=np.int64) if clock_ns is not None else None)
+    return counts
 

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
+from pathlib import Path
+
+from .verbosity import argv as verbosity_argv
 
 
 def command(*argv: str) -> list[str]:
@@ -13,3 +17,28 @@ def command(*argv: str) -> list[str]:
     the installed package in the children.
     """
     return [sys.executable, "-P", "-m", "tdpc_net", *argv]
+
+
+def process_command(role: str, args: argparse.Namespace, session: str, endpoints: dict[str, str],
+                  out: Path, incarnation: int = 0) -> list[str]:
+    """A process of a demo: its role, session, endpoints, run folder and incarnation (a restart)."""
+    cmd = [*command(), role, "--session", session,
+           "--listen", endpoints[role], "--out", str(out), "--start-timeout", str(args.start_timeout),
+           "--recording-id", session, "--no-rrd", "--incarnation", str(incarnation),
+           *verbosity_argv(args.log_level)]
+    if role != "relay":
+        cmd += ["--connect", endpoints["relay"]]
+    if args.zenoh_config is not None:
+        cmd += ["--zenoh-config", str(args.zenoh_config)]
+    if role == "relay":
+        cmd += ["--profile", args.profile]
+    else:
+        if args.scenario:
+            cmd += ["--scenario", str(args.scenario)]
+        for s in args.set:
+            cmd += ["--set", s]
+        if args.controller:
+            cmd += ["--controller", args.controller]
+        if args.dt is not None:
+            cmd += ["--dt", repr(args.dt)]
+    return cmd

@@ -150,6 +150,33 @@ def _esc(text: str) -> str:
     return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
 
 
+def run_sweep(base: Scenario, sweep: tuple[str, list[float]], prof: str, controllers: list[str], *,
+              out: Path, report: Path, save: bool) -> tuple[dict[str, Any], str]:
+    """The offline matrix over one key: ``<report>.svg`` and (the JSON's ``sweep``, the Markdown section)."""
+    key, values = sweep
+    cells: dict[tuple[str, float], dict] = {}
+    for c in controllers:
+        for v in values:
+            m = _sweep_cell(base.with_overrides({"controller.name": c}), key, v, prof,
+                            out / f"sweep-{c}-{v:g}.rrd" if save else None)
+            cells[(c, v)] = {k: m[k] for k in ("stable", "passive", "min_W_true_J", "final_E_cont_J",
+                                               "rms_track_mps", "rms_force_transparency_N")}
+    where = "constant delays" if key == ROUND_TRIP else f"profile {Path(prof).stem}"
+    title = f"where each controller stays stable and passive ({where}, {base.timing.duration_s:g} s)"
+    picture = report.with_suffix(".svg")
+    picture.write_text(svg(key, values, controllers, cells, title=title), encoding="utf-8")
+    doc = {"key": key, "values": values, "profile": None if key == ROUND_TRIP else prof,
+           "cells": [{"controller": c, "value": v, **cells[(c, v)]} for c in controllers for v in values]}
+    text = (f"\n### sweep of {key} ({where})\n\n![sweep]({picture.name})\n\n"
+            "| controller | " + " | ".join(f"{v:g}" for v in values) + " |\n"
+            "|---|" + "---|" * len(values) + "\n")
+    for c in controllers:
+        text += f"| {c} | " + " | ".join(
+            ("ok" if s["passive"] else "not passive") if s["stable"] else "**unstable**"
+            for s in (cells[(c, v)] for v in values)) + " |\n"
+    return doc, text
+
+
 def _row(profile: str, controller: str, summary: dict[str, Any], save: Path) -> dict[str, Any]:
     keep = {k: summary.get(k) for _, k, _ in COLUMNS}
     return {"profile": profile, "controller": controller, "recording": str(save), "summary": summary,
@@ -191,29 +218,9 @@ def run(args: argparse.Namespace, base: Scenario) -> int:
     doc: dict[str, Any] = {"mode": "realtime" if args.realtime else "offline", "duration_s": base.timing.duration_s,
                            "dt_s": base.timing.dt_s, "stopped": stop.is_set(), "runs": rows}
     if sweep and not stop.is_set():
-        key, values = sweep
-        prof = names[0]
-        cells: dict[tuple[str, float], dict] = {}
-        for c in controllers:
-            for v in values:
-                save = out / f"sweep-{c}-{v:g}.rrd" if args.save_sweep else None
-                m = _sweep_cell(base.with_overrides({"controller.name": c}), key, v, prof, save)
-                cells[(c, v)] = {k: m[k] for k in ("stable", "passive", "min_W_true_J", "final_E_cont_J",
-                                                   "rms_track_mps", "rms_force_transparency_N")}
-        where = "constant delays" if key == ROUND_TRIP else f"profile {Path(prof).stem}"
-        title = f"where each controller stays stable and passive ({where}, {base.timing.duration_s:g} s)"
-        picture = report.with_suffix(".svg")
-        picture.write_text(svg(key, values, controllers, cells, title=title), encoding="utf-8")
-        doc["sweep"] = {"key": key, "values": values, "profile": None if key == ROUND_TRIP else prof,
-                        "cells": [{"controller": c, "value": v, **cells[(c, v)]} for c in controllers
-                                  for v in values]}
-        text += (f"\n### sweep of {key} ({where})\n\n![sweep]({picture.name})\n\n"
-                 "| controller | " + " | ".join(f"{v:g}" for v in values) + " |\n"
-                 "|---|" + "---|" * len(values) + "\n")
-        for c in controllers:
-            text += f"| {c} | " + " | ".join(
-                ("ok" if s["passive"] else "not passive") if s["stable"] else "**unstable**"
-                for s in (cells[(c, v)] for v in values)) + " |\n"
+        doc["sweep"], section = run_sweep(base, sweep, names[0], controllers, out=out, report=report,
+                                          save=args.save_sweep)
+        text += section
     report.write_text(text, encoding="utf-8")
     report.with_suffix(".json").write_text(runfiles.dumps(doc), encoding="utf-8")
     print(text, end="")

@@ -283,6 +283,46 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
         runfiles.close_spool(rec, args, role, out)
 
 
+def _join(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, keys: transport.Keys,
+          ctl: transport.Inbox, stop: threading.Event, watch: liveliness.PeerWatch,
+          report: dict[str, Any]) -> tuple[int | None, dict[str, Any] | None, int, int]:
+    """Wait for the start message and the peers: (exit status or None to run, start, first tick, offset)."""
+    start = start_message.wait_for_start(ctl, args.session, stop, args.start_timeout, wire.decode,
+                                         session, keys.ctl_start)
+    if start is None:
+        report["error"] = "no start message" if not stop.is_set() else "stopped before start"
+        return (exit_status.OK if stop.is_set() else exit_status.NO_PEERS), None, 0, 0
+    dt_ns = int(start["dt_ns"])
+    if dt_ns != scenario.dt_ns:
+        report["error"] = f"start says ΔT = {dt_ns} ns, this process was given {scenario.dt_ns} ns"
+        return exit_status.BAD_INPUT, start, 0, 0
+    t0_real = int(start["t0_ns"])
+    offset = pacing.realtime_offset_ns()
+    first = pacing.join_tick(t0_real, dt_ns, time.time_ns())
+    if first > 0 and role == "master":
+        # the controller's state (observer, estimator, history) died with the master that ran
+        report["error"] = (f"the run started {(time.time_ns() - t0_real) / 1e9:.1f} s ago: a master cannot "
+                           "join a running run (docs/faults.md); start a new run")
+        return exit_status.REFUSED, start, first, offset
+    report["first_tick"] = first
+    if not watch.wait_all(stop, 5.0):
+        report["error"] = f"peers not alive at the start: {sorted(set(watch.roles) - watch.alive)}"
+        return exit_status.NO_PEERS, start, first, offset
+    return None, start, first, offset
+
+
+def _drain(args: argparse.Namespace, rec: SpoolWriter, inbox: transport.Inbox, rx: "RxCounter",
+           kind_in: str) -> None:
+    """What the relay published before the end may still be in transit: count it for a moment
+    (received, unused), so that every delivered message is accounted for."""
+    grace_end = time.monotonic() + args.drain_s
+    while (left := grace_end - time.monotonic()) > 0:
+        rec.pump()
+        frame = inbox.get(left if not rec.pending else 0.0)
+        if frame is not None:
+            rx.accept(frame, args.session, kind_in)
+
+
 def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, keys: transport.Keys,
          link_keys: tuple[str, str, str, str], inbox: transport.Inbox, ctl: transport.Inbox,
          stop: threading.Event, rec: SpoolWriter, report: dict[str, Any]) -> int:
@@ -293,28 +333,12 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     token = session.liveliness().declare_token(keys.alive(role))
     peer = "slave" if role == "master" else "master"
     watch = liveliness.PeerWatch(session, keys, ("relay", peer))
-    start = start_message.wait_for_start(ctl, args.session, stop, args.start_timeout, wire.decode,
-                                  session, keys.ctl_start)
-    if start is None:
-        report["error"] = "no start message" if not stop.is_set() else "stopped before start"
-        token.undeclare()
-        return exit_status.OK if stop.is_set() else exit_status.NO_PEERS
-    dt_ns = int(start["dt_ns"])
-    if dt_ns != scenario.dt_ns:
-        report["error"] = f"start says ΔT = {dt_ns} ns, this process was given {scenario.dt_ns} ns"
-        return exit_status.BAD_INPUT
-    t0_real = int(start["t0_ns"])
-    offset = pacing.realtime_offset_ns()
-    first = pacing.join_tick(t0_real, dt_ns, time.time_ns())
-    if first > 0 and role == "master":
-        # the controller's state (observer, estimator, history) died with the master that ran
-        report["error"] = (f"the run started {(time.time_ns() - t0_real) / 1e9:.1f} s ago: a master cannot "
-                           "join a running run (docs/faults.md); start a new run")
-        return exit_status.REFUSED
-    report["first_tick"] = first
-    if not watch.wait_all(stop, 5.0):
-        report["error"] = f"peers not alive at the start: {sorted(set(watch.roles) - watch.alive)}"
-        return exit_status.NO_PEERS
+    status, start, first, offset = _join(role, scenario, args, session, keys, ctl, stop, watch, report)
+    if status is not None:
+        if start is None:
+            token.undeclare()
+        return status
+    dt_ns, t0_real = int(start["dt_ns"]), int(start["t0_ns"])
     rx = RxCounter(not_before_ns=t0_real - transport.STAMP_SLACK_NS, losses=lambda: watch.losses[peer])
     pacer = pacing.Pacer(t0_real - offset, dt_ns, int(start["n_ticks"]), stop=stop, first_tick=first)
     link = _Link(pub, rx, inbox, args.session, kind_in, kind_out, offset, secrets.randbits(32))
@@ -347,14 +371,7 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     finally:
         table.flush()
         timing.queue(final=True)
-        # what the relay published before the end may still be in transit: drain for a
-        # moment so that every delivered message is counted (received, unused)
-        grace_end = time.monotonic() + args.drain_s
-        while (left := grace_end - time.monotonic()) > 0:
-            rec.pump()
-            frame = inbox.get(left if not rec.pending else 0.0)
-            if frame is not None:
-                rx.accept(frame, args.session, kind_in)
+        _drain(args, rec, inbox, rx, kind_in)
         report.update(core=_core_counts(core), stopped_early=stop.is_set(), sent=link.sent,
                       rx=rx.summary(), usage=runfiles.cpu_usage(), timing={**pacer.summary(), "record_us": timing.record_summary_us()},
                       t0_ns=t0_real, dt_ns=dt_ns, final_E_cont_J=_port_energy(core),

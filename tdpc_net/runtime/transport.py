@@ -13,6 +13,7 @@ import argparse
 import json
 import queue
 import re
+import socket
 from pathlib import Path
 from typing import Any
 
@@ -150,3 +151,15 @@ def publisher(session: Any, key: str):
 
 #: a frame may be stamped this much before the grid start (clock reads, start margin)
 STAMP_SLACK_NS = 2_000_000_000
+
+
+def free_ports(n: int) -> list[int]:
+    """n distinct free TCP ports of 127.0.0.1 (held open together while chosen)."""
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_STREAM) for _ in range(n)]
+    try:
+        for s in socks:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in socks]
+    finally:
+        for s in socks:
+            s.close()

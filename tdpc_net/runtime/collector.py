@@ -1,0 +1,102 @@
+"""The launcher's recording: the children's spools tailed into the run's one Rerun file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tdpc_net.io import recording, spool
+
+from . import runfiles, transport
+
+
+class LiveFigures:
+    """A recorder that keeps only what a progress line shows: run time and the lowest W_true
+    so far, as the master knows it (the confirmed energy of ``/master/energy/observer``)."""
+
+    pending = False
+
+    def __init__(self) -> None:
+        self.t_s = 0.0
+        self.min_W_true_J = 0.0
+        self._col: int | None = None
+
+    def names(self, path: str, names: Any) -> None:
+        if path == "/master/energy/observer":
+            self._col = list(names).index("W_true_J")
+
+    def document(self, path: str, text: str) -> None:
+        pass
+
+    def queue(self, path: str, values: np.ndarray, **lines: Any) -> None:
+        if path == "/master/energy/observer" and self._col is not None and len(values):
+            self.min_W_true_J = min(self.min_W_true_J, float(values[:, self._col].min()))
+            self.t_s = float(lines["time_ns"][-1]) / 1e9
+
+    def pump(self) -> bool:
+        return False
+
+
+class Collector:
+    """The run's one Rerun recording, fed from the children's spools while they run.
+
+    The launcher is not paced, so the Rerun SDK's cost lands here and not in
+    the 1 kHz loops.  Everything also goes into a :class:`RecordedBuilder`, from
+    which the summary is computed — the same data ``tdpc-net report`` reads
+    back from the file.
+    """
+
+    def __init__(self, save: Path, session: str, out: Path, viewer_url: str | None):
+        save.parent.mkdir(parents=True, exist_ok=True)
+        self.stream = recording.open_stream(session, save=save, grpc_url=viewer_url)
+        self.stream.send_blueprint(recording.blueprint())
+        self.rerun = recording.Recorder(self.stream)
+        self.built = recording.RecordedBuilder(session)
+        self.out = out
+        #: per role, the spools of its processes in order (a restarted one writes <role>.K.spool)
+        self.readers = {role: [spool.SpoolReader(out / f"{role}.spool")] for role in transport.ROLES}
+        self.live = LiveFigures()
+        self.tee = recording.Tee(self.rerun, self.built, self.live)
+
+    def add_incarnation(self, role: str, k: int) -> None:
+        self.readers[role].append(spool.SpoolReader(self.out / f"{role}.{k}.spool"))
+
+    def poll(self, *, final: bool = False) -> None:
+        """Take what the spools completed since the last call, and send it.
+
+        ``final``: the children have ended, so bytes left over in a spool are an error.
+        """
+        for readers in self.readers.values():
+            for reader in readers:
+                spool.replay(reader.read_new(), self.tee)
+                if final:
+                    reader.finish()
+        self.rerun.drain()
+
+    @property
+    def errors(self) -> list[str]:
+        """Spools that could not be read to their end (what came before is recorded)."""
+        return [r.error for readers in self.readers.values() for r in readers if r.error]
+
+    def finish(self, recorded: recording.Recorded, documents: dict[str, str],
+               summary: dict[str, Any]) -> str | None:
+        """Run documents, the summary and the two-sided streams; close the file.
+
+        Returns what went wrong closing a sink (the file is written regardless), or None.
+        """
+        try:
+            for key, text in documents.items():
+                self.rerun.document(key, text)
+            self.rerun.document("/run/summary", runfiles.dumps(summary))
+            if "error" not in summary:
+                result = recording.load_result(recorded)
+                recording.queue_derived(self.rerun, result)
+                recording.queue_round_trip(self.rerun, recorded, result)
+        finally:
+            failed = runfiles.close_recording(self.stream, self.rerun)
+        return failed
+
+    def recorded(self) -> recording.Recorded:
+        return self.built.build(source="demo")
