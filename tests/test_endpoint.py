@@ -70,3 +70,60 @@ def test_deadlines_missed_in_the_safe_state_are_safe_ticks():
     assert [r.n for r in records] == list(range(8))
     assert [r.safe for r in records] == [False, False, True, True, True, True, True, False]
     assert [r.skipped for r in records] == [False] * 8      # booked as safe, not as held commands
+
+
+class ScriptedWatch:
+    """Liveliness as a script: ``changes[tick]`` are the (role, alive) seen at that tick."""
+
+    def __init__(self, roles, changes):
+        self.roles, self.changes, self.alive, self.tick = roles, changes, set(roles), 0
+
+    def poll(self):
+        out = self.changes.get(self.tick, [])
+        for role, up in out:
+            (self.alive.add if up else self.alive.discard)(role)
+        return out
+
+    @property
+    def all_up(self):
+        return self.alive == set(self.roles)
+
+
+def faults(changes, dt_ns=10_000_000):
+    from tdpc_net.runtime.endpoint import FaultWatch
+    watch = ScriptedWatch(("relay", "slave"), changes)
+    report = {}
+    return FaultWatch(watch, report, dt_ns, wall_ns=lambda: 42), watch, report
+
+
+def run_ticks(f, watch, n):
+    safe = []
+    for tick in range(n):
+        watch.tick = tick
+        safe.append(f.check(tick))
+    return safe
+
+
+def test_a_lost_peer_makes_the_loop_safe_until_every_peer_has_been_back_for_the_resume_time():
+    f, watch, report = faults({10: [("slave", False)], 30: [("slave", True)]})
+    safe = run_ticks(f, watch, 80)
+    resume = f.resume_ticks                            # 0.2 s at 10 ms: 20 ticks
+    assert resume == 20
+    assert safe == [False] * 10 + [True] * (20 + resume) + [False] * (80 - 30 - resume)
+    assert report["peer_events"] == [{"tick": 10, "peer": "slave", "alive": False, "wall_ns": 42},
+                                     {"tick": 30, "peer": "slave", "alive": True, "wall_ns": 42}]
+
+
+def test_a_flapping_peer_is_followed_from_its_last_return():
+    f, watch, _ = faults({5: [("relay", False)], 8: [("relay", True)], 9: [("relay", False)],
+                          15: [("relay", True)]})
+    safe = run_ticks(f, watch, 60)
+    assert safe.index(False, 5) == 15 + f.resume_ticks and all(safe[5:35])
+    assert f.lost == []
+
+
+def test_missed_ticks_longer_than_a_lease_are_a_gap_in_the_safe_state():
+    from tdpc_net.runtime.transport import LEASE_MS
+    f, _, _ = faults({})
+    lease_ticks = LEASE_MS * 1_000_000 // f.dt_ns
+    assert not f.long_gap(list(range(lease_ticks))) and f.long_gap(list(range(lease_ticks + 1)))

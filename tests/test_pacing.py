@@ -1,10 +1,70 @@
-"""Shared process helpers that need no network: joining a running tick grid."""
+"""Pacing on a scripted clock: deadlines, skips, catch-up, a stop, joining a running grid."""
+
+import threading
 
 import pytest
 
-from tdpc_net.runtime.pacing import join_tick
+from clocks import ScriptedClock
+from tdpc_net.runtime.pacing import Pacer, join_tick
 
 DT = 10_000_000
+
+
+def pacer(n_ticks: int = 10, **kw) -> tuple[Pacer, ScriptedClock]:
+    clock = ScriptedClock(t_ns=0)
+    return Pacer(DT, DT, n_ticks, clock=clock, **kw), clock
+
+
+def test_every_tick_on_its_deadline_with_the_lateness_recorded():
+    p, clock = pacer(5)
+    clock.late_ns = [0, 300_000, 0, 50_000, 0]
+    ticks = []
+    while (t := p.next()) is not None:
+        ticks.append(t)
+        clock.work(1_000_000)
+    assert ticks == [(n, []) for n in range(5)]
+    s = p.summary()
+    assert (s["ticks"], s["missed_deadlines"]) == (5, 0)
+    assert s["period_error_us"]["max"] == pytest.approx(300.0, rel=0.012)
+    assert s["step_us"]["p50"] == pytest.approx(1000.0, rel=0.012)
+
+
+def test_a_stall_longer_than_half_a_period_skips_the_missed_ticks_and_never_runs_late():
+    p, clock = pacer(10)
+    assert p.next() == (0, [])
+    clock.work(int(3.6 * DT))                 # tick 0's work overran: deadlines 1, 2, 3 passed
+    n, skipped = p.next()
+    assert (n, skipped) == (4, [1, 2, 3]) and p.missed == 3
+    assert clock.now_ns() == DT + 4 * DT      # it waited for tick 4's deadline, not ran at once
+
+
+def test_within_half_a_period_a_late_tick_still_runs():
+    p, clock = pacer(10)
+    p.next()
+    clock.work(DT + DT // 2)                  # exactly half a period past tick 1's deadline
+    assert p.next() == (1, [])
+    assert p.period_error_ns[-1] == DT // 2 and p.missed == 0
+
+
+def test_ticks_skipped_at_the_end_are_kept_for_the_caller():
+    p, clock = pacer(5)
+    for _ in range(3):
+        p.next()
+    clock.work(5 * DT)
+    assert p.next() is None and p.trailing_skipped == [3, 4] and p.missed == 2
+
+
+def test_a_stop_ends_the_pacing_at_the_next_tick():
+    stop = threading.Event()
+    p, clock = pacer(100, stop=stop)
+    p.next()
+    stop.set()
+    assert p.next() is None and p.summary()["ticks"] == 1
+
+
+def test_a_process_joining_late_starts_at_its_first_tick():
+    p, clock = pacer(10, first_tick=6)
+    assert p.next() == (6, []) and clock.now_ns() == DT + 6 * DT
 
 
 @pytest.mark.parametrize("now, first", [

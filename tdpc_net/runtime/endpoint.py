@@ -160,7 +160,7 @@ class _Link:
         self.sent += 1
 
 
-class _Faults:
+class FaultWatch:
     """The loop's view of its peers: safe while one is gone; every change noted (docs/design.md §2.2).
 
     The safe state is left only once every peer has been back for ``RESUME_S``: a
@@ -171,8 +171,9 @@ class _Faults:
     #: how long all peers must have been alive before the safe state is left
     RESUME_S = 0.2
 
-    def __init__(self, watch: liveliness.PeerWatch, report: dict[str, Any], dt_ns: int):
-        self.watch, self.dt_ns = watch, dt_ns
+    def __init__(self, watch: liveliness.PeerWatch, report: dict[str, Any], dt_ns: int, *,
+                 wall_ns: Callable[[], int] = time.time_ns):
+        self.watch, self.dt_ns, self.wall_ns = watch, dt_ns, wall_ns
         self.events: list[dict[str, Any]] = report.setdefault("peer_events", [])
         self.resume_ticks = max(1, round(self.RESUME_S * 1e9 / dt_ns))
         self._up_since: int | None = None      # the tick since which all peers are alive; None: from the start
@@ -183,7 +184,7 @@ class _Faults:
         """Whether tick ``n`` runs in the safe state."""
         self.lost = []
         for role, up in self.watch.poll():
-            self.events.append({"tick": n, "peer": role, "alive": up, "wall_ns": time.time_ns()})
+            self.events.append({"tick": n, "peer": role, "alive": up, "wall_ns": self.wall_ns()})
             if not up:
                 self.lost.append(role)
             if self.watch.all_up:
@@ -199,7 +200,7 @@ class _Faults:
 
 
 def _master_loop(core: MasterCore, pacer: pacing.Pacer, link: _Link, record: Callable, idle: Callable,
-                 faults: _Faults) -> None:
+                 faults: FaultWatch) -> None:
     safe = False
     while (tick := pacer.next()) is not None:
         n, skipped = tick
@@ -227,7 +228,7 @@ def _master_loop(core: MasterCore, pacer: pacing.Pacer, link: _Link, record: Cal
 
 
 def _slave_loop(core: SlaveCore, pacer: pacing.Pacer, link: _Link, record: Callable, idle: Callable,
-                faults: _Faults) -> None:
+                faults: FaultWatch) -> None:
     safe = False
     while (tick := pacer.next()) is not None:
         m, skipped = tick
@@ -350,7 +351,7 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
         loop = _slave_loop
     block = pacing.block_ticks(dt_ns)
     table = recording.TickTable(rec, role, dt_ns, block, t0_ns=t0_real)
-    faults = _Faults(watch, report, dt_ns)
+    faults = FaultWatch(watch, report, dt_ns)
     timing = runfiles.TimingLog(rec, role, pacer, t0_real, block)
 
     def idle() -> None:               # after a tick's work: record in the time left

@@ -30,8 +30,24 @@ def realtime_offset_ns() -> int:
     return offset
 
 
+class MonotonicClock:
+    """The monotonic clock the runtime paces on (a test gives a scripted clock instead)."""
+
+    def now_ns(self) -> int:
+        return time.monotonic_ns()
+
+    def wait_until(self, deadline_ns: int, stop: threading.Event, spin_ns: int) -> bool:
+        """Sleep until ``spin_ns`` before the deadline, spin the rest; True if stopped meanwhile."""
+        remaining = deadline_ns - time.monotonic_ns()
+        if remaining > spin_ns and stop.wait((remaining - spin_ns) / 1e9):
+            return True
+        while time.monotonic_ns() < deadline_ns:
+            pass
+        return False
+
+
 class Pacer:
-    """Absolute-deadline pacing on the monotonic clock.
+    """Absolute-deadline pacing on the monotonic clock (``clock``, a :class:`MonotonicClock`).
 
     ``next()`` sleeps until the deadline ``t0 + n·ΔT`` of the next tick and
     returns ``(n, skipped)``: a tick that could only start more than half a
@@ -41,8 +57,10 @@ class Pacer:
     """
 
     def __init__(self, t0_mono_ns: int, dt_ns: int, n_ticks: int, *,
-                 spin_ns: int = 200_000, stop: threading.Event | None = None, first_tick: int = 0):
+                 spin_ns: int = 200_000, stop: threading.Event | None = None, first_tick: int = 0,
+                 clock: MonotonicClock | None = None):
         self.t0, self.dt, self.n_ticks = t0_mono_ns, dt_ns, n_ticks
+        self.clock = clock or MonotonicClock()
         self.spin_ns = spin_ns
         self.stop = stop or threading.Event()
         self.n = first_tick               # a process that joins a running grid starts there
@@ -64,7 +82,8 @@ class Pacer:
         self.done()
         if self.n >= self.n_ticks or self.stop.is_set():
             return None
-        now = time.monotonic_ns()
+        clock = self.clock
+        now = clock.now_ns()
         skipped = []
         deadline = self.t0 + self.n * self.dt
         if now > deadline + self.dt // 2:              # too late for this tick: skip to the next
@@ -76,13 +95,9 @@ class Pacer:
                 self.trailing_skipped = skipped
                 return None
             deadline = self.t0 + self.n * self.dt
-        remaining = deadline - now
-        if remaining > self.spin_ns:                   # sleep, then spin the last bit
-            if self.stop.wait((remaining - self.spin_ns) / 1e9):
-                return None
-        while time.monotonic_ns() < deadline:
-            pass
-        woke = time.monotonic_ns()
+        if clock.wait_until(deadline, self.stop, self.spin_ns):   # sleep, then spin the last bit
+            return None
+        woke = clock.now_ns()
         self.period_error_ns.append(woke - deadline)
         self._work_start = woke
         n = self.n
@@ -95,7 +110,7 @@ class Pacer:
     def done(self) -> None:
         """The tick's work is done: its step time ends here (recording after it is not counted)."""
         if self._work_start:
-            self.step_ns.append(time.monotonic_ns() - self._work_start)
+            self.step_ns.append(self.clock.now_ns() - self._work_start)
             self._work_start = 0
 
     def next_deadline_ns(self) -> int:

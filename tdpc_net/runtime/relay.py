@@ -50,11 +50,12 @@ class _Tagged:
 
 
 class Relay:
-    """Scheduling and accounting of both directions; Zenoh and clocks are given."""
+    """Scheduling and accounting of both directions; Zenoh (``pubs``) and the clock are given."""
 
     def __init__(self, profile: profiles.Profile, session: str, t0_ns: int, pubs: list, offset_ns: int,
-                 recorder: Any = None, block: int = 100):
+                 recorder: Any = None, block: int = 100, clock: pacing.MonotonicClock | None = None):
         self.session, self.t0_ns, self.pubs, self.offset_ns = session, t0_ns, pubs, offset_ns
+        self.clock = clock or pacing.MonotonicClock()
         self.recorder, self.block = recorder, block
         if recorder is not None:
             for d in DIRECTIONS:
@@ -77,7 +78,7 @@ class Relay:
         self._order = 0
 
     def now_real_ns(self) -> int:
-        return time.monotonic_ns() + self.offset_ns
+        return self.clock.now_ns() + self.offset_ns
 
     def schedule(self, d: int, frame: bytes) -> None:
         """Validate the envelope and queue each copy the profile lets through."""
