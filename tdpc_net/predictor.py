@@ -16,6 +16,7 @@ release moves it, the public ``lfilter`` is used, with the same result.
 
 from __future__ import annotations
 
+from functools import cache
 from typing import Callable
 
 import numpy as np
@@ -23,8 +24,10 @@ import numpy as np
 from .history import SlotHistory
 
 
-def _linear_filter() -> Callable:
-    """scipy's filter, imported with the first predictor (scipy.signal takes ~0.5 s to import)."""
+@cache
+def linear_filter() -> Callable:
+    """scipy's filter, imported with the first predictor (scipy.signal takes ~0.5 s to import:
+    a command that only checks its input should not pay it; a timed run calls this first)."""
     try:  # the C core of lfilter: same algorithm, without the wrapper's overhead
         from scipy.signal._sigtools import _linear_filter as c_filter
         return lambda b, a, x, zi: c_filter(b, a, x, -1, zi)
@@ -62,7 +65,7 @@ class ArxPredictor:
         self._b = np.zeros(4)
         self._a = np.array([1.0, 0.0, 0.0, 0.0])
         self._zi = np.zeros(3)
-        self._filter = _linear_filter()
+        self._filter = linear_filter()
 
     def predict_raw(self, theta, f: SlotHistory, v: SlotHistory, j0: int, n: int) -> float:
         """Unsaturated f̂_s(n) from the measurement at slot ``j0`` (``theta`` a 6-sequence)."""

@@ -1,9 +1,61 @@
+"""Fixtures, and the test tiers (README, "Tests").
+
+* fast (``pytest -q``): units, cores, simulator, offline sweeps, wire, profiles;
+* ``realtime`` (``pytest -q -m realtime``): real processes over real Zenoh, the
+  real-time demos — every test that uses the ``demo`` fixture is one;
+* ``netns`` (``pytest -q -m netns``): needs root and network namespaces;
+* ``pytest -q --all-tiers``: all of them (what ``.ci/run`` runs).
+
+A ``-m`` expression given on the command line selects as pytest does; without one
+(and without ``--all-tiers``) only the fast tier runs, and the summary says how
+many tests of the other tiers were left out.
+"""
+
 from pathlib import Path
 
 import pytest
 
 from realrun import Demo, verified
 from tdpc_net.scenario import Scenario
+
+SLOW_TIERS = ("realtime", "netns")
+
+
+def pytest_addoption(parser):
+    parser.addoption("--all-tiers", action="store_true",
+                     help="run every tier: fast, realtime and netns (the default runs the fast tier)")
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "realtime: real processes over real Zenoh, real-time demos")
+    config.addinivalue_line("markers", "netns: needs root and network namespaces (several hosts)")
+    config._tier_left_out = {}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if "demo" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.realtime)
+    if config.getoption("--all-tiers") or config.getoption("-m"):
+        return
+    keep, left = [], config._tier_left_out
+    for item in items:
+        tier = next((t for t in SLOW_TIERS if item.get_closest_marker(t)), None)
+        if tier is None:
+            keep.append(item)
+        else:
+            left[tier] = left.get(tier, 0) + 1
+    if left:
+        config.hook.pytest_deselected(items=[i for i in items if i not in keep])
+        items[:] = keep
+
+
+def pytest_terminal_summary(terminalreporter, config):
+    left = config._tier_left_out
+    if left:
+        terminalreporter.write_line(
+            "fast tier only: " + ", ".join(f"{n} {tier} tests not run" for tier, n in sorted(left.items()))
+            + " (pytest --all-tiers runs every tier; -m realtime or -m netns one of them)")
 
 
 @pytest.fixture

@@ -102,21 +102,31 @@ def test_report_of_a_file_that_is_not_a_recording_is_a_clear_error(tmp_path):
 
 
 def test_bench_reports_the_figures():
-    p = tdpc("bench", "--repeats", "1", "--duration", "1")
+    from tdpc_net.io import recording
+    p = tdpc("bench", "--repeats", "1", "--duration", "2")
     assert p.returncode == 0, p.stderr
     b = json.loads(p.stdout)
-    for k in ("k50", "k500"):
-        s = b["master_step"][k]
-        assert s["median_us"] > 0 and s["p99_us"] >= s["median_us"]
-    assert b["master_step"]["k50"]["k"] == 50 and b["master_step"]["k500"]["k"] == 500
-    for k in ("dt_10ms", "dt_1ms"):
-        assert b["simulator_real_time_factor"][k]["median"] > 0
+    step = b["master_step"]
+    # every step of the run after the horizon filled is timed: 2 s at 10 ms and at 1 ms
+    assert (step["k50"]["k"], step["k50"]["steps"]) == (50, 200 - 50)
+    assert (step["k500"]["k"], step["k500"]["steps"]) == (500, 2000 - 500)
+    for s in step.values():
+        assert 0 < s["median_us"] <= s["p99_us"] <= s["max_us"]
+    rtf = b["simulator_real_time_factor"]
+    # ten times the ticks per simulated second: the 1 ms simulation is several times slower
+    assert rtf["dt_1ms"]["median"] * 3 < rtf["dt_10ms"]["median"]
     rec = b["recording_cost"]
     for role in ("master", "slave"):
-        assert rec[role]["samples"] == 1000 and rec[role]["spool_write_us_per_sample"] > 0
-        assert rec[role]["rrd_bytes_per_sample"] > 0
-    assert rec["rerun_send_in_paced_loop_us"]["p50"] > 0
-    assert isinstance(b["meets_targets"], bool)
+        r = rec[role]
+        assert r["samples"] == 2000 and r["entities"] == len(recording.GROUPS[role])
+        assert r["spool_bytes_per_sample"] >= 8 * len(recording.FIELDS[role])     # a float64 per field
+        assert r["spool_write_us_per_sample"] > 0 and r["rrd_bytes_per_sample"] > 0
+    assert 0 < rec["rerun_send_in_paced_loop_us"]["p50"] <= rec["rerun_send_in_paced_loop_us"]["p99"]
+    t = b["targets"]
+    assert b["meets_targets"] == (max(step["k50"]["median_us"], step["k500"]["median_us"])
+                                  <= t["master_step_median_us_max"]
+                                  and rtf["dt_10ms"]["median"] >= t["rtf_10ms_min"]
+                                  and rtf["dt_1ms"]["median"] >= t["rtf_1ms_min"])
 
 
 def test_profiles_lists_one_line_each_and_checks_a_file(tmp_path):

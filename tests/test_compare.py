@@ -79,6 +79,7 @@ def test_a_bad_sweep_is_named(text, match):
         parse_sweep(text)
 
 
+@pytest.mark.realtime
 def test_realtime_cells_are_real_runs_of_both_new_controllers(tmp_path):
     """tdpn and wave in the real processes, through a lossy relay: passive, stable, recorded."""
     rc, out, err = compare("--realtime", "--profile", "lossy", "--controller", "tdpn", "wave",

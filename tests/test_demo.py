@@ -24,6 +24,8 @@ from tdpc_net import wire
 from tdpc_net.io import recording
 from tdpc_net.runtime.child import command
 
+pytestmark = pytest.mark.realtime      # real processes over real Zenoh (tests/conftest.py)
+
 REQUIRED = {"controller", "dt_s", "tf_s", "tb_s", "duration_s", "stable", "min_W_J", "final_W_J",
             "min_W_true_J", "final_E_cont_J", "rms_track_mps", "rms_f_pred_N", "peak_f_pc_N",
             "peak_v_pc_mps", "pc_activations", "case_counts", "wall_s"}

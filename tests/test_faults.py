@@ -26,6 +26,8 @@ from tdpc_net.analysis.verdict import Bounds
 from realrun import verified
 from tdpc_net.runtime.child import command
 
+pytestmark = pytest.mark.realtime      # real processes over real Zenoh (tests/conftest.py)
+
 DT_NS = 10_000_000
 
 

@@ -9,6 +9,7 @@ reason in the reports that the recording carries.
 
 from __future__ import annotations
 
+import pytest
 import json
 import math
 import os
@@ -25,6 +26,8 @@ from tdpc_net import wire
 from tdpc_net.messages import BackwardPacket, ForwardPacket
 from tdpc_net.analysis.verdict import Bounds
 from realrun import verified
+
+pytestmark = pytest.mark.realtime      # real processes over real Zenoh (tests/conftest.py)
 
 
 def frame(items: list) -> bytes:
@@ -159,23 +162,43 @@ def test_hostile_frames_at_ten_times_the_tick_rate_are_counted_by_reason_and_cha
 
 
 def test_a_second_demo_and_a_foreign_publisher_on_its_keys_change_nothing(demo, tmp_path):
+    """Two runs at once, and a foreign peer on B's processes publishing A's frames on B's keys.
+
+    Positive control: B's receivers *do* get every foreign frame (its publishers
+    matched B's subscribers first) and reject each as of another session,
+    counted; A gets none of them; both runs are unchanged — stable, passive and
+    every message of their own accounted for.
+    """
     a_session, b_session = "iso-a-" + os.urandom(3).hex(), "iso-b-" + os.urandom(3).hex()
-    a = demo("--duration", "8", "--json", "--session", a_session)
-    b = demo("--duration", "8", "--json", "--session", b_session)
+    a = demo("--duration", "8", "--json", "--session", a_session, "--save", str(tmp_path / "a.rrd"))
+    b = demo("--duration", "8", "--json", "--session", b_session, "--save", str(tmp_path / "b.rrd"))
     a.wait_line(r"^running:")
     b.wait_line(r"^running:")
-    with foreign_peer(list(a.child_endpoints().values())) as z:   # on A's processes, B's keys
-        pubs = [z.declare_publisher(f"tdpc/{b_session}/{k}") for k in ("fwd/rx", "bwd/rx", "fwd/tx", "bwd/tx")]
-        for s in range(200):
-            f = wire.encode("fwd", b_session, s, time.time_ns(), ForwardPacket(s, 0.5, 0.0), src=9)
-            for p in pubs:
-                p.put(f)
-    for d in (a, b):
+    keys = ("fwd/rx", "bwd/rx", "fwd/tx", "bwd/tx")
+    n_foreign = 200
+    with foreign_peer(list(b.child_endpoints().values())) as z:
+        import zenoh
+        pubs = {k: z.declare_publisher(f"tdpc/{b_session}/{k}", congestion_control=zenoh.CongestionControl.BLOCK)
+                for k in keys}
+        matched(pubs.values())                        # B's subscribers are there: what is put reaches them
+        for s in range(n_foreign):
+            for k, p in pubs.items():
+                kind = k.split("/")[0]
+                body = ForwardPacket(s, 0.5, 0.0) if kind == "fwd" else BackwardPacket(s, 0.5, 0.0, s - 1, 0.0, 0.0, 0.0)
+                p.put(wire.encode(kind, a_session, s, time.time_ns(), body, src=9))
+    reasons = {}
+    for name, d in (("a", a), ("b", b)):
         rc, out = d.finish(timeout=60)
         m = json.loads(out)
-        assert rc == 0 and m["stable"], m.get("events")
-        for x in m["network_directions"].values():
-            assert x["accounted"] and x["invalid"] == 0 and x["relay_invalid"] == 0
+        assert rc == 0 and m["stable"] and m["passive"], m.get("events")
+        assert all(x["accounted"] for x in m["network_directions"].values()), m["network_directions"]
+        rec = verified(tmp_path / f"{name}.rrd")
+        reports = {r: rec.json(f"/{r}/report") for r in ("master", "slave", "relay")}
+        reasons[name] = {"slave": reports["slave"]["rx"]["invalid_reasons"],
+                         "master": reports["master"]["rx"]["invalid_reasons"],
+                         **{f"relay {d}": r for d, r in reports["relay"]["invalid_reasons"].items()}}
+    assert all(r == {} for r in reasons["a"].values()), reasons["a"]          # nothing reached A
+    assert all(r == {"session": n_foreign} for r in reasons["b"].values()), reasons["b"]
 
 
 def test_every_process_listens_on_loopback_only(demo):

@@ -23,6 +23,8 @@ from realrun import verified
 from tdpc_net.analysis import report
 from tdpc_net.runtime.child import command
 
+pytestmark = pytest.mark.netns         # needs root and network namespaces (tests/conftest.py)
+
 CLI = command()
 
 

@@ -10,7 +10,7 @@ def test_ci_runs_the_readme_test_command():
     commands = [line.strip() for line in readme.splitlines() if line.startswith("    python3 -m venv")]
     assert len(commands) == 2, commands
     assert commands[0].endswith("tdpc-net demo")
-    assert commands[1].endswith("pytest -q")
+    assert commands[1].endswith("pytest -q --all-tiers")
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
     assert commands[1] in ci.splitlines()
 

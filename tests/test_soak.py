@@ -5,8 +5,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from tdpc_net.io import recording
 from tdpc_net.runtime.child import command
+
+pytestmark = pytest.mark.realtime      # real processes over real Zenoh (tests/conftest.py)
 
 RERUN = str(Path(sys.executable).parent / "rerun")
 

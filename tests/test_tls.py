@@ -7,6 +7,8 @@ import subprocess
 
 import pytest
 
+pytestmark = pytest.mark.realtime      # real processes over real Zenoh (tests/conftest.py)
+
 
 def openssl(*args: str, cwd) -> None:
     p = subprocess.run(["openssl", *args], cwd=cwd, capture_output=True, text=True, timeout=60)
@@ -17,6 +19,9 @@ def openssl(*args: str, cwd) -> None:
 @pytest.fixture
 def tls_config(tmp_path):
     """A CA, a certificate for localhost signed by it, and the Zenoh config that uses them."""
+    import shutil
+    if shutil.which("openssl") is None:
+        pytest.skip("openssl is not installed: this test makes its CA and certificate with it")
     d = tmp_path / "pki"
     d.mkdir()
     openssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "2", "-subj", "/CN=tdpc-test-ca",

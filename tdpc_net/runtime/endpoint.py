@@ -334,6 +334,9 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     token = session.liveliness().declare_token(keys.alive(role))
     peer = "slave" if role == "master" else "master"
     watch = liveliness.PeerWatch(session, keys, ("relay", peer))
+    # the master's core is built before the start: its first use of scipy.signal costs ~0.5 s
+    # of imports, which after the start would be the first ticks' deadlines
+    core: Any = MasterCore(scenario) if role == "master" else None
     status, start, first, offset = _join(role, scenario, args, session, keys, ctl, stop, watch, report)
     if status is not None:
         if start is None:
@@ -344,7 +347,6 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     pacer = pacing.Pacer(t0_real - offset, dt_ns, int(start["n_ticks"]), stop=stop, first_tick=first)
     link = _Link(pub, rx, inbox, args.session, kind_in, kind_out, offset, secrets.randbits(32))
     if role == "master":
-        core: Any = MasterCore(scenario)
         loop = _master_loop
     else:
         core = SlaveCore(scenario, int(start["playout_ticks"]))

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from tdpc_net import metrics, profiles
+from tdpc_net.predictor import linear_filter
 from tdpc_net.profiles import Profile
 from tdpc_net.scenario import Scenario
 from tdpc_net.simulator import simulate
@@ -25,6 +26,7 @@ def run_timed(scenario: Scenario, profile: Profile | None = None, *,
     With ``save``, the run is also written as a Rerun recording (the layout of
     a real-time run's, :mod:`tdpc_net.io.recording`).
     """
+    linear_filter()                   # scipy's one-time import is not the simulation's time
     t0 = time.perf_counter()
     result = simulate(scenario, profile=profile)
     wall = time.perf_counter() - t0
