@@ -298,6 +298,7 @@ class Scenario:
         """Return a copy with dotted keys (``slave.Kp``) replaced, validated."""
         data = to_dict(self)
         for key, value in overrides.items():
+            key = RENAMED.get(key, key)
             section, _, name = key.partition(".")
             if section not in data or not name:
                 raise ScenarioError(f"unknown key {key!r}: sections are {', '.join(data)}")
@@ -333,10 +334,32 @@ def to_dict(scenario: Scenario) -> dict[str, dict[str, Any]]:
             for name in _SECTIONS}
 
 
+#: keys that moved to a section of their own: a scenario file (or a recording's scenario)
+#: written before still reads, and ``--set`` takes the old names too
+RENAMED = {"controller.alpha_s_cutoff_hz": "table1.alpha_s_cutoff_hz",
+           "controller.wave_b_Nspm": "wave.b_Nspm",
+           "controller.wave_filter_hz": "wave.filter_hz"}
+
+
+def _renamed(data: Mapping[str, Any], source: str) -> dict[str, Any]:
+    """``data`` with the keys of :data:`RENAMED` moved to their new sections."""
+    out = {name: (dict(v) if isinstance(v, Mapping) else v) for name, v in data.items()}
+    for old, new in RENAMED.items():
+        old_s, old_k = old.split(".")
+        new_s, new_k = new.split(".")
+        if isinstance(out.get(old_s), dict) and old_k in out[old_s]:
+            target = out.setdefault(new_s, {})
+            if not isinstance(target, dict) or new_k in target:
+                raise ScenarioError(f"{source}: {old} and {new} are the same key (renamed); give {new} only")
+            target[new_k] = out[old_s].pop(old_k)
+    return out
+
+
 def from_dict(data: Mapping[str, Any], *, source: str = "scenario") -> Scenario:
     """Build a validated scenario from nested data; missing keys keep defaults."""
     if not isinstance(data, Mapping):
         raise ScenarioError(f"{source}: expected a table of sections")
+    data = _renamed(data, source)
     sections = {}
     for name, value in data.items():
         if name not in _SECTIONS:

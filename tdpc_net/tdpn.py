@@ -78,25 +78,24 @@ class TdpnPort:
 
 def output_correction(W: float, P: float, y: float, eps2: float, cap: float,
                       dt: float) -> tuple[float, float, bool]:
-    """(α, correction, guarded): a port's TDPN correction ``α·y``, the same on both sides.
+    """(α, correction, guarded): a port's TDPN correction, the same rule on both sides.
 
     Only an output (``P < 0``) is corrected, only when the observer is negative,
-    and never beyond the output: ``E_diss = min(−W, ΔT·|P|) = ΔT·α·y²``.  ``y``
-    is the port's flow — ``v_m`` at the master (impedance correction
-    ``f_PC = α_m·v_m``), ``f_s`` at the slave (admittance correction
-    ``v_PC = α_s·f_s``).  ``y² < eps2`` (the guard) takes no action and says
-    so; a correction beyond ``cap`` is capped, and α with it.
+    and never beyond the output: α = min(−W, ΔT·|P|)/(ΔT·y²), so that the
+    dissipation ΔT·α·y² cancels at most the output.  ``y`` is the port's flow —
+    ``v_m`` at the master (impedance correction ``f_PC = α_m·v_m``), ``f_s`` at
+    the slave (admittance correction ``v_PC = α_s·f_s``).  ``y² < eps2`` (the
+    guard) takes no action and says so.  The correction ``α·y`` is returned
+    capped to ±``cap``; α as asked (0 without action).
     """
+    a, guarded = 0.0, False
     if W < 0.0 and P < 0.0:
         if y * y >= eps2:
             a = min(-W, -dt * P) / (dt * y * y)
-            c = a * y
-            capped = cap if c > cap else -cap if c < -cap else c
-            if capped != c:
-                a = capped / y
-            return a, capped, False
-        return 0.0, 0.0, True
-    return 0.0, 0.0, False
+        else:
+            guarded = True
+    c = a * y
+    return a, (cap if c > cap else -cap if c < -cap else c), guarded
 
 
 class TdpnMaster(MasterControl):
@@ -117,6 +116,8 @@ class TdpnMaster(MasterControl):
         P_m = f_md * v_m
         W = port.observe(P_m)
         a_m, f_pc, guarded = output_correction(W, P_m, v_m, self.eps_v2, self.f_pc_max_N, self.dt_s)
+        if f_pc != a_m * v_m:             # capped: α as applied
+            a_m = f_pc / v_m
         acted = W < 0.0 and P_m < 0.0 and not guarded
         return MasterCorrection(f_md_N=f_md, f_pc_N=f_pc, P_m_W=P_m, W_J=W, case=1 if acted else 0,
                                 guarded=guarded, alpha_m=a_m, horizon=n - newest_n)
@@ -143,4 +144,8 @@ class TdpnSlave(SlaveControl):
         W = port.observe(P)
         alpha, v_pc_slave, guarded = output_correction(W, P, f_s, self.eps_f2, self.v_pc_max_mps, self.dt_s)
         self.n_guarded += guarded
+        if W < 0.0 and P < 0.0 and not guarded:
+            alpha = v_pc_slave / f_s      # α as applied
+        else:
+            v_pc_slave = 0.0
         return SlaveCommand(v_sd_mps=v_m - v_pc_slave, v_pc_slave_mps=v_pc_slave, alpha_slave=alpha)

@@ -1,6 +1,7 @@
 """The ``tdpc-net`` command as users run it: a real subprocess, stdout vs stderr."""
 
 import json
+import re
 import os
 import shutil
 import subprocess
@@ -167,17 +168,25 @@ def subcommands():
 
 
 @pytest.mark.parametrize("name", sorted(subcommands()))
-def test_every_subcommand_describes_itself_and_shows_its_defaults(name):
+def test_every_subcommand_describes_itself_and_shows_its_true_defaults(name):
+    from tdpc_net.scenario import Scenario
     parser = subcommands()[name]
-    text = parser.format_help()
+    text = " ".join(parser.format_help().split())             # argparse wraps; compare unwrapped
     description = parser.description.split("\n\n")
     assert len(description) == 2 and len(description[1].split()) >= 20, parser.description
     assert "-v, --verbose" in text and "-q, --quiet" in text
     for action in parser._actions:
-        shown = action.default not in (None, False, [], "==SUPPRESS==") and action.nargs != 0
-        if action.option_strings and shown:
-            assert "default" in (action.help or "") or "(default: %(default)s)" in \
-                parser._get_formatter()._get_help_string(action), (name, action.option_strings)
+        if not action.option_strings or action.nargs == 0 or action.default == []:   # flags, repeatables
+            continue
+        flag = action.option_strings[-1]
+        if action.default is None:
+            mirrored = re.search(r"the scenario's (\w+)\.(\w+), (\S+) in the paper scenario", action.help or "")
+            if mirrored:                                        # the value it names is the paper scenario's
+                section, key, value = mirrored.groups()
+                assert str(getattr(getattr(Scenario(), section), key)) == value, flag
+            continue
+        shown = " ".join(map(str, action.default)) if isinstance(action.default, list) else str(action.default)
+        assert f"(default: {shown})" in text or "default:" in (action.help or ""), (name, flag, shown)
 
 
 @pytest.mark.parametrize("argv", [

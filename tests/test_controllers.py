@@ -9,7 +9,12 @@ import pytest
 from tdpc_net import controllers, metrics
 from tdpc_net.control import MasterControl, MasterCorrection, SlaveControl
 from tdpc_net.controllers import REGISTRY
+from tdpc_net.estimator import RandomWalkKalman
+from tdpc_net.history import SlotHistory
+from tdpc_net.lowpass import FirstOrderLowPass
 from tdpc_net.master import MasterCore
+from tdpc_net.observer import PassivityObserver
+from tdpc_net.predictor import ArxPredictor
 from tdpc_net.scenario import CONTROLLERS, Scenario
 from tdpc_net.simulator import simulate
 from tdpc_net.slave import SlaveCore
@@ -32,14 +37,19 @@ def test_the_cores_never_compare_a_controllers_name():
         assert not pattern.search(text), (module, pattern.search(text).group(0))
 
 
+#: the state a controller keeps: none of it may live in a core
+CONTROLLER_STATE = (RandomWalkKalman, ArxPredictor, PassivityObserver, FirstOrderLowPass, SlotHistory)
+
+
 @pytest.mark.parametrize("name", CONTROLLERS)
-def test_a_core_holds_no_state_of_a_controller_that_is_not_running(name):
+def test_a_core_holds_no_state_of_a_controller(name):
     sc = Scenario().with_overrides({"controller.name": name})
-    reference = Scenario()
-    assert set(vars(MasterCore(sc))) == set(vars(MasterCore(reference)))
-    assert set(vars(SlaveCore(sc))) == set(vars(SlaveCore(reference)))
+    for core in (MasterCore(sc), SlaveCore(sc)):
+        held = {k: type(v).__name__ for k, v in vars(core).items() if isinstance(v, CONTROLLER_STATE)}
+        assert not held, held                         # a controller's state is its object's, not the core's
+        assert set(vars(core)) == set(vars(type(core)(Scenario())))   # the same attributes for every controller
     master = MasterCore(sc).control
-    assert hasattr(master, "kf") == REGISTRY[name].predicts
+    assert hasattr(master, "kf") == REGISTRY[name].predicts         # an estimator only where one runs
     assert hasattr(master, "filter") == (name == "wave")
 
 

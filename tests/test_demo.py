@@ -55,7 +55,7 @@ def test_demo_runs_end_to_end_and_prints_one_json_object(demo, tmp_path):
     save = tmp_path / "e2e.rrd"
     d = demo("--duration", "4", "--json", "--save", str(save))
     rc, out = d.finish()
-    assert rc == 0, "\n".join(d.lines)
+    assert rc == 0, "\n".join(d.lines) + "\n" + out
     m = json.loads(out)
     assert REQUIRED <= m.keys() and m["realtime"] and m["profile"] == "paper"
     assert m["stable"] and m["passive"]
@@ -96,6 +96,21 @@ def test_demo_runs_end_to_end_and_prints_one_json_object(demo, tmp_path):
     assert set(memory) == {"master", "slave", "relay", "launcher"}
     assert all(x["samples"] >= 3 and x["rss_max_mib"] > 10 for x in memory.values())
     assert again == m
+
+
+def test_zenohs_own_log_follows_rust_log_to_stderr_and_leaves_stdout_to_the_result(tmp_path):
+    p = subprocess.Popen([*command(), "demo", "--duration", "2", "--json", "--save", str(tmp_path / "z.rrd")],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                         env={**os.environ, "RUST_LOG": "info"})
+    try:
+        out, err = p.communicate(timeout=90)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    assert p.returncode == 0, err
+    assert json.loads(out)["stable"]                     # the whole of stdout is the one object
+    assert re.search(r"\bINFO\b.*zenoh", err)             # and Zenoh logged, on stderr
 
 
 @pytest.mark.parametrize("how", ["set", "scenario file"])

@@ -97,10 +97,13 @@ def faults(changes, dt_ns=10_000_000):
 
 
 def run_ticks(f, watch, n):
-    safe = []
+    safe, lost = [], {}
     for tick in range(n):
         watch.tick = tick
         safe.append(f.check(tick))
+        if f.lost:
+            lost[tick] = list(f.lost)
+    run_ticks.lost = lost
     return safe
 
 
@@ -110,6 +113,7 @@ def test_a_lost_peer_makes_the_loop_safe_until_every_peer_has_been_back_for_the_
     resume = f.resume_ticks                            # 0.2 s at 10 ms: 20 ticks
     assert resume == 20
     assert safe == [False] * 10 + [True] * (20 + resume) + [False] * (80 - 30 - resume)
+    assert run_ticks.lost == {10: ["slave"]}                # seen gone on that tick only
     assert report["peer_events"] == [{"tick": 10, "peer": "slave", "alive": False, "wall_ns": 42},
                                      {"tick": 30, "peer": "slave", "alive": True, "wall_ns": 42}]
 
@@ -119,7 +123,7 @@ def test_a_flapping_peer_is_followed_from_its_last_return():
                           15: [("relay", True)]})
     safe = run_ticks(f, watch, 60)
     assert safe.index(False, 5) == 15 + f.resume_ticks and all(safe[5:35])
-    assert f.lost == []
+    assert run_ticks.lost == {5: ["relay"], 9: ["relay"]}
 
 
 def test_missed_ticks_longer_than_a_lease_are_a_gap_in_the_safe_state():

@@ -161,31 +161,36 @@ def test_hostile_frames_at_ten_times_the_tick_rate_are_counted_by_reason_and_cha
     assert max(abs(rec.columns("slave")["v_m_mps"])) < 0.5   # the impostor's 0.9 m/s never applied
 
 
-def test_a_second_demo_and_a_foreign_publisher_on_its_keys_change_nothing(demo, tmp_path):
-    """Two runs at once, and a foreign peer on B's processes publishing A's frames on B's keys.
+def test_a_second_demo_and_a_foreign_publisher_change_nothing(demo, tmp_path):
+    """Two runs at once; a foreign peer connected to A's processes publishes on A's keys and on B's.
 
-    Positive control: B's receivers *do* get every foreign frame (its publishers
-    matched B's subscribers first) and reject each as of another session,
-    counted; A gets none of them; both runs are unchanged — stable, passive and
-    every message of their own accounted for.
+    Positive control: every frame it puts on A's keys (B's session inside) reaches
+    A's receivers — its publishers matched them first — and is rejected as another
+    session's, counted.  Isolation: nothing it puts on B's keys reaches anyone (A's
+    counts are exactly the control's), and B, running beside A, counts no invalid
+    frame.  Both runs are unchanged: stable, passive, every message accounted for.
     """
+    import zenoh
     a_session, b_session = "iso-a-" + os.urandom(3).hex(), "iso-b-" + os.urandom(3).hex()
     a = demo("--duration", "8", "--json", "--session", a_session, "--save", str(tmp_path / "a.rrd"))
     b = demo("--duration", "8", "--json", "--session", b_session, "--save", str(tmp_path / "b.rrd"))
     a.wait_line(r"^running:")
     b.wait_line(r"^running:")
-    keys = ("fwd/rx", "bwd/rx", "fwd/tx", "bwd/tx")
-    n_foreign = 200
-    with foreign_peer(list(b.child_endpoints().values())) as z:
-        import zenoh
-        pubs = {k: z.declare_publisher(f"tdpc/{b_session}/{k}", congestion_control=zenoh.CongestionControl.BLOCK)
-                for k in keys}
-        matched(pubs.values())                        # B's subscribers are there: what is put reaches them
-        for s in range(n_foreign):
-            for k, p in pubs.items():
-                kind = k.split("/")[0]
-                body = ForwardPacket(s, 0.5, 0.0) if kind == "fwd" else BackwardPacket(s, 0.5, 0.0, s - 1, 0.0, 0.0, 0.0)
-                p.put(wire.encode(kind, a_session, s, time.time_ns(), body, src=9))
+    keys, n = ("fwd/rx", "bwd/rx", "fwd/tx", "bwd/tx"), 100
+
+    def frame(k: str, s: int) -> bytes:
+        kind = k.split("/")[0]
+        body = ForwardPacket(s, 0.5, 0.0) if kind == "fwd" else BackwardPacket(s, 0.5, 0.0, s - 1, 0.0, 0.0, 0.0)
+        return wire.encode(kind, b_session, s, time.time_ns(), body, src=9)
+    block = zenoh.CongestionControl.BLOCK
+    with foreign_peer(list(a.child_endpoints().values())) as z:
+        on_a = {k: z.declare_publisher(f"tdpc/{a_session}/{k}", congestion_control=block) for k in keys}
+        on_b = {k: z.declare_publisher(f"tdpc/{b_session}/{k}", congestion_control=block) for k in keys}
+        matched(on_a.values())                       # A's subscribers are there: what is put reaches them
+        for s in range(n):
+            for k in keys:
+                on_a[k].put(frame(k, s))
+                on_b[k].put(frame(k, s))
     reasons = {}
     for name, d in (("a", a), ("b", b)):
         rc, out = d.finish(timeout=60)
@@ -197,8 +202,8 @@ def test_a_second_demo_and_a_foreign_publisher_on_its_keys_change_nothing(demo, 
         reasons[name] = {"slave": reports["slave"]["rx"]["invalid_reasons"],
                          "master": reports["master"]["rx"]["invalid_reasons"],
                          **{f"relay {d}": r for d, r in reports["relay"]["invalid_reasons"].items()}}
-    assert all(r == {} for r in reasons["a"].values()), reasons["a"]          # nothing reached A
-    assert all(r == {"session": n_foreign} for r in reasons["b"].values()), reasons["b"]
+    assert reasons["a"] == {r: {"session": n} for r in ("slave", "master", "relay fwd", "relay bwd")}
+    assert all(r == {} for r in reasons["b"].values()), reasons["b"]
 
 
 def test_every_process_listens_on_loopback_only(demo):

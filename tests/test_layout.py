@@ -115,3 +115,10 @@ def test_no_function_is_longer_than_60_lines():
                 if n > 60 and (name, node.name) not in LONG_ALLOWED:
                     long.append(f"{name}.{node.name}: {n} lines")
     assert not long, long
+
+
+def test_the_distribution_lists_every_package():
+    import tomllib
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["setuptools"]["packages"])
+    found = {".".join(p.parent.relative_to(ROOT).parts) for p in PACKAGE.rglob("__init__.py")}
+    assert found | {"tdpc_net.netem_profiles"} == listed     # netem_profiles/ is mapped in (package-dir)

@@ -1,4 +1,4 @@
-"""Refactors keep the behaviour bit for bit: every offline metric against figures recorded before.
+"""Refactors keep the behaviour bit for bit, against figures recorded before them.
 
 ``tests/data/simulate-44372c6.json`` holds ``tdpc-net simulate --json`` of commit
 44372c6 (before the controller interface and the runtime split) for every
@@ -7,6 +7,10 @@ intercontinental, at ΔT = 10 ms over 20 s (``wall_s`` and ``real_time_factor``
 left out).  Every metric must come out the same: integers, booleans and strings
 exactly, floating values to 1e-12 relative.  In that file a NaN was written as
 the string ``"nan"`` (the JSON of the time).
+
+``tests/data/ticks-44372c6.json`` holds ``tests/tick_script.py`` run on the same
+commit: every per-tick field and forward packet through skip, safe, restart and
+missed-tick paths, as hashes of their float64 bytes — bit for bit.
 """
 
 import json
@@ -35,8 +39,8 @@ def differences(old, new, where="") -> list[str]:
         old = float(old)
     if isinstance(old, bool) or isinstance(new, bool) or isinstance(old, (str, type(None))):
         return [] if old == new and type(old) is type(new) else [f"{where}: {old!r} != {new!r}"]
-    if isinstance(old, int) and not isinstance(new, float):
-        return [] if old == new else [f"{where}: {old} != {new}"]
+    if isinstance(old, int):
+        return [] if type(new) is int and old == new else [f"{where}: {old!r} != {new!r}"]
     a, b = float(old), float(new)
     if a == b or (math.isnan(a) and math.isnan(b)):
         return []
@@ -58,6 +62,21 @@ def test_every_metric_is_the_one_recorded_before(cell):
 
 def test_the_comparison_sees_a_difference():
     assert differences({"x": 1.0, "n": 3, "s": "a"}, {"x": 1.0 + 1e-9, "n": 3, "s": "a"})
-    assert differences({"n": 3}, {"n": 4}) and differences({"b": True}, {"b": 1})
+    assert differences({"n": 3}, {"n": 4}) and differences({"b": True}, {"b": 1}) and differences({"n": 3}, {"n": 3.0})
     assert not differences({"x": "nan", "y": 1.0}, {"x": math.nan, "y": 1.0 + 1e-15})
     assert len(RECORDED) == 36
+
+
+TICKS = json.loads((Path(__file__).parent / "data" / "ticks-44372c6.json").read_text(encoding="utf-8"))
+
+
+@pytest.mark.parametrize("controller", sorted(TICKS))
+def test_every_recorded_field_of_every_tick_path_is_bit_identical(controller):
+    """skip, safe, a slave lost and restarted, missed slave ticks: tests/tick_script.py, as SHA-256
+    of every per-tick column and every forward packet (signed zeros count)."""
+    import tick_script
+    new = tick_script.run(controller)
+    changed = {side: sorted(f for f, h in TICKS[controller][side].items() if new[side].get(f) != h)
+               for side in TICKS[controller]}
+    assert changed == {"master": [], "slave": [], "packets": []}
+    assert set(new["master"]) == set(TICKS[controller]["master"])

@@ -120,3 +120,13 @@ def test_cross_checks_of_timing_playout_and_history(tmp_path):
     bad.write_bytes("[slave]\n# caf\xe9\n".encode("latin-1"))
     with pytest.raises(ScenarioError, match=r"latin1\.toml: not UTF-8 text"):
         sc.load(bad)
+
+
+def test_keys_that_moved_to_their_own_section_still_read():
+    from tdpc_net import scenario as sc
+    old = {"controller": {"name": "wave", "wave_b_Nspm": 2.0, "wave_filter_hz": 3.0, "alpha_s_cutoff_hz": 7.0}}
+    s = sc.from_dict(old)
+    assert (s.wave.b_Nspm, s.wave.filter_hz, s.table1.alpha_s_cutoff_hz) == (2.0, 3.0, 7.0)
+    assert Scenario().with_overrides({"controller.wave_b_Nspm": 4.0}).wave.b_Nspm == 4.0
+    with pytest.raises(sc.ScenarioError, match=r"controller\.wave_b_Nspm and wave\.b_Nspm are the same key"):
+        sc.from_dict({"controller": {"wave_b_Nspm": 2.0}, "wave": {"b_Nspm": 1.0}})

@@ -10,7 +10,8 @@ import pytest
 from tdpc_net.io import recording
 from tdpc_net.runtime.child import command
 
-pytestmark = pytest.mark.realtime      # real processes over real Zenoh (tests/conftest.py)
+#: real processes over real Zenoh (tests/conftest.py); the offline tests here are fast
+realtime = pytest.mark.realtime
 
 RERUN = str(Path(sys.executable).parent / "rerun")
 
@@ -20,6 +21,7 @@ def soak(*args, timeout=600):
                           capture_output=True, text=True, timeout=timeout, start_new_session=True)
 
 
+@realtime
 def test_a_short_soak_passes_and_reports_every_run(tmp_path):
     p = soak("--profile", "zero", "paper", "lossy", "--duration", "15", "--out", str(tmp_path))
     assert p.returncode == 0, p.stdout + p.stderr
@@ -34,6 +36,7 @@ def test_a_short_soak_passes_and_reports_every_run(tmp_path):
     assert md.count("| pass |") == 3 and md == p.stdout
 
 
+@realtime
 def test_an_unstable_run_fails_the_soak_and_says_why(tmp_path):
     # no controller under the paper's 0.2/0.3 s delays: the network generates energy (Fig. 4)
     p = soak("--profile", "paper", "--controller", "none", "--duration", "10", "--out", str(tmp_path))
@@ -53,6 +56,7 @@ def test_a_bad_profile_stops_the_soak_before_any_run(tmp_path):
     assert not list((tmp_path / "out").glob("*.rrd"))
 
 
+@realtime
 def test_ctrl_c_stops_the_current_run_and_still_leaves_a_report(tmp_path):
     import os
     import signal
@@ -107,6 +111,7 @@ def test_a_known_limit_is_reported_as_such_and_does_not_fail_the_soak():
     assert "| FAIL (known) |" in md and "jitter × ptdpc-deriv, passive (known): prediction errs under jitter" in md
 
 
+@realtime
 def test_the_report_folder_is_made_and_the_progress_line_fits_80_columns(tmp_path):
     """In a pseudo-terminal of 80 columns, every rewrite of the progress line is < 80 characters."""
     import fcntl

@@ -32,6 +32,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from ..columns import RelayMessage, typed_columns
+from .json_text import dumps
 from ..master import MASTER_FIELDS
 from ..slave import SLAVE_FIELDS
 
@@ -379,10 +380,10 @@ def save_result(result: Any, path: str | Path, *, recording_id: str,
     try:
         stream.send_blueprint(blueprint())
         rec = Recorder(stream)
-        rec.document("/run/scenario", json.dumps(to_dict(result.scenario)))
-        rec.document("/run/info", json.dumps({"kind": "offline", **run_info(result)}))
+        rec.document("/run/scenario", dumps(to_dict(result.scenario)))
+        rec.document("/run/info", dumps({"kind": "offline", **run_info(result)}))
         if summary is not None:
-            rec.document("/run/summary", json.dumps(summary))
+            rec.document("/run/summary", dumps(summary))
         for role, cols in (("master", result.master), ("slave", result.slave)):
             table = np.column_stack([np.asarray(cols[f], dtype=np.float64) for f in FIELDS[role]])
             TickTable(rec, role, result.scenario.dt_ns, max(len(table), 1)).queue_table(table)

@@ -186,7 +186,8 @@ class _Help(argparse.RawDescriptionHelpFormatter):
 
     def _get_help_string(self, action: argparse.Action) -> str:
         text = action.help or ""
-        if ("default" in text or action.default in (None, False, [], argparse.SUPPRESS)
+        d = action.default
+        if ("default" in text or d is None or d is False or d == [] or d == argparse.SUPPRESS
                 or action.nargs == 0 or not action.option_strings):
             return text
         return text + " (default: %(default)s)"
@@ -361,7 +362,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = _subcommand(sub, "soak", "every profile × controller as a real-time demo, judged; a report", """
         Runs each profile × controller as a real-time demo, one after another, judges each run (stable,
-        passive, every message accounted for, no process lost, pacing, memory; tdpc_net/verdict.py) and
+        passive, every message accounted for, no process lost, pacing, memory; tdpc_net/analysis/verdict.py) and
         writes report.md and report.json after every run, so that a stopped soak still leaves its report.
         Exits 1 when a run failed a check that is not a known limit of its profile and controller.""",
                     common_flags, cmd_soak)
@@ -414,10 +415,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     log.debug(f"tdpc-net {args.command}: " + ", ".join(f"{k}={v!r}" for k, v in sorted(vars(args).items())
                                                       if k not in ("func", "command")))
     try:
+        if hasattr(args, "set"):
+            scenario_from_args(args)      # a bad scenario is named before any folder is made
         check_outputs(args)
         return args.func(args)
     except BAD_INPUT as exc:
         log.error(str(exc))
+        log.debug("where it was raised", exc_info=True)
         return exit_status.BAD_INPUT
     except KeyboardInterrupt:
         log.error("interrupted")

@@ -8,9 +8,7 @@ at the end (:func:`write_json`); :func:`dumps` is the JSON of stdout too.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
-import math
 import os
 import time
 from array import array
@@ -20,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from tdpc_net.histogram import LogHistogram
+from tdpc_net.io.json_text import dumps
 
 from .pacing import Pacer
 
@@ -148,30 +147,3 @@ def write_json(path: Path, obj: Any) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(dumps(obj), encoding="utf-8")
     os.replace(tmp, path)
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        return float(o)
-    raise TypeError(repr(o))
-
-
-def dumps(obj: Any) -> str:
-    """JSON for stdout and the run files.
-
-    JSON has no NaN or infinity: a missing number (NaN, e.g. the prediction error of a
-    controller that predicts nothing) is written as ``null``; an infinite value (a
-    disabled cap, ``inf`` in a scenario) as the string ``"inf"`` or ``"-inf"``, which
-    ``float()`` reads back (docs/metrics.md).
-    """
-    def clean(x: Any) -> Any:
-        if isinstance(x, (float, np.floating)) and not math.isfinite(x):
-            return None if math.isnan(x) else str(float(x))
-        if isinstance(x, dict):
-            return {k: clean(v) for k, v in x.items()}
-        if isinstance(x, (list, tuple)):
-            return [clean(v) for v in x]
-        return x
-    return json.dumps(clean(obj), default=_json_default)

@@ -57,9 +57,25 @@ def argv(level: int) -> list[str]:
 
 
 def start_zenoh_log() -> None:
-    """Zenoh's (Rust) log to stderr at ``RUST_LOG``'s level, else errors only; once per process."""
+    """Zenoh's (Rust) log to stderr at ``RUST_LOG``'s level, else errors only; once per process.
+
+    Zenoh's logger writes to the process's file descriptor 1, and stdout is for
+    results (``--json``: exactly one object).  So descriptor 1 becomes a copy of
+    stderr, and Python's ``sys.stdout`` goes on writing to the original stdout
+    through a duplicate of it.  Children started afterwards are given their
+    stdout explicitly (the launcher's go to its stderr).
+    """
     global _zenoh_log_started
-    if not _zenoh_log_started:
-        import zenoh
-        zenoh.init_log_from_env_or(ZENOH_DEFAULT_LOG)
-        _zenoh_log_started = True
+    if _zenoh_log_started:
+        return
+    import io
+    import os
+
+    import zenoh
+    sys.stdout.flush()
+    results = os.dup(1)
+    os.dup2(2, 1)
+    sys.stdout = io.TextIOWrapper(io.FileIO(results, "w"), encoding=sys.stdout.encoding,
+                                  errors=sys.stdout.errors, line_buffering=sys.stdout.line_buffering)
+    zenoh.init_log_from_env_or(ZENOH_DEFAULT_LOG)
+    _zenoh_log_started = True
