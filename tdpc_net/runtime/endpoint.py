@@ -328,15 +328,16 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
          link_keys: tuple[str, str, str, str], inbox: transport.Inbox, ctl: transport.Inbox,
          stop: threading.Event, rec: SpoolWriter, report: dict[str, Any]) -> int:
     rx_key, tx_key, kind_in, kind_out = link_keys
+    # the master's core is built before this process says it is alive: its first use of
+    # scipy.signal costs ~0.5 s of imports, and the launcher starts the grid 0.5 s after the
+    # last token appears — built later, it would miss the first ticks or the grid's start
+    core: Any = MasterCore(scenario) if role == "master" else None
     sub = session.declare_subscriber(rx_key, inbox.callback)
     ctl_sub = session.declare_subscriber(keys.ctl_start, ctl.callback)
     pub = transport.publisher(session, tx_key)
     token = session.liveliness().declare_token(keys.alive(role))
     peer = "slave" if role == "master" else "master"
     watch = liveliness.PeerWatch(session, keys, ("relay", peer))
-    # the master's core is built before the start: its first use of scipy.signal costs ~0.5 s
-    # of imports, which after the start would be the first ticks' deadlines
-    core: Any = MasterCore(scenario) if role == "master" else None
     status, start, first, offset = _join(role, scenario, args, session, keys, ctl, stop, watch, report)
     if status is not None:
         if start is None:
