@@ -328,9 +328,7 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
          link_keys: tuple[str, str, str, str], inbox: transport.Inbox, ctl: transport.Inbox,
          stop: threading.Event, rec: SpoolWriter, report: dict[str, Any]) -> int:
     rx_key, tx_key, kind_in, kind_out = link_keys
-    # the master's core is built before this process says it is alive: its first use of
-    # scipy.signal costs ~0.5 s of imports, and the launcher starts the grid 0.5 s after the
-    # last token appears — built later, it would miss the first ticks or the grid's start
+    # built before the token: scipy's import (~0.5 s) would make the master late for the grid
     core: Any = MasterCore(scenario) if role == "master" else None
     sub = session.declare_subscriber(rx_key, inbox.callback)
     ctl_sub = session.declare_subscriber(keys.ctl_start, ctl.callback)
