@@ -11,9 +11,9 @@ controller only for what differs:
 master, once per tick
     :meth:`MasterControl.receive` each new slot's backward packet (after the
     core has placed it); :meth:`MasterControl.step` the correction of tick n,
-    a :class:`MasterCorrection`; :meth:`MasterControl.book` what tick n
-    commanded; or instead :meth:`MasterControl.safe` (a peer gone) or
-    :meth:`MasterControl.skip` (a missed deadline).
+    written by name into the tick's record (the fields of :class:`MasterCorrection`);
+    :meth:`MasterControl.book` what tick n commanded; or instead
+    :meth:`MasterControl.safe` (a peer gone) or :meth:`MasterControl.skip` (a missed deadline).
 slave, once per tick
     :meth:`SlaveControl.apply` the packet of the slot; :meth:`SlaveControl.command`
     the velocity command from it and the measured force, a :class:`SlaveCommand`;
@@ -25,7 +25,7 @@ state, and a core holds no state of a controller that is not running.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Callable, NamedTuple
+from typing import TYPE_CHECKING, Any, Callable, NamedTuple
 
 from .messages import BackwardPacket, ForwardPacket
 
@@ -35,7 +35,14 @@ if TYPE_CHECKING:                      # annotations only: the scenario imports 
 
 
 class MasterCorrection(NamedTuple):
-    """What a master controller decided at tick n: the network force shown and the correction."""
+    """What a master controller decides at tick n: the fields of the tick's record it writes.
+
+    The declaration, with the value each field has when a controller does not
+    write it; :meth:`MasterControl.step` sets them by name on the tick's record
+    builder (:mod:`tdpc_net.records`), which the core resets to these defaults
+    first, and gives ``f_md_N`` (the newest measured force) and ``horizon``
+    (n − the newest measured slot).
+    """
 
     f_md_N: float              #: network force to display before the correction
     f_pc_N: float = 0.0        #: impedance correction f_PC = α_m·v_m, as applied (eq. 23)
@@ -86,9 +93,13 @@ class MasterControl:
     def receive(self, j: int, pkt: BackwardPacket) -> None:
         """The backward packet of a new slot ``j`` (newer than every slot before it)."""
 
-    def step(self, n: int, v_m: float, f_md: float, newest_n: int, port: TdpnPort) -> MasterCorrection:
-        """Tick ``n``: the device velocity, the newest measured force and slot; the correction."""
-        return MasterCorrection(f_md_N=f_md, P_m_W=f_md * v_m, horizon=n - newest_n)
+    def step(self, n: int, v_m: float, newest_n: int, port: TdpnPort, tick: Any) -> None:
+        """Tick ``n`` with the device velocity: write the correction's fields into ``tick``.
+
+        ``tick`` holds :class:`MasterCorrection`'s defaults, the newest measured force
+        ``f_md_N`` and ``horizon``; the base class only books the master port's power.
+        """
+        tick.P_m_W = tick.f_md_N * v_m
 
     def book(self, n: int, f_hat: float, v_sd: float, newest_n: int) -> None:
         """Tick ``n`` commanded ``v_sd`` against the predicted ``f_hat`` (skipped ticks too)."""

@@ -32,6 +32,7 @@ from typing import NamedTuple, Sequence
 from . import controllers
 from .control import MasterCorrection
 from .history import next_pow2
+from .records import builder
 from .master_plant import MasterPlant
 from .messages import BackwardPacket, ForwardPacket
 from .scenario import Scenario
@@ -87,6 +88,8 @@ class MasterTick(NamedTuple):
 
 
 MASTER_FIELDS = MasterTick._fields
+#: a MasterTick set by name; ``reset()`` gives the correction's fields their defaults
+MasterTickBuilder = builder(MasterTick, defaults=MasterCorrection._field_defaults)
 
 
 class MasterCore:
@@ -126,6 +129,7 @@ class MasterCore:
         self._E_s_last_J = 0.0              # newest slave-port energy, all slave processes
         self._tick = 0
         self._last = (0.0, 0.0, 0.0)        # f̂_s, f_m, v_sd of the last full step
+        self._rec = MasterTickBuilder()     # the tick's record, set by name
 
     @property
     def n_truncated(self) -> int:
@@ -191,34 +195,32 @@ class MasterCore:
         x_m, v_m, v_cmd, x_cmd, f_h = plant.sample(t_s)
         self._tick = n
         self._take(inbox, restart_at)
-        c = self.control.step(n, v_m, self.f_md_N, self.newest_n, self.port)
-        f_m = c.f_md_N + c.f_pc_N
-        v_sd = v_m - c.v_pc_mps
-        self._book(n, c.f_hat_N, v_sd, dt * f_m * v_m)
-        W_port = self.port.book(f_m * v_m, dt * c.f_pc_N * v_m)
+        r = self._rec
+        r.reset()
+        r.f_md_N, r.horizon = self.f_md_N, n - self.newest_n
+        self.control.step(n, v_m, self.newest_n, self.port, r)
+        f_pc = r.f_pc_N
+        f_m = r.f_md_N + f_pc
+        v_sd = v_m - r.v_pc_mps
+        self._book(n, r.f_hat_N, v_sd, dt * f_m * v_m)
+        W_port = self.port.book(f_m * v_m, dt * f_pc * v_m)
         if self.control.observer_is_port:
-            c = c._replace(W_plus_J=W_port, W_table_J=W_port)
-        E_m_cont = plant.E_m_cont_J
+            r.W_plus_J = r.W_table_J = W_port
+        r.E_m_cont_J = plant.E_m_cont_J
         plant.advance(f_m)
-        record = self._record(n, t_s, v_cmd, x_m, v_m, f_h, c, v_sd=v_sd, f_m=f_m, E_m_cont=E_m_cont)
-        self._last = (c.f_hat_N, f_m, v_sd)
-        return ForwardPacket(n, v_m, c.v_pc_mps, self._budget_J(), c.u_sqrtW), record
+        self._last = (r.f_hat_N, f_m, v_sd)
+        self._fill(r, n, t_s, v_cmd, x_m, v_m, f_h, v_sd, f_m, skipped=False, safe=False)
+        return ForwardPacket(n, v_m, r.v_pc_mps, self._budget_J(), r.u_sqrtW), r.freeze()
 
-    def _record(self, n: int, t_s: float, v_cmd: float, x_m: float, v_m: float, f_h: float,
-                c: MasterCorrection, *, v_sd: float, f_m: float, E_m_cont: float,
-                skipped: bool = False, safe: bool = False) -> MasterTick:
+    def _fill(self, r: MasterTickBuilder, n: int, t_s: float, v_cmd: float, x_m: float, v_m: float,
+              f_h: float, v_sd: float, f_m: float, *, skipped: bool, safe: bool) -> None:
+        """The record's fields that are the core's (the controller wrote the correction's)."""
         p = self.port
-        b1, b2, b3, g1, g2, g3 = self.control.theta
-        return MasterTick(
-            n=n, t_s=t_s, v_cmd_mps=v_cmd, x_m_m=x_m, v_m_mps=v_m, f_h_N=f_h, f_md_N=c.f_md_N,
-            f_hat_N=c.f_hat_N, f_hat_raw_N=c.f_hat_raw_N, horizon=c.horizon, P_m_W=c.P_m_W, P_s_W=c.P_s_W,
-            W_J=c.W_J, W_plus_J=c.W_plus_J, W_table_J=c.W_table_J, case=c.case, clipped=c.clipped,
-            guarded=c.guarded, alpha_m=c.alpha_m, alpha_s_req=c.alpha_s_req, alpha_s=c.alpha_s,
-            f_pc_N=c.f_pc_N, v_pc_mps=c.v_pc_mps, v_sd_mps=v_sd, f_m_N=f_m, E_m_cont_J=E_m_cont,
-            E_m_J=self.E_m_J, W_true_J=self.W_true_J, W_true_n=self.W_true_n,
-            th_b1=b1, th_b2=b2, th_b3=b3, th_g1=g1, th_g2=g2, th_g3=g3, skipped=skipped, safe=safe,
-            E_in_m_J=p.E_in_J, E_out_m_J=p.E_out_J, E_diss_m_J=p.E_diss_J, E_in_s_rx_J=p.E_in_remote_J,
-            u_sqrtW=c.u_sqrtW, v_sqrtW=c.v_sqrtW)
+        r.n, r.t_s, r.v_cmd_mps, r.x_m_m, r.v_m_mps, r.f_h_N = n, t_s, v_cmd, x_m, v_m, f_h
+        r.v_sd_mps, r.f_m_N, r.E_m_J, r.W_true_J, r.W_true_n = v_sd, f_m, self.E_m_J, self.W_true_J, self.W_true_n
+        r.th_b1, r.th_b2, r.th_b3, r.th_g1, r.th_g2, r.th_g3 = self.control.theta
+        r.skipped, r.safe = skipped, safe
+        r.E_in_m_J, r.E_out_m_J, r.E_diss_m_J, r.E_in_s_rx_J = p.E_in_J, p.E_out_J, p.E_diss_J, p.E_in_remote_J
 
     def _budget_J(self) -> float:
         """The master's input energy as the current slave's budget (minus what earlier slaves took)."""
@@ -245,13 +247,15 @@ class MasterCore:
         W = self.control.safe(n, self.newest_n, self.port)
         self._book(n, 0.0, 0.0, 0.0)
         self.port.book(0.0, 0.0)
-        E_m_cont = plant.E_m_cont_J
+        r = self._rec
+        r.reset()
+        r.f_md_N, r.W_J, r.W_plus_J, r.W_table_J, r.horizon = 0.0, W, W, W, n - self.newest_n
+        r.v_sqrtW, r.E_m_cont_J = self.control.v_used_sqrtW, plant.E_m_cont_J
         plant.advance(0.0)
         self.n_safe += 1
         self._last = (0.0, 0.0, 0.0)
-        c = MasterCorrection(f_md_N=0.0, W_J=W, W_plus_J=W, W_table_J=W, horizon=n - self.newest_n,
-                             v_sqrtW=self.control.v_used_sqrtW)
-        return self._record(n, t_s, v_cmd, x_m, v_m, f_h, c, v_sd=0.0, f_m=0.0, E_m_cont=E_m_cont, safe=True)
+        self._fill(r, n, t_s, v_cmd, x_m, v_m, f_h, 0.0, 0.0, skipped=False, safe=True)
+        return r.freeze()
 
     def slave_restarted(self) -> None:
         """A new slave process took over: its port energy ``E_s`` counts from 0 again.
@@ -305,12 +309,14 @@ class MasterCore:
         self._book(n, f_hat, v_sd, dt * f_m * v_m)
         W_port = self.port.book(P_m, 0.0)
         W_plus = W_port if self.control.observer_is_port else W
-        E_m_cont = plant.E_m_cont_J
-        plant.advance(f_m)
-        self.n_skipped += 1
+        r = self._rec
+        r.reset()
         # the held command is logged whole as displayed force, so the record keeps
         # f_m = f_md + f_PC and P_m = f_md·v_m with f_PC = 0
-        c = MasterCorrection(f_md_N=f_m, f_hat_N=f_hat, f_hat_raw_N=f_hat, horizon=n - self.newest_n,
-                             P_m_W=P_m, P_s_W=P_s, W_J=W, W_plus_J=W_plus, W_table_J=W_plus,
-                             v_sqrtW=self.control.v_used_sqrtW)
-        return self._record(n, t_s, v_cmd, x_m, v_m, f_h, c, v_sd=v_sd, f_m=f_m, E_m_cont=E_m_cont, skipped=True)
+        r.f_md_N, r.f_hat_N, r.f_hat_raw_N, r.horizon = f_m, f_hat, f_hat, n - self.newest_n
+        r.P_m_W, r.P_s_W, r.W_J, r.W_plus_J, r.W_table_J = P_m, P_s, W, W_plus, W_plus
+        r.v_sqrtW, r.E_m_cont_J = self.control.v_used_sqrtW, plant.E_m_cont_J
+        plant.advance(f_m)
+        self.n_skipped += 1
+        self._fill(r, n, t_s, v_cmd, x_m, v_m, f_h, v_sd, f_m, skipped=True, safe=False)
+        return r.freeze()

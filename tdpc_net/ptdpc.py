@@ -16,9 +16,9 @@ master computed it.  One master tick (docs/design.md §1.2–1.4):
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-from .control import MasterControl, MasterCorrection, SlaveControl
+from .control import MasterControl, SlaveControl
 from .estimator import RandomWalkKalman
 from .history import SlotHistory, next_pow2
 from .lowpass import FirstOrderLowPass
@@ -83,8 +83,9 @@ class PredictiveMaster(MasterControl):
             psi = (-fb[i1], -fb[i2], -fb[i3], vb[i1], vb[i2], vb[i3])   # ψ(j), eq. (9)
             self.kf.update(psi, f_s)
 
-    def step(self, n: int, v_m: float, f_md: float, newest_n: int, port: TdpnPort) -> MasterCorrection:
+    def step(self, n: int, v_m: float, newest_n: int, port: TdpnPort, tick: Any) -> None:
         dt = self.dt_s
+        f_md = tick.f_md_N
         # k-step prediction from the newest measured slot (Section III-B)
         j0 = newest_n
         if n - j0 > self.max_horizon:
@@ -109,11 +110,11 @@ class PredictiveMaster(MasterControl):
             a_m = f_pc / v_m
         if v_pc != a_s * f_hat:
             a_s = v_pc / f_hat
-        W_plus = self.observer.correct(W, f_pc * v_m + v_pc * f_hat)
-        return MasterCorrection(
-            f_md_N=f_md, f_pc_N=f_pc, v_pc_mps=v_pc, P_m_W=P_m, P_s_W=P_s, W_J=W, W_plus_J=W_plus,
-            W_table_J=W + row.E_m_J + row.E_s_J, case=row.case, clipped=row.clipped, guarded=guarded,
-            alpha_m=a_m, alpha_s_req=a_s_req, alpha_s=a_s, f_hat_N=f_hat, f_hat_raw_N=f_raw, horizon=n - j0)
+        tick.W_plus_J = self.observer.correct(W, f_pc * v_m + v_pc * f_hat)
+        tick.f_pc_N, tick.v_pc_mps, tick.P_m_W, tick.P_s_W, tick.W_J = f_pc, v_pc, P_m, P_s, W
+        tick.W_table_J, tick.case, tick.clipped, tick.guarded = W + row.E_m_J + row.E_s_J, row.case, row.clipped, guarded
+        tick.alpha_m, tick.alpha_s_req, tick.alpha_s = a_m, a_s_req, a_s
+        tick.f_hat_N, tick.f_hat_raw_N, tick.horizon = f_hat, f_raw, n - j0
 
     def book(self, n: int, f_hat: float, v_sd: float, newest_n: int) -> None:
         """Slot n's expectations, kept until the slave reports."""

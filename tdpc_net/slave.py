@@ -35,6 +35,7 @@ from typing import Iterable, NamedTuple
 from . import controllers
 from .control import SlaveCommand
 from .messages import BackwardPacket, ForwardPacket
+from .records import builder
 from .scenario import Scenario
 from .slave_plant import SlavePlant
 from .tdpn import TdpnPort
@@ -68,6 +69,8 @@ class SlaveTick(NamedTuple):
 
 
 SLAVE_FIELDS = SlaveTick._fields
+#: a SlaveTick set by name (every field is set every tick)
+SlaveTickBuilder = builder(SlaveTick, defaults={})
 
 
 class SlaveCore:
@@ -96,6 +99,7 @@ class SlaveCore:
         self.n_missed = 0        # slots n ≥ 0 served without their packet
         self.n_from_future = 0   # packets for a slot the master has not reached
         self.n_safe = 0          # ticks in the safe state
+        self._rec = SlaveTickBuilder()
 
     @property
     def n_guarded(self) -> int:
@@ -150,9 +154,10 @@ class SlaveCore:
         W_slave = port.book(-f_s * v_sd, self.dt_s * cmd.v_pc_slave_mps * f_s)
         self.E_s_J += self.dt_s * f_s * v_sd
         p.advance(v_sd)
-        return SlaveTick(
-            m=m, n=n, applied_n=self.applied_n, missed=missed, v_m_mps=self.v_m_mps, v_pc_mps=self.v_pc_mps,
-            v_sd_mps=v_sd, f_s_N=f_s, v_s_mps=v_s, x_s_m=x_s, E_s_cont_J=E_s_cont, E_s_J=self.E_s_J, safe=safe,
-            v_pc_slave_mps=cmd.v_pc_slave_mps, alpha_slave=cmd.alpha_slave, W_slave_J=W_slave,
-            E_in_s_J=port.E_in_J, E_out_s_J=port.E_out_J, E_diss_s_J=port.E_diss_J,
-            E_in_m_rx_J=port.E_in_remote_J, u_sqrtW=cmd.u_sqrtW, v_sqrtW=self.control.wave_out_sqrtW)
+        r = self._rec
+        r.m, r.n, r.applied_n, r.missed, r.v_m_mps, r.v_pc_mps = m, n, self.applied_n, missed, self.v_m_mps, self.v_pc_mps
+        r.v_sd_mps, r.f_s_N, r.v_s_mps, r.x_s_m, r.E_s_cont_J, r.E_s_J = v_sd, f_s, v_s, x_s, E_s_cont, self.E_s_J
+        r.safe, r.v_pc_slave_mps, r.alpha_slave, r.W_slave_J = safe, cmd.v_pc_slave_mps, cmd.alpha_slave, W_slave
+        r.E_in_s_J, r.E_out_s_J, r.E_diss_s_J, r.E_in_m_rx_J = port.E_in_J, port.E_out_J, port.E_diss_J, port.E_in_remote_J
+        r.u_sqrtW, r.v_sqrtW = cmd.u_sqrtW, self.control.wave_out_sqrtW
+        return r.freeze()

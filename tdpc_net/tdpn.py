@@ -31,9 +31,9 @@ arrives; it is never repaid by damping the port into an input.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-from .control import MasterControl, MasterCorrection, SlaveCommand, SlaveControl
+from .control import MasterControl, SlaveCommand, SlaveControl
 
 if TYPE_CHECKING:
     from .scenario import Scenario
@@ -112,15 +112,14 @@ class TdpnMaster(MasterControl):
         self.dt_s = scenario.timing.dt_s
         self.eps_v2, self.f_pc_max_N = c.eps_v2, c.f_pc_max_N
 
-    def step(self, n: int, v_m: float, f_md: float, newest_n: int, port: TdpnPort) -> MasterCorrection:
-        P_m = f_md * v_m
+    def step(self, n: int, v_m: float, newest_n: int, port: TdpnPort, tick: Any) -> None:
+        P_m = tick.f_md_N * v_m
         W = port.observe(P_m)
         a_m, f_pc, guarded = output_correction(W, P_m, v_m, self.eps_v2, self.f_pc_max_N, self.dt_s)
         if f_pc != a_m * v_m:             # capped: α as applied
             a_m = f_pc / v_m
-        acted = W < 0.0 and P_m < 0.0 and not guarded
-        return MasterCorrection(f_md_N=f_md, f_pc_N=f_pc, P_m_W=P_m, W_J=W, case=1 if acted else 0,
-                                guarded=guarded, alpha_m=a_m, horizon=n - newest_n)
+        tick.P_m_W, tick.W_J, tick.f_pc_N, tick.alpha_m, tick.guarded = P_m, W, f_pc, a_m, guarded
+        tick.case = 1 if W < 0.0 and P_m < 0.0 and not guarded else 0
 
     def safe(self, n: int, newest_n: int, port: TdpnPort) -> float:
         return port.observe(0.0)

@@ -30,9 +30,9 @@ even at zero delay (docs/design.md).
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-from .control import MasterControl, MasterCorrection, SlaveCommand, SlaveControl
+from .control import MasterControl, SlaveCommand, SlaveControl
 from .lowpass import FirstOrderLowPass
 
 if TYPE_CHECKING:
@@ -69,10 +69,10 @@ class WaveMaster(MasterControl):
     def receive(self, j: int, pkt: BackwardPacket) -> None:
         self.v_rx_sqrtW = pkt.prev_v_sqrtW
 
-    def step(self, n: int, v_m: float, f_md: float, newest_n: int, port: TdpnPort) -> MasterCorrection:
+    def step(self, n: int, v_m: float, newest_n: int, port: TdpnPort, tick: Any) -> None:
         v = self._v_used_sqrtW = self.filter.step(self.v_rx_sqrtW)
         f_md, u = master(self.b_Nspm, v_m, v)
-        return MasterCorrection(f_md_N=f_md, P_m_W=f_md * v_m, horizon=n - newest_n, u_sqrtW=u, v_sqrtW=v)
+        tick.f_md_N, tick.P_m_W, tick.u_sqrtW, tick.v_sqrtW = f_md, f_md * v_m, u, v
 
     def safe(self, n: int, newest_n: int, port: TdpnPort) -> float:
         # nothing flows: the held wave and its filter start afresh

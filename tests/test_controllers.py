@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from tdpc_net import controllers, metrics
-from tdpc_net.control import MasterControl, MasterCorrection, SlaveControl
+from tdpc_net.control import MasterControl, SlaveControl
 from tdpc_net.controllers import REGISTRY
 from tdpc_net.estimator import RandomWalkKalman
 from tdpc_net.history import SlotHistory
@@ -59,10 +59,9 @@ class DamperMaster(MasterControl):
     def __init__(self, scenario):
         self.alpha_m = 0.5
 
-    def step(self, n, v_m, f_md, newest_n, port):
-        f_pc = self.alpha_m * v_m
-        return MasterCorrection(f_md_N=f_md, f_pc_N=f_pc, P_m_W=f_md * v_m, alpha_m=self.alpha_m,
-                                horizon=n - newest_n)
+    def step(self, n, v_m, newest_n, port, tick):
+        tick.P_m_W = tick.f_md_N * v_m
+        tick.alpha_m, tick.f_pc_N = self.alpha_m, self.alpha_m * v_m
 
 
 def test_adding_a_controller_is_one_class_and_one_registry_line(monkeypatch):
