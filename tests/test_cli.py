@@ -70,8 +70,10 @@ def test_paper_prints_one_table_and_saves_every_run(tmp_path):
     assert "NO" in p.stdout             # Fig. 4 is unstable
     files = sorted((tmp_path / "runs").glob("*.rrd"))
     assert len(files) == 18
-    for f in files:
-        assert verify(f).returncode == 0, f
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(2) as pool:                  # rerun rrd verify is a process each: two at a time
+        for f, p_verify in zip(files, pool.map(verify, files)):
+            assert p_verify.returncode == 0, f
     r = tdpc("report", str(tmp_path / "runs" / "fig6-ptdpc-deriv-tf200-tb300-dt10ms.rrd"), "--json")
     m = json.loads(r.stdout)
     assert (m["controller"], m["dt_s"], m["tf_s"], m["tb_s"]) == ("ptdpc-deriv", 0.01, 0.2, 0.3)
