@@ -48,6 +48,25 @@ def _peak(x: np.ndarray) -> float:
     return float(np.max(np.abs(x))) if x.size else 0.0
 
 
+#: the band above which the slave's velocity counts as chatter [Hz]; the operator's command is 2 Hz
+CHATTER_HZ = 5.0
+
+
+def chatter(v: np.ndarray, dt_s: float, settle_s: float, cutoff_hz: float = CHATTER_HZ) -> float:
+    """RMS of ``v`` above ``cutoff_hz`` over t ≥ ``settle_s`` [same unit as ``v``].
+
+    A zero-phase 4th-order Butterworth high-pass (``sosfiltfilt``) over the whole
+    run, so that its start-up transient falls before ``settle_s``; NaN when the
+    settled window is empty or the cutoff is not below Nyquist.
+    """
+    from scipy.signal import butter, sosfiltfilt
+    start = int(math.ceil(settle_s / dt_s - 1e-9))
+    if cutoff_hz >= 0.5 / dt_s or v.size <= max(start, 27):      # sosfiltfilt needs 27 samples here
+        return math.nan
+    sos = butter(4, cutoff_hz, btype="highpass", fs=1.0 / dt_s, output="sos")
+    return _rms(sosfiltfilt(sos, np.asarray(v, dtype=np.float64))[start:])
+
+
 def _served(result: SimResult) -> np.ndarray:
     """Slave ticks that served a slot the master had produced (a stopped run may differ)."""
     n = result.slave["n"]
@@ -122,6 +141,7 @@ def compute(result: SimResult) -> dict[str, Any]:
         "rms_f_pred_settled_N": _rms((f_hat_at - f_s)[settled]) if spec.predicts else math.nan,
         "rms_force_transparency_N": _rms(f_err),
         "rms_force_transparency_settled_N": _rms(f_err_settled),
+        "chatter_mps": chatter(S["v_s_mps"], sc.timing.dt_s, sc.metrics.settle_s),
         "peak_f_pc_N": _peak(M["f_pc_N"]),
         "peak_v_pc_mps": max(_peak(M["v_pc_mps"]), _peak(S["v_pc_slave_mps"])),
         "pc_activations": int(np.sum(M["case"] >= 1)) + int(np.sum(S["v_pc_slave_mps"] != 0.0)),

@@ -129,3 +129,16 @@ def test_a_short_burst_in_the_last_quarter_is_not_growth_a_growing_envelope_is()
     growing = wave * np.linspace(1.0, 6.0, n)           # the envelope grows ~1.7× between the quarters
     m = metrics.compute(quiet(n, wave, growing))
     assert not m["stable"] and m["v_growth_last_vs_second_quarter"] > 1.5
+
+
+def test_chatter_is_the_rms_above_5_hz_after_the_start_up_in_closed_form():
+    from tdpc_net.metrics import chatter
+    for dt in (0.01, 0.001):
+        t = np.arange(0.0, 20.0, dt)
+        command = 0.24 * np.sin(2 * np.pi * 2.0 * t)               # the operator's 2 Hz: not chatter
+        assert chatter(command, dt, 5.0) < 2e-4
+        fast = 0.01 * np.sin(2 * np.pi * 20.0 * t)
+        assert chatter(command + fast, dt, 5.0) == pytest.approx(0.01 / np.sqrt(2), rel=2e-3)
+        burst = np.where(t < 4.0, fast, 0.0)                       # only during the start-up
+        assert chatter(command + burst, dt, 5.0) < 2e-4
+    assert np.isnan(chatter(np.zeros(100), 0.01, 5.0))             # a run shorter than the start-up

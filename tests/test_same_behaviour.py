@@ -24,6 +24,8 @@ from tdpc_net.scenario import Scenario
 
 RECORDED = json.loads((Path(__file__).parent / "data" / "simulate-44372c6.json").read_text(encoding="utf-8"))
 REL = 1e-12
+#: metrics added after the recording, on purpose (docs/metrics.md): compared by nothing here
+ADDED_SINCE = {"chatter_mps"}
 
 
 def differences(old, new, where="") -> list[str]:
@@ -57,6 +59,9 @@ def test_every_metric_is_the_one_recorded_before(cell):
     sc, prof = with_profile(sc, None if profile == "constant" else profile)
     m = run_timed(sc, prof)
     m.pop("wall_s"), m.pop("real_time_factor")
+    assert set(m) - set(RECORDED[cell]) == ADDED_SINCE            # new metrics, on purpose
+    for key in ADDED_SINCE:
+        m.pop(key)
     assert not differences(RECORDED[cell], m), differences(RECORDED[cell], m)
 
 

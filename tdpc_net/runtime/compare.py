@@ -41,6 +41,7 @@ COLUMNS = (
     ("final E_cont J", "final_E_cont_J", "+.4f"),
     ("rms v_s − v_m m/s", "rms_track_mps", ".4f"),
     ("rms f_m − f_s N", "rms_force_transparency_N", ".4f"),
+    ("chatter m/s", "chatter_mps", ".4f"),
     ("peak f_PC N", "peak_f_pc_N", ".3f"),
     ("peak v_PC m/s", "peak_v_pc_mps", ".3f"),
     ("activations", "pc_activations", "d"),

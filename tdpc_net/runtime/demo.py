@@ -323,7 +323,7 @@ def print_summary(m: dict[str, Any]) -> None:
     print(f"continuous E    final {m['final_E_cont_J']:.5f} J")
     pred = f"; prediction rms {m['rms_f_pred_N']:.4f} N" if m["rms_f_pred_N"] == m["rms_f_pred_N"] else ""
     print(f"tracking        rms {m['rms_track_mps']:.4f} m/s; force f_m − f_s rms "
-          f"{m['rms_force_transparency_N']:.4f} N{pred}")
+          f"{m['rms_force_transparency_N']:.4f} N{pred}; chatter {m['chatter_mps']:.4f} m/s")
     print(f"corrections     peak f_PC {m['peak_f_pc_N']:.3f} N, peak v_PC {m['peak_v_pc_mps']:.3f} m/s, "
           f"{m['pc_activations']} ticks")
     for role, t in m["timing"].items():

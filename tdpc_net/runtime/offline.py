@@ -70,6 +70,7 @@ def print_metrics(m: dict[str, Any]) -> None:
         print(f"prediction      rms {m['rms_f_pred_N']:.4f} N ({m['rms_f_pred_settled_N']:.4f} after start-up)")
     print(f"transparency    rms f_m − f_s {m['rms_force_transparency_N']:.4f} N "
           f"({m['rms_force_transparency_settled_N']:.4f} after start-up)")
+    print(f"chatter         rms v_s above 5 Hz {m['chatter_mps']:.4f} m/s (after start-up)")
     print(f"corrections     peak f_PC {m['peak_f_pc_N']:.3f} N, peak v_PC {m['peak_v_pc_mps']:.3f} m/s, "
           f"{m['pc_activations']} ticks")
     print("Table I         " + ", ".join(f"case {c}: {cc[c]}" for c in "123456")
