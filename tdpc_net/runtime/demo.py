@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import logging
 import os
 import secrets
@@ -56,7 +55,6 @@ from .memory import Memory
 from .outputs import output_file, output_folder
 from .scheduling import yield_to_children
 from .supervisor import Supervisor, stop_children
-from .verbosity import start_zenoh_log
 from .viewer import start_viewer
 
 log = logging.getLogger("tdpc_net.demo")
@@ -133,9 +131,9 @@ class Launcher:
         self.t0 = 0
 
     def run(self) -> int:
+        import zenoh
         self.open_viewer()
         conf = self.zenoh_config()
-        import zenoh
         importlib.import_module("rerun")    # the SDK's import takes a second: not while a stop may come
         t_start = time.monotonic()
         try:
@@ -167,19 +165,10 @@ class Launcher:
             log.info(f"web viewer: {self.web_url}")
 
     def zenoh_config(self) -> Any:
-        """The launcher's own peer: connected to all three processes, listening on 127.0.0.1 only."""
-        import zenoh
-        start_zenoh_log()
-        args = self.args
-        conf = zenoh.Config.from_file(str(args.zenoh_config)) if args.zenoh_config else zenoh.Config()
-        conf.insert_json5("mode", '"peer"')
-        conf.insert_json5("scouting/multicast/enabled", "false")
-        conf.insert_json5("connect/endpoints", json.dumps(list(self.endpoints.values())))
-        conf.insert_json5("listen/endpoints", json.dumps(transport.DEFAULT_LISTEN))   # Zenoh's default: all interfaces
-        transport.fault_detection(conf)
-        # the children may come up after the launcher: keep retrying the connections
-        conf.insert_json5("connect/timeout_ms", "-1")
-        return conf
+        """The launcher's own peer: connected to all three processes (retried until they are up),
+        listening on 127.0.0.1 only."""
+        return transport.session_config(file=self.args.zenoh_config, mode="peer", listen=transport.DEFAULT_LISTEN,
+                                        connect=list(self.endpoints.values()), connect_timeout_ms=-1)
 
     def spawn(self) -> None:
         """Relay, master and slave as child processes (``<role> pid … on …`` on stderr)."""

@@ -63,35 +63,45 @@ DEFAULT_LISTEN = ["tcp/127.0.0.1:0"]
 
 
 def zenoh_config(args: argparse.Namespace):
+    """The zenoh.Config of a process from its ``--zenoh-config``, ``--mode``, ``--listen``, ``--connect``.
+
+    The hosts of a run come up in any order: the endpoints are retried as long as
+    the process waits for its start (``--start-timeout``).
+    """
+    return session_config(file=args.zenoh_config, mode=args.mode, listen=args.listen, connect=args.connect,
+                          connect_timeout_ms=int(1000 * getattr(args, "start_timeout", 30.0)))
+
+
+def session_config(*, file: Path | None, mode: str, listen: list[str] | None, connect: list[str],
+                   connect_timeout_ms: int):
     """A zenoh.Config: the file (if any), then mode and endpoints; multicast scouting off.
 
-    Without ``--listen`` (and without a file that says where to listen) a process
+    Without ``listen`` (and without a file that says where to listen) the session
     listens on an ephemeral port of 127.0.0.1 only, never on all interfaces.
+    ``connect_timeout_ms`` −1 retries the connections for ever.
     """
     import zenoh
     from .verbosity import start_zenoh_log
     start_zenoh_log()
-    if args.zenoh_config is not None:
-        if not args.zenoh_config.exists():
-            raise FileNotFoundError(f"--zenoh-config {args.zenoh_config}: no such file")
-        conf = zenoh.Config.from_file(str(args.zenoh_config))
+    if file is not None:
+        if not file.exists():
+            raise FileNotFoundError(f"--zenoh-config {file}: no such file")
+        conf = zenoh.Config.from_file(str(file))
         # Zenoh's own default listens on all interfaces: keep the file's endpoints
         # only when the file names some
-        file_listens = re.search(r"\blisten\b", args.zenoh_config.read_text(encoding="utf-8")) is not None
+        file_listens = re.search(r"\blisten\b", file.read_text(encoding="utf-8")) is not None
     else:
         conf = zenoh.Config()
         file_listens = False
     conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("mode", json.dumps(args.mode))
+    conf.insert_json5("mode", json.dumps(mode))
     fault_detection(conf)
-    listen = args.listen or (None if file_listens else DEFAULT_LISTEN)
+    listen = listen or (None if file_listens else DEFAULT_LISTEN)
     if listen:
         conf.insert_json5("listen/endpoints", json.dumps(listen))
-    if args.connect:
-        conf.insert_json5("connect/endpoints", json.dumps(args.connect))
-    # the hosts of a run come up in any order: wait for the endpoints (a client fails at once
-    # otherwise), as long as the process waits for its start
-    conf.insert_json5("connect/timeout_ms", str(int(1000 * getattr(args, "start_timeout", 30.0))))
+    if connect:
+        conf.insert_json5("connect/endpoints", json.dumps(connect))
+    conf.insert_json5("connect/timeout_ms", str(connect_timeout_ms))
     conf.insert_json5("connect/exit_on_failure", "false")
     return conf
 
