@@ -26,14 +26,15 @@ from .history import SlotHistory
 
 @cache
 def linear_filter() -> Callable:
-    """scipy's filter, imported with the first predictor (scipy.signal takes ~0.5 s to import:
-    a command that only checks its input should not pay it; a timed run calls this first)."""
+    """scipy's filter ``f(b, a, x, axis, zi)``, imported with the first predictor (scipy.signal
+    takes ~0.5 s to import: a command that only checks its input should not pay it; a timed
+    run calls this first).  The C core itself where it exists: no wrapper in the tick."""
     try:  # the C core of lfilter: same algorithm, without the wrapper's overhead
-        from scipy.signal._sigtools import _linear_filter as c_filter
-        return lambda b, a, x, zi: c_filter(b, a, x, -1, zi)
+        from scipy.signal._sigtools import _linear_filter
+        return _linear_filter
     except ImportError:  # pragma: no cover - depends on the scipy release
         from scipy.signal import lfilter
-        return lambda b, a, x, zi: lfilter(b, a, x, zi=zi)
+        return lambda b, a, x, axis, zi: lfilter(b, a, x, axis=axis, zi=zi)
 
 #: Below this horizon the plain recursion is cheaper than a call into scipy.
 _PLAIN_MAX_HORIZON = 12
@@ -84,7 +85,7 @@ class ArxPredictor:
         zi[0] = g2 * x1 + g3 * x2 - b1 * y1 - b2 * y2 - b3 * y3
         zi[1] = g3 * x1 - b2 * y1 - b3 * y2
         zi[2] = -b3 * y1
-        y, _ = self._filter(self._b, self._a, v.window(j0, h), zi)
+        y, _ = self._filter(self._b, self._a, v.window(j0, h), -1, zi)
         return float(y[-1])
 
     def saturate(self, f_N: float) -> float:
