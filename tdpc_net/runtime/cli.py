@@ -51,9 +51,9 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
 
 # -- the commands ------------------------------------------------------------------------
 
-def cmd_simulate(args: argparse.Namespace) -> int:
+def cmd_simulate(args: argparse.Namespace, scenario: Scenario | None) -> int:
     from .offline import print_metrics, run_timed, with_profile
-    scenario, prof = with_profile(scenario_from_args(args), args.profile)
+    scenario, prof = with_profile(scenario, args.profile)
     channel = (f"profile {prof.name}" if prof else
                f"Tf/Tb = {scenario.delay.tf_s:g}/{scenario.delay.tb_s:g} s")
     log.info(f"simulating {scenario.controller.name}, {channel}, ΔT = {scenario.timing.dt_s * 1e3:g} ms, "
@@ -67,10 +67,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return exit_status.OK
 
 
-def cmd_paper(args: argparse.Namespace) -> int:
+def cmd_paper(args: argparse.Namespace, scenario: Scenario | None) -> int:
     from tdpc_net.analysis import paper
     from .offline import run_timed
-    base = scenario_from_args(args)
+    base = scenario
     rows = []
     exps = paper.experiments()
     for i, exp in enumerate(exps, 1):
@@ -85,7 +85,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
     return exit_status.OK
 
 
-def cmd_report(args: argparse.Namespace) -> int:
+def cmd_report(args: argparse.Namespace, scenario: Scenario | None) -> int:
     from tdpc_net.io import recording
     from tdpc_net.analysis import report
     from .offline import print_metrics
@@ -100,7 +100,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     return exit_status.OK
 
 
-def cmd_profiles(args: argparse.Namespace) -> int:
+def cmd_profiles(args: argparse.Namespace, scenario: Scenario | None) -> int:
     if args.action == "check":
         if not args.file:
             raise ProfileError("profiles check: give a profile FILE (or a shipped name)")
@@ -115,19 +115,18 @@ def cmd_profiles(args: argparse.Namespace) -> int:
     return exit_status.OK
 
 
-def cmd_endpoint(args: argparse.Namespace) -> int:
+def cmd_endpoint(args: argparse.Namespace, scenario: Scenario | None) -> int:
     from . import endpoint
-    return endpoint.run(args.command, scenario_from_args(args), args)
+    return endpoint.run(args.command, scenario, args)
 
 
-def cmd_relay(args: argparse.Namespace) -> int:
+def cmd_relay(args: argparse.Namespace, scenario: Scenario | None) -> int:
     from . import relay
     return relay.run(args)
 
 
-def cmd_demo(args: argparse.Namespace) -> int:
+def cmd_demo(args: argparse.Namespace, scenario: Scenario | None) -> int:
     from . import demo
-    scenario = scenario_from_args(args)
     if args.zenoh_config is not None and not args.zenoh_config.is_file():
         raise FileNotFoundError(f"--zenoh-config {args.zenoh_config}: no such file")
     if args.protocol == "tls" and args.zenoh_config is None:
@@ -136,22 +135,22 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return demo.run(args, scenario)
 
 
-def cmd_start(args: argparse.Namespace) -> int:
+def cmd_start(args: argparse.Namespace, scenario: Scenario | None) -> int:
     from . import conductor
-    return conductor.run(args, scenario_from_args(args))
+    return conductor.run(args, scenario)
 
 
-def cmd_soak(args: argparse.Namespace) -> int:
+def cmd_soak(args: argparse.Namespace, scenario: Scenario | None) -> int:
     from . import soak
-    return soak.run(args, scenario_from_args(args))
+    return soak.run(args, scenario)
 
 
-def cmd_compare(args: argparse.Namespace) -> int:
+def cmd_compare(args: argparse.Namespace, scenario: Scenario | None) -> int:
     from . import compare
-    return compare.run(args, scenario_from_args(args))
+    return compare.run(args, scenario)
 
 
-def cmd_bench(args: argparse.Namespace) -> int:
+def cmd_bench(args: argparse.Namespace, scenario: Scenario | None) -> int:
     from . import bench
     if args.repeats < 1:
         raise ScenarioError(f"bench: --repeats {args.repeats}: need at least 1 run")
@@ -415,10 +414,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     log.debug(f"tdpc-net {args.command}: " + ", ".join(f"{k}={v!r}" for k, v in sorted(vars(args).items())
                                                       if k not in ("func", "command")))
     try:
-        if hasattr(args, "set"):
-            scenario_from_args(args)      # a bad scenario is named before any folder is made
+        # the scenario first: a bad one is named before any folder is made
+        scenario = scenario_from_args(args) if hasattr(args, "set") else None
         check_outputs(args)
-        return args.func(args)
+        return args.func(args, scenario)
     except BAD_INPUT as exc:
         log.error(str(exc))
         log.debug("where it was raised", exc_info=True)
