@@ -25,6 +25,7 @@ state, and a core holds no state of a controller that is not running.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Any, Callable, NamedTuple
 
 from .messages import BackwardPacket, ForwardPacket
@@ -90,8 +91,12 @@ class MasterControl:
     n_truncated = 0
     n_rebooked = 0
 
-    def receive(self, j: int, pkt: BackwardPacket) -> None:
-        """The backward packet of a new slot ``j`` (newer than every slot before it)."""
+    def receive(self, j: int, pkt: BackwardPacket, E_s_J: float) -> None:
+        """The backward packet of a new slot ``j`` (newer than every slot before it).
+
+        ``E_s_J`` is the measured slave-port energy ΔT·Σ f_s·v_sd over slots ≤ j − 1
+        of the whole run (every slave process's), the slave side of ``W_true``.
+        """
 
     def step(self, n: int, v_m: float, newest_n: int, port: TdpnPort, tick: Any) -> None:
         """Tick ``n`` with the device velocity: write the correction's fields into ``tick``.
@@ -160,3 +165,7 @@ class ControllerSpec(NamedTuple):
     #: the slave has an observer of its own (its W⁺ counts in ``min_W_J``)
     slave_observer: bool = False
     summary: str = ""
+    #: ``controller.derived_caps`` when the scenario leaves it unset
+    derived_caps: bool = False
+    #: ``controller.loop_gain_max`` when the scenario leaves it unset (inf: no guard)
+    loop_gain_max: float = math.inf

@@ -13,12 +13,16 @@ from typing import TYPE_CHECKING
 
 from . import table1
 from .control import ControllerSpec, MasterControl, SlaveControl
+from .anchored import AnchoredMaster, anchored_slave
 from .ptdpc import CommandSlave, PredictiveMaster
 from .tdpn import TdpnMaster, TdpnSlave
 from .wave import WaveMaster, WaveSlave
 
 if TYPE_CHECKING:
     from .scenario import Scenario
+
+#: ``ptdpc-anchored``'s loop guard (docs/design.md §3.13)
+LOOP_GAIN_MAX = 0.5
 
 REGISTRY: dict[str, ControllerSpec] = {spec.name: spec for spec in (
     ControllerSpec("none", partial(PredictiveMaster, rows=table1.OBSERVE_ONLY), CommandSlave, predicts=True,
@@ -29,6 +33,9 @@ REGISTRY: dict[str, ControllerSpec] = {spec.name: spec for spec in (
                    summary="Table I rows 1–5 as printed (Fig. 5)"),
     ControllerSpec("ptdpc-deriv", partial(PredictiveMaster, rows=table1.WITH_DERIVATIVE), CommandSlave,
                    predicts=True, summary="Table I rows 1–6, the energy-derivative case (Fig. 6)"),
+    ControllerSpec("ptdpc-anchored", AnchoredMaster, anchored_slave, predicts=True, slave_observer=True,
+                   summary="Table I rows 1–6 on an observer re-anchored to the measured energy, "
+                           "beside a TDPN split", derived_caps=True, loop_gain_max=LOOP_GAIN_MAX),
     ControllerSpec("tdpn", TdpnMaster, TdpnSlave, slave_observer=True,
                    summary="the Time Delay Power Network: an observer and a controller on each side"),
     ControllerSpec("wave", WaveMaster, WaveSlave, summary="wave variables with filtered received waves"),

@@ -156,8 +156,8 @@ class MasterCore:
             return
         self.port.receive(self._E_in_s_base_J + pkt.E_in_J)
         self._E_out_s_last_J = self._E_out_s_base_J + pkt.E_s_J + pkt.E_in_J   # E_s = E_out − E_in
-        self.control.receive(j, pkt)
         E_s = self._E_s_base_J + pkt.E_s_J
+        self.control.receive(j, pkt, E_s)
         self._E_s_last_J = E_s
         self.newest_n = j
         self.f_md_N = pkt.f_s_N

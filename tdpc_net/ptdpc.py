@@ -16,6 +16,7 @@ master computed it.  One master tick (docs/design.md §1.2–1.4):
 
 from __future__ import annotations
 
+from math import inf
 from typing import TYPE_CHECKING, Any
 
 from .control import MasterControl, SlaveControl
@@ -46,10 +47,12 @@ class PredictiveMaster(MasterControl):
         c = scenario.controller
         self.rows = rows
         self.eps_v2, self.eps_f2 = c.eps_v2, c.eps_f2
-        self.f_pc_max_N, self.v_pc_max_mps = c.f_pc_max_N, c.v_pc_max_mps
+        self.alpha_m_max = scenario.master.mass_kg / dt    # α_m·ΔT/m_m: the master loop's gain
+        lim = scenario.limits
+        self.f_pc_max_N, self.v_pc_max_mps, self.loop_gain_max = lim.f_pc_max_N, lim.v_pc_max_mps, lim.loop_gain_max
         e = scenario.estimator
-        self.kf = RandomWalkKalman(e.theta0, e.P0, e.R1, e.R2)
-        self.predictor = ArxPredictor(scenario.predictor.f_max_N)
+        self.kf = RandomWalkKalman(e.theta0, e.P0, scenario.R1_per_tick, e.R2)
+        self.predictor = ArxPredictor(lim.f_max_N)
         self.observer = PassivityObserver(dt)
         self.alpha_s_filter = FirstOrderLowPass(scenario.table1.alpha_s_cutoff_hz, dt)
         cap = next_pow2(scenario.predictor.history_ticks)
@@ -66,12 +69,12 @@ class PredictiveMaster(MasterControl):
     def theta(self) -> tuple[float, ...]:
         return self.kf.theta
 
-    def receive(self, j: int, pkt: BackwardPacket) -> None:
+    def receive(self, j: int, pkt: BackwardPacket, E_s_J: float) -> None:
         f_s = pkt.f_s_N
         self.f_hist[j] = f_s
         booked = self.v_hist[j - 1]
         if j >= 1 and pkt.prev_v_sd_mps != booked:   # the slave held another command
-            self.observer.rebook(self._fhat_ring[(j - 1) & self._mask], booked, pkt.prev_v_sd_mps)
+            self._rebook(j - 1, booked, pkt.prev_v_sd_mps)
             self.n_rebooked += 1
         self.v_hist[j - 1] = pkt.prev_v_sd_mps
         mask, meas = self._mask, self._measured
@@ -82,6 +85,10 @@ class PredictiveMaster(MasterControl):
             i1, i2, i3 = (j - 1) & mask, (j - 2) & mask, (j - 3) & mask
             psi = (-fb[i1], -fb[i2], -fb[i3], vb[i1], vb[i2], vb[i3])   # ψ(j), eq. (9)
             self.kf.update(psi, f_s)
+
+    def _rebook(self, i: int, booked: float, applied: float) -> None:
+        """Slot ``i`` was applied with ``applied``, not the ``booked`` command: the observer books it so."""
+        self.observer.rebook(self._fhat_ring[i & self._mask], booked, applied)
 
     def step(self, n: int, v_m: float, newest_n: int, port: TdpnPort, tick: Any) -> None:
         dt = self.dt_s
@@ -104,6 +111,12 @@ class PredictiveMaster(MasterControl):
         row = table1(self.rows, W, Wp, P_m, P_s, dt)
         a_m, a_s_req, guarded = alphas(row, v_m * v_m, f_hat * f_hat, dt, self.eps_v2, self.eps_f2)
         a_s = self.alpha_s_filter.step(a_s_req)
+        if self.loop_gain_max != inf:      # the inner loop v_PC → f̂_s → v_PC below 1
+            g = abs(self.kf.theta[3])                    # γ1: f̂_s per unit v_sd one slot before
+            if a_s * g > self.loop_gain_max:
+                a_s = self.loop_gain_max / g
+            if a_m > self.loop_gain_max * self.alpha_m_max:   # and the device's own, α_m·ΔT/m_m
+                a_m = self.loop_gain_max * self.alpha_m_max
         f_pc = clamp(a_m * v_m, self.f_pc_max_N)          # (23)
         v_pc = clamp(a_s * f_hat, self.v_pc_max_mps)      # (24)
         if f_pc != a_m * v_m:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from decimal import Decimal
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from importlib import resources
@@ -24,6 +25,8 @@ from typing import Any, Mapping
 
 from . import controllers
 from .controllers import NAMES as CONTROLLERS
+from .limits import Limits
+from .limits import derived as derived_limits
 from .tomlfile import read_toml
 
 #: the records of a run live in memory (~300 B per tick): a bound that fails early
@@ -77,6 +80,13 @@ class _Section:
             elif f.type == "int | None":
                 if value is not None:
                     _check_number(key, value, f.metadata, True)
+            elif f.type == "float | None":
+                if value is not None:
+                    _check_number(key, value, f.metadata, False)
+                    object.__setattr__(self, f.name, float(value))
+            elif f.type == "bool | None":
+                if value is not None and not isinstance(value, bool):
+                    raise ScenarioError(f"{key}: expected true or false, got {value!r}")
             elif f.type == "bool":
                 if not isinstance(value, bool):
                     raise ScenarioError(f"{key}: expected true or false, got {value!r}")
@@ -141,7 +151,8 @@ class EstimatorConfig(_Section):
 
     _section = "estimator"
     P0: float = _num(100.0, "-", min=0.0, strict_min=True, doc="initial covariance P0 = P0·I")
-    R1: float = _num(1e-7, "-", min=0.0, doc="random-walk covariance R1 = R1·I")
+    R1_per_s: float = _num(1e-5, "1/s", min=0.0,
+                           doc="random-walk covariance per second: R1 = R1_per_s·ΔT·I each tick (docs/design.md §1.3)")
     R2: float = _num(1e-6, "N²", min=0.0, strict_min=True, doc="measurement noise variance")
     theta0: tuple[float, ...] = field(
         default=(0.0,) * 6,
@@ -178,6 +189,12 @@ class ControllerConfig(_Section):
                              doc="cap on |f_PC|")
     v_pc_max_mps: float = _num(0.5, "m/s", min=0.0, strict_min=True, allow_inf=True,
                                doc="cap on |v_PC|")
+    derived_caps: bool | None = field(default=None, metadata=dict(
+        unit="-", doc="caps and predictor.f_max_N derived from [environment] and [operator] instead of "
+                      "the stated ones; unset: the controller's default (docs/design.md §3.13)"))
+    loop_gain_max: float | None = _num(
+        None, "-", min=0.0, strict_min=True, allow_inf=True,
+        doc="guard: α_s·|γ1| ≤ this (inf: none); unset: the controller's default (docs/design.md §3.13)")
 
     def _validate(self) -> None:
         if self.name not in controllers.REGISTRY:
@@ -290,6 +307,27 @@ class Scenario:
         return ceil_ticks(self.delay.tf_s, self.dt_ns)
 
     @property
+    def R1_per_tick(self) -> float:
+        """The random-walk covariance of one tick, ``R1_per_s·ΔT``, as the decimal product of the two settings.
+
+        Exact decimal arithmetic, so that 1e-5 /s at 0.01 s is the 1e-7 of eq. (17)'s per-tick
+        reading to the last bit (the binary product is one unit in the last place off).
+        """
+        return float(Decimal(repr(self.estimator.R1_per_s)) * Decimal(repr(self.timing.dt_s)))
+
+    @property
+    def limits(self) -> Limits:
+        """The caps, force limit and loop guard the controller runs with (:mod:`tdpc_net.limits`)."""
+        c, spec = self.controller, controllers.spec(self.controller.name)
+        gain = spec.loop_gain_max if c.loop_gain_max is None else c.loop_gain_max
+        if spec.derived_caps if c.derived_caps is None else c.derived_caps:
+            return derived_limits(K=self.environment.K, B=self.environment.B,
+                                  amplitude_mps=self.operator.amplitude_mps,
+                                  frequency_hz=self.operator.frequency_hz, loop_gain_max=gain)
+        return Limits(f_max_N=self.predictor.f_max_N, f_pc_max_N=c.f_pc_max_N,
+                      v_pc_max_mps=c.v_pc_max_mps, loop_gain_max=gain)
+
+    @property
     def round_trip_ticks(self) -> int:
         """k = D + ceil(Tb/ΔT): the prediction horizon under constant delays."""
         return self.playout_ticks + ceil_ticks(self.delay.tb_s, self.dt_ns)
@@ -299,10 +337,13 @@ class Scenario:
         data = to_dict(self)
         for key, value in overrides.items():
             key = RENAMED.get(key, key)
+            if key in CONVERTED:                   # an old key: its new one follows from it
+                new_section, _, new_name = CONVERTED[key][0].partition(".")
+                data[new_section].pop(new_name, None)
             section, _, name = key.partition(".")
             if section not in data or not name:
                 raise ScenarioError(f"unknown key {key!r}: sections are {', '.join(data)}")
-            if name not in data[section]:
+            if name not in data[section] and key not in CONVERTED:
                 raise ScenarioError(
                     f"unknown key {key!r}: [{section}] has {', '.join(data[section])}")
             data[section][name] = value
@@ -341,9 +382,35 @@ RENAMED = {"controller.alpha_s_cutoff_hz": "table1.alpha_s_cutoff_hz",
            "controller.wave_filter_hz": "wave.filter_hz"}
 
 
+def _R1_per_s(R1: Any, data: Mapping[str, Any]) -> Any:
+    """The rate of an old per-tick ``estimator.R1`` at the ΔT of the same scenario (decimal, exact)."""
+    timing = data.get("timing")
+    dt = timing.get("dt_s", TimingConfig.dt_s) if isinstance(timing, Mapping) else TimingConfig.dt_s
+    for key, v in (("estimator.R1", R1), ("timing.dt_s", dt)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+            raise ScenarioError(f"{key}: expected a finite number ≥ 0, got {v!r}")
+    if dt <= 0:
+        raise ScenarioError(f"timing.dt_s: must be > 0, got {dt!r}")
+    return float(Decimal(repr(float(R1))) / Decimal(repr(float(dt))))
+
+
+#: old keys whose value converts to a new key: old → (new, conversion(value, scenario data))
+CONVERTED = {"estimator.R1": ("estimator.R1_per_s", _R1_per_s)}
+
+
 def _renamed(data: Mapping[str, Any], source: str) -> dict[str, Any]:
-    """``data`` with the keys of :data:`RENAMED` moved to their new sections."""
+    """``data`` with the keys of :data:`RENAMED` moved, and those of :data:`CONVERTED` converted."""
     out = {name: (dict(v) if isinstance(v, Mapping) else v) for name, v in data.items()}
+    for old, (new, convert) in CONVERTED.items():
+        old_s, old_k = old.split(".")
+        new_s, new_k = new.split(".")
+        if isinstance(out.get(old_s), dict) and old_k in out[old_s]:
+            if new_k in out[old_s]:
+                raise ScenarioError(f"{source}: give {new} or the older {old}, not both")
+            try:
+                out[new_s][new_k] = convert(out[old_s].pop(old_k), out)
+            except ScenarioError as exc:
+                raise ScenarioError(f"{source}: {exc}") from None
     for old, new in RENAMED.items():
         old_s, old_k = old.split(".")
         new_s, new_k = new.split(".")

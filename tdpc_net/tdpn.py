@@ -110,7 +110,7 @@ class TdpnMaster(MasterControl):
     def __init__(self, scenario: Scenario):
         c = scenario.controller
         self.dt_s = scenario.timing.dt_s
-        self.eps_v2, self.f_pc_max_N = c.eps_v2, c.f_pc_max_N
+        self.eps_v2, self.f_pc_max_N = c.eps_v2, scenario.limits.f_pc_max_N
 
     def step(self, n: int, v_m: float, newest_n: int, port: TdpnPort, tick: Any) -> None:
         P_m = tick.f_md_N * v_m
@@ -129,17 +129,24 @@ class TdpnMaster(MasterControl):
 
 
 class TdpnSlave(SlaveControl):
-    """The slave port of the TDPN: admittance correction on the *measured* f_s (nothing predicted)."""
+    """The slave port of the TDPN: admittance correction on the *measured* f_s (nothing predicted).
 
-    def __init__(self, scenario: Scenario):
+    It corrects the command as sent, ``v_m − v_PC`` (``v_PC = 0`` from the TDPN's own
+    master; the predictive one of ``ptdpc-anchored`` from :mod:`tdpc_net.anchored`).
+    ``v_pc_max_mps`` overrides the scenario's cap.
+    """
+
+    def __init__(self, scenario: Scenario, v_pc_max_mps: float | None = None):
         c = scenario.controller
         self.dt_s = scenario.timing.dt_s
-        self.eps_f2, self.v_pc_max_mps = c.eps_f2, c.v_pc_max_mps
+        self.eps_f2 = c.eps_f2
+        self.v_pc_max_mps = scenario.limits.v_pc_max_mps if v_pc_max_mps is None else v_pc_max_mps
         self.n_guarded = 0                # W < 0 with f_s² < eps_f2: no action
 
     def command(self, f_s: float, v_m: float, v_pc: float, port: TdpnPort) -> SlaveCommand:
-        # W = E_in,m − E_out,s with the uncorrected output
-        P = -f_s * v_m
+        # W = E_in,m − E_out,s with the uncorrected output of the command as sent
+        v_cmd = v_m - v_pc
+        P = -f_s * v_cmd
         W = port.observe(P)
         alpha, v_pc_slave, guarded = output_correction(W, P, f_s, self.eps_f2, self.v_pc_max_mps, self.dt_s)
         self.n_guarded += guarded
@@ -147,4 +154,4 @@ class TdpnSlave(SlaveControl):
             alpha = v_pc_slave / f_s      # α as applied
         else:
             v_pc_slave = 0.0
-        return SlaveCommand(v_sd_mps=v_m - v_pc_slave, v_pc_slave_mps=v_pc_slave, alpha_slave=alpha)
+        return SlaveCommand(v_sd_mps=v_cmd - v_pc_slave, v_pc_slave_mps=v_pc_slave, alpha_slave=alpha)

@@ -66,7 +66,7 @@ class WaveMaster(MasterControl):
     def v_used_sqrtW(self) -> float:
         return self._v_used_sqrtW
 
-    def receive(self, j: int, pkt: BackwardPacket) -> None:
+    def receive(self, j: int, pkt: BackwardPacket, E_s_J: float) -> None:
         self.v_rx_sqrtW = pkt.prev_v_sqrtW
 
     def step(self, n: int, v_m: float, newest_n: int, port: TdpnPort, tick: Any) -> None:
