@@ -43,6 +43,8 @@ REGISTRY: dict[str, ControllerSpec] = {spec.name: spec for spec in (
 
 #: the controllers' names, in the registry's order
 NAMES = tuple(REGISTRY)
+#: the scenario's default controller (docs/design.md §3.13)
+DEFAULT = "ptdpc-anchored"
 
 
 def spec(name: str) -> ControllerSpec:

@@ -103,6 +103,11 @@ def _quarter_levels(*cols: np.ndarray) -> tuple[float, float]:
     return second, last
 
 
+def passive_bound_J(E_in_m_J: float, *, floor_J: float, fraction: float) -> float:
+    """The lowest min W_true a passive run may reach: −max(floor, fraction·E_in_m) (docs/metrics.md)."""
+    return -max(floor_J, fraction * E_in_m_J)
+
+
 def compute(result: SimResult) -> dict[str, Any]:
     """The summary of ``tdpc-net simulate --json`` (without ``wall_s``)."""
     sc = result.scenario
@@ -115,6 +120,8 @@ def compute(result: SimResult) -> dict[str, Any]:
     spec = controllers.spec(sc.controller.name)
     f_err, f_err_settled = _force_errors(result)
     min_W = _min0(M["W_plus_J"])
+    E_in_m = float(M["E_in_m_J"][-1]) if len(M["E_in_m_J"]) else 0.0
+    bound = passive_bound_J(E_in_m, floor_J=sc.metrics.passive_floor_J, fraction=sc.metrics.passive_fraction)
     if spec.slave_observer:                          # e.g. the TDPN: an observer on each side
         min_W = min(min_W, _min0(S["W_slave_J"]))
     return {
@@ -130,7 +137,9 @@ def compute(result: SimResult) -> dict[str, Any]:
         "min_W_J": min_W,
         "final_W_J": float(M["W_plus_J"][-1]),
         "min_W_true_J": _min0(W_true),
-        "passive": bool(_min0(W_true) >= -sc.metrics.passive_tolerance_J),
+        "E_in_m_J": E_in_m,
+        "passive_bound_J": bound,
+        "passive": bool(_min0(W_true) >= bound),
         "final_W_true_J": float(W_true[-1]) if W_true.size else 0.0,
         "final_E_cont_J": float(result.final_E_m_cont_J - result.final_E_s_cont_J),
         "final_E_m_cont_J": float(result.final_E_m_cont_J),

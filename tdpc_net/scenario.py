@@ -179,7 +179,7 @@ class ControllerConfig(_Section):
     """The controller by name, and the guards and caps its corrections share (docs/design.md §1.4)."""
 
     _section = "controller"
-    name: str = field(default="ptdpc-deriv", metadata=dict(
+    name: str = field(default=controllers.DEFAULT, metadata=dict(
         unit="-", doc="one of " + ", ".join(CONTROLLERS)))
     eps_v2: float = _num(1e-8, "m²/s²", min=0.0,
                          doc="guard: no master action when v_m² < eps_v2")
@@ -253,8 +253,11 @@ class MetricsConfig(_Section):
     stable_growth_max: float = _num(
         1.5, "-", min=1.0,
         doc="stable only if the level (p99) of |v| over the last quarter ≤ this · that of the second quarter")
-    passive_tolerance_J: float = _num(
-        0.02, "J", min=0.0, doc="passive only if min W_true ≥ −passive_tolerance_J")
+    passive_floor_J: float = _num(
+        1e-3, "J", min=0.0, doc="passive only if min W_true ≥ −max(passive_floor_J, passive_fraction·E_in_m)")
+    passive_fraction: float = _num(
+        0.01, "-", min=0.0, max=1.0,
+        doc="of E_in_m, the energy the operator put into the master port (see passive_floor_J)")
     settle_s: float = _num(5.0, "s", min=0.0,
                            doc="start-up excluded from the *_settled metrics")
 
@@ -395,7 +398,9 @@ def _R1_per_s(R1: Any, data: Mapping[str, Any]) -> Any:
 
 
 #: old keys whose value converts to a new key: old → (new, conversion(value, scenario data))
-CONVERTED = {"estimator.R1": ("estimator.R1_per_s", _R1_per_s)}
+CONVERTED = {"estimator.R1": ("estimator.R1_per_s", _R1_per_s),
+             # the absolute tolerance of before is the floor of the relative bound
+             "metrics.passive_tolerance_J": ("metrics.passive_floor_J", lambda v, data: v)}
 
 
 def _renamed(data: Mapping[str, Any], source: str) -> dict[str, Any]:

@@ -92,7 +92,7 @@ def test_simulate_save_then_report_gives_the_same_metrics(tmp_path):
         m.pop(key)
     assert again == m
     text = tdpc("report", str(rrd))
-    assert text.returncode == 0 and "controller      ptdpc-deriv" in text.stdout
+    assert text.returncode == 0 and "controller      ptdpc-anchored" in text.stdout
 
 
 def test_report_of_a_file_that_is_not_a_recording_is_a_clear_error(tmp_path):

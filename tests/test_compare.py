@@ -50,7 +50,8 @@ def test_offline_matrix_gives_a_table_a_json_and_a_recording_per_cell(tmp_path):
         rec = verified(r["recording"])
         again = metrics.compute(recording.load_result(rec))
         assert again["min_W_true_J"] == pytest.approx(r["min_W_true_J"], abs=1e-9)
-        assert f"| {r['controller']} | yes | yes | {r['min_W_true_J']:+.4f} |" in md
+        passive = "yes" if r["passive"] else "**no**"
+        assert f"| {r['controller']} | yes | {passive} | {r['min_W_true_J']:+.4f} |" in md
 
 
 def test_a_sweep_draws_where_each_controller_stays_passive(tmp_path):

@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_the_registry_holds_the_names():
-    assert tuple(REGISTRY) == CONTROLLERS == ("none", "tdpa", "ptdpc", "ptdpc-deriv", "tdpn", "wave")
+    assert tuple(REGISTRY) == CONTROLLERS == ("none", "tdpa", "ptdpc", "ptdpc-deriv", "ptdpc-anchored", "tdpn", "wave")
     for name, spec in REGISTRY.items():
         sc = Scenario().with_overrides({"controller.name": name})
         assert isinstance(controllers.master(sc), MasterControl) and isinstance(controllers.slave(sc), SlaveControl)

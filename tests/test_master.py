@@ -6,13 +6,16 @@ from tdpc_net.master import MasterCore
 from tdpc_net.scenario import Scenario
 from tdpc_net.simulator import simulate
 
+#: the scenario with the paper's controller (Fig. 6), which these tests were written for
+PAPER = Scenario().with_overrides({"controller.name": "ptdpc-deriv"})
+
 
 def bp(n, f=0.1, v_prev=0.0, E_s=0.0):
     return BackwardPacket(n, f, 0.0, n - 1, v_prev, E_s, 0.0)
 
 
 def test_zero_delay_prediction_is_the_measurement_and_W_stays_zero():
-    m = MasterCore(Scenario().with_overrides({"delay.tf_s": 0.0, "delay.tb_s": 0.0}))
+    m = MasterCore(PAPER.with_overrides({"delay.tf_s": 0.0, "delay.tb_s": 0.0}))
     v_prev = 0.0
     for n in range(5):
         pkt, rec = m.step(n, [bp(n, f=0.1 * n, v_prev=v_prev)])
@@ -22,7 +25,7 @@ def test_zero_delay_prediction_is_the_measurement_and_W_stays_zero():
 
 
 def test_horizon_follows_the_newest_measured_slot():
-    m = MasterCore(Scenario())
+    m = MasterCore(PAPER)
     assert m.step(0)[1].horizon == 1       # nothing yet: slot −1, the plant at rest
     for n in range(1, 30):
         m.step(n)
@@ -34,7 +37,7 @@ def test_horizon_follows_the_newest_measured_slot():
 
 
 def test_estimator_skips_regressors_with_a_lost_slot():
-    m = MasterCore(Scenario())
+    m = MasterCore(PAPER)
     for n in range(20):
         m.step(n)
     for j in range(5):
@@ -49,7 +52,7 @@ def test_estimator_skips_regressors_with_a_lost_slot():
 
 
 def test_W_true_uses_the_slave_energy_it_reports():
-    m = MasterCore(Scenario())
+    m = MasterCore(PAPER)
     for n in range(10):
         m.step(n)
     m.ingest(bp(5, E_s=0.25))
@@ -59,7 +62,7 @@ def test_W_true_uses_the_slave_energy_it_reports():
 
 @pytest.mark.parametrize("controller", ["tdpa", "ptdpc", "ptdpc-deriv"])
 def test_corrections_are_charged_once_as_applied(controller):
-    sc = Scenario().with_overrides({"controller.name": controller})
+    sc = PAPER.with_overrides({"controller.name": controller})
     M = simulate(sc).master
     dt = sc.timing.dt_s
     W_prev = np.concatenate([[0.0], M["W_plus_J"][:-1]])
@@ -81,13 +84,13 @@ def test_corrections_are_charged_once_as_applied(controller):
 
 
 def test_observe_only_controller_never_acts():
-    M = simulate(Scenario().with_overrides({"controller.name": "none"})).master
+    M = simulate(PAPER.with_overrides({"controller.name": "none"})).master
     assert not np.any(M["f_pc_N"]) and not np.any(M["v_pc_mps"])
     assert np.all(M["case"] <= 0)
 
 
 def test_a_skipped_tick_books_the_held_commands_and_no_correction():
-    sc = Scenario()
+    sc = PAPER
     m = MasterCore(sc)
     for n in range(60):
         m.step(n, [bp(n - 50, f=0.2, v_prev=0.05)] if n >= 50 else [])
@@ -105,7 +108,7 @@ def test_a_skipped_tick_books_the_held_commands_and_no_correction():
 
 
 def test_a_held_slot_is_rebooked_with_what_the_slave_applied():
-    sc = Scenario()
+    sc = PAPER
     m = MasterCore(sc)
     recs = [m.step(n)[1] for n in range(10)]
     W_before = m.control.observer.W_plus_J
@@ -119,7 +122,7 @@ def test_a_held_slot_is_rebooked_with_what_the_slave_applied():
 
 
 def test_a_packet_older_than_the_history_is_dropped_and_counted():
-    sc = Scenario().with_overrides({"predictor.history_ticks": 64})
+    sc = PAPER.with_overrides({"predictor.history_ticks": 64})
     m = MasterCore(sc)
     for n in range(200):
         m.step(n)
@@ -136,7 +139,7 @@ def test_forward_loss_is_held_at_the_slave_and_rebooked_at_the_master():
             self.k += 1
             return () if self.k % 10 == 0 else ((200_000_000, 0),)
 
-    result = simulate(Scenario(), forward=DropEveryTenth())
+    result = simulate(PAPER, forward=DropEveryTenth())
     c = result.counts
     assert c["fwd_dropped"] == 200 and c["slave_missed"] == 198       # 2 were still in flight
     # every held slot whose report came back within the run was rebooked
@@ -152,7 +155,7 @@ def test_forward_loss_is_held_at_the_slave_and_rebooked_at_the_master():
 
 
 def test_a_backward_packet_from_the_future_cannot_blind_the_master():
-    m = MasterCore(Scenario())
+    m = MasterCore(PAPER)
     for n in range(20):
         m.step(n)
     m.ingest(bp(10**9))                   # forged: a slot far beyond the current tick
@@ -162,7 +165,7 @@ def test_a_backward_packet_from_the_future_cannot_blind_the_master():
 
 
 def test_the_safe_state_displays_no_force_sends_nothing_and_books_no_energy():
-    m = MasterCore(Scenario())
+    m = MasterCore(PAPER)
     for n in range(200):                               # the operator moves, corrections act
         m.step(n, [bp(n - 50, f=0.5, v_prev=0.01)] if n >= 50 else [])
     W_plus, E_m = m.control.observer.W_plus_J, m.E_m_J
@@ -176,7 +179,7 @@ def test_the_safe_state_displays_no_force_sends_nothing_and_books_no_energy():
 
 
 def test_a_restarted_slave_continues_the_energy_account():
-    m = MasterCore(Scenario())
+    m = MasterCore(PAPER)
     for n in range(10):
         m.step(n)
     m.ingest(bp(5, E_s=0.25))

@@ -7,10 +7,13 @@ from tdpc_net.scenario import Scenario
 from tdpc_net.simulator import SimResult
 from tdpc_net.slave import SLAVE_FIELDS
 
+#: the scenario with the paper's controller (Fig. 6), which these tests were written for
+PAPER = Scenario().with_overrides({"controller.name": "ptdpc-deriv"})
+
 
 def synthetic():
     """Three master ticks, slave with D = 1: slots 0 and 1 served."""
-    sc = Scenario().with_overrides({"delay.tf_s": 0.01, "delay.playout_ticks": 1,
+    sc = PAPER.with_overrides({"delay.tf_s": 0.01, "delay.playout_ticks": 1,
                                     "timing.duration_s": 0.03})
     M = {k: np.zeros(3) for k in MASTER_FIELDS}
     S = {k: np.zeros(3) for k in SLAVE_FIELDS}
@@ -110,7 +113,7 @@ def test_nan_propagates_and_empty_windows_are_nan():
 
 def quiet(n: int, v_m: np.ndarray, v_s: np.ndarray):
     """n ticks at D = 0 with only the velocities moving."""
-    sc = Scenario().with_overrides({"delay.tf_s": 0.0, "delay.tb_s": 0.0, "delay.playout_ticks": 0,
+    sc = PAPER.with_overrides({"delay.tf_s": 0.0, "delay.tb_s": 0.0, "delay.playout_ticks": 0,
                                     "timing.duration_s": n * 0.01})
     M = {k: np.zeros(n) for k in MASTER_FIELDS}
     S = {k: np.zeros(n) for k in SLAVE_FIELDS}

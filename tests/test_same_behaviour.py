@@ -25,7 +25,10 @@ from tdpc_net.scenario import Scenario
 RECORDED = json.loads((Path(__file__).parent / "data" / "simulate-44372c6.json").read_text(encoding="utf-8"))
 REL = 1e-12
 #: metrics added after the recording, on purpose (docs/metrics.md): compared by nothing here
-ADDED_SINCE = {"chatter_mps"}
+ADDED_SINCE = {"chatter_mps", "E_in_m_J", "passive_bound_J"}
+#: metrics whose rule changed after the recording, on purpose: checked against the new rule
+#: (``passive``: min W_true ≥ −max(1 mJ, 1 % of E_in_m) instead of ≥ −0.02 J, docs/metrics.md)
+CHANGED_SINCE = {"passive"}
 
 
 def differences(old, new, where="") -> list[str]:
@@ -60,9 +63,12 @@ def test_every_metric_is_the_one_recorded_before(cell):
     m = run_timed(sc, prof)
     m.pop("wall_s"), m.pop("real_time_factor")
     assert set(m) - set(RECORDED[cell]) == ADDED_SINCE            # new metrics, on purpose
-    for key in ADDED_SINCE:
+    assert m["passive"] == (m["min_W_true_J"] >= m["passive_bound_J"])
+    assert m["passive_bound_J"] == -max(1e-3, 0.01 * m["E_in_m_J"])
+    for key in ADDED_SINCE | CHANGED_SINCE:
         m.pop(key)
-    assert not differences(RECORDED[cell], m), differences(RECORDED[cell], m)
+    old = {k: v for k, v in RECORDED[cell].items() if k not in CHANGED_SINCE}
+    assert not differences(old, m), differences(old, m)
 
 
 def test_the_comparison_sees_a_difference():

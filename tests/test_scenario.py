@@ -22,7 +22,11 @@ def test_defaults_are_the_design_scenario():
     assert (s.master.mass_kg, s.slave.mass_kg, s.slave.Kp, s.slave.Ki) == (0.2, 0.5, 30.0, 300.0)
     assert (s.operator.B_h, s.operator.K_h) == (0.6, 10.0)
     assert (s.timing.dt_s, s.delay.tf_s, s.delay.tb_s) == (0.01, 0.2, 0.3)
-    assert s.controller.name == "ptdpc-deriv"
+    assert s.controller.name == "ptdpc-anchored"
+    assert s.limits == (2.0 * (5.0 * 0.24 / (4 * math.pi) + 0.5 * 0.24) * 5.0, ) * 2 + (0.48, 0.5)
+    paper = s.with_overrides({"controller.name": "ptdpc-deriv"})
+    assert paper.limits == (2.0, 2.0, 0.5, math.inf)               # the paper's stated caps, no loop guard
+    assert paper.with_overrides({"controller.derived_caps": True}).limits[:3] == s.limits[:3]
 
 
 def test_integer_timing_is_robust_to_float_noise():

@@ -4,9 +4,12 @@ from tdpc_net.messages import ForwardPacket
 from tdpc_net.scenario import Scenario
 from tdpc_net.slave import SlaveCore
 
+#: the scenario with the paper's controller (Fig. 6), which these tests were written for
+PAPER = Scenario().with_overrides({"controller.name": "ptdpc-deriv"})
+
 
 def core(D=2):
-    return SlaveCore(Scenario().with_overrides({"delay.tf_s": 0.01 * D, "delay.playout_ticks": D}))
+    return SlaveCore(PAPER.with_overrides({"delay.tf_s": 0.01 * D, "delay.playout_ticks": D}))
 
 
 def test_playout_applies_packet_n_at_tick_n_plus_D():

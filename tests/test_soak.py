@@ -87,18 +87,22 @@ def test_ctrl_c_stops_the_current_run_and_still_leaves_a_report(tmp_path):
             proc.wait(timeout=10)
 
 
-def test_the_known_passivity_limit_under_jitter_reproduces_offline(tmp_path):
-    """KNOWN_LIMITS' jitter entry, measured without the real-time runtime: same profile, seed 7."""
-    from tdpc_net.analysis.verdict import Bounds, known_limits
-    assert "passive" in known_limits("jitter", "ptdpc-deriv")
+def test_jitter_that_drove_the_paper_s_observer_off_the_measured_energy_leaves_the_default_passive(tmp_path):
+    """The 10 ms normal jitter of seed 7 over 75 s, offline: the run that was a known limit of ptdpc-deriv."""
+    from tdpc_net.analysis.verdict import Bounds
     jitter = tmp_path / "jitter7.toml"
     text = (Path(__file__).resolve().parent.parent / "netem_profiles" / "jitter.toml").read_text()
     jitter.write_text(text.replace("seed = 1", "seed = 7"))
-    p = subprocess.run([*command(), "simulate", "--profile", str(jitter),
-                        "--duration", "75", "--json"], capture_output=True, text=True, timeout=300)
-    m = json.loads(p.stdout)
-    assert m["stable"] and m["min_W_J"] > -1e-3                   # the observer sees a passive network
-    assert m["min_W_true_J"] < Bounds().passive_bound_J(75)      # the true energy does not hold
+    runs = {}
+    for controller in ("ptdpc-deriv", "ptdpc-anchored"):
+        p = subprocess.run([*command(), "simulate", "--profile", str(jitter), "--controller", controller,
+                            "--duration", "75", "--json"], capture_output=True, text=True, timeout=300)
+        runs[controller] = json.loads(p.stdout)
+    paper, anchored = runs["ptdpc-deriv"], runs["ptdpc-anchored"]
+    assert paper["stable"] and paper["min_W_J"] > -1e-3                 # its observer sees a passive network
+    assert paper["min_W_true_J"] < Bounds().passive_bound_J(paper["E_in_m_J"])   # the measured energy does not hold
+    assert anchored["stable"] and anchored["passive"]
+    assert anchored["min_W_true_J"] >= -1e-3 and anchored["min_W_true_J"] >= Bounds().passive_bound_J(anchored["E_in_m_J"])
 
 
 def test_a_known_limit_is_reported_as_such_and_does_not_fail_the_soak():

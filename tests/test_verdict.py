@@ -2,12 +2,14 @@
 
 import pytest
 
+from tdpc_net import profiles
 from tdpc_net.analysis.verdict import Bounds, judge, known_limits
 
 
 def summary(**over):
     s = {"duration_s": 60.0, "dt_s": 0.01, "stable": True, "peak_v_m_mps": 0.2, "peak_v_s_mps": 0.3,
-         "v_growth_last_vs_second_quarter": 1.0, "min_W_true_J": -0.01, "stopped_early": False,
+         "v_growth_last_vs_second_quarter": 1.0, "min_W_true_J": -0.001, "E_in_m_J": 0.2,
+         "stopped_early": False,
          "network_directions": {"fwd": {"accounted": True}, "bwd": {"accounted": True}},
          "events": ["started all three, t0 = 1"],
          "timing": {r: {"missed_fraction": 0.001, "period_error_us": {"p99": 800.0}} for r in ("master", "slave")},
@@ -21,12 +23,13 @@ def test_a_good_run_passes_every_check():
     assert v["passed"] and set(v["checks"]) == {"stable", "passive", "accounted", "processes", "timing", "memory"}
 
 
-def test_the_passivity_bound_grows_with_the_duration():
+def test_the_passivity_bound_is_1_mJ_or_1_percent_of_the_operator_s_input():
     b = Bounds()
-    assert b.passive_bound_J(0) == pytest.approx(-0.02)
-    assert b.passive_bound_J(600) == pytest.approx(-0.02 - 600 * 2e-4)
-    assert not judge(summary(min_W_true_J=-0.05, duration_s=60))["checks"]["passive"][0]      # bound −0.032
-    assert judge(summary(min_W_true_J=-0.05, duration_s=600))["checks"]["passive"][0]         # bound −0.14
+    assert b.passive_bound_J(0.0) == -1e-3 and b.passive_bound_J(0.05) == -1e-3
+    assert b.passive_bound_J(0.5) == pytest.approx(-5e-3)
+    assert not judge(summary(min_W_true_J=-0.003, E_in_m_J=0.2))["checks"]["passive"][0]    # bound −2 mJ
+    assert judge(summary(min_W_true_J=-0.003, E_in_m_J=0.5))["checks"]["passive"][0]        # bound −5 mJ
+    assert judge(summary(E_in_m_J=None))["checks"]["passive"][1].endswith("(bound -0.0010 J)")
 
 
 @pytest.mark.parametrize("over, check", [
@@ -72,13 +75,16 @@ def test_memory_judges_the_paced_processes_only_and_says_when_a_run_is_too_short
     assert short["checks"]["memory"] == (True, "master — MiB/h (run too short to judge)")
 
 
+def test_no_limit_is_known_for_the_default_controller():
+    assert not any(known_limits(p, "ptdpc-anchored") for p in profiles.shipped())
+
+
 def test_a_known_limit_fails_its_check_as_expected_and_nothing_else_is_excused():
-    known = known_limits("jitter", "ptdpc-deriv")
-    assert set(known) == {"passive"}
-    v = judge(summary(min_W_true_J=-0.04, duration_s=75), known=known)
+    known = {"passive": "a limit measured elsewhere"}
+    v = judge(summary(min_W_true_J=-0.04), known=known)
     assert not v["passed"] and v["as_expected"] and set(v["known"]) == {"passive"}
-    v = judge(summary(min_W_true_J=-0.04, duration_s=75, stable=False), known=known)
+    v = judge(summary(min_W_true_J=-0.04, stable=False), known=known)
     assert not v["as_expected"]                      # an unstable run is not excused by it
-    v = judge(summary(min_W_true_J=-0.04, duration_s=75))
+    v = judge(summary(min_W_true_J=-0.04))
     assert not v["as_expected"] and v["known"] == {}  # elsewhere the same figure is a failure
     assert judge(summary(), known=known) == {**judge(summary()), "known": {}}

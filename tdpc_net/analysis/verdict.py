@@ -3,10 +3,10 @@
 A run passes when every check passes:
 
 * ``stable`` — the run's ``stable`` metric (bounded and not growing, docs/metrics.md);
-* ``passive`` — ``min_W_true_J ≥ −(passive_base_J + passive_rate_J_per_s · duration_s)``:
-  the confirmed network energy may dip by numerical and estimator noise, which
-  grows with the run (≈ −0.2 mJ/s measured of drift at ΔT = 1 ms with
-  the paper's R1), so the bound grows with the duration;
+* ``passive`` — ``min_W_true_J ≥ −max(passive_floor_J, passive_fraction · E_in_m_J)``:
+  the confirmed network energy may dip by at most 1 mJ or 1 % of the energy the
+  operator put into the master port, whichever is larger — the rule of the
+  ``passive`` metric (docs/metrics.md);
 * ``accounted`` — every message of both directions accounted for
   (sent = delivered + dropped by the profile + duplicates, end to end);
 * ``processes`` — no process died, was killed, lost its liveliness or was
@@ -36,15 +36,12 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from ..metrics import passive_bound_J
+
 #: (profile, controller, check) → why that check may legitimately fail there.  Each entry is
 #: measured and reproduced offline (``tests/test_soak.py``); the soak report marks such a
 #: failure "FAIL (known)" with the reason, and it does not fail the soak.
-KNOWN_LIMITS: dict[tuple[str, str, str], str] = {
-    ("jitter", "ptdpc-deriv", "passive"): (
-        "the predictive observer books the slave port with the predicted force f̂_s; under 10 ms "
-        "normal jitter the k-step prediction errs in episodes and W_true drifts down while W⁺ stays ≥ 0 "
-        "(offline, seed 7, 75 s: min W_true −0.036 J against a bound of −0.035 J; real-time seed 1: −0.040 J)"),
-}
+KNOWN_LIMITS: dict[tuple[str, str, str], str] = {}
 
 
 def known_limits(profile: str, controller: str) -> dict[str, str]:
@@ -56,22 +53,22 @@ def known_limits(profile: str, controller: str) -> dict[str, str]:
 class Bounds:
     """What a soak run must stay within (see the module docstring)."""
 
-    passive_base_J: float = 0.02
-    passive_rate_J_per_s: float = 2e-4
+    passive_floor_J: float = 1e-3
+    passive_fraction: float = 0.01
     missed_fraction_max: float = 0.01
     period_error_p99_max_dt: float = 1.0
     rss_growth_mib_per_h_max: float = 256.0
 
     def __post_init__(self) -> None:
-        for name in ("passive_base_J", "passive_rate_J_per_s", "missed_fraction_max", "period_error_p99_max_dt",
+        for name in ("passive_floor_J", "passive_fraction", "missed_fraction_max", "period_error_p99_max_dt",
                      "rss_growth_mib_per_h_max"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value >= 0):
                 raise ValueError(f"soak bound {name} = {value!r}: must be a number ≥ 0")
 
-    def passive_bound_J(self, duration_s: float) -> float:
-        """The lowest min W_true a run of ``duration_s`` may reach [J] (negative)."""
-        return -(self.passive_base_J + self.passive_rate_J_per_s * duration_s)
+    def passive_bound_J(self, E_in_m_J: float) -> float:
+        """The lowest min W_true a run whose operator put ``E_in_m_J`` into the master port may reach [J]."""
+        return passive_bound_J(E_in_m_J, floor_J=self.passive_floor_J, fraction=self.passive_fraction)
 
 
 def judge(summary: dict[str, Any], bounds: Bounds = Bounds(), known: dict[str, str] | None = None) -> dict[str, Any]:
@@ -88,11 +85,10 @@ def judge(summary: dict[str, Any], bounds: Bounds = Bounds(), known: dict[str, s
     def num(key: str) -> float:          # a summary read back from JSON has null for a missing number
         return math.nan if summary.get(key) is None else float(summary[key])
 
-    duration = num("duration_s")
     checks["stable"] = (bool(summary["stable"]),
                         f"peak |v_m| {num('peak_v_m_mps'):.3f}, |v_s| {num('peak_v_s_mps'):.3f} m/s, "
                         f"growth {num('v_growth_last_vs_second_quarter'):.2f}")
-    bound = bounds.passive_bound_J(duration)
+    bound = bounds.passive_bound_J(num("E_in_m_J"))
     checks["passive"] = (num("min_W_true_J") >= bound,          # a missing W_true is no pass
                          f"min W_true {num('min_W_true_J'):.4f} J (bound {bound:.4f} J)")
     dirs = summary.get("network_directions", {})

@@ -20,6 +20,7 @@ from typing import Any, Sequence
 import tdpc_net
 from tdpc_net import profiles
 from tdpc_net.profiles import ProfileError
+from tdpc_net.controllers import DEFAULT as DEFAULT_CONTROLLER
 from tdpc_net.scenario import CONTROLLERS, Scenario, ScenarioError, load, parse_override
 
 from . import exit_status, runfiles, transport, verbosity
@@ -31,7 +32,7 @@ from .outputs import output_file, output_folder
 log = logging.getLogger("tdpc_net.cli")
 
 #: what ``tdpc-net compare`` runs by default: the paper's baseline and scheme, and the field's others
-CONTROLLERS_COMPARED = ("none", "tdpa", "ptdpc-deriv", "tdpn", "wave")
+CONTROLLERS_COMPARED = ("ptdpc-anchored", "none", "tdpa", "ptdpc-deriv", "tdpn", "wave")
 
 #: flags that mirror a scenario key: (attribute, key); None means "the scenario's value"
 SCENARIO_FLAGS = (("controller", "controller.name"), ("tf", "delay.tf_s"), ("tb", "delay.tb_s"),
@@ -366,7 +367,7 @@ def build_parser() -> argparse.ArgumentParser:
         Exits 1 when a run failed a check that is not a known limit of its profile and controller.""",
                     common_flags, cmd_soak)
     _add_profiles(p, "every shipped profile")
-    _add_controllers(p, ["ptdpc-deriv"])
+    _add_controllers(p, [DEFAULT_CONTROLLER])
     p.add_argument("--out", type=Path, metavar="DIR", help="recordings and logs (default: soak/<time>/)")
     p.add_argument("--report", type=Path, metavar="PATH.md",
                    help="the Markdown report (and PATH.json) (default: <out>/report.md)")
