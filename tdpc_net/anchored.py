@@ -47,33 +47,64 @@ class AnchoredMaster(PredictiveMaster):
 
     def __init__(self, scenario: Scenario):
         super().__init__(scenario, WITH_DERIVATIVE)
-        self._S_hat = [0.0] * (self._mask + 1)   # ΔT·Σ_{i≤n} f̂_s(i)·v_sd(i) as booked, by slot
+        cap = self._mask + 1
+        self._S_hat = [0.0] * cap      # ΔT·Σ_{i≤n} f̂_s(i)·v_sd(i) as booked, by slot
         self._S_hat_J = 0.0
-        self._error_J = 0.0     # booked − measured slave-port energy over the reported slots
+        self._error_J = 0.0            # booked − measured slave-port energy over the reported slots
+        self._O_hat = [0.0] * cap      # the slave's output energy through slot n, as predicted
+        self._O_hat_J = 0.0
+        self._O_offset_J = 0.0         # measured − predicted slave output over the reported slots
+        self._v_sd_n = (-1, 0.0)       # (n, the command the slave is expected to apply in slot n)
+        self._reported: tuple[int, float] | None = None   # (j, E_s) of the newest report, until step
 
     def receive(self, j: int, pkt: BackwardPacket, E_s_J: float) -> None:
         super().receive(j, pkt, E_s_J)
         error = (self._S_hat[(j - 1) & self._mask] if j >= 1 else 0.0) - E_s_J
         self.observer.W_plus_J += error - self._error_J      # the slots ≤ j−1 as measured
         self._error_J = error
+        self._reported = (j, E_s_J)
+
+    @property
+    def expected_v_sd_mps(self) -> float:
+        """The command the slave is expected to apply in the last stepped slot, after its own guard."""
+        return self._v_sd_n[1]
 
     def _rebook(self, i: int, booked: float, applied: float) -> None:
         """Nothing to rebook: a reported slot counts with its measured energy (``receive``)."""
 
     def step(self, n: int, v_m: float, newest_n: int, port: TdpnPort, tick: Any) -> None:
         super().step(n, v_m, newest_n, port, tick)
+        dt = self.dt_s
         P = (tick.f_md_N + tick.f_pc_N) * v_m              # the master port after Table I
         W = port.observe(P)
-        _, f_extra, _ = output_correction(W, P, v_m, self.eps_v2, inf, self.dt_s)
+        _, f_extra, _ = output_correction(W, P, v_m, self.eps_v2, inf, dt)
         if f_extra:
             tick.f_pc_N += f_extra
             tick.alpha_m = tick.f_pc_N / v_m
-            tick.W_plus_J = self.observer.W_plus_J = tick.W_plus_J + self.dt_s * f_extra * v_m
+            tick.W_plus_J = self.observer.W_plus_J = tick.W_plus_J + dt * f_extra * v_m
+        if self._reported is not None:    # the slave's output E_out = E_s + E_in, slots ≤ j−1, measured
+            j, E_s = self._reported
+            self._O_offset_J = E_s + port.E_in_remote_J - (self._O_hat[(j - 1) & self._mask] if j >= 1 else 0.0)
+            self._reported = None
+        # what the slave's guard will make of the command, with f̂_s for its f_s
+        f_hat, v_cmd = tick.f_hat_N, v_m - tick.v_pc_mps
+        P_s = -f_hat * v_cmd
+        W_s = port.E_in_J - (self._O_hat_J + self._O_offset_J) + (dt * P_s if P_s < 0.0 else 0.0)
+        _, v_extra, _ = output_correction(W_s, P_s, f_hat, self.eps_f2, inf, dt)
+        if v_extra:
+            tick.W_plus_J = self.observer.W_plus_J = tick.W_plus_J + dt * v_extra * f_hat
+        self._v_sd_n = (n, v_cmd - v_extra)
 
     def book(self, n: int, f_hat: float, v_sd: float, newest_n: int) -> None:
+        if self._v_sd_n[0] == n:          # stepped: the command as the slave's guard will leave it
+            v_sd = self._v_sd_n[1]
         super().book(n, f_hat, v_sd, newest_n)
-        self._S_hat_J += self.dt_s * f_hat * v_sd
+        e = self.dt_s * f_hat * v_sd
+        self._S_hat_J += e
         self._S_hat[n & self._mask] = self._S_hat_J
+        if e > 0.0:
+            self._O_hat_J += e
+        self._O_hat[n & self._mask] = self._O_hat_J
 
 
 def anchored_slave(scenario: Scenario) -> TdpnSlave:

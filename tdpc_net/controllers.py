@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     from .scenario import Scenario
 
 #: ``ptdpc-anchored``'s loop guard (docs/design.md §3.13)
-LOOP_GAIN_MAX = 0.5
+LOOP_GAIN_MAX = 0.25
 
 REGISTRY: dict[str, ControllerSpec] = {spec.name: spec for spec in (
     ControllerSpec("none", partial(PredictiveMaster, rows=table1.OBSERVE_ONLY), CommandSlave, predicts=True,

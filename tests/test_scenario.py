@@ -23,7 +23,8 @@ def test_defaults_are_the_design_scenario():
     assert (s.operator.B_h, s.operator.K_h) == (0.6, 10.0)
     assert (s.timing.dt_s, s.delay.tf_s, s.delay.tb_s) == (0.01, 0.2, 0.3)
     assert s.controller.name == "ptdpc-anchored"
-    assert s.limits == (2.0 * (5.0 * 0.24 / (4 * math.pi) + 0.5 * 0.24) * 5.0, ) * 2 + (0.48, 0.5)
+    F = 5.0 * 0.24 / (2 * math.pi * 2.0) + 0.5 * 0.24            # K·x_a + B·a, the force the command asks
+    assert s.limits == (10 * F, 10 * F, 2 * 0.24, 0.25)
     paper = s.with_overrides({"controller.name": "ptdpc-deriv"})
     assert paper.limits == (2.0, 2.0, 0.5, math.inf)               # the paper's stated caps, no loop guard
     assert paper.with_overrides({"controller.derived_caps": True}).limits[:3] == s.limits[:3]
