@@ -10,8 +10,9 @@ master computed it.  One master tick (docs/design.md §1.2–1.4):
    another command than the one booked;
 2. ``f̂_s(n)`` is predicted k steps ahead from the newest measured slot, saturated;
 3. the observer gives ``W(n)`` (eq. 20); the Table I row, the guards, the α_s
-   filter and the caps give ``f_PC`` (eq. 23) and ``v_PC`` (eq. 24), and the
-   correction *as applied* is booked into ``W⁺(n)``.
+   filter, the loop guard (off unless ``controller.loop_gain_max`` is set,
+   docs/design.md §3.13) and the caps give ``f_PC`` (eq. 23) and ``v_PC``
+   (eq. 24), and the correction *as applied* is booked into ``W⁺(n)``.
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ class PredictiveMaster(MasterControl):
 
     Parameters
     ----------
-    scenario : estimator, predictor, controller guards, caps and filter, ΔT.
+    scenario : estimator, predictor, controller guards, limits (``Scenario.limits``) and filter, ΔT.
     rows : the Table I rows that act.
     """
 

@@ -194,7 +194,8 @@ class ControllerConfig(_Section):
                       "the stated ones; unset: the controller's default (docs/design.md §3.13)"))
     loop_gain_max: float | None = _num(
         None, "-", min=0.0, strict_min=True, allow_inf=True,
-        doc="guard: α_s·|γ1| ≤ this (inf: none); unset: the controller's default (docs/design.md §3.13)")
+        doc="guard: α_s·|γ1| and α_m·ΔT/m_m ≤ this (inf: none); unset: the controller's default "
+            "(docs/design.md §3.13)")
 
     def _validate(self) -> None:
         if self.name not in controllers.REGISTRY:

@@ -104,7 +104,7 @@ def test_a_killed_slave_is_seen_at_once_restarted_and_the_energy_account_goes_on
     assert s["m"].max() == 1399 and np.any(s["m"] > last)   # the new slave ran to the end
     # one energy account across the restart: W_true moves smoothly, the run stays passive
     assert np.max(np.abs(np.diff(m["W_true_J"]))) < 0.01
-    assert summary["stable"] and summary["min_W_true_J"] >= Bounds().passive_bound_J(14)
+    assert summary["stable"] and summary["min_W_true_J"] >= Bounds().passive_bound_J(summary["E_in_m_J"])
     if controller == "tdpn":
         # the new slave's input energy adds to the old one's, and it is budgeted with what the
         # master put in less what the old one took out: both observers stay at ≥ 0
@@ -171,7 +171,7 @@ def test_a_frozen_slave_is_seen_gone_within_the_lease_and_the_run_resumes(demo, 
     assert_safe_books_nothing(m, spans[0])
     frozen = (s["m"] > stop_tick + 5) & (s["m"] < 690)
     assert np.all(s["safe"][frozen] > 0) and np.all(s["v_sd_mps"][frozen] == 0.0)   # not held moving
-    assert summary["stable"] and summary["min_W_true_J"] >= Bounds().passive_bound_J(14)
+    assert summary["stable"] and summary["min_W_true_J"] >= Bounds().passive_bound_J(summary["E_in_m_J"])
 
 
 def test_a_killed_master_ends_the_run_with_a_clear_message_and_a_valid_recording(demo, tmp_path):

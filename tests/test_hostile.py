@@ -138,7 +138,7 @@ def test_hostile_frames_at_ten_times_the_tick_rate_are_counted_by_reason_and_cha
             s.undeclare()
     rc, out = d.finish(timeout=60)
     summary = json.loads(out)
-    assert summary["stable"] and summary["min_W_true_J"] >= Bounds().passive_bound_J(10)
+    assert summary["stable"] and summary["min_W_true_J"] >= Bounds().passive_bound_J(summary["E_in_m_J"])
     rec = verified(save)
     for role in ("master", "slave"):                      # no non-finite value in any control state
         cols = rec.columns(role)

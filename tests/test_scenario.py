@@ -135,3 +135,40 @@ def test_keys_that_moved_to_their_own_section_still_read():
     assert Scenario().with_overrides({"controller.wave_b_Nspm": 4.0}).wave.b_Nspm == 4.0
     with pytest.raises(sc.ScenarioError, match=r"controller\.wave_b_Nspm and wave\.b_Nspm are the same key"):
         sc.from_dict({"controller": {"wave_b_Nspm": 2.0}, "wave": {"b_Nspm": 1.0}})
+
+
+def test_the_random_walk_is_a_rate_and_the_per_tick_value_is_its_decimal_product():
+    s = Scenario()
+    assert s.estimator.R1_per_s == 1e-5 and s.R1_per_tick == 1e-7          # to the last bit
+    assert s.with_overrides({"timing.dt_s": 0.001}).R1_per_tick == 1e-8
+    assert 1e-5 * 0.01 != 1e-7                                              # why the product is decimal
+
+
+def test_an_old_per_tick_R1_keeps_its_meaning_at_its_own_dt():
+    old = sc.from_dict({"estimator": {"R1": 1e-7}, "timing": {"dt_s": 0.001}})
+    assert old.estimator.R1_per_s == 1e-4 and old.R1_per_tick == 1e-7
+    assert sc.from_dict({"estimator": {"R1": 1e-7}}).estimator == Scenario().estimator
+    assert Scenario().with_overrides({"estimator.R1": 1e-9}).estimator.R1_per_s == 1e-7
+    with pytest.raises(ScenarioError, match=r"give estimator.R1_per_s or the older estimator.R1, not both"):
+        sc.from_dict({"estimator": {"R1": 1e-7, "R1_per_s": 1e-5}})
+    with pytest.raises(ScenarioError, match=r"estimator.R1: expected a finite number ≥ 0, got 'x'"):
+        sc.from_dict({"estimator": {"R1": "x"}})
+
+
+def test_the_old_absolute_passive_tolerance_is_the_floor_of_the_relative_bound():
+    old = sc.from_dict({"metrics": {"passive_tolerance_J": 0.02}})
+    assert (old.metrics.passive_floor_J, old.metrics.passive_fraction) == (0.02, 0.01)
+    assert Scenario().with_overrides({"metrics.passive_tolerance_J": 0.005}).metrics.passive_floor_J == 0.005
+
+
+def test_the_controller_s_own_defaults_follow_its_name_and_a_setting_overrides_them():
+    s = Scenario()
+    assert (s.controller.derived_caps, s.controller.loop_gain_max) == (None, None)
+    deriv = s.with_overrides({"controller.name": "ptdpc-deriv"})
+    assert deriv.limits.loop_gain_max == math.inf and deriv.limits.f_max_N == 2.0
+    assert deriv.with_overrides({"controller.loop_gain_max": 0.5}).limits.loop_gain_max == 0.5
+    assert s.with_overrides({"controller.derived_caps": False}).limits[:3] == (2.0, 2.0, 0.5)
+    with pytest.raises(ScenarioError, match=r"controller.loop_gain_max: must be > 0, got 0"):
+        s.with_overrides({"controller.loop_gain_max": 0})
+    with pytest.raises(ScenarioError, match=r"controller.derived_caps: expected true or false, got 1"):
+        s.with_overrides({"controller.derived_caps": 1})

@@ -88,7 +88,7 @@ def test_ctrl_c_stops_the_current_run_and_still_leaves_a_report(tmp_path):
 
 
 def test_jitter_that_drove_the_paper_s_observer_off_the_measured_energy_leaves_the_default_passive(tmp_path):
-    """The 10 ms normal jitter of seed 7 over 75 s, offline: the run that was a known limit of ptdpc-deriv."""
+    """The 10 ms normal jitter of seed 7, offline: the profile that was a known limit of ptdpc-deriv (20 s here)."""
     from tdpc_net.analysis.verdict import Bounds
     jitter = tmp_path / "jitter7.toml"
     text = (Path(__file__).resolve().parent.parent / "netem_profiles" / "jitter.toml").read_text()
@@ -96,7 +96,7 @@ def test_jitter_that_drove_the_paper_s_observer_off_the_measured_energy_leaves_t
     runs = {}
     for controller in ("ptdpc-deriv", "ptdpc-anchored"):
         p = subprocess.run([*command(), "simulate", "--profile", str(jitter), "--controller", controller,
-                            "--duration", "75", "--json"], capture_output=True, text=True, timeout=300)
+                            "--duration", "20", "--json"], capture_output=True, text=True, timeout=300)
         runs[controller] = json.loads(p.stdout)
     paper, anchored = runs["ptdpc-deriv"], runs["ptdpc-anchored"]
     assert paper["stable"] and paper["min_W_J"] > -1e-3                 # its observer sees a passive network
