@@ -68,7 +68,7 @@ def signal_at(d, grid_t0: int, t_s: float, role: str, sig: int) -> tuple[int, fl
     return pid, (time.time_ns() - grid_t0) / DT_NS
 
 
-def assert_safe_books_nothing(m: dict, span: tuple[int, int], controller: str = "ptdpc-deriv") -> None:
+def assert_safe_books_nothing(m: dict, span: tuple[int, int], controller: str = "ptdpc-anchored") -> None:
     """Over a safe span the master displays no force and W⁺ stays where it was.
 
     The TDPN's W⁺ = E_in,s − E_out,m may still rise: backward packets sent before
@@ -76,13 +76,18 @@ def assert_safe_books_nothing(m: dict, span: tuple[int, int], controller: str = 
     """
     sel = (m["n"] >= span[0]) & (m["n"] <= span[1])
     assert np.all(m["f_m_N"][sel] == 0.0) and np.all(m["f_pc_N"][sel] == 0.0)
+    assert np.ptp(m["E_m_J"][sel]) == 0.0                   # nothing crosses the master port
     if controller == "tdpn":
         assert np.ptp(m["E_out_m_J"][sel]) == 0.0 and np.all(np.diff(m["W_plus_J"][sel]) >= 0.0)
+    elif controller == "ptdpc-anchored":
+        # re-anchored by the reports still arriving, and by nothing else
+        moved = np.diff(m["W_plus_J"][sel]) != 0.0
+        assert np.all(np.diff(m["W_true_n"][sel])[moved] > 0)
     else:
         assert np.ptp(m["W_plus_J"][sel]) == 0.0
 
 
-@pytest.mark.parametrize("controller", ["ptdpc-deriv", "tdpn"])
+@pytest.mark.parametrize("controller", ["ptdpc-anchored", "ptdpc-deriv", "tdpn"])
 def test_a_killed_slave_is_seen_at_once_restarted_and_the_energy_account_goes_on(demo, tmp_path, controller):
     d, t0, save = start(demo, tmp_path, 14, "--controller", controller)
     _, kill_tick = signal_at(d, t0, 4.0, "slave", signal.SIGKILL)
@@ -104,7 +109,9 @@ def test_a_killed_slave_is_seen_at_once_restarted_and_the_energy_account_goes_on
     assert s["m"].max() == 1399 and np.any(s["m"] > last)   # the new slave ran to the end
     # one energy account across the restart: W_true moves smoothly, the run stays passive
     assert np.max(np.abs(np.diff(m["W_true_J"]))) < 0.01
-    assert summary["stable"] and summary["min_W_true_J"] >= Bounds().passive_bound_J(summary["E_in_m_J"])
+    assert summary["stable"]
+    # passive on the measured energy, as before the fault; the paper's controller is not (−7.9 mJ at start-up)
+    assert (summary["min_W_true_J"] >= Bounds().passive_bound_J(summary["E_in_m_J"])) == (controller != "ptdpc-deriv")
     if controller == "tdpn":
         # the new slave's input energy adds to the old one's, and it is budgeted with what the
         # master put in less what the old one took out: both observers stay at ≥ 0

@@ -67,7 +67,7 @@ def test_ctrl_c_stops_the_current_run_and_still_leaves_a_report(tmp_path):
                              "--duration", "30", "--out", str(tmp_path)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
-        log = tmp_path / "zero-ptdpc-deriv.log"
+        log = tmp_path / "zero-ptdpc-anchored.log"
         deadline = time.monotonic() + 60
         while not (log.exists() and "running:" in log.read_text()):      # the first demo is running
             assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
@@ -164,6 +164,6 @@ def test_the_report_folder_is_made_and_the_progress_line_fits_80_columns(tmp_pat
     # every progress update starts with carriage return + erase-line and ends where the next begins
     updates = [re.split(r"[\r\n]", part, maxsplit=1)[0] for part in text.split("\r\x1b[K")[1:]]
     shown = [u for u in updates if u]
-    assert any("zero ptdpc-deriv" in u and "min W_true" in u for u in shown), text
+    assert any("zero ptdpc-anchored" in u and "min W_true" in u for u in shown), text
     assert any(u.endswith("…") for u in shown)          # the full line is longer than 80 columns: cut
     assert all(len(u) <= 79 for u in shown), [u for u in shown if len(u) > 79]
