@@ -76,12 +76,14 @@ class AnchoredMaster(PredictiveMaster):
         super().step(n, v_m, newest_n, port, tick)
         dt = self.dt_s
         P = (tick.f_md_N + tick.f_pc_N) * v_m              # the master port after Table I
-        W = port.observe(P)
-        _, f_extra, _ = output_correction(W, P, v_m, self.eps_v2, inf, dt)
-        if f_extra:
-            tick.f_pc_N += f_extra
-            tick.alpha_m = tick.f_pc_N / v_m
-            tick.W_plus_J = self.observer.W_plus_J = tick.W_plus_J + dt * f_extra * v_m
+        if P < 0.0:                                        # an output: the TDPN guard may act
+            W = port.observe(P)
+            if W < 0.0:
+                _, f_extra, _ = output_correction(W, P, v_m, self.eps_v2, inf, dt)
+                if f_extra:
+                    tick.f_pc_N += f_extra
+                    tick.alpha_m = tick.f_pc_N / v_m
+                    tick.W_plus_J = self.observer.W_plus_J = tick.W_plus_J + dt * f_extra * v_m
         if self._reported is not None:    # the slave's output E_out = E_s + E_in, slots ≤ j−1, measured
             j, E_s = self._reported
             self._O_offset_J = E_s + port.E_in_remote_J - (self._O_hat[(j - 1) & self._mask] if j >= 1 else 0.0)
@@ -89,10 +91,13 @@ class AnchoredMaster(PredictiveMaster):
         # what the slave's guard will make of the command, with f̂_s for its f_s
         f_hat, v_cmd = tick.f_hat_N, v_m - tick.v_pc_mps
         P_s = -f_hat * v_cmd
-        W_s = port.E_in_J - (self._O_hat_J + self._O_offset_J) + (dt * P_s if P_s < 0.0 else 0.0)
-        _, v_extra, _ = output_correction(W_s, P_s, f_hat, self.eps_f2, inf, dt)
-        if v_extra:
-            tick.W_plus_J = self.observer.W_plus_J = tick.W_plus_J + dt * v_extra * f_hat
+        v_extra = 0.0
+        if P_s < 0.0:
+            W_s = port.E_in_J - (self._O_hat_J + self._O_offset_J) + dt * P_s
+            if W_s < 0.0:
+                _, v_extra, _ = output_correction(W_s, P_s, f_hat, self.eps_f2, inf, dt)
+                if v_extra:
+                    tick.W_plus_J = self.observer.W_plus_J = tick.W_plus_J + dt * v_extra * f_hat
         self._v_sd_n = (n, v_cmd - v_extra)
 
     def book(self, n: int, f_hat: float, v_sd: float, newest_n: int) -> None:

@@ -147,7 +147,11 @@ class TdpnSlave(SlaveControl):
         # W = E_in,m − E_out,s with the uncorrected output of the command as sent
         v_cmd = v_m - v_pc
         P = -f_s * v_cmd
+        if P >= 0.0:                      # an input: nothing to correct
+            return SlaveCommand(v_sd_mps=v_cmd)
         W = port.observe(P)
+        if W >= 0.0:
+            return SlaveCommand(v_sd_mps=v_cmd)
         alpha, v_pc_slave, guarded = output_correction(W, P, f_s, self.eps_f2, self.v_pc_max_mps, self.dt_s)
         self.n_guarded += guarded
         if W < 0.0 and P < 0.0 and not guarded:
