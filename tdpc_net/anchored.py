@@ -8,10 +8,10 @@ Two parts, each doing one job:
   slave-port energy, exactly what ``W_true`` counts, and only the slots still in
   flight with the prediction::
 
-      W⁺(n−1) = E_m(n−1) − E_s(j−1) − ΔT·Σ_{j ≤ i ≤ n−1} f̂_s(i)·v_sd(i)
+      W⁺(n−1) = E_m(n−1) − E_s(j−1) − ΔT·Σ_{j ≤ i ≤ n−1} f̂_s(i)·v̂_sd(i)
 
   (``E_m``, ``E_s`` the packet-indexed port energies, ``j`` the newest reported
-  slot).  A prediction that erred shows as a step of W⁺ when its slot is
+  slot, ``v̂_sd`` the command the slave is expected to apply: below).  A prediction that erred shows as a step of W⁺ when its slot is
   reported, and Table I (rows 1–6) answers it like any other debt: dissipated at
   once within the caps, carried otherwise, never forgotten.  The loop guard and
   the derived limits (:mod:`tdpc_net.limits`) are on.
@@ -21,6 +21,10 @@ Two parts, each doing one job:
   slave's input energy received, the slave's ``f_s·v_sd > 0`` — of the command
   as the master corrected it — by the master's.  Each guard cancels at most its
   port's output, so it needs no cap of its own.
+* **The master foresees the slave's guard.**  It runs the slave's rule on its
+  own prediction (f̂_s for f_s, the slave's reported and predicted output, its
+  own input energy) and books the command the slave will apply, ``v̂_sd``, so
+  that Table I does not dissipate a second time what the slave's guard pays.
 
 With both guards, ``W_true`` of every slot is at least the input energies still
 in flight, ≥ 0, less only what a denominator guard (``eps_v2``, ``eps_f2``)

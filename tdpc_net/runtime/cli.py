@@ -19,8 +19,8 @@ from typing import Any, Sequence
 
 import tdpc_net
 from tdpc_net import profiles
-from tdpc_net.profiles import ProfileError
 from tdpc_net.controllers import DEFAULT as DEFAULT_CONTROLLER
+from tdpc_net.profiles import ProfileError
 from tdpc_net.scenario import CONTROLLERS, Scenario, ScenarioError, load, parse_override
 
 from . import exit_status, runfiles, transport, verbosity
@@ -31,7 +31,8 @@ from .outputs import output_file, output_folder
 
 log = logging.getLogger("tdpc_net.cli")
 
-#: what ``tdpc-net compare`` runs by default: the paper's baseline and scheme, and the field's others
+#: what ``tdpc-net compare`` runs by default: the default controller, the paper's baseline and
+#: scheme, and the field's others
 CONTROLLERS_COMPARED = ("ptdpc-anchored", "none", "tdpa", "ptdpc-deriv", "tdpn", "wave")
 
 #: flags that mirror a scenario key: (attribute, key); None means "the scenario's value"
