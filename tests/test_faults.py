@@ -123,13 +123,17 @@ def test_a_killed_slave_is_seen_at_once_restarted_and_the_energy_account_goes_on
         heard = np.isin(m["W_true_n"], list(new_in))
         added = m["E_in_s_rx_J"][heard] - [new_in[j] for j in m["W_true_n"][heard].tolist()]
         old_in = s["E_in_s_J"][~new]
-        assert heard.sum() > 500 and np.ptp(added) < 1e-12 and old_in[-3] <= added[0] <= old_in[-1]
+        ulps_in = 8 * np.spacing(old_in[-1])             # a difference of sums: a few ulp of rounding
+        assert heard.sum() > 500 and np.ptp(added) < 1e-12 and old_in[-3] - ulps_in <= added[0] <= old_in[-1] + ulps_in
         # every packet the new slave applied was budgeted with one base: the old one's output
         applied = s["applied_n"][new]
         ok = applied >= 0
         base = m["E_in_m_J"][applied[ok]] - s["E_in_m_rx_J"][new][ok]
         old_out = s["E_out_s_J"][~new]
-        assert np.ptp(base) < 1e-12 and old_out[-3] <= base[0] <= old_out[-1]   # its last report, not more
+        # its last report, not more; base is a difference of two sums, so it may round a few ulp below
+        # the report it equals (CI once saw 0.005573126061250589 against 0.005573126061250591)
+        ulps = 8 * np.spacing(old_out[-1])
+        assert np.ptp(base) < 1e-12 and old_out[-3] - ulps <= base[0] <= old_out[-1] + ulps
         # what is left is the old process's last slot or two, which no packet reported
         assert summary["min_W_J"] >= -1e-4 and summary["min_W_true_J"] >= -(old_out[-1] - base[0]) - 1e-6
 
