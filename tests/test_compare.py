@@ -5,6 +5,7 @@ import json
 import os
 import signal
 import subprocess
+from pathlib import Path
 
 import pytest
 
@@ -59,12 +60,29 @@ def test_a_sweep_draws_where_each_controller_stays_passive(tmp_path):
                            "--out", str(tmp_path))
     assert rc == 0, err
     doc = json.loads((tmp_path / "comparison.json").read_text())
-    cell = {(c["controller"], c["value"]): c for c in doc["sweep"]["cells"]}
+    assert len(doc["sweeps"]) == 1                     # a round trip replaces the profile: one sweep
+    cell = {(c["controller"], c["value"]): c for c in doc["sweeps"][0]["cells"]}
     assert cell[("none", 0.0)]["passive"] and not cell[("none", 0.5)]["passive"]   # Fig. 3 vs Fig. 4
     assert cell[("tdpn", 0.5)]["passive"] and cell[("tdpn", 0.5)]["stable"]
     svg = (tmp_path / "comparison.svg").read_text()
     assert svg.startswith("<svg") and svg.count("<rect x=") == 4 + 3                # 2×2 cells + legend
     assert "![sweep](comparison.svg)" in out
+
+
+def test_a_sweep_runs_on_every_profile_given(tmp_path):
+    rc, out, err = compare("--controller", "tdpn", "--profile", "paper", "zero", "--duration", "4",
+                           "--sweep", "environment.K=5,20", "--save-sweep", "--out", str(tmp_path))
+    assert rc == 0, err
+    doc = json.loads((tmp_path / "comparison.json").read_text())
+    assert [Path(s["profile"]).stem for s in doc["sweeps"]] == ["paper", "zero"]
+    assert [[c["value"] for c in s["cells"]] for s in doc["sweeps"]] == [[5.0, 20.0]] * 2
+    for stem in ("paper", "zero"):
+        assert (tmp_path / f"comparison-{stem}.svg").read_text().startswith("<svg")
+        assert f"![sweep](comparison-{stem}.svg)" in out and f"profile {stem}" in out
+        assert sorted(p.name for p in tmp_path.glob(f"sweep-{stem}-*.rrd")) == [
+            f"sweep-{stem}-tdpn-20.rrd", f"sweep-{stem}-tdpn-5.rrd"]
+    # the zero-delay cells differ from the delayed ones: each sweep ran on its own profile
+    assert doc["sweeps"][0]["cells"][0]["rms_track_mps"] != doc["sweeps"][1]["cells"][0]["rms_track_mps"]
 
 
 @pytest.mark.parametrize("text, match", [

@@ -378,7 +378,8 @@ def build_parser() -> argparse.ArgumentParser:
         Runs every profile × controller offline (the simulator, the default) or in real time (--realtime,
         as soak runs them), one recording per cell, and prints a Markdown table per profile: stability,
         passivity, W_true, tracking, transparency, corrections.  --sweep repeats the offline matrix over
-        one scenario key and draws where each controller stays stable and passive as an SVG.""",
+        one scenario key on every profile given and draws where each controller stays stable and passive
+        as an SVG per profile (<report>.svg for one, <report>-<profile>.svg for several).""",
                     common_flags, cmd_compare)
     _add_profiles(p, "paper")
     _add_controllers(p, CONTROLLERS_COMPARED)
@@ -386,7 +387,7 @@ def build_parser() -> argparse.ArgumentParser:
     mode.add_argument("--offline", action="store_true", help="through the simulator (the default)")
     mode.add_argument("--realtime", action="store_true", help="as real-time demos (three processes each)")
     p.add_argument("--sweep", metavar="KEY=V1,V2,…",
-                   help="offline: repeat over one scenario key (or round_trip_s) and draw <report>.svg")
+                   help="offline: repeat over one scenario key (or round_trip_s) on each profile and draw an SVG")
     p.add_argument("--save-sweep", action="store_true", help="also record every sweep cell")
     p.add_argument("--out", type=Path, metavar="DIR", help="recordings (default: compare/<time>/)")
     p.add_argument("--report", type=Path, metavar="PATH.md",

@@ -152,20 +152,22 @@ def _esc(text: str) -> str:
 
 
 def run_sweep(base: Scenario, sweep: tuple[str, list[float]], prof: str, controllers: list[str], *,
-              out: Path, report: Path, save: bool) -> tuple[dict[str, Any], str]:
-    """The offline matrix over one key: ``<report>.svg`` and (the JSON's ``sweep``, the Markdown section)."""
+              out: Path, picture: Path, save: bool, tag: str = "") -> tuple[dict[str, Any], str]:
+    """The offline matrix over one key on one profile: the SVG ``picture`` and (its JSON, its Markdown section).
+
+    ``tag`` tells the recordings of one profile's sweep from another's (``--save-sweep``).
+    """
     key, values = sweep
     cells: dict[tuple[str, float], dict] = {}
     for c in controllers:
         for v in values:
             m = _sweep_cell(base.with_overrides({"controller.name": c}), key, v, prof,
-                            out / f"sweep-{c}-{v:g}.rrd" if save else None)
+                            out / f"sweep{tag}-{c}-{v:g}.rrd" if save else None)
             cells[(c, v)] = {k: m[k] for k in ("stable", "passive", "min_W_true_J", "passive_bound_J",
                                                "final_E_cont_J", "rms_track_mps", "rms_force_transparency_N",
                                                "chatter_mps")}
     where = "constant delays" if key == ROUND_TRIP else f"profile {Path(prof).stem}"
     title = f"where each controller stays stable and passive ({where}, {base.timing.duration_s:g} s)"
-    picture = report.with_suffix(".svg")
     picture.write_text(svg(key, values, controllers, cells, title=title), encoding="utf-8")
     doc = {"key": key, "values": values, "profile": None if key == ROUND_TRIP else prof,
            "cells": [{"controller": c, "value": v, **cells[(c, v)]} for c in controllers for v in values]}
@@ -220,9 +222,14 @@ def run(args: argparse.Namespace, base: Scenario) -> int:
     doc: dict[str, Any] = {"mode": "realtime" if args.realtime else "offline", "duration_s": base.timing.duration_s,
                            "dt_s": base.timing.dt_s, "stopped": stop.is_set(), "runs": rows}
     if sweep and not stop.is_set():
-        doc["sweep"], section = run_sweep(base, sweep, names[0], controllers, out=out, report=report,
-                                          save=args.save_sweep)
-        text += section
+        swept = names[:1] if sweep[0] == ROUND_TRIP else names     # a round trip replaces the profile
+        doc["sweeps"] = []
+        for prof in swept:
+            tag = "" if len(swept) == 1 else f"-{Path(prof).stem}"
+            one, section = run_sweep(base, sweep, prof, controllers, out=out, save=args.save_sweep,
+                                     picture=report.with_name(f"{report.stem}{tag}.svg"), tag=tag)
+            doc["sweeps"].append(one)
+            text += section
     report.write_text(text, encoding="utf-8")
     report.with_suffix(".json").write_text(runfiles.dumps(doc), encoding="utf-8")
     print(text, end="")
