@@ -42,12 +42,16 @@ def test_a_real_run_records_an_estimate_that_follows_the_profile_s_delay_step(de
     summary = json.loads(out)
     rt_summary = summary["round_trip"]
     assert rt_summary["ticks"] > 900
-    assert rt_summary["within_one_tick"] >= 0.99                     # no loss on this profile
+    # no loss on this profile, so the lag leaves [0, 1] tick only where a process ran late: a timing
+    # statistic, with a generous bound (2026-12-15: 0.941–0.984 on a machine whose bare 1 kHz loop
+    # missed 0.67 % of its deadlines, either controller; 0.992–1.0 on quieter days)
+    assert rt_summary["within_one_tick"] >= 0.9
+    assert 0.0 <= rt_summary["lag_ticks_p50"] <= 1.0
     rec = recording.read(summary["recording"])
     s = rec.series["/run/network/round_trip"]
     t = s["@time_ns"] * 1e-9
     lag = (s["estimate_s"] - s["expected_s"]) / 0.01
-    assert np.mean((lag > -0.05) & (lag < 1.05)) >= 0.99
+    assert np.mean((lag > -0.05) & (lag < 1.05)) == pytest.approx(rt_summary["within_one_tick"], abs=0.01)
     D = summary["playout_ticks"]
     before = s["estimate_s"][(t > 2.0) & (t < 8.0)]
     after = s["estimate_s"][t > 8.7]
