@@ -147,15 +147,11 @@ class TdpnSlave(SlaveControl):
         # W = E_in,m − E_out,s with the uncorrected output of the command as sent
         v_cmd = v_m - v_pc
         P = -f_s * v_cmd
-        if P >= 0.0:                      # an input: nothing to correct
+        if P >= 0.0 or (W := port.observe(P)) >= 0.0:     # an input, or an output the budget covers
             return SlaveCommand(v_sd_mps=v_cmd)
-        W = port.observe(P)
-        if W >= 0.0:
-            return SlaveCommand(v_sd_mps=v_cmd)
-        alpha, v_pc_slave, guarded = output_correction(W, P, f_s, self.eps_f2, self.v_pc_max_mps, self.dt_s)
+        _, v_pc_slave, guarded = output_correction(W, P, f_s, self.eps_f2, self.v_pc_max_mps, self.dt_s)
         self.n_guarded += guarded
-        if W < 0.0 and P < 0.0 and not guarded:
-            alpha = v_pc_slave / f_s      # α as applied
-        else:
-            v_pc_slave = 0.0
-        return SlaveCommand(v_sd_mps=v_cmd - v_pc_slave, v_pc_slave_mps=v_pc_slave, alpha_slave=alpha)
+        if guarded:                       # too small a force to correct through: the debt is carried
+            return SlaveCommand(v_sd_mps=v_cmd)
+        return SlaveCommand(v_sd_mps=v_cmd - v_pc_slave, v_pc_slave_mps=v_pc_slave,
+                            alpha_slave=v_pc_slave / f_s)      # α as applied
