@@ -69,22 +69,22 @@ def signal_at(d, grid_t0: int, t_s: float, role: str, sig: int) -> tuple[int, fl
 
 
 def assert_safe_books_nothing(m: dict, span: tuple[int, int], controller: str = "ptdpc-anchored") -> None:
-    """Over a safe span the master displays no force and W⁺ stays where it was.
+    """Over a safe span the master displays no force and books no new energy.
 
     The TDPN's W⁺ = E_in,s − E_out,m may still rise: backward packets sent before
     the fault bring the slave's input energy in, and the master takes nothing out.
+    A predictive observer moves only on a tick a report arrives: the anchored one
+    re-anchors on it, the paper's rebooks a slot the slave held another command for.
     """
     sel = (m["n"] >= span[0]) & (m["n"] <= span[1])
     assert np.all(m["f_m_N"][sel] == 0.0) and np.all(m["f_pc_N"][sel] == 0.0)
     assert np.ptp(m["E_m_J"][sel]) == 0.0                   # nothing crosses the master port
     if controller == "tdpn":
         assert np.ptp(m["E_out_m_J"][sel]) == 0.0 and np.all(np.diff(m["W_plus_J"][sel]) >= 0.0)
-    elif controller == "ptdpc-anchored":
-        # re-anchored by the reports still arriving, and by nothing else
+    else:
+        # moved by the reports still arriving, and by nothing else
         moved = np.diff(m["W_plus_J"][sel]) != 0.0
         assert np.all(np.diff(m["W_true_n"][sel])[moved] > 0)
-    else:
-        assert np.ptp(m["W_plus_J"][sel]) == 0.0
 
 
 @pytest.mark.parametrize("controller", ["ptdpc-anchored", "ptdpc-deriv", "tdpn"])
