@@ -169,3 +169,5 @@ class ControllerSpec(NamedTuple):
     derived_caps: bool = False
     #: ``controller.loop_gain_max`` when the scenario leaves it unset (inf: no guard)
     loop_gain_max: float = math.inf
+    #: ``controller.port_energy`` when the scenario leaves it unset (:mod:`tdpc_net.port_energy`)
+    port_energy: str = "sampled"

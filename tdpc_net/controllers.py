@@ -11,7 +11,7 @@ from __future__ import annotations
 from functools import partial
 from typing import TYPE_CHECKING
 
-from . import table1
+from . import port_energy, table1
 from .control import ControllerSpec, MasterControl, SlaveControl
 from .anchored import AnchoredMaster, anchored_slave
 from .ptdpc import CommandSlave, PredictiveMaster
@@ -35,7 +35,8 @@ REGISTRY: dict[str, ControllerSpec] = {spec.name: spec for spec in (
                    predicts=True, summary="Table I rows 1–6, the energy-derivative case (Fig. 6)"),
     ControllerSpec("ptdpc-anchored", AnchoredMaster, anchored_slave, predicts=True, slave_observer=True,
                    summary="Table I rows 1–6 on an observer re-anchored to the measured energy, "
-                           "beside a TDPN split", derived_caps=True, loop_gain_max=LOOP_GAIN_MAX),
+                           "beside a TDPN split", derived_caps=True, loop_gain_max=LOOP_GAIN_MAX,
+                   port_energy=port_energy.DERIVED),
     ControllerSpec("tdpn", TdpnMaster, TdpnSlave, slave_observer=True,
                    summary="the Time Delay Power Network: an observer and a controller on each side"),
     ControllerSpec("wave", WaveMaster, WaveSlave, summary="wave variables with filtered received waves"),

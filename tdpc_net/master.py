@@ -104,7 +104,8 @@ class MasterCore:
         self.scenario = scenario
         self.dt_s = scenario.timing.dt_s
         self.control = controllers.master(scenario)
-        self.port = TdpnPort(self.dt_s)     # the master port's TDPN energies (every controller)
+        self.port = TdpnPort(self.dt_s, exact=scenario.exact_port_energy)   # the master port's TDPN energies
+        self._held = (0.0, 0.0)             # (f_m, x_m) of the last tick: its exact energy, a tick late
         self._E_in_s_base_J = 0.0           # input energy of the slave processes before this one
         self._E_out_s_base_J = 0.0          # output energy of the slave processes before this one
         self._E_out_s_last_J = 0.0          # newest slave-port output energy, all slave processes
@@ -193,6 +194,7 @@ class MasterCore:
         plant = self.plant
         t_s = n * dt
         x_m, v_m, v_cmd, x_cmd, f_h = plant.sample(t_s)
+        self._settle(x_m)
         self._tick = n
         self._take(inbox, restart_at)
         r = self._rec
@@ -208,9 +210,15 @@ class MasterCore:
             r.W_plus_J = r.W_table_J = W_port
         r.E_m_cont_J = plant.E_m_cont_J
         plant.advance(f_m)
-        self._last = (r.f_hat_N, f_m, v_sd)
+        self._last, self._held = (r.f_hat_N, f_m, v_sd), (f_m, x_m)
         self._fill(r, n, t_s, v_cmd, x_m, v_m, f_h, v_sd, f_m, skipped=False, safe=False)
         return ForwardPacket(n, v_m, r.v_pc_mps, self._budget_J(), r.u_sqrtW), r.freeze()
+
+    def _settle(self, x_m: float) -> None:
+        """An exact ledger books the last tick's held force over the travel since: f_m·Δx_m."""
+        if self.port.exact:
+            f_m, x_prev = self._held
+            self.port.settle(f_m * (x_m - x_prev))
 
     def _fill(self, r: MasterTickBuilder, n: int, t_s: float, v_cmd: float, x_m: float, v_m: float,
               f_h: float, v_sd: float, f_m: float, *, skipped: bool, safe: bool) -> None:
@@ -242,6 +250,7 @@ class MasterCore:
         plant = self.plant
         t_s = n * dt
         x_m, v_m, v_cmd, x_cmd, f_h = plant.sample(t_s)
+        self._settle(x_m)
         self._tick = n
         self._take(inbox, restart_at)
         W = self.control.safe(n, self.newest_n, self.port)
@@ -253,7 +262,7 @@ class MasterCore:
         r.v_sqrtW, r.E_m_cont_J = self.control.v_used_sqrtW, plant.E_m_cont_J
         plant.advance(0.0)
         self.n_safe += 1
-        self._last = (0.0, 0.0, 0.0)
+        self._last, self._held = (0.0, 0.0, 0.0), (0.0, x_m)
         self._fill(r, n, t_s, v_cmd, x_m, v_m, f_h, 0.0, 0.0, skipped=False, safe=True)
         return r.freeze()
 
@@ -302,6 +311,7 @@ class MasterCore:
         plant = self.plant
         t_s = n * dt
         x_m, v_m, v_cmd, x_cmd, f_h = plant.sample(t_s)
+        self._settle(x_m)
         f_hat, f_m, v_sd = self._last
         P_m, P_s = f_m * v_m, -f_hat * v_sd
         W = self.control.skip(n, P_m, P_s, self.port)
@@ -317,6 +327,7 @@ class MasterCore:
         r.P_m_W, r.P_s_W, r.W_J, r.W_plus_J, r.W_table_J = P_m, P_s, W, W_plus, W_plus
         r.v_sqrtW, r.E_m_cont_J = self.control.v_used_sqrtW, plant.E_m_cont_J
         plant.advance(f_m)
+        self._held = (f_m, x_m)
         self.n_skipped += 1
         self._fill(r, n, t_s, v_cmd, x_m, v_m, f_h, v_sd, f_m, skipped=True, safe=False)
         return r.freeze()

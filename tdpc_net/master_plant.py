@@ -18,8 +18,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
+from .discretise import expm_rounded
 from .scenario import MasterConfig, OperatorConfig
 
 
@@ -46,9 +46,8 @@ class MasterPlant:
                 -self.K_h * a / (w * m), self.K_h * a / (w * m), -1.0 / m]
         A[2, 3] = w
         A[3, 2] = -w
-        phi = expm(A * dt_s)
-        self._row_x = tuple(float(c) for c in phi[0])
-        self._row_v = tuple(float(c) for c in phi[1])
+        phi = expm_rounded(A, dt_s)
+        self._row_x, self._row_v = phi[0], phi[1]
         self.x_m = 0.0
         self.v_m = 0.0
         self.E_m_cont_J = 0.0

@@ -27,6 +27,8 @@ from . import controllers
 from .controllers import NAMES as CONTROLLERS
 from .limits import Limits
 from .limits import derived as derived_limits
+from .port_energy import MODES as PORT_ENERGY_MODES
+from .port_energy import counts_exactly
 from .tomlfile import read_toml
 
 #: the records of a run live in memory (~300 B per tick): a bound that fails early
@@ -90,6 +92,9 @@ class _Section:
             elif f.type == "bool":
                 if not isinstance(value, bool):
                     raise ScenarioError(f"{key}: expected true or false, got {value!r}")
+            elif f.type == "str | None":
+                if value is not None and not isinstance(value, str):
+                    raise ScenarioError(f"{key}: expected a string, got {value!r}")
             elif f.type == "str":
                 if not isinstance(value, str):
                     raise ScenarioError(f"{key}: expected a string, got {value!r}")
@@ -196,11 +201,17 @@ class ControllerConfig(_Section):
         None, "-", min=0.0, strict_min=True, allow_inf=True,
         doc="guard: α_s·|γ1| and α_m·ΔT/m_m ≤ this (inf: none); unset: the controller's default "
             "(docs/design.md §3.13)")
+    port_energy: str | None = field(default=None, metadata=dict(
+        unit="-", doc="the TDPN ledgers count " + " | ".join(PORT_ENERGY_MODES) + " energy; unset: the "
+                      "controller's default (docs/design.md §3.14)"))
 
     def _validate(self) -> None:
         if self.name not in controllers.REGISTRY:
             raise ScenarioError(f"controller.name: unknown controller {self.name!r}; "
                                 f"choose one of {', '.join(controllers.REGISTRY)}")
+        if self.port_energy is not None and self.port_energy not in PORT_ENERGY_MODES:
+            raise ScenarioError(f"controller.port_energy: unknown {self.port_energy!r}; "
+                                f"choose one of {', '.join(PORT_ENERGY_MODES)}")
 
 
 @dataclass(frozen=True)
@@ -330,6 +341,14 @@ class Scenario:
                                   frequency_hz=self.operator.frequency_hz, loop_gain_max=gain)
         return Limits(f_max_N=self.predictor.f_max_N, f_pc_max_N=c.f_pc_max_N,
                       v_pc_max_mps=c.v_pc_max_mps, loop_gain_max=gain)
+
+    @property
+    def exact_port_energy(self) -> bool:
+        """Whether the TDPN ledgers count the exact held-command energy (:mod:`tdpc_net.port_energy`)."""
+        c = self.controller
+        mode = controllers.spec(c.name).port_energy if c.port_energy is None else c.port_energy
+        return counts_exactly(mode, b_Nspm=self.operator.B_h, K=self.environment.K,
+                              B=self.environment.B, dt_s=self.timing.dt_s)
 
     @property
     def round_trip_ticks(self) -> int:

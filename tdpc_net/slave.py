@@ -87,7 +87,8 @@ class SlaveCore:
         self.playout_ticks = scenario.playout_ticks if playout_ticks is None else playout_ticks
         self.plant = SlavePlant(scenario.slave, scenario.environment, self.dt_s)
         self.control = controllers.slave(scenario)
-        self.port = TdpnPort(self.dt_s)   # the slave port's TDPN energies (every controller)
+        self.port = TdpnPort(self.dt_s, exact=scenario.exact_port_energy)   # the slave port's TDPN energies
+        self._held = (0.0, 0.0)           # (f_s, v_sd) of the last tick: its exact energy, a tick late
         self._buffer: dict[int, ForwardPacket] = {}
         self.applied_n = -1
         self.v_m_mps = 0.0
@@ -143,6 +144,9 @@ class SlaveCore:
             self.n_missed += 1
         p = self.plant
         f_s, v_s, x_s, E_s_cont = p.f_s_N, p.v_s, p.x_s, p.E_s_cont_J
+        if port.exact:                    # the last tick's held command against the force's trapezoid
+            f_prev, v_prev = self._held
+            port.settle(-self.dt_s * v_prev * 0.5 * (f_prev + f_s))
         if safe:                          # nothing flows
             self.v_m_mps = self.v_pc_mps = 0.0
             self.control.safe()
@@ -153,6 +157,7 @@ class SlaveCore:
         v_sd = self.v_sd_mps = cmd.v_sd_mps
         W_slave = port.book(-f_s * v_sd, self.dt_s * cmd.v_pc_slave_mps * f_s)
         self.E_s_J += self.dt_s * f_s * v_sd
+        self._held = (f_s, v_sd)
         p.advance(v_sd)
         r = self._rec
         r.m, r.n, r.applied_n, r.missed, r.v_m_mps, r.v_pc_mps = m, n, self.applied_n, missed, self.v_m_mps, self.v_pc_mps

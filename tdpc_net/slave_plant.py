@@ -15,8 +15,8 @@ from ``v_sd`` to ``f_s`` is third order: the ARX order of the paper's eq. (9).
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm
 
+from .discretise import expm_rounded
 from .scenario import EnvironmentConfig, SlaveConfig
 
 
@@ -33,9 +33,9 @@ class SlavePlant:
         A[1] = [-K / m, -(kp + B) / m, ki / m, 0.0, kp / m]
         A[2] = [0.0, -1.0, 0.0, 0.0, 1.0]
         A[3] = [K, B, 0.0, 0.0, 0.0]
-        phi = expm(A * dt_s)
+        phi = expm_rounded(A, dt_s)
         keep = [0, 1, 2, 4]  # I enters at 0 each tick
-        self._rows = tuple(tuple(float(phi[r, c]) for c in keep) for r in range(4))
+        self._rows = tuple(tuple(phi[r][c] for c in keep) for r in range(4))
         self.x_s = 0.0
         self.v_s = 0.0
         self.xi = 0.0

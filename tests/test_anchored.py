@@ -89,7 +89,9 @@ def test_each_guard_cancels_at_most_its_port_s_output():
     at_s = S["v_pc_slave_mps"] != 0.0
     assert at_s.sum() > 0
     assert np.all(S["f_s_N"][at_s] * S["v_sd_mps"][at_s] >= -1e-15)       # still an output, or none
-    np.testing.assert_allclose(S["W_slave_J"], S["E_in_m_rx_J"] - S["E_out_s_J"], atol=1e-15)
+    # K = 100 at 10 ms is counted exactly (docs/design.md §3.14): W⁺ holds the tick's output as sampled
+    held_out = 0.01 * np.maximum(S["f_s_N"] * S["v_sd_mps"], 0.0)
+    np.testing.assert_allclose(S["W_slave_J"], S["E_in_m_rx_J"] - S["E_out_s_J"] - held_out, atol=1e-15)
 
 
 def test_the_loop_guard_keeps_the_inner_loop_gain_at_most_a_quarter():
