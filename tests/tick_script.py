@@ -24,7 +24,7 @@ from tdpc_net.master import MasterCore
 from tdpc_net.scenario import Scenario
 from tdpc_net.slave import SlaveCore
 
-CONTROLLERS = ("none", "tdpa", "ptdpc", "ptdpc-deriv", "tdpn", "wave")
+CONTROLLERS = ("none", "tdpa", "ptdpc", "ptdpc-deriv", "ptdpc-anchored", "tdpn", "wave")
 N_TICKS = 700
 MASTER_SKIPS = {120, 121, 122, 450}
 SAFE = range(200, 231)            # both sides in the safe state
