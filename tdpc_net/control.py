@@ -29,6 +29,7 @@ import math
 from typing import TYPE_CHECKING, Any, Callable, NamedTuple
 
 from .messages import BackwardPacket, ForwardPacket
+from .port_energy import SAMPLED
 
 if TYPE_CHECKING:                      # annotations only: the scenario imports the registry
     from .scenario import Scenario
@@ -170,4 +171,4 @@ class ControllerSpec(NamedTuple):
     #: ``controller.loop_gain_max`` when the scenario leaves it unset (inf: no guard)
     loop_gain_max: float = math.inf
     #: ``controller.port_energy`` when the scenario leaves it unset (:mod:`tdpc_net.port_energy`)
-    port_energy: str = "sampled"
+    port_energy: str = SAMPLED

@@ -5,7 +5,7 @@ whose kernels the CPU chooses: two machines round the last bit of Φ
 differently, and a run's every figure moves by ~1e-10.  Here Φ is computed in
 decimal arithmetic (scaling and squaring of the Taylor series, 50 digits),
 then rounded once to the nearest float64 — correctly rounded, so identical
-wherever Python runs.  The plants are built once per run; this costs ~10 ms.
+wherever Python runs.  The plants are built once per run; this costs ~3 ms.
 """
 
 from __future__ import annotations

@@ -92,11 +92,8 @@ class _Section:
             elif f.type == "bool":
                 if not isinstance(value, bool):
                     raise ScenarioError(f"{key}: expected true or false, got {value!r}")
-            elif f.type == "str | None":
-                if value is not None and not isinstance(value, str):
-                    raise ScenarioError(f"{key}: expected a string, got {value!r}")
-            elif f.type == "str":
-                if not isinstance(value, str):
+            elif f.type in ("str", "str | None"):
+                if not isinstance(value, str) and not (value is None and f.type == "str | None"):
                     raise ScenarioError(f"{key}: expected a string, got {value!r}")
             elif f.type == "tuple[float, ...]":
                 if not isinstance(value, (list, tuple)):
