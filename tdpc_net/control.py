@@ -172,3 +172,5 @@ class ControllerSpec(NamedTuple):
     loop_gain_max: float = math.inf
     #: ``controller.port_energy`` when the scenario leaves it unset (:mod:`tdpc_net.port_energy`)
     port_energy: str = SAMPLED
+    #: ``table1.alpha_s_cutoff_hz`` when the scenario leaves it unset (the Table I controllers)
+    alpha_s_cutoff_hz: float = 10.0

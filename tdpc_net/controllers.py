@@ -23,6 +23,8 @@ if TYPE_CHECKING:
 
 #: ``ptdpc-anchored``'s loop guard (docs/design.md §3.13)
 LOOP_GAIN_MAX = 0.25
+#: ``ptdpc-anchored``'s low-pass on α_s [Hz] (docs/design.md §3.13; the paper's controllers: 10 Hz)
+ALPHA_S_CUTOFF_HZ = 3.0
 
 REGISTRY: dict[str, ControllerSpec] = {spec.name: spec for spec in (
     ControllerSpec("none", partial(PredictiveMaster, rows=table1.OBSERVE_ONLY), CommandSlave, predicts=True,
@@ -36,7 +38,7 @@ REGISTRY: dict[str, ControllerSpec] = {spec.name: spec for spec in (
     ControllerSpec("ptdpc-anchored", AnchoredMaster, anchored_slave, predicts=True, slave_observer=True,
                    summary="Table I rows 1–6 on an observer re-anchored to the measured energy, "
                            "beside a TDPN split", derived_caps=True, loop_gain_max=LOOP_GAIN_MAX,
-                   port_energy=port_energy.DERIVED),
+                   port_energy=port_energy.DERIVED, alpha_s_cutoff_hz=ALPHA_S_CUTOFF_HZ),
     ControllerSpec("tdpn", TdpnMaster, TdpnSlave, slave_observer=True,
                    summary="the Time Delay Power Network: an observer and a controller on each side"),
     ControllerSpec("wave", WaveMaster, WaveSlave, summary="wave variables with filtered received waves"),

@@ -55,7 +55,7 @@ class PredictiveMaster(MasterControl):
         self.kf = RandomWalkKalman(e.theta0, e.P0, scenario.R1_per_tick, e.R2)
         self.predictor = ArxPredictor(lim.f_max_N)
         self.observer = PassivityObserver(dt)
-        self.alpha_s_filter = FirstOrderLowPass(scenario.table1.alpha_s_cutoff_hz, dt)
+        self.alpha_s_filter = FirstOrderLowPass(scenario.alpha_s_cutoff_hz, dt)
         cap = next_pow2(scenario.predictor.history_ticks)
         self.f_hist = SlotHistory(cap)      # best-known f_s per slot
         self.v_hist = SlotHistory(cap)      # best-known applied v_sd per slot

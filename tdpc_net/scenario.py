@@ -213,11 +213,12 @@ class ControllerConfig(_Section):
 
 @dataclass(frozen=True)
 class Table1Config(_Section):
-    """The Table I controllers' own settings (``none``, ``tdpa``, ``ptdpc``, ``ptdpc-deriv``)."""
+    """The Table I controllers' own settings (``none``, ``tdpa``, ``ptdpc``, ``ptdpc-deriv``, ``ptdpc-anchored``)."""
 
     _section = "table1"
-    alpha_s_cutoff_hz: float = _num(10.0, "Hz", min=0.0, strict_min=True, allow_inf=True,
-                                    doc="first-order low-pass on α_s; inf = unfiltered")
+    alpha_s_cutoff_hz: float | None = _num(None, "Hz", min=0.0, strict_min=True, allow_inf=True,
+                                           doc="first-order low-pass on α_s; inf = unfiltered; unset: the "
+                                               "controller's default (docs/design.md §3.13)")
 
 
 @dataclass(frozen=True)
@@ -338,6 +339,12 @@ class Scenario:
                                   frequency_hz=self.operator.frequency_hz, loop_gain_max=gain)
         return Limits(f_max_N=self.predictor.f_max_N, f_pc_max_N=c.f_pc_max_N,
                       v_pc_max_mps=c.v_pc_max_mps, loop_gain_max=gain)
+
+    @property
+    def alpha_s_cutoff_hz(self) -> float:
+        """The cutoff of the low-pass on α_s: ``table1.alpha_s_cutoff_hz``, or the controller's default."""
+        c = self.table1.alpha_s_cutoff_hz
+        return controllers.spec(self.controller.name).alpha_s_cutoff_hz if c is None else c
 
     @property
     def exact_port_energy(self) -> bool:

@@ -78,9 +78,8 @@ def test_the_paper_scenario_at_10_ms_against_the_paper_s_controller(profile):
     p = metrics.compute(simulate(sc, profile=profiles.load(profile) if profile else None))
     assert a["rms_track_mps"] < p["rms_track_mps"] and a["chatter_mps"] < p["chatter_mps"] / 2
     assert a["passive"] and not p["passive"]
-    # the force shown: more faithful on constant delays; through the sampler the TDPN guard costs it
-    # (docs/comparison.md)
-    assert (a["rms_force_transparency_N"] < p["rms_force_transparency_N"]) == (profile is None)
+    # the force shown more faithful too, through the sampler as well (α_s at 3 Hz; docs/comparison.md)
+    assert a["rms_force_transparency_N"] < p["rms_force_transparency_N"]
 
 
 def test_each_guard_cancels_at_most_its_port_s_output():
