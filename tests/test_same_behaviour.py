@@ -14,6 +14,8 @@ missed-tick paths, as hashes of their float64 bytes — bit for bit.
 Recorded again at 7b8bf4b, the first commit whose plants are the same bits on
 every machine (docs/design.md §3.2): the figures of 44372c6 before it held on the
 machine they were recorded on, not on one whose BLAS rounds exp(A·ΔT) otherwise.
+The ``ptdpc-anchored`` entries of both files were recorded again at 348e23a, when
+its α_s filter became 3 Hz on purpose (docs/design.md §3.13).
 """
 
 import json
