@@ -101,3 +101,19 @@ def test_the_loop_guard_keeps_the_inner_loop_gain_at_most_a_quarter():
     gain = M["alpha_s"][acting] * np.abs(M["th_g1"][acting])
     assert gain.max() <= 0.25 * (1 + 1e-12)
     assert (M["alpha_s_req"][acting] * np.abs(M["th_g1"][acting])).max() > 0.25    # and it had work to do
+
+
+def test_alpha_s_filtered_at_3_hz_keeps_a_long_delay_stiff_contact_from_growing(tmp_path):
+    """Constant 1/1 s through the relay's sampler, K = 50, 10 ms: with the paper's 10 Hz filter the
+    device is driven beyond the operator's command and the 20 s run grows (docs/design.md §3.13)."""
+    path = tmp_path / "const-1-1.toml"
+    path.write_text("[forward]\ndelay_ms = 1000\n[backward]\ndelay_ms = 1000\n", encoding="utf-8")
+    prof = profiles.load(str(path))
+    sc = Scenario().with_overrides({"environment.K": 50.0})
+    assert sc.alpha_s_cutoff_hz == 3.0
+    ours = metrics.compute(simulate(sc, profile=prof))
+    paper_filter = metrics.compute(simulate(sc.with_overrides({"table1.alpha_s_cutoff_hz": 10.0}), profile=prof))
+    assert ours["stable"] and ours["passive"]
+    assert not paper_filter["stable"] and paper_filter["passive"]
+    assert paper_filter["v_growth_last_vs_second_quarter"] > sc.metrics.stable_growth_max
+    assert Scenario().with_overrides({"controller.name": "ptdpc-deriv"}).alpha_s_cutoff_hz == 10.0
