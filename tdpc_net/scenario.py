@@ -328,12 +328,16 @@ class Scenario:
         """
         return float(Decimal(repr(self.estimator.R1_per_s)) * Decimal(repr(self.timing.dt_s)))
 
+    def _or_default(self, value: Any, name: str) -> Any:
+        """A controller option as set, or, unset (``None``), the controller's own default (``ControllerSpec``)."""
+        return getattr(controllers.spec(self.controller.name), name) if value is None else value
+
     @property
     def limits(self) -> Limits:
         """The caps, force limit and loop guard the controller runs with (:mod:`tdpc_net.limits`)."""
-        c, spec = self.controller, controllers.spec(self.controller.name)
-        gain = spec.loop_gain_max if c.loop_gain_max is None else c.loop_gain_max
-        if spec.derived_caps if c.derived_caps is None else c.derived_caps:
+        c = self.controller
+        gain = self._or_default(c.loop_gain_max, "loop_gain_max")
+        if self._or_default(c.derived_caps, "derived_caps"):
             return derived_limits(K=self.environment.K, B=self.environment.B,
                                   amplitude_mps=self.operator.amplitude_mps,
                                   frequency_hz=self.operator.frequency_hz, loop_gain_max=gain)
@@ -343,15 +347,13 @@ class Scenario:
     @property
     def alpha_s_cutoff_hz(self) -> float:
         """The cutoff of the low-pass on α_s: ``table1.alpha_s_cutoff_hz``, or the controller's default."""
-        c = self.table1.alpha_s_cutoff_hz
-        return controllers.spec(self.controller.name).alpha_s_cutoff_hz if c is None else c
+        return self._or_default(self.table1.alpha_s_cutoff_hz, "alpha_s_cutoff_hz")
 
     @property
     def exact_port_energy(self) -> bool:
         """Whether the TDPN ledgers count the exact held-command energy (:mod:`tdpc_net.port_energy`)."""
-        c = self.controller
-        mode = controllers.spec(c.name).port_energy if c.port_energy is None else c.port_energy
-        return counts_exactly(mode, b_Nspm=self.operator.B_h, K=self.environment.K,
+        return counts_exactly(self._or_default(self.controller.port_energy, "port_energy"),
+                              b_Nspm=self.operator.B_h, K=self.environment.K,
                               B=self.environment.B, dt_s=self.timing.dt_s)
 
     @property
