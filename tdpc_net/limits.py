@@ -34,11 +34,13 @@ class Limits(NamedTuple):
     loop_gain_max: float    #: α_s·|γ1| ≤ loop_gain_max; inf: no guard
 
 
-def derived(*, K: float, B: float, amplitude_mps: float, frequency_hz: float,
-            loop_gain_max: float) -> Limits:
-    """The limits that follow the environment (K, B) and the operator's command (amplitude, frequency)."""
-    x_a = amplitude_mps / (2.0 * math.pi * frequency_hz)
-    F = K * x_a + B * amplitude_mps
+def derived(*, force_scale_N: float, amplitude_mps: float, loop_gain_max: float) -> Limits:
+    """The limits that follow the environment's force ``F`` at the command's excursion and its amplitude ``a``.
+
+    ``force_scale_N`` is F (``K·x_a + B·a`` for the spring–damper; the environment's
+    :meth:`force_scale_N` at the stiffest K of a run, :mod:`tdpc_net.environment`).
+    """
+    F = force_scale_N
     f = FORCE_MARGIN * F if F > 0.0 else math.inf
     v = V_PC_FACTOR * amplitude_mps if amplitude_mps > 0.0 else math.inf
     return Limits(f_max_N=f, f_pc_max_N=f, v_pc_max_mps=v, loop_gain_max=loop_gain_max)

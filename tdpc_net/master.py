@@ -33,7 +33,7 @@ from . import controllers
 from .control import MasterCorrection
 from .history import next_pow2
 from .records import builder
-from .master_plant import MasterPlant
+from .master_plant import master_plant
 from .messages import BackwardPacket, ForwardPacket
 from .scenario import Scenario
 from .tdpn import TdpnPort
@@ -110,7 +110,7 @@ class MasterCore:
         self._E_out_s_base_J = 0.0          # output energy of the slave processes before this one
         self._E_out_s_last_J = 0.0          # newest slave-port output energy, all slave processes
         self._slave_unsure = False          # seen gone, not heard from since (``slave_lost``)
-        self.plant = MasterPlant(scenario.operator, scenario.master, self.dt_s)
+        self.plant = master_plant(scenario.operator, scenario.master, self.dt_s, scenario.excitation)
         cap = next_pow2(scenario.predictor.history_ticks)
         self._E_m_ring = [0.0] * cap        # master-port energy through slot j (no windows needed)
         self._mask = cap - 1

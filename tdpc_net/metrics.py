@@ -5,7 +5,8 @@ continuous-time energies, which each side integrates on its own clock.  The
 definitions are in ``docs/metrics.md``; in short:
 
 * ``W_true(n) = ΔT·Σ_{i≤n} f_m(i)·v_m(i) − ΔT·Σ_{i≤n served} f_s(i)·v_sd(i)`` with
-  the *measured* f_s and the v_sd the slave really applied, over the slots a
+  the environment's *true* f_s (the measured one where the sensor is perfect,
+  ``[sensor]``) and the v_sd the slave really applied, over the slots a
   slave served (all of them, unless a slave process died);
 * ``E_cont = ∫ f_m v_m dt − ∫ f_s v_sd dt`` at the end of the run;
 * ``stable``: bounded and not growing: every signal finite, ``max(|v_m|, |v_s|)
@@ -20,7 +21,14 @@ definitions are in ``docs/metrics.md``; in short:
   the master had at tick n (whose measurement, or wave, made f_md(n));
 * the corrections of both sides: the master's f_PC, v_PC (Table I, the TDPN's
   α_m) and the slave's own v_PC (the TDPN's α_s); activations are the ticks
-  with a correction, master's and slave's summed.
+  with a correction, master's and slave's summed;
+* contact and identification (docs/metrics.md): ``peak_impulse_N``, the largest
+  step of the true f_s between two slots within :data:`IMPULSE_WINDOW_S` after a
+  contact onset (in permanent contact: over the settled run); ``drift_m``, the
+  mean |x_m − x_s| over the last second, slot by slot; ``contact_fraction``;
+  ``theta_rel_error``, ‖θ − θ_true‖/‖θ_true‖ of the estimator's last θ against
+  the exact ZOH model (:mod:`tdpc_net.identification`), None where the
+  environment is not linear or the controller has no estimator.
 """
 
 from __future__ import annotations
@@ -31,6 +39,8 @@ from typing import Any
 import numpy as np
 
 from . import controllers
+from .environment import from_config as environment_model
+from .identification import rel_error, true_theta
 from .simulator import SimResult
 
 
@@ -79,7 +89,7 @@ def network_energy(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
     dt = result.scenario.timing.dt_s
     served = _served(result)
     slots = S["n"][served]
-    E_s = dt * np.cumsum(S["f_s_N"][served] * S["v_sd_mps"][served])
+    E_s = dt * np.cumsum(S["f_s_true_N"][served] * S["v_sd_mps"][served])
     # every master tick up to the slot, served or not: a packet that a killed slave never
     # applied still took its energy at the master port
     E_m = dt * np.cumsum(M["f_m_N"] * M["v_m_mps"])[slots]
@@ -114,7 +124,7 @@ def compute(result: SimResult) -> dict[str, Any]:
     M, S = result.master, result.slave
     slots, W_true = network_energy(result)
     served = _served(result)
-    v_s, f_s = S["v_s_mps"][served], S["f_s_N"][served]
+    v_s, f_s = S["v_s_mps"][served], S["f_s_true_N"][served]
     v_m_at, f_hat_at = M["v_m_mps"][slots], M["f_hat_N"][slots]
     settled = slots * sc.timing.dt_s >= sc.metrics.settle_s
     spec = controllers.spec(sc.controller.name)
@@ -151,6 +161,8 @@ def compute(result: SimResult) -> dict[str, Any]:
         "rms_force_transparency_N": _rms(f_err),
         "rms_force_transparency_settled_N": _rms(f_err_settled),
         "chatter_mps": chatter(S["v_s_mps"], sc.timing.dt_s, sc.metrics.settle_s),
+        **_contact(result),
+        "theta_rel_error": theta_error(result),
         "peak_f_pc_N": _peak(M["f_pc_N"]),
         "peak_v_pc_mps": max(_peak(M["v_pc_mps"]), _peak(S["v_pc_slave_mps"])),
         "pc_activations": int(np.sum(M["case"] >= 1)) + int(np.sum(S["v_pc_slave_mps"] != 0.0)),
@@ -164,7 +176,7 @@ def _force_errors(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
     sc, M, S = result.scenario, result.master, result.slave
     s_n = np.asarray(S["n"]).astype(np.int64)
     f_s_slot = np.full(int(s_n.max(initial=-1)) + 1, np.nan)     # by slot: a dead slave leaves a gap
-    f_s_slot[s_n[s_n >= 0]] = S["f_s_N"][s_n >= 0]
+    f_s_slot[s_n[s_n >= 0]] = S["f_s_true_N"][s_n >= 0]
     made_by = np.asarray(M["W_true_n"]).astype(np.int64) + 1
     shown = (made_by >= 0) & (made_by < len(f_s_slot)) & ~M["safe"].astype(bool)
     f_err = M["f_m_N"][shown] - f_s_slot[made_by[shown]]
@@ -172,15 +184,59 @@ def _force_errors(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
     return f_err[known], f_err[known & (M["t_s"][shown] >= sc.metrics.settle_s)]
 
 
+#: how long after a contact onset a force step counts as its impulse [s]
+IMPULSE_WINDOW_S = 0.1
+#: the window of ``drift_m``, at the end of the run [s]
+DRIFT_WINDOW_S = 1.0
+
+
+def _contact(result: SimResult) -> dict[str, Any]:
+    """``peak_impulse_N``, ``drift_m`` and ``contact_fraction`` (docs/metrics.md)."""
+    sc, M, S = result.scenario, result.master, result.slave
+    dt = sc.timing.dt_s
+    served = _served(result)
+    slots = S["n"][served]
+    contact = S["contact"][served].astype(bool)
+    f = S["f_s_true_N"][served]
+    step = np.abs(np.diff(f, prepend=f[:1]))
+    onsets = np.flatnonzero(contact[1:] & ~contact[:-1]) + 1
+    if contact.size and contact.all():               # permanent contact: the settled run
+        window = slots * dt >= sc.metrics.settle_s
+    else:
+        window = np.zeros(contact.size, dtype=bool)
+        span = max(1, int(round(IMPULSE_WINDOW_S / dt)))
+        for i in onsets:
+            window[i:i + span] = True
+    last = slots > (slots.max() if slots.size else 0) - round(DRIFT_WINDOW_S / dt)
+    drift = np.abs(M["x_m_m"][slots] - S["x_s_m"][served])[last]
+    return {"peak_impulse_N": float(np.max(step[window])) if np.any(window) else 0.0,
+            "drift_m": float(np.mean(drift)) if drift.size else math.nan,
+            "contact_fraction": float(np.mean(contact)) if contact.size else 0.0,
+            "contact_onsets": int(onsets.size)}
+
+
+def theta_error(result: SimResult) -> float | None:
+    """‖θ − θ_true‖/‖θ_true‖ of the last θ; None without an estimator or a linear environment."""
+    sc, M, S = result.scenario, result.master, result.slave
+    if not controllers.spec(sc.controller.name).predicts or not environment_model(sc.environment).linear \
+            or not len(M["n"]):
+        return None
+    K = float(S["K_env_Npm"][-1]) if len(S["m"]) else sc.environment.K
+    theta_true = true_theta(mass_kg=sc.slave.mass_kg, Kp=sc.slave.Kp, Ki=sc.slave.Ki, K=K,
+                            B=sc.environment.B, dt_s=sc.timing.dt_s)
+    theta = [float(M[f][-1]) for f in ("th_b1", "th_b2", "th_b3", "th_g1", "th_g2", "th_g3")]
+    return rel_error(theta, theta_true)
+
+
 def _stability(result: SimResult) -> dict[str, Any]:
     """``stable``: bounded and not growing (docs/metrics.md), with the figures that decide it."""
     sc, M, S = result.scenario, result.master, result.slave
     peak_v_m, peak_v_s = _peak(M["v_m_mps"]), _peak(S["v_s_mps"])
-    bound = sc.metrics.stable_v_factor * sc.operator.amplitude_mps + sc.metrics.stable_v_floor_mps
+    bound = sc.metrics.stable_v_factor * sc.command_peak_mps + sc.metrics.stable_v_floor_mps
     finite = all(bool(np.all(np.isfinite(col))) for col in (*M.values(), *S.values()))
     final_E_cont = result.final_E_m_cont_J - result.final_E_s_cont_J
     second, last = _quarter_levels(M["v_m_mps"], S["v_s_mps"])
-    growth = last / max(second, sc.operator.amplitude_mps, 1e-12)
+    growth = last / max(second, sc.command_peak_mps, 1e-12)
     stable = (finite and math.isfinite(final_E_cont) and max(peak_v_m, peak_v_s) <= bound
               and growth <= sc.metrics.stable_growth_max)
     return {"stable": bool(stable), "peak_v_m_mps": peak_v_m, "peak_v_s_mps": peak_v_s,

@@ -2,7 +2,7 @@
 
 A :class:`Scenario` is a tree of frozen dataclasses, one per section of a TOML
 file (``[operator]``, ``[master]``, ``[slave]``, ``[environment]``,
-``[estimator]``, ``[predictor]``, ``[controller]``, ``[table1]``, ``[wave]``,
+``[sensor]``, ``[estimator]``, ``[predictor]``, ``[controller]``, ``[table1]``, ``[wave]``,
 ``[timing]``, ``[delay]``, ``[metrics]``).  The defaults are the paper scenario of docs/design.md §1.5 and the
 reference controller settings of docs/design.md §1.3–1.4; ``tdpc_net/scenarios/paper.toml``
 spells them out.
@@ -19,17 +19,27 @@ import math
 from decimal import Decimal
 import tomllib
 from dataclasses import dataclass, field, fields, replace
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
 from . import controllers
 from .controllers import NAMES as CONTROLLERS
+from .environment import StiffnessSchedule
+from .environment import from_config as environment_model
+from .excitation import Excitation, ExcitationError
+from .excitation import from_operator as excitation_from_operator
 from .limits import Limits
 from .limits import derived as derived_limits
 from .port_energy import MODES as PORT_ENERGY_MODES
 from .port_energy import counts_exactly
 from .tomlfile import read_toml
+
+#: ``operator.excitation`` (:mod:`tdpc_net.excitation`)
+EXCITATIONS = ("sine", "multisine", "chirp", "trajectory")
+#: ``environment.model`` (:mod:`tdpc_net.environment`)
+ENVIRONMENT_MODELS = ("spring-damper", "wall", "hunt-crossley")
 
 #: the records of a run live in memory (~300 B per tick): a bound that fails early
 MAX_TICKS = 20_000_000
@@ -101,6 +111,17 @@ class _Section:
                 for i, v in enumerate(value):
                     _check_number(f"{key}[{i}]", v, f.metadata, False)
                 object.__setattr__(self, f.name, tuple(float(v) for v in value))
+            elif f.type == "tuple[tuple[float, float], ...]":
+                if not isinstance(value, (list, tuple)):
+                    raise ScenarioError(f"{key}: expected a list of [t_s, value] pairs, got {value!r}")
+                pairs = []
+                for i, pair in enumerate(value):
+                    if not isinstance(pair, (list, tuple)) or len(pair) != 2:
+                        raise ScenarioError(f"{key}[{i}]: expected a pair [t_s, value], got {pair!r}")
+                    for j, v in enumerate(pair):
+                        _check_number(f"{key}[{i}][{j}]", v, f.metadata, False)
+                    pairs.append((float(pair[0]), float(pair[1])))
+                object.__setattr__(self, f.name, tuple(pairs))
             else:  # pragma: no cover - a programming error, not input
                 raise TypeError(f"unsupported field type {f.type} for {key}")
         self._validate()
@@ -111,13 +132,40 @@ class _Section:
 
 @dataclass(frozen=True)
 class OperatorConfig(_Section):
-    """Operator hand: a PD tracking the command ``v_cmd = a·sin(2πft)`` (docs/design.md §1.5)."""
+    """Operator hand: a PD tracking a velocity command ``v_cmd`` (docs/design.md §1.5, §3.15).
+
+    The command is ``excitation`` (:mod:`tdpc_net.excitation`): the paper's
+    ``v_cmd = a·sin(2πft)``, a multisine, a linear chirp, or a recorded trajectory.
+    """
 
     _section = "operator"
-    amplitude_mps: float = _num(0.24, "m/s", min=0.0, doc="command velocity amplitude a")
-    frequency_hz: float = _num(2.0, "Hz", min=0.0, strict_min=True, max=1000.0, doc="command frequency f")
+    excitation: str = field(default="sine", metadata=dict(
+        unit="-", doc="the command: " + " | ".join(EXCITATIONS)))
+    amplitude_mps: float = _num(0.24, "m/s", min=0.0, doc="command velocity amplitude a (sine, chirp)")
+    frequency_hz: float = _num(2.0, "Hz", min=0.0, strict_min=True, max=1000.0, doc="command frequency f (sine)")
+    frequencies_hz: tuple[float, ...] = field(default=(), metadata=dict(
+        unit="Hz", min=0.0, strict_min=True, max=1000.0, doc="the multisine's frequencies"))
+    amplitudes_mps: tuple[float, ...] = field(default=(), metadata=dict(
+        unit="m/s", min=0.0, doc="the multisine's velocity amplitudes, one per frequency"))
+    f0_hz: float = _num(0.2, "Hz", min=0.0, strict_min=True, max=1000.0, doc="the chirp's start frequency")
+    f1_hz: float = _num(10.0, "Hz", min=0.0, strict_min=True, max=1000.0, doc="the chirp's end frequency")
+    sweep_s: float = _num(20.0, "s", min=0.0, strict_min=True, doc="the chirp's sweep time (then it stays at f1)")
+    trajectory_csv: str | None = field(default=None, metadata=dict(
+        unit="-", doc="trajectory: a CSV of t_s and x_m or v_mps (relative to the scenario file)"))
     B_h: float = _num(0.6, "N·s/m", min=0.0, doc="hand damping")
     K_h: float = _num(10.0, "N/m", min=0.0, doc="hand stiffness")
+
+    def _validate(self) -> None:
+        if self.excitation not in EXCITATIONS:
+            raise ScenarioError(f"operator.excitation: unknown {self.excitation!r}; "
+                                f"choose one of {', '.join(EXCITATIONS)}")
+        if self.excitation == "multisine" and (not self.frequencies_hz
+                                               or len(self.frequencies_hz) != len(self.amplitudes_mps)):
+            raise ScenarioError(
+                f"operator.frequencies_hz, operator.amplitudes_mps: a multisine needs one amplitude per "
+                f"frequency, at least one; got {len(self.frequencies_hz)} and {len(self.amplitudes_mps)}")
+        if self.excitation == "trajectory" and not self.trajectory_csv:
+            raise ScenarioError("operator.trajectory_csv: the trajectory excitation needs a CSV file")
 
 
 @dataclass(frozen=True)
@@ -140,11 +188,39 @@ class SlaveConfig(_Section):
 
 @dataclass(frozen=True)
 class EnvironmentConfig(_Section):
-    """Environment in permanent contact: ``f_s = K·x_s + B·v_s``."""
+    """What the slave touches (:mod:`tdpc_net.environment`): the paper's spring–damper by default."""
 
     _section = "environment"
-    K: float = _num(5.0, "N/m", min=0.0, doc="environment stiffness")
-    B: float = _num(0.5, "N·s/m", min=0.0, doc="environment damping")
+    model: str = field(default="spring-damper", metadata=dict(
+        unit="-", doc="spring-damper (always in contact) | wall (Kelvin–Voigt, free space before "
+                      "wall_x_m) | hunt-crossley"))
+    K: float = _num(5.0, "N/m", min=0.0, doc="environment stiffness (hunt-crossley: N/mⁿ)")
+    B: float = _num(0.5, "N·s/m", min=0.0, doc="environment damping (spring-damper, wall)")
+    wall_x_m: float = _num(0.0, "m", doc="where contact begins (wall, hunt-crossley); the slave starts at 0")
+    exponent: float = _num(1.5, "-", min=0.0, strict_min=True, doc="Hunt–Crossley exponent n")
+    damping_s_per_m: float = _num(0.2, "s/m", min=0.0, doc="Hunt–Crossley damping α: f = K δⁿ (1 + α v)")
+    K_steps: tuple[tuple[float, float], ...] = field(default=(), metadata=dict(
+        unit="[s, N/m]", min=0.0, doc="[[t_s, K], …]: the stiffness from the first tick at or after t_s"))
+
+    def _validate(self) -> None:
+        if self.model not in ENVIRONMENT_MODELS:
+            raise ScenarioError(f"environment.model: unknown {self.model!r}; "
+                                f"choose one of {', '.join(ENVIRONMENT_MODELS)}")
+        times = [t for t, _ in self.K_steps]
+        if any(b <= a for a, b in zip(times, times[1:])):
+            raise ScenarioError(f"environment.K_steps: the times must increase, got {times}")
+
+
+@dataclass(frozen=True)
+class SensorConfig(_Section):
+    """The slave's sensors (:mod:`tdpc_net.sensor`); all zero: perfect, the paper's."""
+
+    _section = "sensor"
+    force_noise_std_N: float = _num(0.0, "N", min=0.0, doc="standard deviation of white force noise")
+    force_quantum_N: float = _num(0.0, "N", min=0.0, doc="force sensor resolution (0: none)")
+    position_quantum_m: float = _num(0.0, "m", min=0.0,
+                                     doc="encoder resolution (0: none); v_s then by differencing")
+    seed: int = _num(0, "-", min=0, doc="seed of the noise generator")
 
 
 @dataclass(frozen=True)
@@ -280,6 +356,7 @@ class Scenario:
     master: MasterConfig = field(default_factory=MasterConfig)
     slave: SlaveConfig = field(default_factory=SlaveConfig)
     environment: EnvironmentConfig = field(default_factory=EnvironmentConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     predictor: PredictorConfig = field(default_factory=PredictorConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
@@ -332,15 +409,36 @@ class Scenario:
         """A controller option as set, or, unset (``None``), the controller's own default (``ControllerSpec``)."""
         return getattr(controllers.spec(self.controller.name), name) if value is None else value
 
+    @cached_property
+    def excitation(self) -> Excitation:
+        """The operator's command (:mod:`tdpc_net.excitation`); a trajectory's file is read here, once."""
+        try:
+            return excitation_from_operator(self.operator)
+        except ExcitationError as exc:
+            raise ScenarioError(str(exc)) from None
+
+    @property
+    def command_peak_mps(self) -> float:
+        """The command's velocity amplitude: ``a`` of the paper's sine, the peak of any other."""
+        if self.operator.excitation == "sine":
+            return self.operator.amplitude_mps
+        return self.excitation.peak_mps
+
+    @property
+    def stiffness(self) -> StiffnessSchedule:
+        """The environment's K tick by tick (``environment.K_steps``)."""
+        return StiffnessSchedule(self.environment.K, self.environment.K_steps, self.dt_ns)
+
     @property
     def limits(self) -> Limits:
         """The caps, force limit and loop guard the controller runs with (:mod:`tdpc_net.limits`)."""
         c = self.controller
         gain = self._or_default(c.loop_gain_max, "loop_gain_max")
         if self._or_default(c.derived_caps, "derived_caps"):
-            return derived_limits(K=self.environment.K, B=self.environment.B,
-                                  amplitude_mps=self.operator.amplitude_mps,
-                                  frequency_hz=self.operator.frequency_hz, loop_gain_max=gain)
+            env = environment_model(self.environment).with_K(self.stiffness.K_max)
+            ex = self.excitation
+            return derived_limits(force_scale_N=env.force_scale_N(ex.peak_x_m, self.command_peak_mps),
+                                  amplitude_mps=self.command_peak_mps, loop_gain_max=gain)
         return Limits(f_max_N=self.predictor.f_max_N, f_pc_max_N=c.f_pc_max_N,
                       v_pc_max_mps=c.v_pc_max_mps, loop_gain_max=gain)
 
@@ -478,10 +576,50 @@ def from_dict(data: Mapping[str, Any], *, source: str = "scenario") -> Scenario:
     return Scenario(**sections)
 
 
-def load(path: str | Path) -> Scenario:
-    """Load a scenario TOML file; errors name the file and the key."""
-    path = Path(path)
-    return from_dict(read_toml(path, ScenarioError, "scenario file"), source=str(path))
+def shipped() -> list[str]:
+    """The names of the scenarios that ship with the package (``tdpc-net scenarios``), sorted."""
+    return sorted(r.name.removesuffix(".toml") for r in resources.files("tdpc_net.scenarios").iterdir()
+                  if r.name.endswith(".toml"))
+
+
+def scenario_path(path_or_name: str | Path) -> Path:
+    """A shipped scenario's file by name (``wall-contact``), or else the file given.
+
+    A shipped name is looked up first, as for delay profiles; anything else must be an existing file.
+    """
+    name = str(path_or_name)
+    if name in shipped():
+        return Path(str(resources.files("tdpc_net.scenarios") / f"{name}.toml"))
+    path = Path(path_or_name)
+    if not path.is_file():
+        what = "is a folder, not a scenario file" if path.is_dir() else "no such file"
+        raise ScenarioError(f"unknown scenario {name!r}: not a shipped scenario ({', '.join(shipped())}) "
+                            f"and {what}")
+    return path
+
+
+def description(path_or_name: str | Path) -> str:
+    """The top-level ``description`` of a scenario file ("" when it has none)."""
+    data = read_toml(scenario_path(path_or_name), ScenarioError, "scenario file")
+    text = data.get("description", "")
+    return text if isinstance(text, str) else ""
+
+
+def load(path_or_name: str | Path) -> Scenario:
+    """Load a shipped scenario by name, or a scenario TOML file; errors name the file and the key.
+
+    A top-level ``description = "…"`` is the file's one line for ``tdpc-net scenarios``.
+    A relative ``operator.trajectory_csv`` is relative to the scenario file's folder.
+    """
+    path = scenario_path(path_or_name)
+    data = read_toml(path, ScenarioError, "scenario file")
+    text = data.pop("description", "")
+    if not isinstance(text, str):
+        raise ScenarioError(f"{path}: description: expected a string, got {text!r}")
+    op = data.get("operator")
+    if isinstance(op, dict) and isinstance(op.get("trajectory_csv"), str):
+        op["trajectory_csv"] = str((path.parent / op["trajectory_csv"]).resolve())
+    return from_dict(data, source=str(path))
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -518,5 +656,5 @@ def describe() -> list[tuple[str, Any, str, str]]:
     return rows
 
 
-__all__ = ["Scenario", "ScenarioError", "CONTROLLERS", "load", "from_dict", "to_dict",
+__all__ = ["Scenario", "ScenarioError", "CONTROLLERS", "load", "shipped", "scenario_path", "description", "from_dict", "to_dict",
            "parse_override", "paper_default_path", "describe", "ceil_ticks", "replace"]

@@ -37,7 +37,8 @@ from .control import SlaveCommand
 from .messages import BackwardPacket, ForwardPacket
 from .records import builder
 from .scenario import Scenario
-from .slave_plant import SlavePlant
+from .sensor import Sensor
+from .slave_plant import slave_plant
 from .tdpn import TdpnPort
 
 
@@ -51,9 +52,9 @@ class SlaveTick(NamedTuple):
     v_m_mps: float         #: v_m of the applied packet
     v_pc_mps: float        #: v_PC of the applied packet
     v_sd_mps: float        #: command applied over the tick
-    f_s_N: float           #: environment force at the start of the slot
-    v_s_mps: float
-    x_s_m: float
+    f_s_N: float           #: the *measured* environment force at the start of the slot (what the controllers use)
+    v_s_mps: float         #: the arm's true velocity
+    x_s_m: float           #: the arm's true position
     E_s_cont_J: float      #: ∫ f_s v_sd dt up to the start of the slot
     E_s_J: float           #: ΔT·Σ_{i≤n} f_s(i)·v_sd(i), packet-indexed slave-port energy
     safe: bool             #: a peer is gone: v_sd = 0 whatever arrived
@@ -66,6 +67,11 @@ class SlaveTick(NamedTuple):
     E_in_m_rx_J: float     #: the master's input energy of the applied packet (the slave's budget)
     u_sqrtW: float         #: forward wave applied, after the filter (``wave``), √W
     v_sqrtW: float         #: backward wave of this slot (``wave``), √W
+    f_s_true_N: float      #: the environment's true force at the start of the slot (the physics)
+    v_s_meas_mps: float    #: the velocity the slave reports (the encoder's, by differencing)
+    x_s_meas_m: float      #: the encoder's position
+    contact: bool          #: the arm is in contact with the environment
+    K_env_Npm: float       #: the environment's stiffness over the tick (``environment.K_steps``)
 
 
 SLAVE_FIELDS = SlaveTick._fields
@@ -85,7 +91,11 @@ class SlaveCore:
     def __init__(self, scenario: Scenario, playout_ticks: int | None = None):
         self.dt_s = scenario.timing.dt_s
         self.playout_ticks = scenario.playout_ticks if playout_ticks is None else playout_ticks
-        self.plant = SlavePlant(scenario.slave, scenario.environment, self.dt_s)
+        self.plant = slave_plant(scenario.slave, scenario.environment, self.dt_s)
+        self.stiffness = scenario.stiffness
+        self.plant.set_K(self.stiffness.at(0))
+        self.sensor = Sensor.from_config(scenario.sensor, self.dt_s)
+        self._meas = self._sense()        # what the slave measures at the start of the coming tick
         self.control = controllers.slave(scenario)
         self.port = TdpnPort(self.dt_s, exact=scenario.exact_port_energy)   # the slave port's TDPN energies
         self._held = (0.0, 0.0)           # (f_s, v_sd) of the last tick: its exact energy, a tick late
@@ -112,9 +122,14 @@ class SlaveCore:
         n = m - self.playout_ticks
         if n < 0:
             return None
+        meas = self._meas
+        return BackwardPacket(n, meas.f_s_N, meas.v_s_mps, self.applied_n, self.v_sd_mps,
+                              self.E_s_J, self.plant.E_s_cont_J, self.port.E_in_J, self.control.wave_out_sqrtW)
+
+    def _sense(self):
+        """The sensors read the plant at the start of a tick, once (:mod:`tdpc_net.sensor`)."""
         p = self.plant
-        return BackwardPacket(n, p.f_s_N, p.v_s, self.applied_n, self.v_sd_mps,
-                              self.E_s_J, p.E_s_cont_J, self.port.E_in_J, self.control.wave_out_sqrtW)
+        return self.sensor.measure(p.f_s_N, p.x_s, p.v_s)
 
     def actuate(self, m: int, inbox: Iterable[ForwardPacket] = (), *, safe: bool = False) -> SlaveTick:
         """Apply slot ``m − D`` with the packets that arrived, and advance one tick.
@@ -142,8 +157,9 @@ class SlaveCore:
         elif pkt is None and n >= 0 and not safe:
             missed = True
             self.n_missed += 1
-        p = self.plant
-        f_s, v_s, x_s, E_s_cont = p.f_s_N, p.v_s, p.x_s, p.E_s_cont_J
+        p, meas = self.plant, self._meas
+        f_s, v_s, x_s, E_s_cont = meas.f_s_N, p.v_s, p.x_s, p.E_s_cont_J
+        f_true, contact, K = p.f_s_N, p.in_contact, p.K
         if port.exact:                    # the last tick's held command against the force's trapezoid
             f_prev, v_prev = self._held
             port.settle(-self.dt_s * v_prev * 0.5 * (f_prev + f_s))
@@ -159,10 +175,13 @@ class SlaveCore:
         self.E_s_J += self.dt_s * f_s * v_sd
         self._held = (f_s, v_sd)
         p.advance(v_sd)
+        p.set_K(self.stiffness.at(m + 1))
+        self._meas = self._sense()
         r = self._rec
         r.m, r.n, r.applied_n, r.missed, r.v_m_mps, r.v_pc_mps = m, n, self.applied_n, missed, self.v_m_mps, self.v_pc_mps
         r.v_sd_mps, r.f_s_N, r.v_s_mps, r.x_s_m, r.E_s_cont_J, r.E_s_J = v_sd, f_s, v_s, x_s, E_s_cont, self.E_s_J
         r.safe, r.v_pc_slave_mps, r.alpha_slave, r.W_slave_J = safe, cmd.v_pc_slave_mps, cmd.alpha_slave, W_slave
         r.E_in_s_J, r.E_out_s_J, r.E_diss_s_J, r.E_in_m_rx_J = port.E_in_J, port.E_out_J, port.E_diss_J, port.E_in_remote_J
         r.u_sqrtW, r.v_sqrtW = cmd.u_sqrtW, self.control.wave_out_sqrtW
+        r.f_s_true_N, r.v_s_meas_mps, r.x_s_meas_m, r.contact, r.K_env_Npm = f_true, meas.v_s_mps, meas.x_s_m, contact, K
         return r.freeze()

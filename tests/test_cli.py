@@ -47,7 +47,12 @@ def test_simulate_summary_and_scenario_file(tmp_path):
     (["--set", "slave.mass_kg=-1"], "slave.mass_kg: must be > 0, got -1"),
     (["--set", "environment.K=nan"], "environment.K: NaN is not allowed"),
     (["--set", "novalue"], "expected section.key=value"),
-    (["--scenario", "/nonexistent/x.toml"], "x.toml: cannot read scenario file"),
+    (["--scenario", "/nonexistent/x.toml"], "unknown scenario '/nonexistent/x.toml': not a shipped scenario"),
+    (["--scenario", "wall-contact", "--set", "environment.model=glass"],
+     "environment.model: unknown 'glass'; choose one of spring-damper, wall, hunt-crossley"),
+    (["--set", "operator.excitation=trajectory", "--set", "operator.trajectory_csv=/nonexistent/t.csv"],
+     "/nonexistent/t.csv"),
+    (["--set", "environment.K_steps=[[5.0, 50.0], [4.0, 5.0]]"], "environment.K_steps: the times must increase"),
 ])
 def test_bad_input_is_a_clear_error(args, message):
     p = tdpc("simulate", "--json", *args)

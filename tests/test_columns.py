@@ -10,7 +10,7 @@ from tdpc_net.slave import SlaveTick
 
 def test_integer_and_boolean_columns_are_the_declared_ones():
     assert columns.INT_FIELDS == {"n", "m", "horizon", "case", "W_true_n", "applied_n", "seq"}
-    assert columns.BOOL_FIELDS == {"clipped", "guarded", "missed", "skipped", "safe", "corrupt"}
+    assert columns.BOOL_FIELDS == {"clipped", "guarded", "missed", "skipped", "safe", "corrupt", "contact"}
     assert columns.KINDS["W_J"] is float and columns.KINDS["safe"] is bool
 
 

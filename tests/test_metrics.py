@@ -30,6 +30,8 @@ def synthetic():
     M["W_true_n"] = np.array([-2, -1, 0])          # tick n shows the f_s of slot W_true_n + 1
     S["n"] = np.array([-1, 0, 1])
     S["f_s_N"] = np.array([0.0, 1.0, 2.0])
+    S["f_s_true_N"] = S["f_s_N"].copy()            # a perfect sensor
+    S["contact"] = np.ones(3, bool)                # permanent contact
     S["v_sd_mps"] = np.array([0.0, 0.4, 0.6])
     S["v_s_mps"] = np.array([0.0, 0.3, 0.5])
     return SimResult(sc, M, S, 0.02, 0.015, {"fwd_sent": 3})
@@ -145,3 +147,69 @@ def test_chatter_is_the_rms_above_5_hz_after_the_start_up_in_closed_form():
         burst = np.where(t < 4.0, fast, 0.0)                       # only during the start-up
         assert chatter(command + burst, dt, 5.0) < 2e-4
     assert np.isnan(chatter(np.zeros(100), 0.01, 5.0))             # a run shorter than the start-up
+
+
+def contact_run(n: int, contact: np.ndarray, f_true: np.ndarray, *, x_m=None, x_s=None, controller="ptdpc-deriv"):
+    """n ticks at D = 0 (10 ms) with a contact state, a true force and positions."""
+    r = quiet(n, np.zeros(n), np.zeros(n))
+    r.scenario = r.scenario.with_overrides({"controller.name": controller})
+    r.slave["contact"], r.slave["f_s_true_N"] = contact.astype(bool), f_true
+    r.slave["f_s_N"] = f_true
+    r.master["x_m_m"] = np.zeros(n) if x_m is None else x_m
+    r.slave["x_s_m"] = np.zeros(n) if x_s is None else x_s
+    r.slave["K_env_Npm"] = np.full(n, 5.0)
+    return r
+
+
+def test_the_peak_impulse_is_the_largest_force_step_within_a_tenth_of_a_second_of_an_onset():
+    n = 100
+    contact = np.zeros(n, bool)
+    contact[20:40] = True                    # onset at tick 20, lost at 40
+    contact[60:] = True                      # onset at 60
+    f = np.zeros(n)
+    f[20:40] = np.linspace(1.0, 3.0, 20)     # a 1 N step at the onset, then ~0.1 N per tick
+    f[60:] = 0.5
+    f[75] = 3.0                              # 15 ticks after the onset: outside its 10-tick window
+    m = metrics.compute(contact_run(n, contact, f))
+    assert m["peak_impulse_N"] == pytest.approx(1.0) and m["contact_onsets"] == 2
+    assert m["contact_fraction"] == pytest.approx(60 / 100)
+
+
+def test_in_permanent_contact_the_peak_impulse_is_over_the_settled_run():
+    n = 1000                                 # 10 s; settle_s = 5 s
+    f = np.zeros(n)
+    f[100] = 4.0                             # start-up: not counted
+    f[700] = 0.3
+    m = metrics.compute(contact_run(n, np.ones(n, bool), f))
+    assert m["peak_impulse_N"] == pytest.approx(0.3) and m["contact_onsets"] == 0
+    assert m["contact_fraction"] == 1.0
+
+
+def test_drift_is_the_mean_position_gap_over_the_last_second():
+    n = 300
+    x_m = np.linspace(0.0, 0.3, n)
+    x_s = x_m.copy()
+    x_s[-100:] -= np.linspace(0.0, 0.02, 100)        # the last second drifts to 2 cm behind
+    m = metrics.compute(contact_run(n, np.ones(n, bool), np.zeros(n), x_m=x_m, x_s=x_s))
+    assert m["drift_m"] == pytest.approx(0.01, rel=1e-12)
+
+
+def test_theta_error_is_against_the_true_model_and_none_where_there_is_none():
+    from tdpc_net.identification import true_theta
+    n = 50
+    r = contact_run(n, np.ones(n, bool), np.zeros(n))
+    theta = true_theta(mass_kg=0.5, Kp=30.0, Ki=300.0, K=5.0, B=0.5, dt_s=0.01)
+    for name, value in zip(("th_b1", "th_b2", "th_b3", "th_g1", "th_g2", "th_g3"), theta):
+        r.master[name] = np.full(n, value)
+    assert metrics.compute(r)["theta_rel_error"] == 0.0
+    r.master["th_g1"] = np.full(n, 2 * theta[3])
+    assert metrics.compute(r)["theta_rel_error"] == pytest.approx(abs(theta[3]) / np.linalg.norm(theta))
+    r.slave["K_env_Npm"][-1] = 50.0                  # the model in force at the end is the one
+    stiff = true_theta(mass_kg=0.5, Kp=30.0, Ki=300.0, K=50.0, B=0.5, dt_s=0.01)
+    got = [r.master[k][-1] for k in ("th_b1", "th_b2", "th_b3", "th_g1", "th_g2", "th_g3")]
+    assert metrics.compute(r)["theta_rel_error"] == pytest.approx(
+        np.linalg.norm(np.subtract(got, stiff)) / np.linalg.norm(stiff))
+    assert metrics.compute(contact_run(n, np.ones(n, bool), np.zeros(n), controller="tdpn"))["theta_rel_error"] is None
+    walled = contact_run(n, np.ones(n, bool), np.zeros(n))
+    walled.scenario = walled.scenario.with_overrides({"environment.model": "wall"})
+    assert metrics.compute(walled)["theta_rel_error"] is None

@@ -62,7 +62,8 @@ def test_entity_paths_and_row_counts_match_the_ticks(offline):
     result, _, rec, _ = offline
     n = result.scenario.n_ticks
     expected = {g.path for gs in recording.GROUPS.values() for g in gs}
-    expected |= {"/run/energy/W_true", "/run/energy/continuous_net"}
+    expected |= {"/run/energy/W_true", "/run/energy/continuous_net", "/run/environment/position",
+                 "/run/estimator/theta_true", "/run/estimator/theta_error"}
     assert set(rec.series) == expected
     for gs in recording.GROUPS.values():
         for g in gs:
@@ -167,3 +168,37 @@ def test_bad_files_are_clear_errors(tmp_path, offline):
         report.summarize(bare, source="x.rrd")
     with pytest.raises(ValueError, match=r"recording has no /master/velocity"):
         bare.columns("master")
+
+
+def test_theta_true_is_recorded_per_tick_and_its_error_ends_at_the_summary_s(offline):
+    from tdpc_net.identification import true_theta
+    result, _, rec, summary = offline
+    sc = result.scenario
+    true = rec.series["/run/estimator/theta_true"]
+    expected = true_theta(mass_kg=sc.slave.mass_kg, Kp=sc.slave.Kp, Ki=sc.slave.Ki, K=sc.environment.K,
+                          B=sc.environment.B, dt_s=sc.timing.dt_s)
+    for name, value in zip(recording.THETA_TRUE_FIELDS, expected):
+        assert np.all(true[name] == value), name
+    err = rec.series["/run/estimator/theta_error"]["theta_rel_error"]
+    assert len(err) == sc.n_ticks and err[-1] == pytest.approx(summary["theta_rel_error"], rel=1e-12)
+
+
+def test_a_recording_made_before_the_environment_entities_reads_as_a_perfect_sensor_in_contact(offline):
+    _, _, rec, _ = offline
+    older = recording.Recorded({p: s for p, s in rec.series.items()
+                                if p not in recording.FILLED}, rec.documents, rec.recording_id)
+    cols = older.columns("slave")
+    np.testing.assert_array_equal(cols["f_s_true_N"], cols["f_s_N"])
+    np.testing.assert_array_equal(cols["v_s_meas_mps"], cols["v_s_mps"])
+    assert np.all(cols["contact"] == 1) and np.all(np.isnan(cols["K_env_Npm"]))
+
+
+def test_the_blueprint_has_an_environment_tab_showing_every_environment_entity(offline):
+    _, _, rec, _ = offline
+    tabs = {t.name: t for t in recording.blueprint().root_container.contents}
+    assert list(tabs)[:4] == ["Fig. 6", "network", "controller", "environment"]
+    shown = {path for view in tabs["environment"].contents for path in view.contents}
+    env = {p for p in rec.series if p.startswith(("/slave/environment/", "/run/environment/", "/run/estimator/"))}
+    assert len(env) == 6 and env <= shown
+    assert {"/slave/force", "/slave/sensor/encoder"} <= shown       # what the slave measures, beside the truth
+    assert shown <= set(rec.series)                                 # nothing shown that is not recorded

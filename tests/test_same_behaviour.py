@@ -29,6 +29,9 @@ from tdpc_net.scenario import Scenario
 
 RECORDED = json.loads((Path(__file__).parent / "data" / "simulate-7b8bf4b.json").read_text(encoding="utf-8"))
 REL = 1e-12
+#: metrics added since the recording (contact and identification, docs/metrics.md): new keys, checked
+#: against closed forms in tests/test_metrics.py; every key recorded must still come out the same
+ADDED_SINCE = {"peak_impulse_N", "drift_m", "theta_rel_error", "contact_fraction", "contact_onsets"}
 
 
 def differences(old, new, where="") -> list[str]:
@@ -62,6 +65,8 @@ def test_every_metric_is_the_one_recorded_before(cell):
     sc, prof = with_profile(sc, None if profile == "constant" else profile)
     m = run_timed(sc, prof)
     m.pop("wall_s"), m.pop("real_time_factor")
+    assert ADDED_SINCE <= set(m) and not ADDED_SINCE & set(RECORDED[cell])
+    m = {k: v for k, v in m.items() if k not in ADDED_SINCE}
     assert not differences(RECORDED[cell], m), differences(RECORDED[cell], m)
 
 

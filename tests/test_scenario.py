@@ -10,6 +10,7 @@ def test_shipped_paper_file_is_the_defaults_and_lists_every_key():
     import tomllib
     assert sc.load(sc.paper_default_path()) == Scenario()
     written = tomllib.loads(sc.paper_default_path().read_text(encoding="utf-8"))
+    assert isinstance(written.pop("description"), str)            # the line of `tdpc-net scenarios`
     # every key with a value (TOML has no null: an optional key is a comment there)
     expected = {k: {key for key, val in v.items() if val is not None} for k, v in sc.to_dict(Scenario()).items()}
     assert {k: set(v) for k, v in written.items()} == expected
@@ -93,7 +94,7 @@ def test_file_errors_name_the_file_and_key(tmp_path, text, message):
 
 
 def test_a_missing_file_is_named(tmp_path):
-    with pytest.raises(ScenarioError, match=r"missing\.toml: cannot read scenario file"):
+    with pytest.raises(ScenarioError, match=r"unknown scenario '.*missing\.toml': not a shipped scenario \(.*\) and no such file"):
         sc.load(tmp_path / "missing.toml")
 
 

@@ -81,7 +81,21 @@ SLAVE_GROUPS = (
     Group("/slave/tdpn/v_pc", ("v_pc_slave_mps",)),
     Group("/slave/tdpn/alpha", ("alpha_slave",)),
     Group("/slave/wave", ("u_sqrtW", "v_sqrtW")),
+    Group("/slave/environment/force", ("f_s_true_N",)),
+    Group("/slave/environment/contact", ("contact",)),
+    Group("/slave/environment/stiffness", ("K_env_Npm",)),
+    Group("/slave/sensor/encoder", ("x_s_meas_m", "v_s_meas_mps")),
 )
+#: slave entities a recording made before they existed lacks: what they held then, from the others
+#: (a perfect sensor, permanent contact; the stiffness unknown)
+FILLED = {
+    "/slave/environment/force": lambda c: {"f_s_true_N": c["f_s_N"]},
+    "/slave/environment/contact": lambda c: {"contact": np.ones_like(c["f_s_N"])},
+    "/slave/environment/stiffness": lambda c: {"K_env_Npm": np.full_like(c["f_s_N"], np.nan)},
+    "/slave/sensor/encoder": lambda c: {"x_s_meas_m": c["x_s_m"], "v_s_meas_mps": c["v_s_mps"]},
+}
+#: θ_true and ‖θ − θ_true‖/‖θ_true‖ per master tick, where the environment is linear (``queue_derived``)
+THETA_TRUE_FIELDS = ("b1_true", "b2_true", "b3_true", "g1_true", "g2_true", "g3_true")
 #: the tick index of each side is the ``tick`` timeline, not a series
 TICK_FIELD = {"master": "n", "slave": "m"}
 GROUPS = {"master": MASTER_GROUPS, "slave": SLAVE_GROUPS}
@@ -300,8 +314,19 @@ def blueprint() -> Any:
         ts("Table I case (0 none, −1 W < 0 unmatched) and flags", "/master/pc/case"),
         ts("α_m [N·s/m], α_s [m/(N·s)]", "/master/pc/alpha", "/slave/tdpn/alpha"),
         ts("W left by the Table I row alone [J]", "/master/energy/table1"),
-        ts("estimator θ", "/master/estimator/theta"),
+        ts("estimator θ against the true model's θ (dashed: θ_true)", "/master/estimator/theta",
+           "/run/estimator/theta_true"),
         grid_columns=2, name="controller")
+    env = rrb.Grid(
+        ts("true f_s (the environment) vs measured f_s (the sensor) [N]", "/slave/environment/force",
+           "/slave/force"),
+        ts("contact (1: touching)", "/slave/environment/contact"),
+        ts("positions slot by slot: x_m, x_s and the encoder's x_s [m]", "/run/environment/position"),
+        ts("the arm's true v_s vs the encoder's differenced v_s [m/s]", "/slave/velocity", "/slave/sensor/encoder"),
+        ts("stiffness K [N/m]", "/slave/environment/stiffness"),
+        ts("estimator θ against θ_true", "/master/estimator/theta", "/run/estimator/theta_true"),
+        ts("‖θ − θ_true‖ / ‖θ_true‖", "/run/estimator/theta_error"),
+        grid_columns=2, name="environment")
     exchange = rrb.Grid(
         ts("TDPN energies at the master [J]", "/master/tdpn/energy", "/master/energy/observer"),
         ts("TDPN energies at the slave [J]", "/slave/tdpn/energy"),
@@ -310,7 +335,7 @@ def blueprint() -> Any:
         grid_columns=2, name="tdpn / wave")
     timing = rrb.Vertical(ts("period error, step and recording time [s]; missed deadlines so far",
                              "/timing/**"), name="timing")
-    return rrb.Blueprint(rrb.Tabs(fig6, network, controller, exchange, timing), rrb.TimePanel(timeline="time"),
+    return rrb.Blueprint(rrb.Tabs(fig6, network, controller, env, exchange, timing), rrb.TimePanel(timeline="time"),
                          collapse_panels=False)
 
 
@@ -328,6 +353,39 @@ def queue_derived(recorder: Recorder, result: Any) -> None:
         recorder.names("/run/energy/continuous_net", ["E_cont_net_J"])
         net = M["E_m_cont_J"][:n] - S["E_s_cont_J"][:n]
         recorder.queue("/run/energy/continuous_net", net[:, None], tick=M["n"][:n], time_ns=M["n"][:n] * dt_ns)
+    served = (S["n"] >= 0) & (S["n"] < len(M["n"]))
+    slots = S["n"][served].astype(np.int64)
+    if slots.size:
+        pos = np.column_stack([M["x_m_m"][slots], S["x_s_m"][served], S["x_s_meas_m"][served]])
+        recorder.names("/run/environment/position", ["x_m_m", "x_s_m", "x_s_meas_m"])
+        recorder.queue("/run/environment/position", pos, slot=slots, time_ns=slots * dt_ns)
+    queue_theta_true(recorder, result)
+
+
+def queue_theta_true(recorder: Recorder, result: Any) -> None:
+    """``/run/estimator/theta_true`` and ``…/theta_error`` per master tick (linear environments, estimators)."""
+    from .. import controllers
+    from ..environment import from_config
+    from ..identification import rel_error, true_theta
+
+    sc, M, S = result.scenario, result.master, result.slave
+    if not controllers.spec(sc.controller.name).predicts or not from_config(sc.environment).linear:
+        return
+    n = min(len(M["n"]), len(S["m"]))
+    if not n:
+        return
+    K = np.asarray(S["K_env_Npm"][:n], dtype=np.float64)
+    true = np.empty((n, 6))
+    for k in np.unique(K):
+        true[K == k] = true_theta(mass_kg=sc.slave.mass_kg, Kp=sc.slave.Kp, Ki=sc.slave.Ki, K=float(k),
+                                  B=sc.environment.B, dt_s=sc.timing.dt_s)
+    theta = np.column_stack([M[f][:n] for f in ("th_b1", "th_b2", "th_b3", "th_g1", "th_g2", "th_g3")])
+    err = np.array([rel_error(a, b) for a, b in zip(theta, true)])
+    tick, time_ns = M["n"][:n], M["n"][:n] * sc.dt_ns
+    recorder.names("/run/estimator/theta_true", THETA_TRUE_FIELDS)
+    recorder.queue("/run/estimator/theta_true", true, tick=tick, time_ns=time_ns)
+    recorder.names("/run/estimator/theta_error", ["theta_rel_error"])
+    recorder.queue("/run/estimator/theta_error", err[:, None], tick=tick, time_ns=time_ns)
 
 
 def queue_round_trip(recorder: Recorder, recorded: "Recorded", result: Any) -> None:
@@ -417,6 +475,9 @@ class Recorded:
         tick = None
         for g in GROUPS[role]:
             s = self.series.get(g.path)
+            if s is None and g.path in FILLED and tick is not None:
+                cols.update(FILLED[g.path](cols))
+                continue
             if s is None:
                 raise ValueError(f"recording has no {g.path}")
             if tick is None:

@@ -48,7 +48,9 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         value = getattr(args, attr, None)
         if value is not None and not isinstance(value, list):
             overrides[key] = value
-    return base.with_overrides(overrides)
+    scenario = base.with_overrides(overrides)
+    scenario.excitation                   # a trajectory's file is read (and judged) before anything runs
+    return scenario
 
 
 # -- the commands ------------------------------------------------------------------------
@@ -114,6 +116,13 @@ def cmd_profiles(args: argparse.Namespace, scenario: Scenario | None) -> int:
         raise ProfileError(f"profiles list: takes no file (got {args.file!r}); did you mean `profiles check`?")
     for name in profiles.shipped():
         print(profiles.summary_line(profiles.load(name)))
+    return exit_status.OK
+
+
+def cmd_scenarios(args: argparse.Namespace, scenario: Scenario | None) -> int:
+    from tdpc_net import scenario as scenarios
+    for name in scenarios.shipped():
+        print(f"{name:<16} {scenarios.description(name)}")
     return exit_status.OK
 
 
@@ -208,8 +217,9 @@ def _mirror(p: argparse.ArgumentParser, *flags: str, attr: str, key: str, help: 
 def _add_scenario_args(p: argparse.ArgumentParser, *, dt: bool = True, duration: bool = True,
                        controller: str | None = "one") -> None:
     g = p.add_argument_group("scenario (every flag here overrides one key of the scenario file)")
-    g.add_argument("--scenario", metavar="FILE", type=Path,
-                   help="scenario TOML file (default: the paper scenario, tdpc_net/scenarios/paper.toml)")
+    g.add_argument("--scenario", metavar="NAME|FILE",
+                   help="a shipped scenario (`tdpc-net scenarios`) or a scenario TOML file "
+                        "(default: the paper scenario, tdpc_net/scenarios/paper.toml)")
     g.add_argument("--set", metavar="KEY=VALUE", action="append", default=[],
                    help="override one scenario key, e.g. --set slave.Kp=40 (repeatable)")
     if controller == "one":
@@ -317,6 +327,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("action", nargs="?", choices=["list", "check"], default="list",
                    help="list (the default) or check")
     p.add_argument("file", nargs="?", help="the profile file (or shipped name) to check")
+
+    _subcommand(sub, "scenarios", "list the shipped scenarios, a line each", """
+        `tdpc-net scenarios` prints the name and the one-line description of every scenario that ships
+        with the package (docs/scenarios.md); `--scenario NAME` runs one, and `--scenario FILE` a copy of
+        one that you changed.""", common_flags, cmd_scenarios)
 
     p = _subcommand(sub, "paper", "the paper's experiments (Figs. 3–6) offline, one table", """
         Runs the paper's experiments — no delay, delay without controller, ptdpc, ptdpc-deriv, both delay
