@@ -1,4 +1,4 @@
-"""The operator's velocity command ``v_cmd(t)`` and its integral ``x_cmd(t)`` (docs/design.md §1.5).
+"""The operator's velocity command ``v_cmd(t)`` and its integral ``x_cmd(t)`` (docs/design.md §1.5, §3.15).
 
 The operator's hand tracks the command with a PD,
 ``f_h = B_h (v_cmd − v_m) + K_h (x_cmd − x_m)``; this module only defines the

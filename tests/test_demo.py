@@ -16,6 +16,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from realrun import verified
@@ -330,3 +331,33 @@ def test_web_serves_the_viewer_on_loopback_until_ctrl_c(demo):
     assert rc == 0 and m["stable"]
     viewer = next(int(e.split()[-1]) for e in m["events"] if e.startswith("web viewer pid"))
     assert gone(viewer)
+
+
+@pytest.mark.parametrize("name", ["wall-contact", "noisy-sensor"])
+def test_a_research_scenario_runs_in_real_time_accounted_and_recorded_with_its_environment(demo, tmp_path, name):
+    save = tmp_path / f"{name}.rrd"
+    d = demo("--scenario", name, "--duration", "4", "--json", "--save", str(save))
+    rc, out = d.finish()
+    assert rc == 0, "\n".join(d.lines) + "\n" + out
+    m = json.loads(out)
+    assert m["stable"] and m["passive"]
+    assert all(m["network_directions"][x]["accounted"] for x in ("fwd", "bwd"))
+    rec = verified(save)
+    S = rec.columns("slave")
+    assert len(S["m"]) == 400
+    if name == "wall-contact":
+        # free space and wall both met; the force is the wall's law of the recorded position
+        contact = S["contact"].astype(bool)
+        assert contact.any() and not contact.all() and m["contact_onsets"] >= 1
+        x, v, f = S["x_s_m"], S["v_s_mps"], S["f_s_true_N"]
+        np.testing.assert_allclose(f, np.where(x > 0.02, 2000.0 * (x - 0.02) + 5.0 * v, 0.0), atol=1e-12)
+    else:
+        noise = S["f_s_N"] - S["f_s_true_N"]
+        assert 0.003 < np.std(noise) < 0.007 and m["contact_fraction"] == 1.0
+        assert np.all(np.abs(S["x_s_meas_m"] - S["x_s_m"]) <= 0.5e-5 + 1e-15)
+        assert "/run/estimator/theta_true" in rec.series
+    for path in ("/slave/environment/force", "/slave/environment/contact", "/slave/sensor/encoder",
+                 "/run/environment/position"):
+        assert len(rec.series[path]["@time_ns"]) > 0, path
+    p = subprocess.run([*command(), "report", str(save)], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0 and "contact " in p.stdout and "peak impulse" in p.stdout, p.stderr

@@ -41,8 +41,22 @@ SCENARIO_FLAGS = (("controller", "controller.name"), ("tf", "delay.tf_s"), ("tb"
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
-    """``--scenario`` (or the paper scenario), then ``--set``, then the flags that mirror a key."""
-    base = load(args.scenario) if getattr(args, "scenario", None) else Scenario()
+    """``--scenario`` (or the paper scenario), then ``--set``, then the flags that mirror a key.
+
+    Where ``--scenario`` takes several (``compare``), the first; :func:`scenarios_from_args` gives all.
+    """
+    return scenarios_from_args(args)[0][1]
+
+
+def scenarios_from_args(args: argparse.Namespace) -> list[tuple[str, Scenario]]:
+    """Every ``--scenario`` given (name or file, and the scenario), each with ``--set`` and the flags."""
+    given = getattr(args, "scenario", None)
+    names = given if isinstance(given, list) else [given]
+    return [(name or "paper", _one_scenario(args, name)) for name in names]
+
+
+def _one_scenario(args: argparse.Namespace, name: str | None) -> Scenario:
+    base = load(name) if name else Scenario()
     overrides = dict(parse_override(s) for s in getattr(args, "set", []))
     for attr, key in SCENARIO_FLAGS:
         value = getattr(args, attr, None)
@@ -158,7 +172,7 @@ def cmd_soak(args: argparse.Namespace, scenario: Scenario | None) -> int:
 
 def cmd_compare(args: argparse.Namespace, scenario: Scenario | None) -> int:
     from . import compare
-    return compare.run(args, scenario)
+    return compare.run(args, scenarios_from_args(args))
 
 
 def cmd_bench(args: argparse.Namespace, scenario: Scenario | None) -> int:
@@ -215,11 +229,16 @@ def _mirror(p: argparse.ArgumentParser, *flags: str, attr: str, key: str, help: 
 
 
 def _add_scenario_args(p: argparse.ArgumentParser, *, dt: bool = True, duration: bool = True,
-                       controller: str | None = "one") -> None:
+                       controller: str | None = "one", many: bool = False) -> None:
     g = p.add_argument_group("scenario (every flag here overrides one key of the scenario file)")
-    g.add_argument("--scenario", metavar="NAME|FILE",
-                   help="a shipped scenario (`tdpc-net scenarios`) or a scenario TOML file "
-                        "(default: the paper scenario, tdpc_net/scenarios/paper.toml)")
+    if many:
+        g.add_argument("--scenario", metavar="NAME|FILE", nargs="+",
+                       help="scenarios, one table each: shipped names (`tdpc-net scenarios`) or scenario "
+                            "TOML files (default: the paper scenario)")
+    else:
+        g.add_argument("--scenario", metavar="NAME|FILE",
+                       help="a shipped scenario (`tdpc-net scenarios`) or a scenario TOML file "
+                            "(default: the paper scenario, tdpc_net/scenarios/paper.toml)")
     g.add_argument("--set", metavar="KEY=VALUE", action="append", default=[],
                    help="override one scenario key, e.g. --set slave.Kp=40 (repeatable)")
     if controller == "one":
@@ -390,7 +409,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scenario_args(p, controller=None)
 
     p = _subcommand(sub, "compare", "controllers side by side on the same profiles; a table per profile", """
-        Runs every profile × controller offline (the simulator, the default) or in real time (--realtime,
+        Runs every scenario × profile × controller offline (the simulator, the default) or in real time (--realtime,
         as soak runs them), one recording per cell, and prints a Markdown table per profile: stability,
         passivity, W_true, tracking, transparency, corrections.  --sweep repeats the offline matrix over
         one scenario key on every profile given and draws where each controller stays stable and passive
@@ -407,7 +426,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, metavar="DIR", help="recordings (default: compare/<time>/)")
     p.add_argument("--report", type=Path, metavar="PATH.md",
                    help="the Markdown table (and PATH.json, PATH.svg) (default: <out>/comparison.md)")
-    _add_scenario_args(p, controller=None)
+    _add_scenario_args(p, controller=None, many=True)
 
     p = _subcommand(sub, "bench", "timing figures as one JSON object", """
         Times the master step (k = 50 and 500), the offline simulator at 10 and 1 ms and the recording's

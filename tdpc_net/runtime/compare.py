@@ -1,12 +1,14 @@
 """``tdpc-net compare``: the controllers side by side on the same network, operator and environment.
 
-Every profile × controller is one run — offline through the simulator (the
+Every scenario × profile × controller is one run — offline through the simulator (the
 default) or in real time as a three-process demo (``--realtime``, exactly as
 ``tdpc-net soak`` runs them) — with one ``.rrd`` per cell in ``--out`` and a
 Markdown table per profile: stability, passivity, the lowest confirmed network
 energy W_true, the final continuous energy, rms tracking (v_s − v_m), rms force
 transparency (f_md − the f_s that made it), peak corrections f_PC and v_PC,
-and how many ticks corrected.  The same figures go to ``<report>.json``.
+how many ticks corrected, the largest force step at a contact onset, the
+position drift and the identification error (docs/metrics.md).  A table per
+scenario and profile; the same figures go to ``<report>.json``.
 
 ``--sweep KEY=V1,V2,…`` (offline only) repeats the matrix over one scenario
 parameter (any ``section.key``, or ``round_trip_s``: constant delays, split
@@ -45,6 +47,9 @@ COLUMNS = (
     ("peak f_PC N", "peak_f_pc_N", ".3f"),
     ("peak v_PC m/s", "peak_v_pc_mps", ".3f"),
     ("activations", "pc_activations", "d"),
+    ("peak impulse N", "peak_impulse_N", ".3f"),
+    ("drift mm", "drift_mm", ".2f"),
+    ("θ error", "theta_rel_error", ".3g"),
 )
 #: the sweep's own parameter: a constant round trip, half each way
 ROUND_TRIP = "round_trip_s"
@@ -55,6 +60,8 @@ def _fmt(value: Any, fmt: str) -> str:
         return "—" if value is None else str(value)
     if fmt == "yes/no":
         return "yes" if value else "**no**"
+    if isinstance(value, float) and abs(value) >= 1e4:      # a run that diverged: its order, not its digits
+        return format(value, ".1e")
     return format(value, fmt)
 
 
@@ -66,13 +73,18 @@ def cell_offline(scenario: Scenario, profile: str | None, save: Path | None = No
 
 
 def markdown(rows: list[dict[str, Any]], *, mode: str, duration_s: float, dt_s: float) -> str:
-    """One table per profile, a row per controller."""
+    """One table per scenario and profile, a row per controller (the heading names the scenario when
+    there are several; each scenario's own duration and ΔT are in its rows' summaries)."""
     out = [f"Mode: {mode}, {duration_s:g} s per run, ΔT = {dt_s * 1e3:g} ms.", ""]
-    for prof in dict.fromkeys(r["profile"] for r in rows):
-        out += [f"### {prof}", "",
+    several = len({r["scenario"] for r in rows}) > 1
+    for scen, prof in dict.fromkeys((r["scenario"], r["profile"]) for r in rows):
+        first = next(r["summary"] for r in rows if (r["scenario"], r["profile"]) == (scen, prof))
+        heading = (f"### {scen}, {prof} ({first.get('duration_s', duration_s):g} s, "
+                   f"ΔT = {first.get('dt_s', dt_s) * 1e3:g} ms)") if several else f"### {prof}"
+        out += [heading, "",
                 "| controller | " + " | ".join(h for h, _, _ in COLUMNS) + " |",
                 "|---|" + "---|" * len(COLUMNS)]
-        for r in (r for r in rows if r["profile"] == prof):
+        for r in (r for r in rows if (r["scenario"], r["profile"]) == (scen, prof)):
             s = r["summary"]
             if "error" in s:
                 out.append(f"| {r['controller']} | " + f"error: {s['error']}".replace("|", "\\|")
@@ -181,20 +193,27 @@ def run_sweep(base: Scenario, sweep: tuple[str, list[float]], prof: str, control
     return doc, text
 
 
-def _row(profile: str, controller: str, summary: dict[str, Any], save: Path) -> dict[str, Any]:
+def _row(scenario: str, profile: str, controller: str, summary: dict[str, Any], save: Path) -> dict[str, Any]:
+    if "drift_m" in summary and summary["drift_m"] is not None:
+        summary = {**summary, "drift_mm": summary["drift_m"] * 1e3}
     keep = {k: summary.get(k) for _, k, _ in COLUMNS}
-    return {"profile": profile, "controller": controller, "recording": str(save), "summary": summary,
-            **keep}
+    return {"scenario": scenario, "profile": profile, "controller": controller, "recording": str(save),
+            "summary": summary, **keep}
 
 
-def run(args: argparse.Namespace, base: Scenario) -> int:
+def run(args: argparse.Namespace, scenarios: list[tuple[str, Scenario]]) -> int:
+    """Every scenario × profile × controller; ``scenarios`` as (name or file, validated scenario)."""
     controllers = args.controller
     names = args.profile or ["paper"]
-    for name in names:                         # a bad profile stops the comparison before it starts
-        check_history(base, profiles.max_round_trip_ticks(profiles.load(name), base.dt_ns))
+    for _, sc in scenarios:
+        for name in names:                     # a bad profile stops the comparison before it starts
+            check_history(sc, profiles.max_round_trip_ticks(profiles.load(name), sc.dt_ns))
     sweep = parse_sweep(args.sweep) if args.sweep else None
     if sweep and args.realtime:
         raise ScenarioError("compare --sweep runs offline only (each real-time cell takes its duration)")
+    if sweep and len(scenarios) > 1:
+        raise ScenarioError("compare --sweep sweeps one scenario: give one --scenario")
+    base = scenarios[0][1]
     out = output_folder(args.out or Path("compare") / time.strftime("%Y%m%d-%H%M%S"), "--out")
     report = output_file(args.report or out / "comparison.md", "--report")
     mode = "real time (three processes over Zenoh, the relay applying the profile)" if args.realtime \
@@ -202,20 +221,22 @@ def run(args: argparse.Namespace, base: Scenario) -> int:
     stop = threading.Event()
     signals.install_stop_handlers(stop)
     rows: list[dict[str, Any]] = []
-    runs = [(p, c) for p in names for c in controllers]
-    how = soak.plan(args, base, len(runs))
-    for i, (prof, ctrl) in enumerate(runs, 1):
+    runs = [(n, sc, p, c) for n, sc in scenarios for p in names for c in controllers]
+    # a real-time cell's demo is given its own scenario (and the same --set and flags)
+    plans = {n: soak.plan(argparse.Namespace(**{**vars(args), "scenario": n if args.scenario else None}),
+                          sc, len(runs)) for n, sc in scenarios}
+    for i, (scen, sc, prof, ctrl) in enumerate(runs, 1):
         if stop.is_set():
             break
-        stem = Path(prof).stem
-        save = out / f"{stem}-{ctrl}.rrd"
+        stem, scen_stem = Path(prof).stem, Path(scen).stem
+        save = out / (f"{scen_stem}-{stem}-{ctrl}.rrd" if len(scenarios) > 1 else f"{stem}-{ctrl}.rrd")
         label = f"[{i}/{len(runs)}]"
         if args.realtime:
-            summary = soak.run_one(prof, ctrl, how, save, stop, label)
+            summary = soak.run_one(prof, ctrl, plans[scen], save, stop, label)
         else:
-            summary = cell_offline(base.with_overrides({"controller.name": ctrl}), prof, save)
-        rows.append(_row(stem, ctrl, summary, save))
-        log.info(f"{label} {stem} {ctrl}: " + ("error: " + summary["error"] if "error" in summary else
+            summary = cell_offline(sc.with_overrides({"controller.name": ctrl}), prof, save)
+        rows.append(_row(scen_stem, stem, ctrl, summary, save))
+        log.info(f"{label} {scen_stem} {stem} {ctrl}: " + ("error: " + summary["error"] if "error" in summary else
               f"stable {summary['stable']}, passive {summary['passive']}, "
               f"min W_true {summary['min_W_true_J']:+.4f} J"))
     text = markdown(rows, mode=mode, duration_s=base.timing.duration_s, dt_s=base.timing.dt_s)

@@ -52,6 +52,7 @@ from .child import process_command
 from .collector import Collector
 from .liveliness import PeerWatch
 from .memory import Memory
+from .offline import contact_line
 from .outputs import output_file, output_folder
 from .scheduling import yield_to_children
 from .supervisor import Supervisor, stop_children
@@ -315,6 +316,7 @@ def print_summary(m: dict[str, Any]) -> None:
           f"{m['rms_force_transparency_N']:.4f} N{pred}; chatter {m['chatter_mps']:.4f} m/s")
     print(f"corrections     peak f_PC {m['peak_f_pc_N']:.3f} N, peak v_PC {m['peak_v_pc_mps']:.3f} m/s, "
           f"{m['pc_activations']} ticks")
+    print(contact_line(m))
     for role, t in m["timing"].items():
         if t:
             pe = t["period_error_us"]

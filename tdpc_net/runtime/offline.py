@@ -73,6 +73,16 @@ def print_metrics(m: dict[str, Any]) -> None:
     print(f"chatter         rms v_s above 5 Hz {m['chatter_mps']:.4f} m/s (after start-up)")
     print(f"corrections     peak f_PC {m['peak_f_pc_N']:.3f} N, peak v_PC {m['peak_v_pc_mps']:.3f} m/s, "
           f"{m['pc_activations']} ticks")
+    print(contact_line(m))
     print("Table I         " + ", ".join(f"case {c}: {cc[c]}" for c in "123456")
           + f"; clipped α: {cc['clipped_negative_alpha']}; W<0 no row: {cc['unmatched_negative_W']};"
           f" guarded: {cc['guarded']}")
+
+
+def contact_line(m: dict[str, Any]) -> str:
+    """Contact, drift and identification (docs/metrics.md), one line of both summaries."""
+    theta = m.get("theta_rel_error")
+    ident = "no estimator or a nonlinear environment" if theta is None else f"{theta:.3g}"
+    return (f"contact         {m['contact_fraction']:.0%} of the run, {m['contact_onsets']} onsets, "
+            f"peak impulse {m['peak_impulse_N']:.3f} N; drift {m['drift_m'] * 1e3:.2f} mm; "
+            f"θ error {ident}")
