@@ -23,7 +23,7 @@ tick m" with the tick given by the caller.
 from __future__ import annotations
 
 from bisect import bisect_right
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 
@@ -42,68 +42,62 @@ class SpringDamper:
         return True
 
     def with_K(self, K: float) -> "SpringDamper":
-        return SpringDamper(K, self.B)
+        return replace(self, K=K)
 
     def force_scale_N(self, x_m: float, v_mps: float) -> float:
         """The force of an excursion ``x_m`` at speed ``v_mps``: the derived limits' scale (:mod:`tdpc_net.limits`)."""
         return self.K * x_m + self.B * v_mps
 
 
+class _Surface:
+    """A contact that begins at ``wall_x_m``: no force before it, ``contact_force_N`` beyond it."""
+
+    wall_x_m: float
+    linear = False
+
+    def contact_force_N(self, x_m: float, v_mps: float) -> float:
+        """The law inside, continued across the surface: what an integrator in contact uses."""
+        raise NotImplementedError
+
+    def force_N(self, x_m: float, v_mps: float) -> float:
+        return self.contact_force_N(x_m, v_mps) if x_m > self.wall_x_m else 0.0
+
+    def in_contact(self, x_m: float) -> bool:
+        return x_m > self.wall_x_m
+
+    def with_K(self, K: float):
+        return replace(self, K=K)
+
+
 @dataclass(frozen=True)
-class Wall:
+class Wall(_Surface):
     """A unilateral Kelvin–Voigt wall at ``wall_x_m``: free space before it."""
 
     K: float
     B: float
     wall_x_m: float
-    linear = False
-
-    def force_N(self, x_m: float, v_mps: float) -> float:
-        d = x_m - self.wall_x_m
-        return self.K * d + self.B * v_mps if d > 0.0 else 0.0
-
-    def in_contact(self, x_m: float) -> bool:
-        return x_m > self.wall_x_m
 
     def contact_force_N(self, x_m: float, v_mps: float) -> float:
-        """The law inside, continued across the surface: what an integrator in contact uses."""
         return self.K * (x_m - self.wall_x_m) + self.B * v_mps
-
-    def with_K(self, K: float) -> "Wall":
-        return Wall(K, self.B, self.wall_x_m)
 
     def force_scale_N(self, x_m: float, v_mps: float) -> float:
         return self.K * x_m + self.B * v_mps
 
 
 @dataclass(frozen=True)
-class HuntCrossley:
+class HuntCrossley(_Surface):
     """Hunt–Crossley contact at ``wall_x_m``: ``f = K δⁿ (1 + α v)``, never pulling."""
 
     K: float
     exponent: float
     damping_s_per_m: float
     wall_x_m: float
-    linear = False
-
-    def force_N(self, x_m: float, v_mps: float) -> float:
-        d = x_m - self.wall_x_m
-        if d <= 0.0:
-            return 0.0
-        f = self.K * d ** self.exponent * (1.0 + self.damping_s_per_m * v_mps)
-        return f if f > 0.0 else 0.0
-
-    def in_contact(self, x_m: float) -> bool:
-        return x_m > self.wall_x_m
 
     def contact_force_N(self, x_m: float, v_mps: float) -> float:
-        """The law inside, continued across the surface (zero there: δ⁰ⁿ)."""
+        """Zero at the surface (δⁿ) and never negative."""
         d = x_m - self.wall_x_m
         f = self.K * d ** self.exponent * (1.0 + self.damping_s_per_m * v_mps) if d > 0.0 else 0.0
         return f if f > 0.0 else 0.0
-
-    def with_K(self, K: float) -> "HuntCrossley":
-        return HuntCrossley(K, self.exponent, self.damping_s_per_m, self.wall_x_m)
 
     def force_scale_N(self, x_m: float, v_mps: float) -> float:
         return self.K * x_m ** self.exponent * (1.0 + self.damping_s_per_m * v_mps)

@@ -35,8 +35,8 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy.interpolate import CubicSpline
-from scipy.special import wofz
+# scipy is imported where a chirp or a trajectory is built, not with the module: the
+# command line judges a scenario before scipy loads (tdpc_net/runtime/cli.py)
 
 #: the columns a trajectory CSV may have after ``t_s``, and what they hold
 TRAJECTORY_COLUMNS = {"x_m": "position", "v_mps": "velocity"}
@@ -292,6 +292,7 @@ class Chirp(Excitation):
     @staticmethod
     def _kplus(X: float) -> complex:
         """``K₊(X) = e^{−i(X²+π/4)}/√π ∫_X^∞ e^{iu²} du = ½ w(e^{iπ/4} X)``."""
+        from scipy.special import wofz
         return 0.5 * complex(wofz(_E_I_PI_4 * X))
 
     def _sweep_phase(self, t_s: float) -> float:
@@ -522,6 +523,7 @@ class Trajectory(Excitation):
 
     def _build_position(self, t: np.ndarray, x: np.ndarray) -> None:
         y = x - x[0]
+        from scipy.interpolate import CubicSpline
         spline = CubicSpline(t, y, bc_type="clamped")
         c = spline.c                                    # x = c0 dt³ + c1 dt² + c2 dt + c3, dt = t − t_i
         h = np.diff(t)

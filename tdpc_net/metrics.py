@@ -184,6 +184,9 @@ def _force_errors(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
     return f_err[known], f_err[known & (M["t_s"][shown] >= sc.metrics.settle_s)]
 
 
+#: record fields that may overflow without the run doing so: the raw prediction before its saturation
+#: (a long horizon of a diverged ARX model; the saturation then predicts nothing, :mod:`tdpc_net.predictor`)
+NOT_MOTION = frozenset({"f_hat_raw_N"})
 #: how long after a contact onset a force step counts as its impulse [s]
 IMPULSE_WINDOW_S = 0.1
 #: the window of ``drift_m``, at the end of the run [s]
@@ -233,7 +236,8 @@ def _stability(result: SimResult) -> dict[str, Any]:
     sc, M, S = result.scenario, result.master, result.slave
     peak_v_m, peak_v_s = _peak(M["v_m_mps"]), _peak(S["v_s_mps"])
     bound = sc.metrics.stable_v_factor * sc.command_peak_mps + sc.metrics.stable_v_floor_mps
-    finite = all(bool(np.all(np.isfinite(col))) for col in (*M.values(), *S.values()))
+    finite = all(bool(np.all(np.isfinite(col))) for name, col in (*M.items(), *S.items())
+                 if name not in NOT_MOTION)
     final_E_cont = result.final_E_m_cont_J - result.final_E_s_cont_J
     second, last = _quarter_levels(M["v_m_mps"], S["v_s_mps"])
     growth = last / max(second, sc.command_peak_mps, 1e-12)

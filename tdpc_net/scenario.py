@@ -26,8 +26,10 @@ from typing import Any, Mapping
 
 from . import controllers
 from .controllers import NAMES as CONTROLLERS
+from .environment import MODELS as ENVIRONMENT_REGISTRY
 from .environment import StiffnessSchedule
 from .environment import from_config as environment_model
+from .excitation import NAMES as EXCITATION_NAMES
 from .excitation import Excitation, ExcitationError
 from .excitation import from_operator as excitation_from_operator
 from .limits import Limits
@@ -37,9 +39,9 @@ from .port_energy import counts_exactly
 from .tomlfile import read_toml
 
 #: ``operator.excitation`` (:mod:`tdpc_net.excitation`)
-EXCITATIONS = ("sine", "multisine", "chirp", "trajectory")
+EXCITATIONS = EXCITATION_NAMES
 #: ``environment.model`` (:mod:`tdpc_net.environment`)
-ENVIRONMENT_MODELS = ("spring-damper", "wall", "hunt-crossley")
+ENVIRONMENT_MODELS = tuple(ENVIRONMENT_REGISTRY)
 
 #: the records of a run live in memory (~300 B per tick): a bound that fails early
 MAX_TICKS = 20_000_000

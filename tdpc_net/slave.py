@@ -24,6 +24,13 @@ wave of the slot in the next slot's packet (:mod:`tdpc_net.wave`).
 A missed slot holds the previous packet (its v_m, v_PC, E_in or u).  Every
 controller books the slave port's TDPN energies.
 
+The slave reads its sensors once per tick, at the tick's start
+(:mod:`tdpc_net.sensor`): the measured f_s and the encoder's velocity are what
+the backward packet carries and what the controller and the port's ledgers
+use; the plant's true force and state are recorded beside them
+(``f_s_true_N``, docs/design.md §3.15).  The environment's stiffness follows
+``environment.K_steps`` by tick.
+
 No clock and no network: the caller gives ``m`` and the inbox.
 """
 
@@ -37,7 +44,7 @@ from .control import SlaveCommand
 from .messages import BackwardPacket, ForwardPacket
 from .records import builder
 from .scenario import Scenario
-from .sensor import Sensor
+from .sensor import Measurement, Sensor
 from .slave_plant import slave_plant
 from .tdpn import TdpnPort
 
@@ -126,7 +133,7 @@ class SlaveCore:
         return BackwardPacket(n, meas.f_s_N, meas.v_s_mps, self.applied_n, self.v_sd_mps,
                               self.E_s_J, self.plant.E_s_cont_J, self.port.E_in_J, self.control.wave_out_sqrtW)
 
-    def _sense(self):
+    def _sense(self) -> Measurement:
         """The sensors read the plant at the start of a tick, once (:mod:`tdpc_net.sensor`)."""
         p = self.plant
         return self.sensor.measure(p.f_s_N, p.x_s, p.v_s)

@@ -290,3 +290,12 @@ def test_the_process_scripts_of_a_checkout_run_the_commands():
         p = subprocess.run([sys.executable, str(scripts / f"{role}.py"), "--help"], capture_output=True,
                            text=True, timeout=60)
         assert p.returncode == 0 and p.stdout.startswith(f"usage: tdpc-net {role}"), p.stderr
+
+
+def test_the_command_line_judges_a_scenario_before_scipy_loads():
+    code = ("import sys, tdpc_net.runtime.cli as cli; "
+            "cli.scenario_from_args(cli.build_parser().parse_args(['simulate', '--scenario', 'wall-contact'])); "
+            "print(sorted(m for m in ('scipy', 'rerun', 'zenoh') if m in sys.modules))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == "[]"

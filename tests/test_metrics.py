@@ -90,6 +90,14 @@ def test_unbounded_or_non_finite_motion_is_not_stable():
     assert not metrics.compute(r)["stable"]
 
 
+def test_a_diverged_raw_prediction_is_not_motion():
+    r = synthetic()
+    r.master["f_hat_raw_N"][1] = np.nan           # a long horizon of a diverged model; saturated to 0
+    assert metrics.compute(r)["stable"]
+    r.master["f_hat_N"][1] = np.nan               # what the controller used: that is not finite
+    assert not metrics.compute(r)["stable"]
+
+
 def test_growing_motion_is_not_stable_a_bounded_burst_is():
     r = synthetic()
     r.slave["v_s_mps"] = np.array([0.0, 0.3, 0.3])

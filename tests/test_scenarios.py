@@ -37,7 +37,7 @@ def test_each_scenario_is_the_paper_s_but_for_what_it_sets():
         "noisy-sensor": {"sensor.force_noise_std_N", "sensor.position_quantum_m", "sensor.seed", "estimator.R2"},
         "identification": {"operator.excitation", "operator.frequencies_hz", "operator.amplitudes_mps",
                            "estimator.P0", "timing.duration_s"},
-        "stiffness-step": {"environment.K_steps"},
+        "stiffness-step": {"environment.K_steps", "timing.duration_s"},
     }
 
 
@@ -102,8 +102,9 @@ def test_a_stiffness_step_is_applied_and_the_estimator_is_judged_against_the_mod
     r = simulate(sc.load("stiffness-step"))
     K = r.slave["K_env_Npm"]
     t = r.slave["m"] * r.scenario.timing.dt_s
-    assert set(K[t < 10.0 - 1e-9]) == {5.0} and set(K[(t >= 10.0 - 1e-9) & (t < 16.0 - 1e-9)]) == {50.0}
-    assert set(K[t >= 16.0 - 1e-9]) == {5.0}
+    assert set(K[t < 10.0 - 1e-9]) == {5.0} and set(K[t >= 10.0 - 1e-9]) == {50.0}
+    f, x, v = r.slave["f_s_true_N"], r.slave["x_s_m"], r.slave["v_s_mps"]
+    np.testing.assert_array_equal(f, K * x + 0.5 * v)              # the force steps with K
     m = compute(r)
     assert m["stable"] and m["passive"] and m["theta_rel_error"] is not None
 
