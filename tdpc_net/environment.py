@@ -129,10 +129,8 @@ class StiffnessSchedule:
     def __init__(self, K0: float, steps: Sequence[tuple[float, float]], dt_ns: int):
         self.ticks = [-(-round(t * 1e9) // dt_ns) for t, _ in steps]
         self.values = [K0] + [K for _, K in steps]
-
-    @property
-    def constant(self) -> bool:
-        return not self.ticks
+        #: no step: K0 throughout
+        self.constant = not self.ticks
 
     @property
     def K_max(self) -> float:

@@ -231,16 +231,29 @@ def theta_error(result: SimResult) -> float | None:
     return rel_error(theta, theta_true)
 
 
+def command_amplitude(result: SimResult) -> float:
+    """The scale of the operator's command: the paper sine's ``a``, or the recorded peak |v_cmd| of any other.
+
+    From the records, so that a recording's metrics need no trajectory file (docs/metrics.md).
+    """
+    op = result.scenario.operator
+    if op.excitation == "sine":
+        return op.amplitude_mps
+    v_cmd = result.master["v_cmd_mps"]
+    return float(np.max(np.abs(v_cmd))) if len(v_cmd) else 0.0
+
+
 def _stability(result: SimResult) -> dict[str, Any]:
     """``stable``: bounded and not growing (docs/metrics.md), with the figures that decide it."""
     sc, M, S = result.scenario, result.master, result.slave
     peak_v_m, peak_v_s = _peak(M["v_m_mps"]), _peak(S["v_s_mps"])
-    bound = sc.metrics.stable_v_factor * sc.command_peak_mps + sc.metrics.stable_v_floor_mps
+    a = command_amplitude(result)
+    bound = sc.metrics.stable_v_factor * a + sc.metrics.stable_v_floor_mps
     finite = all(bool(np.all(np.isfinite(col))) for name, col in (*M.items(), *S.items())
                  if name not in NOT_MOTION)
     final_E_cont = result.final_E_m_cont_J - result.final_E_s_cont_J
     second, last = _quarter_levels(M["v_m_mps"], S["v_s_mps"])
-    growth = last / max(second, sc.command_peak_mps, 1e-12)
+    growth = last / max(second, a, 1e-12)
     stable = (finite and math.isfinite(final_E_cont) and max(peak_v_m, peak_v_s) <= bound
               and growth <= sc.metrics.stable_growth_max)
     return {"stable": bool(stable), "peak_v_m_mps": peak_v_m, "peak_v_s_mps": peak_v_s,

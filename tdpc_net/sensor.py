@@ -18,18 +18,10 @@ what the slave reports.
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 
 #: normal draws taken from the generator at a time (one per tick is used)
 _BLOCK = 4096
-
-
-class Measurement(NamedTuple):
-    f_s_N: float     #: the force the slave measures
-    x_s_m: float     #: the encoder's position
-    v_s_mps: float   #: the velocity the slave reports
 
 
 class Sensor:
@@ -48,16 +40,14 @@ class Sensor:
         self._rng = np.random.default_rng(seed)
         self._draws: list[float] = []
         self._x_prev_m: float | None = None
+        #: nothing to do: the measurement is the truth (the paper's sensors)
+        self.perfect = force_noise_std_N == 0.0 and force_quantum_N == 0.0 and position_quantum_m == 0.0
 
     @classmethod
     def from_config(cls, cfg, dt_s: float) -> "Sensor":
         """From a ``[sensor]`` section (:class:`tdpc_net.scenario.SensorConfig`)."""
         return cls(force_noise_std_N=cfg.force_noise_std_N, force_quantum_N=cfg.force_quantum_N,
                    position_quantum_m=cfg.position_quantum_m, seed=cfg.seed, dt_s=dt_s)
-
-    @property
-    def perfect(self) -> bool:
-        return self.sigma_N == 0.0 and self.q_f_N == 0.0 and self.q_x_m == 0.0
 
     def _normal(self) -> float:
         if not self._draws:
@@ -82,7 +72,9 @@ class Sensor:
         self._x_prev_m = x
         return x, (x - prev) / self.dt_s
 
-    def measure(self, f_true_N: float, x_true_m: float, v_true_mps: float) -> Measurement:
-        """Everything the slave measures at one tick (call once per tick, in tick order)."""
+    def measure(self, f_true_N: float, x_true_m: float, v_true_mps: float) -> tuple[float, float, float]:
+        """What the slave measures at one tick, ``(f_s, x_s, v_s)``: call once per tick, in tick order."""
+        if self.perfect:
+            return f_true_N, x_true_m, v_true_mps
         x, v = self.encoder(x_true_m, v_true_mps)
-        return Measurement(self.force_N(f_true_N), x, v)
+        return self.force_N(f_true_N), x, v

@@ -44,7 +44,7 @@ from .control import SlaveCommand
 from .messages import BackwardPacket, ForwardPacket
 from .records import builder
 from .scenario import Scenario
-from .sensor import Measurement, Sensor
+from .sensor import Sensor
 from .slave_plant import slave_plant
 from .tdpn import TdpnPort
 
@@ -101,6 +101,7 @@ class SlaveCore:
         self.plant = slave_plant(scenario.slave, scenario.environment, self.dt_s)
         self.stiffness = scenario.stiffness
         self.plant.set_K(self.stiffness.at(0))
+        self._f_true_N = 0.0             # the plant's force at the start of the coming tick
         self.sensor = Sensor.from_config(scenario.sensor, self.dt_s)
         self._meas = self._sense()        # what the slave measures at the start of the coming tick
         self.control = controllers.slave(scenario)
@@ -129,14 +130,15 @@ class SlaveCore:
         n = m - self.playout_ticks
         if n < 0:
             return None
-        meas = self._meas
-        return BackwardPacket(n, meas.f_s_N, meas.v_s_mps, self.applied_n, self.v_sd_mps,
+        f_s, _, v_s = self._meas
+        return BackwardPacket(n, f_s, v_s, self.applied_n, self.v_sd_mps,
                               self.E_s_J, self.plant.E_s_cont_J, self.port.E_in_J, self.control.wave_out_sqrtW)
 
-    def _sense(self) -> Measurement:
+    def _sense(self) -> tuple[float, float, float]:
         """The sensors read the plant at the start of a tick, once (:mod:`tdpc_net.sensor`)."""
         p = self.plant
-        return self.sensor.measure(p.f_s_N, p.x_s, p.v_s)
+        f = self._f_true_N = p.f_s_N
+        return self.sensor.measure(f, p.x_s, p.v_s)
 
     def actuate(self, m: int, inbox: Iterable[ForwardPacket] = (), *, safe: bool = False) -> SlaveTick:
         """Apply slot ``m − D`` with the packets that arrived, and advance one tick.
@@ -164,9 +166,10 @@ class SlaveCore:
         elif pkt is None and n >= 0 and not safe:
             missed = True
             self.n_missed += 1
-        p, meas = self.plant, self._meas
-        f_s, v_s, x_s, E_s_cont = meas.f_s_N, p.v_s, p.x_s, p.E_s_cont_J
-        f_true, contact, K = p.f_s_N, p.in_contact, p.K
+        p = self.plant
+        f_s, x_meas, v_meas = self._meas
+        v_s, x_s, E_s_cont = p.v_s, p.x_s, p.E_s_cont_J
+        f_true, contact, K = self._f_true_N, p.in_contact, p.K
         if port.exact:                    # the last tick's held command against the force's trapezoid
             f_prev, v_prev = self._held
             port.settle(-self.dt_s * v_prev * 0.5 * (f_prev + f_s))
@@ -182,7 +185,8 @@ class SlaveCore:
         self.E_s_J += self.dt_s * f_s * v_sd
         self._held = (f_s, v_sd)
         p.advance(v_sd)
-        p.set_K(self.stiffness.at(m + 1))
+        if not self.stiffness.constant:
+            p.set_K(self.stiffness.at(m + 1))
         self._meas = self._sense()
         r = self._rec
         r.m, r.n, r.applied_n, r.missed, r.v_m_mps, r.v_pc_mps = m, n, self.applied_n, missed, self.v_m_mps, self.v_pc_mps
@@ -190,5 +194,5 @@ class SlaveCore:
         r.safe, r.v_pc_slave_mps, r.alpha_slave, r.W_slave_J = safe, cmd.v_pc_slave_mps, cmd.alpha_slave, W_slave
         r.E_in_s_J, r.E_out_s_J, r.E_diss_s_J, r.E_in_m_rx_J = port.E_in_J, port.E_out_J, port.E_diss_J, port.E_in_remote_J
         r.u_sqrtW, r.v_sqrtW = cmd.u_sqrtW, self.control.wave_out_sqrtW
-        r.f_s_true_N, r.v_s_meas_mps, r.x_s_meas_m, r.contact, r.K_env_Npm = f_true, meas.v_s_mps, meas.x_s_m, contact, K
+        r.f_s_true_N, r.v_s_meas_mps, r.x_s_meas_m, r.contact, r.K_env_Npm = f_true, v_meas, x_meas, contact, K
         return r.freeze()

@@ -120,6 +120,14 @@ def test_bench_reports_the_figures():
     assert (step["k500"]["k"], step["k500"]["steps"]) == (500, 2000 - 500)
     for s in step.values():
         assert 0 < s["median_us"] <= s["p99_us"] <= s["max_us"]
+    slave = b["slave_step"]
+    assert set(slave) == {"paper_10ms", "paper_1ms", "wall-contact_10ms", "wall-contact_1ms"}
+    assert slave["paper_1ms"]["steps"] == 2000 and slave["wall-contact_10ms"]["steps"] == 200
+    for s in slave.values():
+        assert 0 < s["median_us"] <= s["p99_us"] <= s["max_us"]
+    # the wall's Runge–Kutta sub-steps (0.1 ms) cost more than the exact map, and ten times more at 10 ms
+    assert slave["wall-contact_1ms"]["median_us"] > slave["paper_1ms"]["median_us"]
+    assert slave["wall-contact_10ms"]["median_us"] > 3 * slave["wall-contact_1ms"]["median_us"]
     rtf = b["simulator_real_time_factor"]
     # ten times the ticks per simulated second: the 1 ms simulation is several times slower
     assert rtf["dt_1ms"]["median"] * 3 < rtf["dt_10ms"]["median"]

@@ -5,6 +5,8 @@
   closed-loop run is timed, so the inputs and the horizon are the real ones.
   The step is the observer + estimator update + k-step prediction + Table I
   controller, plus the device's exact one-tick update and the log record;
+* the slave step (measure + actuate) on the paper's spring–damper, exact, and on
+  ``wall-contact``'s wall, sub-stepped Runge–Kutta (docs/design.md §3.15), at 10 and 1 ms;
 * the offline simulator's real-time factor (simulated s / wall s) at 10 ms and
   1 ms, median of ``repeats`` runs (min and max reported too);
 * the recording's cost per sample (one tick of one side, all its entities):
@@ -44,6 +46,27 @@ def _step_stats(dt_s: float, duration_s: float) -> dict[str, Any]:
     return {"k": sc.round_trip_ticks, "dt_s": dt_s, "steps": int(us.size),
             "median_us": float(np.median(us)), "p99_us": float(np.percentile(us, 99)),
             "max_us": float(us.max())}
+
+
+def _slave_step_stats(scenario: str, dt_s: float, duration_s: float) -> dict[str, Any]:
+    """``SlaveCore.measure`` + ``actuate`` per tick, on a shipped scenario's environment, the paper's command."""
+    from tdpc_net.messages import ForwardPacket
+    from tdpc_net.scenario import load
+    from tdpc_net.slave import SlaveCore
+
+    sc = load(scenario).with_overrides({"timing.dt_s": dt_s, "timing.duration_s": duration_s})
+    slave = SlaveCore(sc, 0)
+    a, w = sc.operator.amplitude_mps, 2 * np.pi * sc.operator.frequency_hz
+    ns = []
+    for m in range(sc.n_ticks):
+        pkt = ForwardPacket(m, a * float(np.sin(w * m * dt_s)), 0.0)
+        t0 = time.perf_counter_ns()
+        slave.measure(m)
+        slave.actuate(m, (pkt,))
+        ns.append(time.perf_counter_ns() - t0)
+    us = np.array(ns) / 1e3
+    return {"scenario": scenario, "dt_s": dt_s, "steps": int(us.size), "median_us": float(np.median(us)),
+            "p99_us": float(np.percentile(us, 99)), "max_us": float(us.max())}
 
 
 def _rtf(dt_s: float, duration_s: float, repeats: int) -> dict[str, Any]:
@@ -123,10 +146,13 @@ def run(*, repeats: int = 5, duration_s: float = 20.0) -> dict[str, Any]:
     k500 = _step_stats(0.001, duration_s)
     rtf10 = _rtf(0.01, duration_s, repeats)
     rtf1 = _rtf(0.001, duration_s, repeats)
+    slave = {f"{name}_{round(dt * 1e3)}ms": _slave_step_stats(name, dt, min(duration_s, 10.0))
+             for name in ("paper", "wall-contact") for dt in (0.01, 0.001)}
     with tempfile.TemporaryDirectory(prefix="tdpc-bench-") as tmp:
         rec_cost = _recording_cost(duration_s, Path(tmp))
     return {
         "master_step": {"k50": k50, "k500": k500},
+        "slave_step": slave,
         "simulator_real_time_factor": {"dt_10ms": rtf10, "dt_1ms": rtf1},
         "recording_cost": rec_cost,
         "targets": TARGETS,
