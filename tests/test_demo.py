@@ -356,7 +356,7 @@ def test_a_research_scenario_runs_in_real_time_accounted_and_recorded_with_its_e
         assert 0.003 < np.std(noise) < 0.007 and m["contact_fraction"] == 1.0
         assert np.all(np.abs(S["x_s_meas_m"] - S["x_s_m"]) <= 0.5e-5 + 1e-15)
         assert "/run/estimator/theta_true" in rec.series
-    for path in ("/slave/environment/force", "/slave/environment/contact", "/slave/sensor/encoder",
+    for path in ("/slave/environment/force", "/slave/environment/contact", "/slave/sensor/position",
                  "/run/environment/position"):
         assert len(rec.series[path]["@time_ns"]) > 0, path
     p = subprocess.run([*command(), "report", str(save)], capture_output=True, text=True, timeout=60)

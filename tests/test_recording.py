@@ -200,5 +200,5 @@ def test_the_blueprint_has_an_environment_tab_showing_every_environment_entity(o
     shown = {path for view in tabs["environment"].contents for path in view.contents}
     env = {p for p in rec.series if p.startswith(("/slave/environment/", "/run/environment/", "/run/estimator/"))}
     assert len(env) == 6 and env <= shown
-    assert {"/slave/force", "/slave/sensor/encoder"} <= shown       # what the slave measures, beside the truth
+    assert {"/slave/force", "/slave/sensor/velocity"} <= shown      # what the slave measures, beside the truth
     assert shown <= set(rec.series)                                 # nothing shown that is not recorded

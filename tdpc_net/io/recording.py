@@ -84,7 +84,8 @@ SLAVE_GROUPS = (
     Group("/slave/environment/force", ("f_s_true_N",)),
     Group("/slave/environment/contact", ("contact",)),
     Group("/slave/environment/stiffness", ("K_env_Npm",)),
-    Group("/slave/sensor/encoder", ("x_s_meas_m", "v_s_meas_mps")),
+    Group("/slave/sensor/position", ("x_s_meas_m",)),
+    Group("/slave/sensor/velocity", ("v_s_meas_mps",)),
 )
 #: slave entities a recording made before they existed lacks: what they held then, from the others
 #: (a perfect sensor, permanent contact; the stiffness unknown)
@@ -92,7 +93,8 @@ FILLED = {
     "/slave/environment/force": lambda c: {"f_s_true_N": c["f_s_N"]},
     "/slave/environment/contact": lambda c: {"contact": np.ones_like(c["f_s_N"])},
     "/slave/environment/stiffness": lambda c: {"K_env_Npm": np.full_like(c["f_s_N"], np.nan)},
-    "/slave/sensor/encoder": lambda c: {"x_s_meas_m": c["x_s_m"], "v_s_meas_mps": c["v_s_mps"]},
+    "/slave/sensor/position": lambda c: {"x_s_meas_m": c["x_s_m"]},
+    "/slave/sensor/velocity": lambda c: {"v_s_meas_mps": c["v_s_mps"]},
 }
 #: θ_true and ‖θ − θ_true‖/‖θ_true‖ per master tick, where the environment is linear (``queue_derived``)
 THETA_TRUE_FIELDS = ("b1_true", "b2_true", "b3_true", "g1_true", "g2_true", "g3_true")
@@ -261,12 +263,16 @@ _PALETTES = {
               (214, 39, 40), (44, 160, 44)],
     "run": [(148, 103, 189), (227, 119, 194)],
     "timing": [(31, 119, 180), (255, 127, 14), (148, 103, 189), (214, 39, 40)],
+    # what the environment really does, against what the slave's sensors say of it (the slave's colours)
+    "slave/environment": [(140, 86, 75), (0, 0, 0)],
+    "slave/sensor": [(255, 200, 80)],
 }
 
 
 def series_colors(path: str, n: int) -> list[tuple[int, int, int]]:
     """Colours of the ``n`` series of the entity at ``path``."""
-    palette = _PALETTES.get(path.strip("/").split("/", 1)[0], _PALETTES["run"])
+    parts = path.strip("/").split("/")
+    palette = _PALETTES.get("/".join(parts[:2])) or _PALETTES.get(parts[0], _PALETTES["run"])
     return [palette[i % len(palette)] for i in range(n)]
 
 
@@ -322,7 +328,7 @@ def blueprint() -> Any:
            "/slave/force"),
         ts("contact (1: touching)", "/slave/environment/contact"),
         ts("positions slot by slot: x_m, x_s and the encoder's x_s [m]", "/run/environment/position"),
-        ts("the arm's true v_s vs the encoder's differenced v_s [m/s]", "/slave/velocity", "/slave/sensor/encoder"),
+        ts("the arm's true v_s vs the encoder's differenced v_s [m/s]", "/slave/velocity", "/slave/sensor/velocity"),
         ts("stiffness K [N/m]", "/slave/environment/stiffness"),
         ts("estimator θ against θ_true", "/master/estimator/theta", "/run/estimator/theta_true"),
         ts("‖θ − θ_true‖ / ‖θ_true‖", "/run/estimator/theta_error"),

@@ -408,12 +408,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the Markdown report (and PATH.json) (default: <out>/report.md)")
     _add_scenario_args(p, controller=None)
 
-    p = _subcommand(sub, "compare", "controllers side by side on the same profiles; a table per profile", """
-        Runs every scenario × profile × controller offline (the simulator, the default) or in real time (--realtime,
-        as soak runs them), one recording per cell, and prints a Markdown table per profile: stability,
-        passivity, W_true, tracking, transparency, corrections.  --sweep repeats the offline matrix over
-        one scenario key on every profile given and draws where each controller stays stable and passive
-        as an SVG per profile (<report>.svg for one, <report>-<profile>.svg for several).""",
+    p = _subcommand(sub, "compare", "controllers side by side on the same scenarios and profiles; a table each", """
+        Runs every scenario × profile × controller offline (the simulator, the default) or in real time
+        (--realtime, as soak runs them), one recording per cell, and prints a Markdown table per scenario
+        and profile: stability, passivity, W_true, tracking, transparency, chatter, corrections, impulse,
+        drift, identification error.  --sweep repeats the offline matrix over one scenario key on every
+        profile given and draws where each controller stays stable and passive as an SVG per profile
+        (<report>.svg for one, <report>-<profile>.svg for several).""",
                     common_flags, cmd_compare)
     _add_profiles(p, "paper")
     _add_controllers(p, CONTROLLERS_COMPARED)
