@@ -55,6 +55,27 @@ def test_offline_matrix_gives_a_table_a_json_and_a_recording_per_cell(tmp_path):
         assert f"| {r['controller']} | yes | {passive} | {r['min_W_true_J']:+.4f} |" in md
 
 
+def test_several_scenarios_give_a_table_each_with_their_own_figures(tmp_path):
+    from tdpc_net.scenario import load
+    rc, out, err = compare("--scenario", "paper", "wall-contact", "--controller", "ptdpc-anchored", "none",
+                           "--duration", "3", "--out", str(tmp_path))
+    assert rc == 0, err
+    doc = json.loads((tmp_path / "comparison.json").read_text())
+    cells = [(r["scenario"], r["controller"]) for r in doc["runs"]]
+    assert cells == [(s, c) for s in ("paper", "wall-contact") for c in ("ptdpc-anchored", "none")]
+    assert "### paper, paper (3 s, ΔT = 10 ms)" in out and "### wall-contact, paper (3 s, ΔT = 10 ms)" in out
+    for r in doc["runs"]:
+        sc = load(r["scenario"]).with_overrides({"controller.name": r["controller"], "timing.duration_s": 3.0})
+        direct = metrics.compute(simulate(sc, profile=profiles.load("paper")))
+        for key in ("min_W_true_J", "contact_fraction", "peak_impulse_N", "theta_rel_error"):
+            assert r["summary"][key] == direct[key], (r["scenario"], r["controller"], key)
+        assert Path(r["recording"]).name == f"{r['scenario']}-paper-{r['controller']}.rrd"
+    assert doc["runs"][2]["summary"]["contact_fraction"] < 1.0 == doc["runs"][0]["summary"]["contact_fraction"]
+    rc, _, err = compare("--scenario", "paper", "wall-contact", "--sweep", "environment.K=5,20",
+                         "--out", str(tmp_path / "sweep"))
+    assert rc == 2 and "compare --sweep sweeps one scenario" in err
+
+
 def test_a_sweep_draws_where_each_controller_stays_passive(tmp_path):
     rc, out, err = compare("--controller", "none", "tdpn", "--duration", "8", "--sweep", "round_trip_s=0,0.5",
                            "--out", str(tmp_path))
