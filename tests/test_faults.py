@@ -157,6 +157,17 @@ def test_a_killed_relay_stops_both_sides_safely_and_both_resume(demo, tmp_path):
     assert abs(s["v_s_mps"][s["m"] == last][0]) < 0.01 or last - first < 100   # at rest if it lasted 1 s
     assert len(rec.series["/relay/fwd/delay"]["applied_delay_s"]) > 0
     assert rec.json("/relay/report")["joined_late_s"] > 4.0   # the restarted relay's report
+    # the fault, the restart and both safe states are events on the timelines, where they happened
+    by_text = {e["text"].split(" at ")[0]: e for e in rec.events}
+    killed = by_text["fault: relay exited with signal 9"]
+    assert killed["level"] == "WARN" and abs(killed["time_ns"] / DT_NS - kill_tick) < 100   # within 1 s
+    assert killed["wall_ns"] == t0 + killed["time_ns"]
+    assert any(e["text"].startswith("fault: relay restarted as pid") for e in rec.events)
+    for role, tick, cols in (("master", "n", m), ("slave", "m", s)):
+        first = safe_spans(cols[tick], cols["safe"])[0][0]
+        entered = by_text[f"{role}: safe state entered"]
+        assert entered["time_ns"] == first * DT_NS and entered["level"] == "WARN"
+        assert f"{role}: safe state left" in by_text
 
 
 def test_a_frozen_slave_is_seen_gone_within_the_lease_and_the_run_resumes(demo, tmp_path):

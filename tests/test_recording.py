@@ -202,3 +202,37 @@ def test_the_blueprint_has_an_environment_tab_showing_every_environment_entity(o
     assert len(env) == 6 and env <= shown
     assert {"/slave/force", "/slave/sensor/velocity"} <= shown      # what the slave measures, beside the truth
     assert shown <= set(rec.series)                                 # nothing shown that is not recorded
+
+
+def test_an_offline_recording_is_named_and_carries_its_run_properties_and_summary(offline):
+    result, _, rec, summary = offline
+    assert rec.name == "lossy · ptdpc-anchored · 10 ms"
+    assert rec.properties["run"]["profile"] == "lossy" and rec.properties["run"]["duration_s"] == 3.0
+
+
+def test_events_are_the_launcher_s_the_safe_states_and_the_verdict_s_failures():
+    from tdpc_net.simulator import SimResult
+    from tdpc_net.master import MASTER_FIELDS
+    from tdpc_net.slave import SLAVE_FIELDS
+    sc = Scenario().with_overrides({"timing.duration_s": 0.1})
+    M = {k: np.zeros(10) for k in MASTER_FIELDS}
+    S = {k: np.zeros(10) for k in SLAVE_FIELDS}
+    M["n"], S["m"] = np.arange(10), np.arange(10)
+    M["safe"] = np.array([0, 0, 1, 1, 1, 0, 0, 0, 0, 0], bool)
+    S["safe"] = np.array([0, 0, 0, 1, 1, 1, 1, 1, 1, 1], bool)          # never left
+    t0 = 1_000_000_000_000
+    built = recording.RecordedBuilder()
+    summary = {"stable": True, "passive": False, "network_directions": {"fwd": {"accounted": True}}}
+    recording.queue_events(built, SimResult(sc, M, S, 0.0, 0.0), summary, t0_ns=t0,
+                           launcher_events=[(t0 - 5, "started all three"), (t0 + 42_000_000, "fault: slave lost")])
+    ev = [(e["time_ns"], e["wall_ns"], e["level"], e["text"]) for e in built.build().events]
+    assert ev == [
+        (0, t0 - 5, "INFO", "started all three"),                         # before the grid: at its start
+        (20_000_000, t0 + 20_000_000, "WARN", "master: safe state entered at tick 2"),
+        (30_000_000, t0 + 30_000_000, "WARN", "slave: safe state entered at tick 3"),
+        (42_000_000, t0 + 42_000_000, "WARN", "fault: slave lost"),
+        (50_000_000, t0 + 50_000_000, "INFO", "master: safe state left at tick 5"),
+        (100_000_000, t0 + 100_000_000, "ERROR", "verdict: not passive"),
+    ]
+    assert recording.verdict_text(summary) == "not passive"
+    assert recording.verdict_text({"error": "no report from slave"}) == "error: no report from slave"

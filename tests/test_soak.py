@@ -31,7 +31,14 @@ def test_a_short_soak_passes_and_reports_every_run(tmp_path):
         assert r["passed"] and all(c["ok"] for c in r["checks"].values()), r["checks"]
         v = subprocess.run([RERUN, "rrd", "verify", r["recording"]], capture_output=True, text=True, timeout=120)
         assert v.returncode == 0, v.stderr
-        assert recording.read(r["recording"]).json("/run/summary")["profile"] == r["profile"]
+        rec = recording.read(r["recording"])                  # Rerun's own reader
+        assert rec.json("/run/summary")["profile"] == r["profile"]
+        # the viewer tells the soak's recordings apart by name, and shows what each is
+        assert rec.name == f"{r['profile']} · ptdpc-anchored · 10 ms"
+        assert rec.properties["run"] == {"scenario": "paper", "profile": r["profile"], "controller": "ptdpc-anchored",
+                                         "dt_s": 0.01, "duration_s": 15.0,
+                                         "verdict": "stable and passive, every message accounted"}
+        assert rec.documents["/run/summary.md"].startswith("```\ncontroller      ptdpc-anchored")
     md = (tmp_path / "report.md").read_text()
     assert md.count("| pass |") == 3 and md == p.stdout
 

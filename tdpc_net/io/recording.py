@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import json
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -96,6 +96,10 @@ FILLED = {
     "/slave/sensor/position": lambda c: {"x_s_meas_m": c["x_s_m"]},
     "/slave/sensor/velocity": lambda c: {"v_s_meas_mps": c["v_s_mps"]},
 }
+#: faults, restarts, safe-state entries and verdict failures, as ``TextLog`` on the timelines
+EVENTS = "/run/events"
+#: the run's properties (``Recorder.properties``): what it is, and how it ended
+RUN_PROPERTIES = "run"
 #: θ_true and ‖θ − θ_true‖/‖θ_true‖ per master tick, where the environment is linear (``queue_derived``)
 THETA_TRUE_FIELDS = ("b1_true", "b2_true", "b3_true", "g1_true", "g2_true", "g3_true")
 #: the tick index of each side is the ``tick`` timeline, not a series
@@ -151,9 +155,27 @@ class Recorder:
                             static=True)
             self._named.add(path)
 
-    def document(self, path: str, text: str) -> None:
-        """A static text (JSON of a scenario, a report, a summary)."""
-        self.stream.log(path, self.rr.TextDocument(text), static=True)
+    def document(self, path: str, text: str, *, markdown: bool = False) -> None:
+        """A static text (JSON of a scenario, a report, a summary; Markdown with ``markdown``)."""
+        kind = self.rr.MediaType.MARKDOWN if markdown else self.rr.MediaType.TEXT
+        self.stream.log(path, self.rr.TextDocument(text, media_type=kind), static=True)
+
+    def name(self, text: str) -> None:
+        """The recording's name, which the viewer shows (:func:`run_name`)."""
+        self.stream.send_recording_name(text)
+
+    def properties(self, name: str, values: dict[str, Any]) -> None:
+        """Recording properties under ``name`` (strings and numbers), shown by the viewer."""
+        self.stream.send_property(name, self.rr.AnyValues(**values))
+
+    def event(self, text: str, *, level: str, time_ns: int, wall_ns: int | None = None) -> None:
+        """One ``TextLog`` on ``/run/events`` at a point of the ``time`` (and ``wall``) timeline."""
+        rr, stream = self.rr, self.stream
+        stream.set_time("time", duration=np.timedelta64(int(time_ns), "ns"))
+        if wall_ns is not None:
+            stream.set_time("wall", timestamp=np.datetime64(int(wall_ns), "ns"))
+        stream.log(EVENTS, rr.TextLog(text, level=level))
+        stream.reset_time()
 
     def queue(self, path: str, values: np.ndarray, *, tick: np.ndarray | None = None,
               slot: np.ndarray | None = None, time_ns: np.ndarray | None = None,
@@ -406,6 +428,64 @@ def queue_round_trip(recorder: Recorder, recorded: "Recorded", result: Any) -> N
                        tick=rt["n"], time_ns=rt["n"] * dt_ns)
 
 
+def run_name(*, profile: str | None, controller: str, dt_s: float) -> str:
+    """What the viewer calls a run: ``<profile> · <controller> · <ΔT>`` (constant delays: ``constant``)."""
+    return f"{profile or 'constant'} · {controller} · {dt_s * 1e3:g} ms"
+
+
+def verdict_text(summary: dict[str, Any]) -> str:
+    """The run's verdict in a few words: stable and passive, or what it was not."""
+    if "error" in summary:
+        return f"error: {summary['error']}"
+    failed = [what for what, ok in (("not stable", summary.get("stable")), ("not passive", summary.get("passive")))
+              if not ok]
+    dirs = summary.get("network_directions") or {}
+    failed += [f"{d} not accounted" for d, x in dirs.items() if not x.get("accounted", True)]
+    return "; ".join(failed) if failed else "stable and passive" + (", every message accounted" if dirs else "")
+
+
+def name_and_properties(recorder: Any, *, scenario: str, profile: str | None, controller: str,
+                        dt_s: float, duration_s: float, summary: dict[str, Any]) -> None:
+    """The recording's name and its ``run`` properties: scenario, profile, controller, ΔT, verdict."""
+    recorder.name(run_name(profile=profile, controller=controller, dt_s=dt_s))
+    recorder.properties(RUN_PROPERTIES, {"scenario": scenario, "profile": profile or "constant",
+                                         "controller": controller, "dt_s": dt_s, "duration_s": duration_s,
+                                         "verdict": verdict_text(summary)})
+
+
+#: an event's level by how its text begins (the launcher's events, docs/faults.md)
+_LEVELS = (("fault:", "WARN"), ("the run ends", "ERROR"), ("stopping", "WARN"), ("watchdog", "ERROR"))
+
+
+def queue_events(recorder: Any, result: Any, summary: dict[str, Any], *,
+                 launcher_events: Any = (), t0_ns: int | None = None) -> None:
+    """Every event of the run on ``/run/events``: the launcher's (timed by its wall clock),
+    each side's safe-state entries and exits (from its ``safe`` column) and the verdict's failures
+    (at the end of the run).  ``t0_ns``: the grid start on the realtime clock (real-time runs)."""
+    dt_ns = result.scenario.dt_ns
+
+    def wall(time_ns: int) -> int | None:
+        return None if t0_ns is None else t0_ns + time_ns
+
+    for wall_ns, text in launcher_events:
+        level = next((lv for prefix, lv in _LEVELS if text.startswith(prefix)), "INFO")
+        time_ns = max(wall_ns - t0_ns, 0) if t0_ns is not None else 0
+        recorder.event(text, level=level, time_ns=time_ns, wall_ns=wall_ns if t0_ns is not None else None)
+    for role, cols, tick in (("master", result.master, "n"), ("slave", result.slave, "m")):
+        safe = np.asarray(cols["safe"], dtype=bool)
+        ticks = np.asarray(cols[tick], dtype=np.int64)
+        change = np.flatnonzero(np.diff(np.r_[False, safe].astype(np.int8)))
+        for i in change:
+            entered = bool(safe[i])
+            t = int(ticks[i]) * dt_ns
+            recorder.event(f"{role}: safe state {'entered' if entered else 'left'} at tick {int(ticks[i])}",
+                           level="WARN" if entered else "INFO", time_ns=t, wall_ns=wall(t))
+    verdict = verdict_text(summary)
+    if verdict.startswith(("not", "error")) or "not accounted" in verdict:
+        t = result.scenario.n_ticks * dt_ns
+        recorder.event(f"verdict: {verdict}", level="ERROR", time_ns=t, wall_ns=wall(t))
+
+
 def spool_to_rrd(spool_path: str | Path, rrd_path: str | Path, *, recording_id: str) -> str | None:
     """Turn a process's spool (:mod:`tdpc_net.io.spool`) into a ``.rrd`` of the shared recording id.
 
@@ -436,8 +516,12 @@ def run_info(result: Any) -> dict[str, Any]:
 
 
 def save_result(result: Any, path: str | Path, *, recording_id: str,
-                summary: dict[str, Any] | None = None) -> None:
-    """Write an offline run (:class:`tdpc_net.simulator.SimResult`) as one ``.rrd``."""
+                summary: dict[str, Any] | None = None, summary_md: str | None = None,
+                scenario_name: str = "paper") -> None:
+    """Write an offline run (:class:`tdpc_net.simulator.SimResult`) as one ``.rrd``.
+
+    ``summary_md``: the summary as the command printed it, kept as ``/run/summary.md``.
+    """
     from ..scenario import to_dict
 
     stream = open_stream(recording_id, save=path)
@@ -448,6 +532,12 @@ def save_result(result: Any, path: str | Path, *, recording_id: str,
         rec.document("/run/info", dumps({"kind": "offline", **run_info(result)}))
         if summary is not None:
             rec.document("/run/summary", dumps(summary))
+            sc = result.scenario
+            name_and_properties(rec, scenario=scenario_name, profile=result.profile, controller=sc.controller.name,
+                                dt_s=sc.timing.dt_s, duration_s=sc.n_ticks * sc.timing.dt_s, summary=summary)
+            queue_events(rec, result, summary)
+        if summary_md is not None:
+            rec.document("/run/summary.md", summary_md, markdown=True)
         for role, cols in (("master", result.master), ("slave", result.slave)):
             table = np.column_stack([np.asarray(cols[f], dtype=np.float64) for f in FIELDS[role]])
             TickTable(rec, role, result.scenario.dt_ns, max(len(table), 1)).queue_table(table)
@@ -469,6 +559,12 @@ class Recorded:
     #: entity path → text
     documents: dict[str, str]
     recording_id: str | None = None
+    #: the name the viewer shows (:func:`run_name`)
+    name: str | None = None
+    #: recording properties: group → {key: value}
+    properties: dict[str, dict[str, Any]] = field(default_factory=dict)
+    #: ``/run/events``: {"time_ns", "wall_ns" (or None), "level", "text"}, in time order
+    events: list[dict[str, Any]] = field(default_factory=list)
 
     def json(self, path: str) -> Any:
         """A JSON document, or None when the recording has none at ``path``."""
@@ -504,13 +600,26 @@ class RecordedBuilder:
         self._names: dict[str, list[str]] = {}
         self._blocks: dict[str, list[tuple[dict, np.ndarray]]] = {}
         self._documents: dict[str, str] = {}
+        self._name: str | None = None
+        self._properties: dict[str, dict[str, Any]] = {}
+        self._events: list[dict[str, Any]] = []
         self.pending: tuple = ()
 
     def names(self, path: str, names: Iterable[str]) -> None:
         self._names.setdefault(path, list(names))
 
-    def document(self, path: str, text: str) -> None:
+    def document(self, path: str, text: str, *, markdown: bool = False) -> None:
         self._documents[path] = text
+
+    def name(self, text: str) -> None:
+        self._name = text
+
+    def properties(self, name: str, values: dict[str, Any]) -> None:
+        self._properties.setdefault(name, {}).update(values)
+
+    def event(self, text: str, *, level: str, time_ns: int, wall_ns: int | None = None) -> None:
+        self._events.append({"time_ns": int(time_ns), "wall_ns": None if wall_ns is None else int(wall_ns),
+                             "level": level, "text": text})
 
     def queue(self, path: str, values: np.ndarray, *, tick: np.ndarray | None = None,
               slot: np.ndarray | None = None, time_ns: np.ndarray | None = None,
@@ -545,7 +654,9 @@ class RecordedBuilder:
             s = typed_columns(values, fields)
             s.update(lines)
             series[ent] = s
-        return Recorded(series, dict(self._documents), self.recording_id)
+        events = sorted(self._events, key=lambda e: e["time_ns"])
+        return Recorded(series, dict(self._documents), self.recording_id, self._name,
+                        {k: dict(v) for k, v in self._properties.items()}, events)
 
 
 class Tee:
@@ -620,6 +731,18 @@ def read(path: str | Path) -> Recorded:
         if "TextDocument:text" in cols:
             text = rb.column("TextDocument:text")[0].as_py()
             out.document(ent, str(text[0] if isinstance(text, list) else text))
+        if "RecordingInfo:name" in cols:
+            out.name(str(rb.column("RecordingInfo:name")[0].as_py()[0]))
+        if ent.startswith("/__properties/"):
+            out.properties(ent.removeprefix("/__properties/"),
+                           {c: rb.column(c)[0].as_py()[0] for c in cols if not c.startswith("rerun.")})
+        if "TextLog:text" in cols:
+            lines = _timelines(rb)
+            for i in range(rb.num_rows):
+                out.event(str(rb.column("TextLog:text")[i].as_py()[0]),
+                          level=str(rb.column("TextLog:level")[i].as_py()[0]),
+                          time_ns=int(lines["time_ns"][i]) if "time_ns" in lines else 0,
+                          wall_ns=int(lines["wall_ns"][i]) if "wall_ns" in lines else None)
         if "Scalars:scalars" in cols and rb.num_rows:
             flat = pc.list_flatten(rb.column("Scalars:scalars")).to_numpy(zero_copy_only=False)
             out.queue(ent, flat.astype(np.float64).reshape(rb.num_rows, -1), **_timelines(rb))

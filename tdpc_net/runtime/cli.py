@@ -76,7 +76,7 @@ def cmd_simulate(args: argparse.Namespace, scenario: Scenario | None) -> int:
                f"Tf/Tb = {scenario.delay.tf_s:g}/{scenario.delay.tb_s:g} s")
     log.info(f"simulating {scenario.controller.name}, {channel}, ΔT = {scenario.timing.dt_s * 1e3:g} ms, "
              f"{scenario.n_ticks} ticks")
-    m = run_timed(scenario, prof, save=args.save)
+    m = run_timed(scenario, prof, save=args.save, scenario_name=args.scenario or "paper")
     if args.json:
         print(runfiles.dumps(m))
         return exit_status.OK

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from tdpc_net.io import recording, spool
+from tdpc_net.scenario import from_dict
 
 from . import runfiles, transport
 
@@ -80,9 +82,12 @@ class Collector:
         """Spools that could not be read to their end (what came before is recorded)."""
         return [r.error for readers in self.readers.values() for r in readers if r.error]
 
-    def finish(self, recorded: recording.Recorded, documents: dict[str, str],
-               summary: dict[str, Any]) -> str | None:
-        """Run documents, the summary and the two-sided streams; close the file.
+    def finish(self, recorded: recording.Recorded, documents: dict[str, str], summary: dict[str, Any], *,
+               events: list[tuple[int, str]] = (), t0_ns: int | None = None, scenario_name: str = "paper",
+               summary_md: str | None = None) -> str | None:
+        """Run documents, the summary, the two-sided streams, the run's name, properties and
+        events (``events``: the launcher's, stamped on the realtime clock; ``t0_ns`` the grid
+        start); close the file.
 
         Returns what went wrong closing a sink (the file is written regardless), or None.
         """
@@ -90,10 +95,18 @@ class Collector:
             for key, text in documents.items():
                 self.rerun.document(key, text)
             self.rerun.document("/run/summary", runfiles.dumps(summary))
+            if summary_md is not None:
+                self.rerun.document("/run/summary.md", summary_md, markdown=True)
+            sc = from_dict(json.loads(documents["/run/scenario"]))
+            recording.name_and_properties(self.rerun, scenario=scenario_name,
+                                          profile=json.loads(documents["/run/info"])["profile"],
+                                          controller=sc.controller.name, dt_s=sc.timing.dt_s,
+                                          duration_s=sc.timing.duration_s, summary=summary)
             if "error" not in summary:
                 result = recording.load_result(recorded)
                 recording.queue_derived(self.rerun, result)
                 recording.queue_round_trip(self.rerun, recorded, result)
+                recording.queue_events(self.rerun, result, summary, launcher_events=events, t0_ns=t0_ns)
         finally:
             failed = runfiles.close_recording(self.stream, self.rerun)
         return failed

@@ -65,11 +65,12 @@ def _fmt(value: Any, fmt: str) -> str:
     return format(value, fmt)
 
 
-def cell_offline(scenario: Scenario, profile: str | None, save: Path | None = None) -> dict[str, Any]:
+def cell_offline(scenario: Scenario, profile: str | None, save: Path | None = None, *,
+                 scenario_name: str = "paper") -> dict[str, Any]:
     """One offline cell: the simulator through the profile's sampler (or the scenario's
     constant delays), recorded to ``save`` if given."""
     sc, prof = with_profile(scenario, profile)
-    return run_timed(sc, prof, save=save)
+    return run_timed(sc, prof, save=save, scenario_name=scenario_name)
 
 
 def markdown(rows: list[dict[str, Any]], *, mode: str, duration_s: float, dt_s: float) -> str:
@@ -234,7 +235,7 @@ def run(args: argparse.Namespace, scenarios: list[tuple[str, Scenario]]) -> int:
         if args.realtime:
             summary = soak.run_one(prof, ctrl, plans[scen], save, stop, label)
         else:
-            summary = cell_offline(sc.with_overrides({"controller.name": ctrl}), prof, save)
+            summary = cell_offline(sc.with_overrides({"controller.name": ctrl}), prof, save, scenario_name=scen)
         rows.append(_row(scen_stem, stem, ctrl, summary, save))
         log.info(f"{label} {scen_stem} {stem} {ctrl}: " + ("error: " + summary["error"] if "error" in summary else
               f"stable {summary['stable']}, passive {summary['passive']}, "

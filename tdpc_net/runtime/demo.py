@@ -52,7 +52,8 @@ from .child import process_command
 from .collector import Collector
 from .liveliness import PeerWatch
 from .memory import Memory
-from .offline import contact_line
+from .events import EventLog
+from .offline import as_markdown, contact_line
 from .outputs import output_file, output_folder
 from .scheduling import yield_to_children
 from .supervisor import Supervisor, stop_children
@@ -122,7 +123,7 @@ class Launcher:
         host = "localhost" if args.protocol == "tls" else "127.0.0.1"
         self.endpoints = {role: f"{args.protocol}/{host}:{port}"
                           for role, port in zip(transport.ROLES, transport.free_ports(3))}
-        self.events: list[str] = []
+        self.events = EventLog()
         self.children: dict[str, subprocess.Popen] = {}
         self.viewers: list[subprocess.Popen] = []
         self.viewer_url: str | None = None
@@ -266,7 +267,9 @@ class Launcher:
             summary["usage"]["launcher"] = runfiles.cpu_usage()
         if self.memory is not None and "error" not in summary:
             summary["memory"] = self.memory.summary(sc.timing.duration_s)
-        failed = collector.finish(recorded, documents, summary)
+        failed = collector.finish(recorded, documents, summary, events=self.events.timed(),
+                                  t0_ns=self.t0 or None, scenario_name=self.args.scenario or "paper",
+                                  summary_md=as_markdown(print_summary, summary))
         if failed:                                       # e.g. the live viewer was closed mid-run
             summary.setdefault("events", []).append(failed)
         summary["recording"] = str(self.save)

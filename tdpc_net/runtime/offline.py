@@ -6,11 +6,13 @@ through :func:`run_timed`; :func:`print_metrics` is the human-readable summary.
 
 from __future__ import annotations
 
+import io
 import math
 import secrets
 import time
+from contextlib import redirect_stdout
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from tdpc_net import metrics, profiles
 from tdpc_net.predictor import linear_filter
@@ -20,11 +22,12 @@ from tdpc_net.simulator import simulate
 
 
 def run_timed(scenario: Scenario, profile: Profile | None = None, *,
-              save: Path | None = None) -> dict[str, Any]:
+              save: Path | None = None, scenario_name: str = "paper") -> dict[str, Any]:
     """Simulate and summarise; ``wall_s`` is the simulation's own wall time.
 
     With ``save``, the run is also written as a Rerun recording (the layout of
-    a real-time run's, :mod:`tdpc_net.io.recording`).
+    a real-time run's, :mod:`tdpc_net.io.recording`), named by its profile,
+    controller and ΔT, ``scenario_name`` among its properties.
     """
     linear_filter()                   # scipy's one-time import is not the simulation's time
     t0 = time.perf_counter()
@@ -37,7 +40,8 @@ def run_timed(scenario: Scenario, profile: Profile | None = None, *,
         from tdpc_net.io import recording
         save.parent.mkdir(parents=True, exist_ok=True)
         rec_id = f"sim-{save.stem}-{secrets.token_hex(3)}"
-        recording.save_result(result, save, recording_id=rec_id, summary=out)
+        recording.save_result(result, save, recording_id=rec_id, summary=out,
+                              summary_md=as_markdown(print_metrics, out), scenario_name=scenario_name)
         out["recording"] = str(save)
         out["recording_id"] = rec_id
     return out
@@ -86,3 +90,11 @@ def contact_line(m: dict[str, Any]) -> str:
     return (f"contact         {m['contact_fraction']:.0%} of the run, {m['contact_onsets']} onsets, "
             f"peak impulse {m['peak_impulse_N']:.3f} N; drift {m['drift_m'] * 1e3:.2f} mm; "
             f"θ error {ident}")
+
+
+def as_markdown(printer: Callable[[dict[str, Any]], None], summary: dict[str, Any]) -> str:
+    """A summary as the command prints it, as a Markdown document (the recording's ``/run/summary.md``)."""
+    text = io.StringIO()
+    with redirect_stdout(text):
+        printer(summary)
+    return "```\n" + text.getvalue() + "```\n"
