@@ -67,6 +67,9 @@ def test_demo_runs_end_to_end_and_prints_one_json_object(demo, tmp_path):
         t = m["timing"][role]
         assert t["ticks"] == 400 and {"p50", "p99", "max"} <= t["period_error_us"].keys()
     assert all(gone(pid) for pid in d.child_pids().values())
+    # how far behind the run its stream was: the newest tick a poll sent was fresher than its oldest
+    lag = m["live_lag_s"]
+    assert lag["polls"] >= 1 and 0 < lag["newest"]["max"] <= lag["oldest"]["max"] < 10
 
     # one recording of the whole run: every process's streams, one recording id
     assert m["recording"] == str(save)

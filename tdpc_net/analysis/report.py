@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .. import metrics
-from ..io.recording import Recorded, load_result
+from ..io.recording import LIVE_LAG, Recorded, load_result
 from . import round_trip
 
 ROLES = ("master", "slave", "relay")
@@ -130,4 +130,18 @@ def summarize(recorded: Recorded, *, source: str = "recording") -> dict[str, Any
                                   playout_ticks=result.playout_ticks)
     if rt is not None:
         summary["round_trip"] = round_trip.summary(rt, result.scenario.timing.dt_s)
+    summary["live_lag_s"] = live_lag_s(recorded)
     return summary
+
+
+def live_lag_s(recorded: Recorded) -> dict[str, Any] | None:
+    """How far behind the run the launcher's stream was at its polls (docs/recording.md, "Live view"):
+    p50, p99 and max [s] of the newest and of the oldest master tick each poll sent, and the polls."""
+    lag = recorded.series.get(LIVE_LAG)
+    if lag is None or not len(lag["newest_lag_s"]):
+        return None
+
+    def stats(x: np.ndarray) -> dict[str, float]:
+        return {"p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)), "max": float(np.max(x))}
+    return {"newest": stats(lag["newest_lag_s"]), "oldest": stats(lag["oldest_lag_s"]),
+            "polls": int(len(lag["newest_lag_s"]))}

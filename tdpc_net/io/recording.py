@@ -98,6 +98,8 @@ FILLED = {
 }
 #: faults, restarts, safe-state entries and verdict failures, as ``TextLog`` on the timelines
 EVENTS = "/run/events"
+#: real-time runs: how far behind the run the launcher's stream was at each of its polls [s]
+LIVE_LAG = "/run/live/lag"
 #: the run's properties (``Recorder.properties``): what it is, and how it ended
 RUN_PROPERTIES = "run"
 #: θ_true and ‖θ − θ_true‖/‖θ_true‖ per master tick, where the environment is linear (``queue_derived``)
@@ -362,7 +364,8 @@ def blueprint() -> Any:
         ts("wave variables u, v [√W] (wave)", "/master/wave", "/slave/wave"),
         grid_columns=2, name="tdpn / wave")
     timing = rrb.Vertical(ts("period error, step and recording time [s]; missed deadlines so far",
-                             "/timing/**"), name="timing")
+                             "/timing/**"),
+                          ts("how far the recording's stream was behind the run [s]", LIVE_LAG), name="timing")
     return rrb.Blueprint(rrb.Tabs(fig6, network, controller, env, exchange, timing), rrb.TimePanel(timeline="time"),
                          collapse_panels=False)
 

@@ -23,6 +23,8 @@ class LiveFigures:
     def __init__(self) -> None:
         self.t_s = 0.0
         self.min_W_true_J = 0.0
+        #: the oldest master tick taken since :meth:`since` was last asked [s]; None: none
+        self.oldest_s: float | None = None
         self._col: int | None = None
 
     def names(self, path: str, names: Any) -> None:
@@ -36,6 +38,15 @@ class LiveFigures:
         if path == "/master/energy/observer" and self._col is not None and len(values):
             self.min_W_true_J = min(self.min_W_true_J, float(values[:, self._col].min()))
             self.t_s = float(lines["time_ns"][-1]) / 1e9
+            first = float(lines["time_ns"][0]) / 1e9
+            self.oldest_s = first if self.oldest_s is None else min(self.oldest_s, first)
+
+    def since(self) -> tuple[float, float] | None:
+        """(oldest, newest) master tick time taken since the last call [s]; None if nothing came."""
+        if self.oldest_s is None:
+            return None
+        out, self.oldest_s = (self.oldest_s, self.t_s), None
+        return out
 
     def pump(self) -> bool:
         return False
@@ -61,6 +72,9 @@ class Collector:
         self.readers = {role: [spool.SpoolReader(out / f"{role}.spool")] for role in transport.ROLES}
         self.live = LiveFigures()
         self.tee = recording.Tee(self.rerun, self.built, self.live)
+        #: at each poll that took master ticks during the run: (run time, lag of the newest tick taken,
+        #: lag of the oldest) [ns] — how far behind the run the recording's stream is
+        self.lags_ns: list[tuple[int, int, int]] = []
 
     def add_incarnation(self, role: str, k: int) -> None:
         self.readers[role].append(spool.SpoolReader(self.out / f"{role}.{k}.spool"))
@@ -76,6 +90,26 @@ class Collector:
                 if final:
                     reader.finish()
         self.rerun.drain()
+
+    def note_lag(self, run_ns: int) -> None:
+        """After a poll sent at run time ``run_ns``: how far behind it the master ticks it took were.
+
+        The launcher's own lag, from a tick's time to its send (docs/recording.md, "Live
+        view"): the newest tick taken is ``run_ns − newest`` behind, the oldest ``run_ns −
+        oldest``; a viewer adds its own.  The last poll, after the children ended, counts too.
+        """
+        span = self.live.since()
+        if span is not None:
+            oldest, newest = span
+            self.lags_ns.append((run_ns, run_ns - round(newest * 1e9), run_ns - round(oldest * 1e9)))
+
+    def queue_lag(self, t0_ns: int) -> None:
+        """``/run/live/lag``: the lags noted, on the ``time`` and ``wall`` timelines (into the file and the
+        summary's source alike)."""
+        if self.lags_ns:
+            lags = np.array(self.lags_ns, dtype=np.int64)
+            self.tee.names(recording.LIVE_LAG, ["newest_lag_s", "oldest_lag_s"])
+            self.tee.queue(recording.LIVE_LAG, lags[:, 1:] / 1e9, time_ns=lags[:, 0], wall_ns=t0_ns + lags[:, 0])
 
     @property
     def errors(self) -> list[str]:

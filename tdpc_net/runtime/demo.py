@@ -225,6 +225,7 @@ class Launcher:
                 self.stop.wait(0.05)
                 if time.monotonic() >= next_poll:
                     collector.poll()
+                    collector.note_lag(time.time_ns() - self.t0)
                     next_poll = time.monotonic() + (COLLECT_PERIOD_LIVE_S if self.viewer_url else COLLECT_PERIOD_S)
                     if args.status:
                         runfiles.write_json(Path(args.status), {
@@ -249,6 +250,9 @@ class Launcher:
             self.collector = Collector(self.save, self.session, self.out, self.viewer_url)
         collector, profile, sc = self.collector, self.profile, self.scenario
         collector.poll(final=True)                       # what the children wrote until they ended
+        if self.t0:
+            collector.note_lag(time.time_ns() - self.t0)
+            collector.queue_lag(self.t0)
         self.events.extend(collector.errors)
         recorded = collector.recorded()
         reports = report.reports_of(recorded)
@@ -282,6 +286,7 @@ class Launcher:
             print(runfiles.dumps(summary))
         else:
             print_summary(summary)
+        sys.stdout.flush()                       # the summary is out while the web viewer still serves
         if self.web_url and not self.stop.is_set():
             log.info(f"web viewer: {self.web_url} — serving until Ctrl-C")
             self.stop.wait()
