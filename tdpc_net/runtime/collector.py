@@ -61,11 +61,13 @@ class Collector:
     back from the file.
     """
 
-    def __init__(self, save: Path, session: str, out: Path, viewer_url: str | None):
+    def __init__(self, save: Path, session: str, out: Path, viewer_url: str | None, *, name: str | None = None):
         save.parent.mkdir(parents=True, exist_ok=True)
         self.stream = recording.open_stream(session, save=save, grpc_url=viewer_url)
         self.stream.send_blueprint(recording.blueprint())
         self.rerun = recording.Recorder(self.stream)
+        if name is not None:                 # a live viewer shows it from the start
+            self.rerun.name(name)
         self.built = recording.RecordedBuilder(session)
         self.out = out
         #: per role, the spools of its processes in order (a restarted one writes <role>.K.spool)

@@ -45,6 +45,7 @@ from typing import Any
 
 from tdpc_net import profiles
 from tdpc_net.analysis import report
+from tdpc_net.io import recording
 from tdpc_net.scenario import Scenario, check_history, to_dict
 
 from . import exit_status, runfiles, signals, start_message, transport
@@ -143,7 +144,7 @@ class Launcher:
                 watch = PeerWatch(z, self.keys, transport.ROLES)
                 starter = start_message.StartService(z, self.keys)
                 self.spawn()
-                self.collector = Collector(self.save, self.session, self.out, self.viewer_url)
+                self.collector = Collector(self.save, self.session, self.out, self.viewer_url, name=self.run_name)
                 self.await_peers(watch)
                 self.start(starter)
                 self.supervise(watch)
@@ -164,7 +165,13 @@ class Launcher:
         if self.args.web:
             self.viewers.append(viewer)
         if self.web_url:
-            log.info(f"web viewer: {self.web_url}")
+            log.info(f"web viewer: {self.web_url} (pid {viewer.pid})")
+
+    @property
+    def run_name(self) -> str:
+        """The recording's name in the viewer, from the start (docs/recording.md)."""
+        sc = self.scenario
+        return recording.run_name(profile=self.profile.name, controller=sc.controller.name, dt_s=sc.timing.dt_s)
 
     def zenoh_config(self) -> Any:
         """The launcher's own peer: connected to all three processes (retried until they are up),
@@ -247,7 +254,7 @@ class Launcher:
     def collect(self, wall_s: float) -> dict[str, Any]:
         """Everything the children wrote into the recording; the run's summary, computed from it."""
         if self.collector is None:                       # stopped before the children were spawned
-            self.collector = Collector(self.save, self.session, self.out, self.viewer_url)
+            self.collector = Collector(self.save, self.session, self.out, self.viewer_url, name=self.run_name)
         collector, profile, sc = self.collector, self.profile, self.scenario
         collector.poll(final=True)                       # what the children wrote until they ended
         if self.t0:
