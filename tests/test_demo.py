@@ -370,13 +370,13 @@ def test_a_research_scenario_runs_in_real_time_accounted_and_recorded_with_its_e
 MASTER_BLUE = np.array((31, 119, 180))
 
 
-def _blue_pixels(png: bytes) -> int:
+def _blue_mask(png: bytes) -> np.ndarray:
     """Pixels of the screenshot within 12 of the first master series' colour: the Fig. 6 lines drawn."""
     import io
 
     from PIL import Image
     rgb = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
-    return int(np.sum(np.all(np.abs(rgb - MASTER_BLUE) <= 12, axis=-1)))
+    return np.all(np.abs(rgb - MASTER_BLUE) <= 12, axis=-1)
 
 
 def test_the_web_viewer_draws_fig_6_during_the_run_in_a_real_browser(demo, tmp_path):
@@ -385,11 +385,12 @@ def test_the_web_viewer_draws_fig_6_during_the_run_in_a_real_browser(demo, tmp_p
     if chromium is None:
         pytest.skip("Debian's chromium is missing (apt-get install chromium): the browser test needs a browser")
     sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is missing (pip install -e '.[test]')")
-    d = demo("--web", "--duration", "20", "--json")
+    duration_s = 30
+    d = demo("--web", "--duration", str(duration_s), "--json")
     found = d.wait_line(r"web viewer: (\S+) \(pid (\d+)\)", timeout=60)
     url, viewer_pid = found.group(1), int(found.group(2))
     t0 = int(d.wait_line(r"^running: t0 = (\d+) ns", timeout=60).group(1))
-    end_ns = t0 + 20 * 1_000_000_000
+    before_end_ns = t0 + (duration_s - 1) * 1_000_000_000
     try:
         with sync_api.sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=chromium, headless=True,
@@ -398,16 +399,16 @@ def test_the_web_viewer_draws_fig_6_during_the_run_in_a_real_browser(demo, tmp_p
                 page = browser.new_page(viewport={"width": 1400, "height": 900})
                 page.goto(url)
 
-                def drawn_until(more_than: int) -> int:
-                    """Screenshots until the Fig. 6 lines cover more than ``more_than`` pixels; before the end."""
-                    while time.time_ns() < end_ns - 1_000_000_000:
-                        n = _blue_pixels(page.screenshot())
-                        if n > more_than:
-                            return n
-                    pytest.fail(f"Fig. 6 did not draw past {more_than} pixels before the run's end")
-                first = drawn_until(200)                 # the plots are drawn while the run goes on …
-                then = drawn_until(int(first * 1.3))     # … and they grow with it
-                assert time.time_ns() < end_ns and then > first
+                def screenshot_until(done, what: str) -> np.ndarray:
+                    """Screenshots until ``done(mask)``, while the run goes on."""
+                    while time.time_ns() < before_end_ns:
+                        mask = _blue_mask(page.screenshot())
+                        if done(mask):
+                            return mask
+                    pytest.fail(f"Fig. 6 {what} before the run's end")
+                first = screenshot_until(lambda m: m.sum() > 200, "was not drawn")
+                # the lines move as the run goes on: new samples, a time axis that rescales
+                screenshot_until(lambda m: np.sum(m != first) > 200, "did not change")
             finally:
                 browser.close()
         os.killpg(d.proc.pid, signal.SIGINT)             # a --web demo serves until Ctrl-C
