@@ -19,11 +19,19 @@ so that ``f_s(n) = ψ(n)ᵀ θ`` with the regressor of :mod:`tdpc_net.estimator`
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
+from . import controllers
 from .discretise import expm_rounded
+from .environment import from_config as environment_model
+
+if TYPE_CHECKING:
+    from .scenario import Scenario
+
+#: the estimator's θ in the master's records, in the order of θ_true
+THETA_FIELDS = ("th_b1", "th_b2", "th_b3", "th_g1", "th_g2", "th_g3")
 
 
 def true_theta(*, mass_kg: float, Kp: float, Ki: float, K: float, B: float,
@@ -46,6 +54,18 @@ def true_theta(*, mass_kg: float, Kp: float, Ki: float, K: float, B: float,
     h2 = C @ Phi @ Gamma
     h3 = C @ Phi @ Phi @ Gamma
     return tuple(float(v) for v in (b1, b2, b3, h1, h2 + b1 * h1, h3 + b1 * h2 + b2 * h1))
+
+
+def has_true_model(scenario: "Scenario") -> bool:
+    """Whether a run of ``scenario`` has θ_true to judge θ by: a linear environment and an estimator."""
+    return controllers.spec(scenario.controller.name).predicts and environment_model(scenario.environment).linear
+
+
+def scenario_theta(scenario: "Scenario", K: float) -> tuple[float, ...]:
+    """θ_true of the scenario's slave and environment at stiffness ``K`` and its ΔT."""
+    sl = scenario.slave
+    return true_theta(mass_kg=sl.mass_kg, Kp=sl.Kp, Ki=sl.Ki, K=K, B=scenario.environment.B,
+                      dt_s=scenario.timing.dt_s)
 
 
 def rel_error(theta: Sequence[float], theta_true: Sequence[float]) -> float:

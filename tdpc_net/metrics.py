@@ -39,8 +39,7 @@ from typing import Any
 import numpy as np
 
 from . import controllers
-from .environment import from_config as environment_model
-from .identification import rel_error, true_theta
+from .identification import THETA_FIELDS, has_true_model, rel_error, scenario_theta
 from .simulator import SimResult
 
 
@@ -221,14 +220,10 @@ def _contact(result: SimResult) -> dict[str, Any]:
 def theta_error(result: SimResult) -> float | None:
     """‖θ − θ_true‖/‖θ_true‖ of the last θ; None without an estimator or a linear environment."""
     sc, M, S = result.scenario, result.master, result.slave
-    if not controllers.spec(sc.controller.name).predicts or not environment_model(sc.environment).linear \
-            or not len(M["n"]):
+    if not has_true_model(sc) or not len(M["n"]):
         return None
     K = float(S["K_env_Npm"][-1]) if len(S["m"]) else sc.environment.K
-    theta_true = true_theta(mass_kg=sc.slave.mass_kg, Kp=sc.slave.Kp, Ki=sc.slave.Ki, K=K,
-                            B=sc.environment.B, dt_s=sc.timing.dt_s)
-    theta = [float(M[f][-1]) for f in ("th_b1", "th_b2", "th_b3", "th_g1", "th_g2", "th_g3")]
-    return rel_error(theta, theta_true)
+    return rel_error([float(M[f][-1]) for f in THETA_FIELDS], scenario_theta(sc, K))
 
 
 def command_amplitude(result: SimResult) -> float:

@@ -29,7 +29,7 @@ from .controllers import NAMES as CONTROLLERS
 from .environment import MODELS as ENVIRONMENT_REGISTRY
 from .environment import StiffnessSchedule
 from .environment import from_config as environment_model
-from .excitation import NAMES as EXCITATION_NAMES
+from .excitation import NAMES as EXCITATIONS
 from .excitation import Excitation, ExcitationError
 from .excitation import from_operator as excitation_from_operator
 from .limits import Limits
@@ -38,8 +38,6 @@ from .port_energy import MODES as PORT_ENERGY_MODES
 from .port_energy import counts_exactly
 from .tomlfile import read_toml
 
-#: ``operator.excitation`` (:mod:`tdpc_net.excitation`)
-EXCITATIONS = EXCITATION_NAMES
 #: ``environment.model`` (:mod:`tdpc_net.environment`)
 ENVIRONMENT_MODELS = tuple(ENVIRONMENT_REGISTRY)
 
@@ -420,13 +418,6 @@ class Scenario:
             raise ScenarioError(str(exc)) from None
 
     @property
-    def command_peak_mps(self) -> float:
-        """The command's velocity amplitude: ``a`` of the paper's sine, the peak of any other."""
-        if self.operator.excitation == "sine":
-            return self.operator.amplitude_mps
-        return self.excitation.peak_mps
-
-    @property
     def stiffness(self) -> StiffnessSchedule:
         """The environment's K tick by tick (``environment.K_steps``)."""
         return StiffnessSchedule(self.environment.K, self.environment.K_steps, self.dt_ns)
@@ -439,8 +430,8 @@ class Scenario:
         if self._or_default(c.derived_caps, "derived_caps"):
             env = environment_model(self.environment).with_K(self.stiffness.K_max)
             ex = self.excitation
-            return derived_limits(force_scale_N=env.force_scale_N(ex.peak_x_m, self.command_peak_mps),
-                                  amplitude_mps=self.command_peak_mps, loop_gain_max=gain)
+            return derived_limits(force_scale_N=env.force_scale_N(ex.peak_x_m, ex.peak_mps),
+                                  amplitude_mps=ex.peak_mps, loop_gain_max=gain)
         return Limits(f_max_N=self.predictor.f_max_N, f_pc_max_N=c.f_pc_max_N,
                       v_pc_max_mps=c.v_pc_max_mps, loop_gain_max=gain)
 

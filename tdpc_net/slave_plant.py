@@ -98,6 +98,8 @@ class ContactSlavePlant:
         self.model = environment.from_config(env)
         self.K = env.K
         self.dt_s = dt_s
+        #: the smooth law a sub-step integrates, by the side it starts on: free space, in contact
+        self._laws = (_free, self.model.contact_force_N)
         self.n_sub = max(1, math.ceil(dt_s / SUBSTEP_S - 1e-9))
         self.h_s = dt_s / self.n_sub
         self.x_s = 0.0
@@ -109,6 +111,7 @@ class ContactSlavePlant:
         if K != self.K:
             self.K = K
             self.model = self.model.with_K(K)
+            self._laws = (_free, self.model.contact_force_N)
 
     @property
     def f_s_N(self) -> float:
@@ -146,16 +149,15 @@ class ContactSlavePlant:
         split where it crosses (the secant of x), the second part with the
         other side's law.  No Runge–Kutta step straddles the kink.
         """
-        u, h, surface, rk4 = v_sd_mps, self.h_s, self.model.wall_x_m, self._rk4
-        laws = {False: _free, True: self.model.contact_force_N}
+        u, h, surface, rk4, laws = v_sd_mps, self.h_s, self.model.wall_x_m, self._rk4, self._laws
         x, v, xi, I = self.x_s, self.v_s, self.xi, 0.0
         for _ in range(self.n_sub):
-            side = x > surface
+            side = 1 if x > surface else 0          # the index of its law
             x1, v1, xi1, dI = rk4(laws[side], x, v, xi, u, h)
-            if (x1 > surface) != side:
+            if (x1 > surface) != (side == 1):
                 a = min(max((surface - x) / (x1 - x), 0.0), 1.0) * h
                 xa, va, xia, dIa = rk4(laws[side], x, v, xi, u, a)
-                x1, v1, xi1, dI = rk4(laws[not side], xa, va, xia, u, h - a)
+                x1, v1, xi1, dI = rk4(laws[1 - side], xa, va, xia, u, h - a)
                 dI += dIa
             x, v, xi, I = x1, v1, xi1, I + dI
         self.x_s, self.v_s, self.xi = x, v, xi

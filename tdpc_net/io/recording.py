@@ -395,23 +395,19 @@ def queue_derived(recorder: Recorder, result: Any) -> None:
 
 def queue_theta_true(recorder: Recorder, result: Any) -> None:
     """``/run/estimator/theta_true`` and ``…/theta_error`` per master tick (linear environments, estimators)."""
-    from .. import controllers
-    from ..environment import from_config
-    from ..identification import rel_error, true_theta
+    from ..identification import THETA_FIELDS, has_true_model, scenario_theta
 
     sc, M, S = result.scenario, result.master, result.slave
-    if not controllers.spec(sc.controller.name).predicts or not from_config(sc.environment).linear:
-        return
     n = min(len(M["n"]), len(S["m"]))
-    if not n:
+    if not has_true_model(sc) or not n:
         return
     K = np.asarray(S["K_env_Npm"][:n], dtype=np.float64)
     true = np.empty((n, 6))
     for k in np.unique(K):
-        true[K == k] = true_theta(mass_kg=sc.slave.mass_kg, Kp=sc.slave.Kp, Ki=sc.slave.Ki, K=float(k),
-                                  B=sc.environment.B, dt_s=sc.timing.dt_s)
-    theta = np.column_stack([M[f][:n] for f in ("th_b1", "th_b2", "th_b3", "th_g1", "th_g2", "th_g3")])
-    err = np.array([rel_error(a, b) for a, b in zip(theta, true)])
+        true[K == k] = scenario_theta(sc, float(k))
+    theta = np.column_stack([M[f][:n] for f in THETA_FIELDS])
+    # ‖θ − θ_true‖/‖θ_true‖ per tick (identification.rel_error, row by row)
+    err = np.linalg.norm(theta - true, axis=1) / np.linalg.norm(true, axis=1)
     tick, time_ns = M["n"][:n], M["n"][:n] * sc.dt_ns
     recorder.names("/run/estimator/theta_true", THETA_TRUE_FIELDS)
     recorder.queue("/run/estimator/theta_true", true, tick=tick, time_ns=time_ns)
