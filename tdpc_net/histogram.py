@@ -49,11 +49,23 @@ class LogHistogram:
         self.n += v.size
         self.max = max(self.max, float(v.max()))
 
+    def merged(self, others: "list[LogHistogram]") -> "LogHistogram":
+        """A new histogram counting what this one and ``others`` (of the same bins) counted."""
+        out = LogHistogram.__new__(LogHistogram)
+        out.lo, out.per_decade, out.n_bins = self.lo, self.per_decade, self.n_bins
+        out.counts = self.counts + sum((o.counts for o in others), np.zeros_like(self.counts))
+        out.n = self.n + sum(o.n for o in others)
+        out.max = max([self.max, *(o.max for o in others)])
+        return out
+
     def percentile(self, q: float) -> float:
         """The q-th percentile (0 < q ≤ 100), as the upper edge of its bin; NaN when empty."""
         if self.n == 0:
             return math.nan
-        rank = max(1, math.ceil(q / 100 * self.n))
+        return self.at_rank(max(1, math.ceil(q / 100 * self.n)))
+
+    def at_rank(self, rank: int) -> float:
+        """The ``rank``-th smallest value counted (1 ≤ rank ≤ n), as the upper edge of its bin."""
         i = int(np.searchsorted(np.cumsum(self.counts), rank))
         upper = self.lo if i == 0 else self.lo * 10 ** (i / self.per_decade)
         return min(upper, self.max)
@@ -63,3 +75,53 @@ class LogHistogram:
         if self.n == 0:
             return {"p50": math.nan, "p99": math.nan, "max": math.nan}
         return {"p50": self.percentile(50) * scale, "p99": self.percentile(99) * scale, "max": self.max * scale}
+
+
+class SignedLogHistogram:
+    """Percentiles of values of either sign in fixed memory: a :class:`LogHistogram` of the
+    magnitudes of each sign, exact zeros counted apart, exact minimum and maximum kept.
+
+    A percentile is the edge of its bin farther from zero (within ``10**(1/per_decade)`` of the
+    value, 1.16 % at 200 per decade), clipped to the exact extremes; magnitudes below ``lo``
+    read as ``±lo``.
+    """
+
+    def __init__(self, lo: float = 1e-6, hi: float = 1e9, per_decade: int = 200):
+        self.pos = LogHistogram(lo, hi, per_decade)
+        self.neg = LogHistogram(lo, hi, per_decade)
+        self.zeros = 0
+        self.min = math.inf
+        self.max = -math.inf
+
+    @property
+    def n(self) -> int:
+        return self.pos.n + self.neg.n + self.zeros
+
+    def add(self, values: np.ndarray) -> None:
+        v = np.asarray(values, dtype=np.float64)
+        if v.size == 0:
+            return
+        if not np.all(np.isfinite(v)):
+            raise ValueError("SignedLogHistogram counts finite values only")
+        self.pos.add(v[v > 0])
+        self.neg.add(-v[v < 0])
+        self.zeros += int(np.count_nonzero(v == 0))
+        self.min, self.max = min(self.min, float(v.min())), max(self.max, float(v.max()))
+
+    def percentile(self, q: float) -> float:
+        """The q-th percentile (0 < q ≤ 100); NaN when empty."""
+        if self.n == 0:
+            return math.nan
+        rank = max(1, math.ceil(q / 100 * self.n))
+        if rank <= self.neg.n:               # among the negatives: the (n_neg − rank + 1)-th smallest magnitude
+            return max(-self.neg.at_rank(self.neg.n - rank + 1), self.min)
+        rank -= self.neg.n
+        if rank <= self.zeros:
+            return 0.0
+        return min(self.pos.at_rank(rank - self.zeros), self.max)
+
+    def summary(self) -> dict[str, float]:
+        """p50, p99, min and max; NaN when empty."""
+        if self.n == 0:
+            return {"p50": math.nan, "p99": math.nan, "min": math.nan, "max": math.nan}
+        return {"p50": self.percentile(50), "p99": self.percentile(99), "min": self.min, "max": self.max}

@@ -76,6 +76,68 @@ def chatter(v: np.ndarray, dt_s: float, settle_s: float, cutoff_hz: float = CHAT
     return _rms(sosfiltfilt(sos, np.asarray(v, dtype=np.float64))[start:])
 
 
+class StreamingChatter:
+    """:func:`chatter` of a stream, in fixed memory: the zero-phase filter over overlapping blocks.
+
+    Blocks of :attr:`BLOCK_S` are filtered (``sosfiltfilt``) with :attr:`PAD_S` of the
+    signal on either side, and only their middle is kept; the run's first and last
+    samples are filtered with the whole-run filter's own edge padding.  What a cut
+    at PAD_S changes decays with the filter's slowest pole (e^{−ζω·PAD_S} = e^{−24} at
+    5 Hz): the value agrees with :func:`chatter` to ~1e-9 relative (docs/metrics.md).
+    A run shorter than one block and its pads is filtered whole, as :func:`chatter` does.
+    """
+
+    BLOCK_S = 8.0
+    PAD_S = 2.0
+
+    def __init__(self, dt_s: float, settle_s: float, cutoff_hz: float = CHATTER_HZ):
+        self.dt_s, self.settle_s, self.cutoff_hz = dt_s, settle_s, cutoff_hz
+        self.start = int(math.ceil(settle_s / dt_s - 1e-9))
+        self.block = max(1, int(round(self.BLOCK_S / dt_s)))
+        self.pad = max(27, int(round(self.PAD_S / dt_s)))      # sosfiltfilt pads 27 samples here
+        self._buf = np.empty(0)
+        self._buf0 = 0               #: the sample index of ``_buf[0]``
+        self.done = 0                #: samples [0, done) are filtered and counted
+        self.total = 0
+        self._sumsq = 0.0
+        self._count = 0
+        self._sos = None
+
+    def add(self, v: np.ndarray) -> None:
+        """The next samples, in order."""
+        self._buf = np.concatenate([self._buf, np.asarray(v, dtype=np.float64)])
+        self.total += len(v)
+        if self.cutoff_hz >= 0.5 / self.dt_s:
+            self._buf = self._buf[-1:]
+            self._buf0 = self.total - len(self._buf)
+            return
+        while self.total - self.done >= self.block + self.pad:
+            self._filter(self.done, self.done + self.block, self.done + self.block + self.pad)
+
+    def _filter(self, a: int, b: int, end: int) -> None:
+        """Count samples [a, b), filtered over [a − pad, end) (from 0 at the run's start)."""
+        from scipy.signal import butter, sosfiltfilt
+        if self._sos is None:
+            self._sos = butter(4, self.cutoff_hz, btype="highpass", fs=1.0 / self.dt_s, output="sos")
+        lo = max(0, a - self.pad)
+        y = sosfiltfilt(self._sos, self._buf[lo - self._buf0:end - self._buf0])[a - lo:b - lo]
+        y = y[max(self.start - a, 0):]
+        if y.size:
+            self._sumsq += float(np.sum(np.square(y)))
+            self._count += y.size
+        self.done = b
+        keep = max(0, b - self.pad)
+        self._buf, self._buf0 = self._buf[keep - self._buf0:], keep
+
+    def value(self) -> float:
+        """The chatter of everything added [same unit as the samples]; NaN as :func:`chatter`."""
+        if self.cutoff_hz >= 0.5 / self.dt_s or self.total <= max(self.start, 27):
+            return math.nan
+        if self.done < self.total:
+            self._filter(self.done, self.total, self.total)
+        return math.sqrt(self._sumsq / self._count) if self._count else math.nan
+
+
 def _served(result: SimResult) -> np.ndarray:
     """Slave ticks that served a slot the master had produced (a stopped run may differ)."""
     n = result.slave["n"]

@@ -12,7 +12,7 @@ import pytest
 
 from tdpc_net import metrics, profiles
 
-from tdpc_net.io import recording
+from tdpc_net.io import offline_run, recording
 
 from tdpc_net.analysis import report
 from tdpc_net.master import MASTER_FIELDS
@@ -34,7 +34,7 @@ def offline(tmp_path_factory):
     result = simulate(sc, profile=profiles.load("lossy"))
     path = tmp_path_factory.mktemp("rec") / "lossy.rrd"
     summary = metrics.compute(result)
-    recording.save_result(result, path, recording_id="test-offline", summary=summary)
+    offline_run.save_result(result, path, recording_id="test-offline", summary=summary)
     return result, path, recording.read(path), summary
 
 
@@ -211,7 +211,7 @@ def test_an_offline_recording_is_named_and_carries_its_run_properties_and_summar
 
 
 def test_events_are_the_launcher_s_the_safe_states_and_the_verdict_s_failures():
-    from tdpc_net.simulator import SimResult
+    from tdpc_net.analysis.run_summary import RunSummary
     from tdpc_net.master import MASTER_FIELDS
     from tdpc_net.slave import SLAVE_FIELDS
     sc = Scenario().with_overrides({"timing.duration_s": 0.1})
@@ -223,8 +223,13 @@ def test_events_are_the_launcher_s_the_safe_states_and_the_verdict_s_failures():
     t0 = 1_000_000_000_000
     built = recording.RecordedBuilder()
     summary = {"stable": True, "passive": False, "network_directions": {"fwd": {"accounted": True}}}
-    recording.queue_events(built, SimResult(sc, M, S, 0.0, 0.0), summary, t0_ns=t0,
-                           launcher_events=[(t0 - 5, "started all three"), (t0 + 42_000_000, "fault: slave lost")])
+    both = RunSummary(sc, playout_ticks=0, out=built, t0_ns=t0, relay=False)    # the safe states
+    for role, cols in (("master", M), ("slave", S)):
+        table = np.column_stack([np.asarray(cols[f], dtype=np.float64) for f in recording.FIELDS[role]])
+        recording.TickTable(both, role, sc.dt_ns, 4).queue_table(table)
+    both.finish()
+    recording.queue_run_events(built, summary, end_ns=sc.n_ticks * sc.dt_ns, t0_ns=t0,
+                               launcher_events=[(t0 - 5, "started all three"), (t0 + 42_000_000, "fault: slave lost")])
     ev = [(e["time_ns"], e["wall_ns"], e["level"], e["text"]) for e in built.build().events]
     assert ev == [
         (0, t0 - 5, "INFO", "started all three"),                         # before the grid: at its start

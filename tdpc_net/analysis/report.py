@@ -1,43 +1,30 @@
 """The summary of a run, computed from its recording (:mod:`tdpc_net.io.recording`).
 
 ``tdpc-net demo`` prints it for the run it just made and ``tdpc-net report
-RUN.rrd`` prints it again from the saved file: both call :func:`summarize`
-on what was recorded, so the two agree.  The metrics are those of
-``tdpc-net simulate --json`` (:func:`tdpc_net.metrics.compute`); a real-time
-run adds per-process timing, per-direction network accounting and the relay's
-delay error, all from the recorded streams and the processes' reports.
+RUN.rrd`` prints it again from the saved file: both feed what was recorded, in
+order, to a :class:`tdpc_net.analysis.run_summary.RunSummary` (the demo while it
+records, ``report`` from the file's chunks) and call :func:`realtime_summary`,
+so the two agree.  The metrics are those of ``tdpc-net simulate --json``
+(:func:`tdpc_net.metrics.compute`, which an offline recording's summary still
+is); a real-time run adds per-process timing, per-direction network accounting,
+the relay's delay error, the round trip and the live view's lag, from the
+recorded streams and the processes' reports.
 """
 
 from __future__ import annotations
 
-import math
-from typing import Any
+import json
+from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 
 from .. import metrics
-from ..io.recording import LIVE_LAG, Recorded, load_result
-from . import round_trip
+from ..io.recording import Recorded, load_result, read, replay_file
+from ..scenario import from_dict
+from .run_summary import RunSummary
 
 ROLES = ("master", "slave", "relay")
-
-
-def percentiles_us(values_us: np.ndarray) -> dict[str, float]:
-    """p50, p99 and max of a sample [µs]; NaN when it is empty."""
-    if values_us.size == 0:
-        return {"p50": math.nan, "p99": math.nan, "max": math.nan}
-    return {"p50": float(np.percentile(values_us, 50)), "p99": float(np.percentile(values_us, 99)),
-            "max": float(np.max(values_us))}
-
-
-def relay_delay_error_us(recorded: Recorded) -> dict[str, dict[str, float]]:
-    """|applied − profile delay| percentiles per direction, from ``/relay/<dir>/delay``."""
-    out = {}
-    for d in ("fwd", "bwd"):
-        s = recorded.series.get(f"/relay/{d}/delay")
-        if s is not None:
-            out[d] = percentiles_us(np.abs(s["applied_delay_s"] - s["profile_delay_s"]) * 1e6)
-    return out
 
 
 def network_directions(reports: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
@@ -89,15 +76,18 @@ def realtime_counts(dirs: dict[str, dict[str, Any]], reports: dict[str, dict[str
     return counts
 
 
-def reports_of(recorded: Recorded) -> dict[str, dict[str, Any] | None]:
-    return {role: recorded.json(f"/{role}/report") for role in ROLES}
+def reports_of(documents: dict[str, str]) -> dict[str, dict[str, Any] | None]:
+    """Each process's ``/<role>/report`` document (None where it wrote none)."""
+    return {role: json.loads(documents[f"/{role}/report"]) if f"/{role}/report" in documents else None
+            for role in ROLES}
 
 
 def summarize(recorded: Recorded, *, source: str = "recording") -> dict[str, Any]:
-    """The run's summary from its recording: metrics, and for a real-time run timing and network.
+    """The run's summary from a recording read into memory (:func:`tdpc_net.io.recording.read`).
 
-    A real-time recording whose processes did not all report (a process that
-    was killed, or never started) gives ``{"error": …}`` with what is known.
+    An offline run's: :func:`tdpc_net.metrics.compute` on its columns.  A real-time
+    run's: the same as :func:`summarize_file` of its file (its series fed, entity by
+    entity, to a :class:`RunSummary`).
     """
     info = recorded.json("/run/info")
     if info is None:
@@ -106,42 +96,104 @@ def summarize(recorded: Recorded, *, source: str = "recording") -> dict[str, Any
         out = metrics.compute(load_result(recorded, source=source))
         out["recording_id"] = recorded.recording_id
         return out
+
+    def feed(rs: RunSummary) -> None:
+        for path, s in recorded.series.items():
+            names = [k for k in s if not k.startswith("@")]
+            rs.names(path, names)
+            rs.queue(path, np.column_stack([np.asarray(s[k], dtype=np.float64) for k in names]),
+                     **{k[1:]: v for k, v in s.items() if k.startswith("@")})
+    return _streamed(recorded.documents, set(recorded.series), feed, recording_id=recorded.recording_id,
+                     source=source)
+
+
+class _Static:
+    """A recording's static parts (:func:`tdpc_net.io.recording.replay_file` with ``static_only``):
+    its documents, and the entities that name their series."""
+
+    def __init__(self) -> None:
+        self.documents: dict[str, str] = {}
+        self.entities: set[str] = set()
+
+    def names(self, path: str, names: Any) -> None:
+        self.entities.add(path)
+
+    def document(self, path: str, text: str) -> None:
+        self.documents[path] = text
+
+    def name(self, text: str) -> None:
+        pass
+
+    def properties(self, name: str, values: dict[str, Any]) -> None:
+        pass
+
+
+def summarize_file(path: str | Path) -> dict[str, Any]:
+    """``tdpc-net report FILE``: the run's summary, from the file.
+
+    A real-time recording is read twice, neither time into memory: its static parts
+    (documents, which entities it has), then its chunks into a :class:`RunSummary` —
+    so a recording of an hour at 1 kHz is summarised in the memory of a minute's.
+    An offline run's recording is read into memory (:func:`summarize`).
+    """
+    static = _Static()
+    recording_id = replay_file(path, static, static_only=True)
+    info = static.documents.get("/run/info")
+    if info is None:
+        raise ValueError(f"{path}: no /run/info document: not a tdpc-net run recording")
+    if json.loads(info).get("kind") != "realtime":
+        return summarize(read(path), source=str(path))
+    return _streamed(static.documents, static.entities, lambda rs: replay_file(path, rs),
+                     recording_id=recording_id, source=str(path))
+
+
+def _streamed(documents: dict[str, str], present: set[str], feed: Callable[[RunSummary], Any], *,
+              recording_id: str | None, source: str) -> dict[str, Any]:
+    """A real-time recording's summary: a :class:`RunSummary` of its documents' scenario, fed by
+    ``feed``, then :func:`realtime_summary`."""
+    if "/run/scenario" not in documents:
+        raise ValueError(f"{source}: no /run/scenario document: not a tdpc-net run recording")
+    info = json.loads(documents["/run/info"])
+    sc = from_dict(json.loads(documents["/run/scenario"]), source=f"{source}: /run/scenario")
+    rs = RunSummary(sc, playout_ticks=int(info["playout_ticks"]), present=present)
+    feed(rs)
+    rs.finish()
+    return realtime_summary(documents, rs, recording_id=recording_id)
+
+
+def realtime_summary(documents: dict[str, str], rs: RunSummary, *, recording_id: str | None) -> dict[str, Any]:
+    """A real-time run's summary: metrics, timing and network, from its documents (the run info and
+    the processes' reports) and a :class:`RunSummary` that took its records (and finished).
+
+    A run whose processes did not all report (a process that was killed, or never
+    started) gives ``{"error": …}`` with what is known.
+    """
+    info = json.loads(documents["/run/info"])
     events = info.get("events", [])
-    reports = reports_of(recorded)
+    reports = reports_of(documents)
     missing = [r for r, rep in reports.items() if not rep or "core" not in rep and r != "relay"]
     if missing or "counts" not in reports["relay"]:
         return {"error": f"no report from {', '.join(missing) or 'the relay'}", "events": events}
     dirs = network_directions(reports)
     counts = realtime_counts(dirs, reports)
-    result = load_result(recorded, source=source)
-    if len(result.master["n"]) == 0 or len(result.slave["n"]) == 0:
+    if rs.n_rows["master"] == 0 or rs.n_rows["slave"] == 0:
         return {"error": "stopped early, before the first tick", "events": events,
                 "network_directions": dirs, "network": counts}
-    result.counts = counts
-    summary = metrics.compute(result)
+    summary = rs.metrics(profile=info.get("profile"), counts=counts,
+                         final_E_m_cont_J=float(info["final_E_m_cont_J"]),
+                         final_E_s_cont_J=float(info["final_E_s_cont_J"]))
     summary.update(
         tf_s=info["tf_s"], tb_s=info["tb_s"], realtime=True, wall_s=info.get("wall_s"),
         stopped_early=any(bool(rep.get("stopped_early")) for rep in reports.values()),
         timing={role: reports[role].get("timing") for role in ("master", "slave")},
         usage={role: reports[role].get("usage") for role in ROLES},
-        relay_delay_error_us=relay_delay_error_us(recorded), network_directions=dirs, events=events,
-        recording_id=recorded.recording_id)
-    rt = round_trip.from_recorded(recorded, result.master, dt_ns=result.scenario.dt_ns,
-                                  playout_ticks=result.playout_ticks)
+        relay_delay_error_us=rs.relay_delay_error_us(), network_directions=dirs, events=events,
+        recording_id=recording_id)
+    rt = rs.round_trip()
     if rt is not None:
-        summary["round_trip"] = round_trip.summary(rt, result.scenario.timing.dt_s)
-    summary["live_lag_s"] = live_lag_s(recorded)
+        summary["round_trip"] = rt
+    summary["live_lag_s"] = rs.live_lag_s()
+    incomplete = {role: rows.incomplete for role, rows in rs.rows.items() if rows.incomplete}
+    if incomplete:
+        summary["incomplete_rows"] = incomplete
     return summary
-
-
-def live_lag_s(recorded: Recorded) -> dict[str, Any] | None:
-    """How far behind the run the launcher's stream was at its polls (docs/recording.md, "Live view"):
-    p50, p99 and max [s] of the newest and of the oldest master tick each poll sent, and the polls."""
-    lag = recorded.series.get(LIVE_LAG)
-    if lag is None or not len(lag["newest_lag_s"]):
-        return None
-
-    def stats(x: np.ndarray) -> dict[str, float]:
-        return {"p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)), "max": float(np.max(x))}
-    return {"newest": stats(lag["newest_lag_s"]), "oldest": stats(lag["oldest_lag_s"]),
-            "polls": int(len(lag["newest_lag_s"]))}

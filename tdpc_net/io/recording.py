@@ -102,7 +102,8 @@ EVENTS = "/run/events"
 LIVE_LAG = "/run/live/lag"
 #: the run's properties (``Recorder.properties``): what it is, and how it ended
 RUN_PROPERTIES = "run"
-#: θ_true and ‖θ − θ_true‖/‖θ_true‖ per master tick, where the environment is linear (``queue_derived``)
+#: θ_true and ‖θ − θ_true‖/‖θ_true‖ per master tick, where the environment is linear
+#: (:class:`tdpc_net.analysis.run_summary.RunSummary`)
 THETA_TRUE_FIELDS = ("b1_true", "b2_true", "b3_true", "g1_true", "g2_true", "g3_true")
 #: the tick index of each side is the ``tick`` timeline, not a series
 TICK_FIELD = {"master": "n", "slave": "m"}
@@ -370,63 +371,6 @@ def blueprint() -> Any:
                          collapse_panels=False)
 
 
-def queue_derived(recorder: Recorder, result: Any) -> None:
-    """Streams that need both sides: W_true per slot and the net continuous energy per tick."""
-    from ..metrics import network_energy
-
-    dt_ns = result.scenario.dt_ns
-    slots, W_true = network_energy(result)
-    recorder.names("/run/energy/W_true", ["W_true_J"])
-    recorder.queue("/run/energy/W_true", W_true[:, None], slot=slots, time_ns=slots * dt_ns)
-    M, S = result.master, result.slave
-    n = min(len(M["n"]), len(S["m"]))
-    if n and np.array_equal(M["n"][:n], S["m"][:n]):
-        recorder.names("/run/energy/continuous_net", ["E_cont_net_J"])
-        net = M["E_m_cont_J"][:n] - S["E_s_cont_J"][:n]
-        recorder.queue("/run/energy/continuous_net", net[:, None], tick=M["n"][:n], time_ns=M["n"][:n] * dt_ns)
-    served = (S["n"] >= 0) & (S["n"] < len(M["n"]))
-    slots = S["n"][served].astype(np.int64)
-    if slots.size:
-        pos = np.column_stack([M["x_m_m"][slots], S["x_s_m"][served], S["x_s_meas_m"][served]])
-        recorder.names("/run/environment/position", ["x_m_m", "x_s_m", "x_s_meas_m"])
-        recorder.queue("/run/environment/position", pos, slot=slots, time_ns=slots * dt_ns)
-    queue_theta_true(recorder, result)
-
-
-def queue_theta_true(recorder: Recorder, result: Any) -> None:
-    """``/run/estimator/theta_true`` and ``…/theta_error`` per master tick (linear environments, estimators)."""
-    from ..identification import THETA_FIELDS, has_true_model, scenario_theta
-
-    sc, M, S = result.scenario, result.master, result.slave
-    n = min(len(M["n"]), len(S["m"]))
-    if not has_true_model(sc) or not n:
-        return
-    K = np.asarray(S["K_env_Npm"][:n], dtype=np.float64)
-    true = np.empty((n, 6))
-    for k in np.unique(K):
-        true[K == k] = scenario_theta(sc, float(k))
-    theta = np.column_stack([M[f][:n] for f in THETA_FIELDS])
-    # ‖θ − θ_true‖/‖θ_true‖ per tick (identification.rel_error, row by row)
-    err = np.linalg.norm(theta - true, axis=1) / np.linalg.norm(true, axis=1)
-    tick, time_ns = M["n"][:n], M["n"][:n] * sc.dt_ns
-    recorder.names("/run/estimator/theta_true", THETA_TRUE_FIELDS)
-    recorder.queue("/run/estimator/theta_true", true, tick=tick, time_ns=time_ns)
-    recorder.names("/run/estimator/theta_error", ["theta_rel_error"])
-    recorder.queue("/run/estimator/theta_error", err[:, None], tick=tick, time_ns=time_ns)
-
-
-def queue_round_trip(recorder: Recorder, recorded: "Recorded", result: Any) -> None:
-    """``/run/network/round_trip``: the master's estimate k·ΔT against the relay's applied delays."""
-    from ..analysis import round_trip
-
-    dt_ns = result.scenario.dt_ns
-    rt = round_trip.from_recorded(recorded, result.master, dt_ns=dt_ns, playout_ticks=result.playout_ticks)
-    if rt is not None and len(rt["n"]):
-        recorder.names("/run/network/round_trip", round_trip.FIELDS)
-        recorder.queue("/run/network/round_trip", np.column_stack([rt[f] for f in round_trip.FIELDS]),
-                       tick=rt["n"], time_ns=rt["n"] * dt_ns)
-
-
 def run_name(*, profile: str | None, controller: str, dt_s: float) -> str:
     """What the viewer calls a run: ``<profile> · <controller> · <ΔT>`` (constant delays: ``constant``)."""
     return f"{profile or 'constant'} · {controller} · {dt_s * 1e3:g} ms"
@@ -456,33 +400,20 @@ def name_and_properties(recorder: Any, *, scenario: str, profile: str | None, co
 _LEVELS = (("fault:", "WARN"), ("the run ends", "ERROR"), ("stopping", "WARN"), ("watchdog", "ERROR"))
 
 
-def queue_events(recorder: Any, result: Any, summary: dict[str, Any], *,
-                 launcher_events: Any = (), t0_ns: int | None = None) -> None:
-    """Every event of the run on ``/run/events``: the launcher's (timed by its wall clock),
-    each side's safe-state entries and exits (from its ``safe`` column) and the verdict's failures
-    (at the end of the run).  ``t0_ns``: the grid start on the realtime clock (real-time runs)."""
-    dt_ns = result.scenario.dt_ns
-
-    def wall(time_ns: int) -> int | None:
-        return None if t0_ns is None else t0_ns + time_ns
-
+def queue_run_events(recorder: Any, summary: dict[str, Any], *, end_ns: int,
+                     launcher_events: Any = (), t0_ns: int | None = None) -> None:
+    """The launcher's events (stamped on its realtime clock) and the verdict's failures (at the
+    run's end, ``end_ns`` on the ``time`` timeline) on ``/run/events``; each side's safe-state
+    entries and exits are already there (:class:`tdpc_net.analysis.run_summary.RunSummary`).
+    ``t0_ns``: the grid start on the realtime clock (real-time runs)."""
     for wall_ns, text in launcher_events:
         level = next((lv for prefix, lv in _LEVELS if text.startswith(prefix)), "INFO")
         time_ns = max(wall_ns - t0_ns, 0) if t0_ns is not None else 0
         recorder.event(text, level=level, time_ns=time_ns, wall_ns=wall_ns if t0_ns is not None else None)
-    for role, cols, tick in (("master", result.master, "n"), ("slave", result.slave, "m")):
-        safe = np.asarray(cols["safe"], dtype=bool)
-        ticks = np.asarray(cols[tick], dtype=np.int64)
-        change = np.flatnonzero(np.diff(np.r_[False, safe].astype(np.int8)))
-        for i in change:
-            entered = bool(safe[i])
-            t = int(ticks[i]) * dt_ns
-            recorder.event(f"{role}: safe state {'entered' if entered else 'left'} at tick {int(ticks[i])}",
-                           level="WARN" if entered else "INFO", time_ns=t, wall_ns=wall(t))
     verdict = verdict_text(summary)
     if verdict.startswith(("not", "error")) or "not accounted" in verdict:
-        t = result.scenario.n_ticks * dt_ns
-        recorder.event(f"verdict: {verdict}", level="ERROR", time_ns=t, wall_ns=wall(t))
+        recorder.event(f"verdict: {verdict}", level="ERROR", time_ns=end_ns,
+                       wall_ns=None if t0_ns is None else t0_ns + end_ns)
 
 
 def spool_to_rrd(spool_path: str | Path, rrd_path: str | Path, *, recording_id: str) -> str | None:
@@ -505,46 +436,6 @@ def spool_to_rrd(spool_path: str | Path, rrd_path: str | Path, *, recording_id: 
     finally:
         stream.disconnect()
     return reader.error
-
-
-def run_info(result: Any) -> dict[str, Any]:
-    """What a recording needs beside the per-tick columns to rebuild the run's result."""
-    return {"profile": result.profile, "playout_ticks": result.playout_ticks,
-            "final_E_m_cont_J": result.final_E_m_cont_J, "final_E_s_cont_J": result.final_E_s_cont_J,
-            "counts": dict(result.counts)}
-
-
-def save_result(result: Any, path: str | Path, *, recording_id: str,
-                summary: dict[str, Any] | None = None, summary_md: str | None = None,
-                scenario_name: str = "paper") -> None:
-    """Write an offline run (:class:`tdpc_net.simulator.SimResult`) as one ``.rrd``.
-
-    ``summary_md``: the summary as the command printed it, kept as ``/run/summary.md``.
-    """
-    from ..scenario import to_dict
-
-    stream = open_stream(recording_id, save=path)
-    try:
-        stream.send_blueprint(blueprint())
-        rec = Recorder(stream)
-        rec.document("/run/scenario", dumps(to_dict(result.scenario)))
-        rec.document("/run/info", dumps({"kind": "offline", **run_info(result)}))
-        if summary is not None:
-            rec.document("/run/summary", dumps(summary))
-            sc = result.scenario
-            name_and_properties(rec, scenario=scenario_name, profile=result.profile, controller=sc.controller.name,
-                                dt_s=sc.timing.dt_s, duration_s=sc.n_ticks * sc.timing.dt_s, summary=summary)
-            queue_events(rec, result, summary)
-        if summary_md is not None:
-            rec.document("/run/summary.md", summary_md, markdown=True)
-        for role, cols in (("master", result.master), ("slave", result.slave)):
-            table = np.column_stack([np.asarray(cols[f], dtype=np.float64) for f in FIELDS[role]])
-            TickTable(rec, role, result.scenario.dt_ns, max(len(table), 1)).queue_table(table)
-        queue_derived(rec, result)
-        rec.drain()
-        stream.flush()
-    finally:
-        stream.disconnect()
 
 
 # --------------------------------------------------------------------------- reading
@@ -697,14 +588,16 @@ def _timelines(rb: Any) -> dict[str, np.ndarray]:
     return out
 
 
-def read(path: str | Path) -> Recorded:
-    """Read a ``.rrd`` back: every ``Scalars`` entity with its series names and timelines.
+def replay_file(path: str | Path, sink: Any, *, static_only: bool = False) -> str:
+    """Re-issue a ``.rrd``'s contents on a recorder, chunk by chunk as the file holds them
+    (nothing is kept here): series names, documents, the name, properties, events and every
+    ``Scalars`` block with its timelines.  ``static_only``: names, documents, name and
+    properties only.  Returns the recording id.
 
     Works on files without footer too (a SIGKILLed writer's), via the chunk stream.
     """
     import warnings
 
-    import pyarrow.compute as pc
     import rerun.chunk as rc
 
     path = Path(path)
@@ -715,36 +608,51 @@ def read(path: str | Path) -> Recorded:
             warnings.simplefilter("ignore")            # "no footer": read by scanning, as intended
             reader = rc.RrdReader(path)
             recs = reader.recordings()
-            chunks = list(reader.stream(store=recs[0]).to_chunks()) if recs else []
+            if not recs:
+                raise ValueError(f"{path}: no recording in this file")
+            stream = reader.stream(store=recs[0])
+            if static_only:
+                stream = stream.filter(is_static=True)
+            for chunk in stream:
+                _replay_chunk(chunk, sink)
     except RuntimeError as exc:                        # not an .rrd, or cut mid-frame
         raise ValueError(f"{path}: not a readable Rerun recording ({exc})") from None
-    if not recs:
-        raise ValueError(f"{path}: no recording in this file")
-    out = RecordedBuilder(recs[0].recording_id)
-    for chunk in chunks:
-        rb = chunk.to_record_batch()
-        ent = chunk.entity_path
-        cols = rb.schema.names
-        if "SeriesLines:names" in cols:
-            out.names(ent, [str(x) for x in rb.column("SeriesLines:names")[0].as_py()])
-        if "TextDocument:text" in cols:
-            text = rb.column("TextDocument:text")[0].as_py()
-            out.document(ent, str(text[0] if isinstance(text, list) else text))
-        if "RecordingInfo:name" in cols:
-            out.name(str(rb.column("RecordingInfo:name")[0].as_py()[0]))
-        if ent.startswith("/__properties/"):
-            out.properties(ent.removeprefix("/__properties/"),
-                           {c: rb.column(c)[0].as_py()[0] for c in cols if not c.startswith("rerun.")})
-        if "TextLog:text" in cols:
-            lines = _timelines(rb)
-            for i in range(rb.num_rows):
-                out.event(str(rb.column("TextLog:text")[i].as_py()[0]),
-                          level=str(rb.column("TextLog:level")[i].as_py()[0]),
-                          time_ns=int(lines["time_ns"][i]) if "time_ns" in lines else 0,
-                          wall_ns=int(lines["wall_ns"][i]) if "wall_ns" in lines else None)
-        if "Scalars:scalars" in cols and rb.num_rows:
-            flat = pc.list_flatten(rb.column("Scalars:scalars")).to_numpy(zero_copy_only=False)
-            out.queue(ent, flat.astype(np.float64).reshape(rb.num_rows, -1), **_timelines(rb))
+    return recs[0].recording_id
+
+
+def _replay_chunk(chunk: Any, sink: Any) -> None:
+    import pyarrow.compute as pc
+
+    rb = chunk.to_record_batch()
+    ent = chunk.entity_path
+    cols = rb.schema.names
+    if "SeriesLines:names" in cols:
+        sink.names(ent, [str(x) for x in rb.column("SeriesLines:names")[0].as_py()])
+    if "TextDocument:text" in cols:
+        text = rb.column("TextDocument:text")[0].as_py()
+        sink.document(ent, str(text[0] if isinstance(text, list) else text))
+    if "RecordingInfo:name" in cols:
+        sink.name(str(rb.column("RecordingInfo:name")[0].as_py()[0]))
+    if ent.startswith("/__properties/"):
+        sink.properties(ent.removeprefix("/__properties/"),
+                        {c: rb.column(c)[0].as_py()[0] for c in cols if not c.startswith("rerun.")})
+    if "TextLog:text" in cols:
+        lines = _timelines(rb)
+        for i in range(rb.num_rows):
+            sink.event(str(rb.column("TextLog:text")[i].as_py()[0]),
+                       level=str(rb.column("TextLog:level")[i].as_py()[0]),
+                       time_ns=int(lines["time_ns"][i]) if "time_ns" in lines else 0,
+                       wall_ns=int(lines["wall_ns"][i]) if "wall_ns" in lines else None)
+    if "Scalars:scalars" in cols and rb.num_rows:
+        flat = pc.list_flatten(rb.column("Scalars:scalars")).to_numpy(zero_copy_only=False)
+        sink.queue(ent, flat.astype(np.float64).reshape(rb.num_rows, -1), **_timelines(rb))
+
+
+def read(path: str | Path) -> Recorded:
+    """Read a ``.rrd`` back into memory: every ``Scalars`` entity with its series names and
+    timelines, documents, name, properties and events (:func:`replay_file`)."""
+    out = RecordedBuilder()
+    out.recording_id = replay_file(path, out)
     return out.build(source=str(path))
 
 

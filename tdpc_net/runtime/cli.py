@@ -104,10 +104,9 @@ def cmd_paper(args: argparse.Namespace, scenario: Scenario | None) -> int:
 
 
 def cmd_report(args: argparse.Namespace, scenario: Scenario | None) -> int:
-    from tdpc_net.io import recording
     from tdpc_net.analysis import report
     from .offline import print_metrics
-    m = report.summarize(recording.read(args.recording), source=str(args.recording))
+    m = report.summarize_file(args.recording)
     if args.json:
         print(runfiles.dumps(m))
     elif m.get("realtime") or "error" in m:

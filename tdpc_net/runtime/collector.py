@@ -8,8 +8,9 @@ from typing import Any
 
 import numpy as np
 
+from tdpc_net.analysis.run_summary import RunSummary
 from tdpc_net.io import recording, spool
-from tdpc_net.scenario import from_dict
+from tdpc_net.scenario import Scenario, from_dict
 
 from . import runfiles, transport
 
@@ -56,27 +57,32 @@ class Collector:
     """The run's one Rerun recording, fed from the children's spools while they run.
 
     The launcher is not paced, so the Rerun SDK's cost lands here and not in
-    the 1 kHz loops.  Everything also goes into a :class:`RecordedBuilder`, from
-    which the summary is computed — the same data ``tdpc-net report`` reads
-    back from the file.
+    the 1 kHz loops.  Everything also goes into a :class:`RunSummary`, which
+    computes the summary as the records come — the same data ``tdpc-net report``
+    reads back from the file — and sends the streams that need both sides; the
+    launcher keeps nothing per tick (docs/runtime.md, "Memory").
     """
 
-    def __init__(self, save: Path, session: str, out: Path, viewer_url: str | None, *, name: str | None = None):
+    def __init__(self, save: Path, session: str, out: Path, viewer_url: str | None, *,
+                 scenario: Scenario, playout_ticks: int, name: str | None = None):
         save.parent.mkdir(parents=True, exist_ok=True)
         self.stream = recording.open_stream(session, save=save, grpc_url=viewer_url)
         self.stream.send_blueprint(recording.blueprint())
         self.rerun = recording.Recorder(self.stream)
         if name is not None:                 # a live viewer shows it from the start
             self.rerun.name(name)
-        self.built = recording.RecordedBuilder(session)
+        self.summary = RunSummary(scenario, playout_ticks=playout_ticks, out=self.rerun)
         self.out = out
         #: per role, the spools of its processes in order (a restarted one writes <role>.K.spool)
         self.readers = {role: [spool.SpoolReader(out / f"{role}.spool")] for role in transport.ROLES}
         self.live = LiveFigures()
-        self.tee = recording.Tee(self.rerun, self.built, self.live)
-        #: at each poll that took master ticks during the run: (run time, lag of the newest tick taken,
-        #: lag of the oldest) [ns] — how far behind the run the recording's stream is
-        self.lags_ns: list[tuple[int, int, int]] = []
+        self.tee = recording.Tee(self.rerun, self.summary, self.live)
+        self.t0_ns: int | None = None
+
+    def started(self, t0_ns: int) -> None:
+        """The grid start on the realtime clock: the ``wall`` timeline of what is derived here."""
+        self.t0_ns = t0_ns
+        self.summary.started(t0_ns)
 
     def add_incarnation(self, role: str, k: int) -> None:
         self.readers[role].append(spool.SpoolReader(self.out / f"{role}.{k}.spool"))
@@ -84,46 +90,45 @@ class Collector:
     def poll(self, *, final: bool = False) -> None:
         """Take what the spools completed since the last call, and send it.
 
-        ``final``: the children have ended, so bytes left over in a spool are an error.
+        ``final``: the children have ended, so bytes left over in a spool are an error, and
+        the summary's joins resolve with what came.
         """
         for readers in self.readers.values():
             for reader in readers:
                 spool.replay(reader.read_new(), self.tee)
                 if final:
                     reader.finish()
+        if final:
+            self.summary.finish()
         self.rerun.drain()
 
     def note_lag(self, run_ns: int) -> None:
-        """After a poll sent at run time ``run_ns``: how far behind it the master ticks it took were.
+        """After a poll sent at run time ``run_ns``: how far behind it the master ticks it took were,
+        on ``/run/live/lag`` (the ``time`` and ``wall`` timelines; into the file and the summary alike).
 
         The launcher's own lag, from a tick's time to its send (docs/recording.md, "Live
         view"): the newest tick taken is ``run_ns − newest`` behind, the oldest ``run_ns −
         oldest``; a viewer adds its own.  The last poll, after the children ended, counts too.
         """
         span = self.live.since()
-        if span is not None:
-            oldest, newest = span
-            self.lags_ns.append((run_ns, run_ns - round(newest * 1e9), run_ns - round(oldest * 1e9)))
-
-    def queue_lag(self, t0_ns: int) -> None:
-        """``/run/live/lag``: the lags noted, on the ``time`` and ``wall`` timelines (into the file and the
-        summary's source alike)."""
-        if self.lags_ns:
-            lags = np.array(self.lags_ns, dtype=np.int64)
-            self.tee.names(recording.LIVE_LAG, ["newest_lag_s", "oldest_lag_s"])
-            self.tee.queue(recording.LIVE_LAG, lags[:, 1:] / 1e9, time_ns=lags[:, 0], wall_ns=t0_ns + lags[:, 0])
+        if span is None or self.t0_ns is None:
+            return
+        oldest, newest = span
+        self.tee.names(recording.LIVE_LAG, ["newest_lag_s", "oldest_lag_s"])
+        lags = np.array([[run_ns / 1e9 - newest, run_ns / 1e9 - oldest]])
+        self.tee.queue(recording.LIVE_LAG, lags, time_ns=np.array([run_ns]), wall_ns=np.array([self.t0_ns + run_ns]))
+        self.rerun.drain()
 
     @property
     def errors(self) -> list[str]:
         """Spools that could not be read to their end (what came before is recorded)."""
         return [r.error for readers in self.readers.values() for r in readers if r.error]
 
-    def finish(self, recorded: recording.Recorded, documents: dict[str, str], summary: dict[str, Any], *,
-               events: list[tuple[int, str]] = (), t0_ns: int | None = None, scenario_name: str = "paper",
+    def finish(self, documents: dict[str, str], summary: dict[str, Any], *,
+               events: list[tuple[int, str]] = (), scenario_name: str = "paper",
                summary_md: str | None = None) -> str | None:
-        """Run documents, the summary, the two-sided streams, the run's name, properties and
-        events (``events``: the launcher's, stamped on the realtime clock; ``t0_ns`` the grid
-        start); close the file.
+        """Run documents, the summary, the run's name, properties and events (``events``: the
+        launcher's, stamped on the realtime clock); close the file.
 
         Returns what went wrong closing a sink (the file is written regardless), or None.
         """
@@ -138,14 +143,9 @@ class Collector:
                                           profile=json.loads(documents["/run/info"])["profile"],
                                           controller=sc.controller.name, dt_s=sc.timing.dt_s,
                                           duration_s=sc.timing.duration_s, summary=summary)
-            if "error" not in summary:
-                result = recording.load_result(recorded)
-                recording.queue_derived(self.rerun, result)
-                recording.queue_round_trip(self.rerun, recorded, result)
-                recording.queue_events(self.rerun, result, summary, launcher_events=events, t0_ns=t0_ns)
+            recording.queue_run_events(self.rerun, summary, end_ns=sc.n_ticks * sc.dt_ns, launcher_events=events,
+                                       t0_ns=self.t0_ns)
+            self.rerun.drain()
         finally:
             failed = runfiles.close_recording(self.stream, self.rerun)
         return failed
-
-    def recorded(self) -> recording.Recorded:
-        return self.built.build(source="demo")

@@ -12,7 +12,8 @@ Sequence: validate scenario and profile (a bad one stops here) → open the
 launcher's session → spawn the children → wait for their liveliness tokens → publish
 ``start`` with a grid start ``t0`` a moment ahead → wait for the children to
 finish → one summary, with the metric names of ``tdpc-net simulate --json``
-(:func:`tdpc_net.analysis.report.summarize`).  Recording: the children write spools
+(:func:`tdpc_net.analysis.report.realtime_summary`), computed while the run is
+recorded (:class:`tdpc_net.analysis.run_summary.RunSummary`).  Recording: the children write spools
 (:mod:`tdpc_net.io.spool`); the launcher tails them while the run goes on into
 the run's one Rerun stream (``--save`` file, and the live viewer if any), and
 adds the blueprint, the scenario, the run info, the summary and the streams
@@ -144,7 +145,7 @@ class Launcher:
                 watch = PeerWatch(z, self.keys, transport.ROLES)
                 starter = start_message.StartService(z, self.keys)
                 self.spawn()
-                self.collector = Collector(self.save, self.session, self.out, self.viewer_url, name=self.run_name)
+                self.collector = self.new_collector()
                 self.await_peers(watch)
                 self.start(starter)
                 self.supervise(watch)
@@ -166,6 +167,10 @@ class Launcher:
             self.viewers.append(viewer)
         if self.web_url:
             log.info(f"web viewer: {self.web_url} (pid {viewer.pid})")
+
+    def new_collector(self) -> Collector:
+        return Collector(self.save, self.session, self.out, self.viewer_url, scenario=self.scenario,
+                         playout_ticks=self.playout, name=self.run_name)
 
     @property
     def run_name(self) -> str:
@@ -214,6 +219,7 @@ class Launcher:
         sc = self.scenario
         self.t0 = starter.start(dt_ns=sc.dt_ns, n_ticks=sc.n_ticks, playout_ticks=self.playout,
                                 margin_s=START_MARGIN_S)
+        self.collector.started(self.t0)
         self.events.append(f"started all three, t0 = {self.t0}")
         log.info(f"running: t0 = {self.t0} ns (realtime), {sc.n_ticks} ticks")
 
@@ -254,32 +260,27 @@ class Launcher:
     def collect(self, wall_s: float) -> dict[str, Any]:
         """Everything the children wrote into the recording; the run's summary, computed from it."""
         if self.collector is None:                       # stopped before the children were spawned
-            self.collector = Collector(self.save, self.session, self.out, self.viewer_url, name=self.run_name)
+            self.collector = self.new_collector()
         collector, profile, sc = self.collector, self.profile, self.scenario
         collector.poll(final=True)                       # what the children wrote until they ended
         if self.t0:
             collector.note_lag(time.time_ns() - self.t0)
-            collector.queue_lag(self.t0)
         self.events.extend(collector.errors)
-        recorded = collector.recorded()
-        reports = report.reports_of(recorded)
+        reports = report.reports_of(collector.summary.documents)
         info = {"kind": "realtime", "session": self.session, "profile": profile.name,
                 "tf_s": profile.forward.base_delay_ms(0.0) / 1e3, "tb_s": profile.backward.base_delay_ms(0.0) / 1e3,
                 "playout_ticks": self.playout, "wall_s": wall_s, "events": self.events,
                 "final_E_m_cont_J": (reports["master"] or {}).get("final_E_cont_J", float("nan")),
                 "final_E_s_cont_J": (reports["slave"] or {}).get("final_E_cont_J", float("nan"))}
         documents = {"/run/scenario": runfiles.dumps(to_dict(sc)), "/run/info": runfiles.dumps(info)}
-        recorded.documents.update(documents)
-        try:
-            summary = report.summarize(recorded)
-        except ValueError as exc:                    # e.g. a process recorded some groups but not others
-            summary = {"error": str(exc), "events": self.events}
+        summary = report.realtime_summary({**collector.summary.documents, **documents}, collector.summary,
+                                          recording_id=self.session)
         if "usage" in summary:
             summary["usage"]["launcher"] = runfiles.cpu_usage()
         if self.memory is not None and "error" not in summary:
             summary["memory"] = self.memory.summary(sc.timing.duration_s)
-        failed = collector.finish(recorded, documents, summary, events=self.events.timed(),
-                                  t0_ns=self.t0 or None, scenario_name=self.args.scenario or "paper",
+        failed = collector.finish(documents, summary, events=self.events.timed(),
+                                  scenario_name=self.args.scenario or "paper",
                                   summary_md=as_markdown(print_summary, summary))
         if failed:                                       # e.g. the live viewer was closed mid-run
             summary.setdefault("events", []).append(failed)

@@ -3,7 +3,7 @@
 A demo's faults, restarts and stops are written as text (``fault: slave exited
 with signal 9 at t = 4.00 s``) into the summary's ``events``; the stamps put
 the same events on the recording's ``time`` and ``wall`` timelines
-(:func:`tdpc_net.io.recording.queue_events`).
+(:func:`tdpc_net.io.recording.queue_run_events`).
 """
 
 from __future__ import annotations

@@ -37,11 +37,11 @@ def run_timed(scenario: Scenario, profile: Profile | None = None, *,
     out["wall_s"] = wall
     out["real_time_factor"] = out["duration_s"] / wall if wall > 0 else math.inf
     if save is not None:
-        from tdpc_net.io import recording
+        from tdpc_net.io import offline_run
         save.parent.mkdir(parents=True, exist_ok=True)
         rec_id = f"sim-{save.stem}-{secrets.token_hex(3)}"
-        recording.save_result(result, save, recording_id=rec_id, summary=out,
-                              summary_md=as_markdown(print_metrics, out), scenario_name=scenario_name)
+        offline_run.save_result(result, save, recording_id=rec_id, summary=out,
+                                summary_md=as_markdown(print_metrics, out), scenario_name=scenario_name)
         out["recording"] = str(save)
         out["recording_id"] = rec_id
     return out
