@@ -12,25 +12,40 @@ from tdpc_net.analysis import round_trip
 DT_NS = 10_000_000
 
 
-def test_applied_delays_are_filed_by_the_sender_tick_first_copy_only():
-    t = np.array([3, 10_000_050, 10_000_070, 25_000_000])              # stamps − t0 [ns]
-    assert round_trip.by_tick(t, np.array([0.30, 0.25, 0.40, 0.2]), DT_NS) == {0: 0.30, 1: 0.25, 2: 0.2}
+def by_hand(**delivered) -> round_trip.RoundTrip:
+    """D = 2; master ticks 5..7 echoed slots 1, 1, 3 (k = 4, 5, 4); tick 8 in the safe state."""
+    rt = round_trip.RoundTrip(DT_NS, 2)
+    rt.master(np.array([4, 5, 6, 7, 8]), np.array([5, 4, 5, 4, 1]), np.array([False, False, False, False, True]))
+    for direction, (time_ns, delay_s) in delivered.items():
+        rt.delivered(direction, np.array(time_ns), np.array(delay_s))
+    return rt
 
 
 def test_estimate_expected_and_applied_by_hand():
-    # D = 2; master ticks 5..7 echoed slots 1, 1, 3 (k = 4, 5, 4); tick 8 in the safe state
-    master = {"n": np.array([4, 5, 6, 7, 8]), "horizon": np.array([5, 4, 5, 4, 1]),
-              "safe": np.array([False, False, False, False, True])}
-    fwd = {1: 0.011, 3: 0.013}
-    bwd = {3: 0.012, 5: 0.0125}                                       # slot j's packet is slave tick j + 2
-    rt = round_trip.round_trip(master, dt_ns=DT_NS, playout_ticks=2, fwd=fwd, bwd=bwd)
-    np.testing.assert_array_equal(rt["n"], [5, 6, 7])                 # tick 4 echoed nothing yet (j = −1)
-    np.testing.assert_allclose(rt["estimate_s"], [0.04, 0.05, 0.04])
-    np.testing.assert_allclose(rt["expected_s"], [0.032, 0.032, 0.0325])
-    np.testing.assert_allclose(rt["applied_s"], [0.023, 0.023, 0.0255])
-    s = round_trip.summary(rt, 0.01)
+    # slot j's backward packet is slave tick j + 2; slot 3's forward packet came twice, 13 ms and 20 ms late
+    rt = by_hand(fwd=([1 * DT_NS + 5, 3 * DT_NS + 7, 3 * DT_NS + 7], [0.011, 0.020, 0.013]),
+                 bwd=([3 * DT_NS, 5 * DT_NS + 3], [0.012, 0.0125]))
+    out = rt.resolve(final=True)
+    np.testing.assert_array_equal(out["n"], [5, 6, 7])                # tick 4 echoed nothing yet (j = −1)
+    np.testing.assert_allclose(out["estimate_s"], [0.04, 0.05, 0.04])
+    np.testing.assert_allclose(out["expected_s"], [0.032, 0.032, 0.0325])
+    np.testing.assert_allclose(out["applied_s"], [0.023, 0.023, 0.0255])   # the least delayed copy
+    s = rt.summary()
     assert s["ticks"] == 3 and s["lag_ticks_min"] == pytest.approx(0.75) and s["lag_ticks_max"] == pytest.approx(1.8)
     assert s["within_one_tick"] == pytest.approx(2 / 3)              # the held slot is a tick behind
+
+
+def test_a_tick_waits_until_the_relay_has_delivered_past_its_packets():
+    rt = by_hand(fwd=([1 * DT_NS, 3 * DT_NS], [0.011, 0.013]), bwd=([3 * DT_NS, 5 * DT_NS], [0.012, 0.0125]))
+    assert rt.resolve() == {}                                         # a copy may still come: 1 s + 2 × 13 ms
+    slack = int(np.ceil((2 * 0.013 + round_trip.SLACK_S) / 0.01))
+    rt.delivered("fwd", np.array([(1 + slack) * DT_NS]), np.array([0.011]))
+    rt.delivered("bwd", np.array([(3 + slack) * DT_NS]), np.array([0.011]))
+    assert rt.resolve()["n"].tolist() == [5, 6]                       # slot 1's packets are past; slot 3's not
+    assert rt.resolve(final=True)["n"].tolist() == [7]
+    lost = by_hand(fwd=([1 * DT_NS], [0.011]))                        # no backward packet arrived: no lag
+    lost.resolve(final=True)
+    assert lost.summary() == {"ticks": 0}
 
 
 def test_a_real_run_records_an_estimate_that_follows_the_profile_s_delay_step(demo):

@@ -71,6 +71,8 @@ def test_bounds_are_validated():
 def test_memory_judges_the_paced_processes_only_and_says_when_a_run_is_too_short():
     launcher = judge(summary(memory={"master": {"growth_mib_per_h": 10.0}, "launcher": {"growth_mib_per_h": 900.0}}))
     assert launcher["checks"]["memory"][0] and "launcher +900 MiB/h" in launcher["checks"]["memory"][1]
+    master = judge(summary(memory={"master": {"growth_mib_per_h": 300.0}, "launcher": {"growth_mib_per_h": 12.0}}))
+    assert master["checks"]["memory"] == (False, "master +300 MiB/h, launcher +12 MiB/h (bound 256)")
     short = judge(summary(memory={"master": {"growth_mib_per_h": None}}))
     assert short["checks"]["memory"] == (True, "master — MiB/h (run too short to judge)")
 

@@ -189,7 +189,7 @@ def realtime_summary(documents: dict[str, str], rs: RunSummary, *, recording_id:
         usage={role: reports[role].get("usage") for role in ROLES},
         relay_delay_error_us=rs.relay_delay_error_us(), network_directions=dirs, events=events,
         recording_id=recording_id)
-    rt = rs.round_trip()
+    rt = rs.round_trip_summary()
     if rt is not None:
         summary["round_trip"] = rt
     summary["live_lag_s"] = rs.live_lag_s()

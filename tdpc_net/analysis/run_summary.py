@@ -25,8 +25,8 @@ Definitions are those of :mod:`tdpc_net.metrics` (docs/metrics.md); the joins:
   that slot (force transparency) once the slave has reached it;
 * by tick: the master's tick n with the slave's tick n (continuous net energy, θ_true);
 * by the relay's delays: the master's horizon at n with the delays the relay applied
-  to the packets behind it (the round trip, :mod:`tdpc_net.analysis.round_trip`),
-  once the relay has delivered past them.
+  to the packets behind it (:class:`tdpc_net.analysis.round_trip.RoundTrip`), once
+  the relay has delivered past them.
 """
 
 from __future__ import annotations
@@ -37,18 +37,14 @@ from typing import Any, Iterable
 import numpy as np
 
 from .. import controllers
-from ..histogram import LogHistogram, SignedLogHistogram
+from ..histogram import LogHistogram
 from ..identification import THETA_FIELDS, has_true_model, rel_error, scenario_theta
 from ..io.recording import LIVE_LAG, THETA_TRUE_FIELDS
 from ..metrics import (DRIFT_WINDOW_S, IMPULSE_WINDOW_S, NOT_MOTION, StreamingChatter, passive_bound_J)
 from ..scenario import Scenario
-from . import round_trip
+from .round_trip import FIELDS as ROUND_TRIP_FIELDS, RoundTrip
 from .rows import Columns, Fifo, Keyed, TickRows, n_rows, select
 from .segments import count_segments, counted_median, level_segments
-
-#: how far (beyond twice the longest delay it has applied) the relay's deliveries must have gone past
-#: a packet's stamp before a missing copy of it counts as lost (the relay records in delivery order)
-RELAY_SLACK_S = 1.0
 
 
 class SeqSum:
@@ -173,7 +169,8 @@ class RunSummary:
         :data:`tdpc_net.io.recording.FILLED`); None: every one.
     out : where the streams that need both sides and the safe-state events go, or None.
     t0_ns : the grid start on the realtime clock, for the events' ``wall`` timeline.
-    relay : the run has a relay (a real-time run) whose delays the round trip is checked against.
+    relay : the run has a relay (a real-time run) whose delays the round trip is checked against
+        (:class:`tdpc_net.analysis.round_trip.RoundTrip`).
     """
 
     pending = False
@@ -181,7 +178,6 @@ class RunSummary:
     def __init__(self, scenario: Scenario, *, playout_ticks: int, present: set[str] | None = None,
                  out: Any = None, t0_ns: int | None = None, relay: bool = True):
         sc = self.sc = scenario
-        self.has_relay = relay
         self.dt_s, self.dt_ns, self.D = sc.timing.dt_s, sc.dt_ns, int(playout_ticks)
         self.spec = controllers.spec(sc.controller.name)
         self.settle_s = sc.metrics.settle_s
@@ -212,10 +208,7 @@ class RunSummary:
         self.f_s_by_slot = Keyed()        # the slave's true f_s by slot, for force transparency
         self.shown = Fifo()               # master rows waiting for the slave's f_s of the slot that made f_md
         self.tick_m, self.tick_s = Keyed(), Keyed()   # by tick, for the continuous net energy and θ_true
-        self.rt_rows = Fifo()             # master rows waiting for the relay's delays behind their horizon
-        self.relay: dict[str, dict[int, float]] = {"fwd": {}, "bwd": {}}
-        self.relay_seen = {"fwd": -1, "bwd": -1}          # the newest stamp tick delivered
-        self.relay_max_delay_s = 0.0
+        self.round_trip = RoundTrip(self.dt_ns, self.D) if relay else None
         self.relay_error_us: dict[str, LogHistogram] = {}
         self.last_slot = {"master": -1, "slave": -1}
         # served slots
@@ -226,8 +219,6 @@ class RunSummary:
         self.pred, self.pred_settled = SeqSum(), SeqSum()
         self.force, self.force_settled = SeqSum(), SeqSum()
         self.contact = Contact(self.dt_s)
-        self.rt_lag = SignedLogHistogram(1e-6, 1e9)
-        self.rt_within = 0
         self.lag = {"newest": LogHistogram(1e-6, 1e6), "oldest": LogHistogram(1e-6, 1e6)}
 
     def started(self, t0_ns: int) -> None:
@@ -316,10 +307,8 @@ class RunSummary:
         self.master_by_slot.extend(n, {"E_m_sum": E_m_sum, "v_m_mps": M["v_m_mps"], "f_hat_N": M["f_hat_N"],
                                        "x_m_m": M["x_m_m"]})
         self.shown.extend({"made_by": M["W_true_n"] + 1, "f_m_N": M["f_m_N"], "safe": M["safe"], "t_s": M["t_s"]})
-        if self.has_relay:
-            j = n - M["horizon"]
-            keep = (j >= 0) & ~M["safe"]
-            self.rt_rows.extend({"n": n[keep], "j": j[keep]})
+        if self.round_trip is not None:
+            self.round_trip.master(n, M["horizon"], M["safe"])
         if self.out is not None:
             self.tick_m.extend(n, {"E_m_cont_J": M["E_m_cont_J"],
                                    **{f: M[f] for f in THETA_FIELDS}})
@@ -349,13 +338,8 @@ class RunSummary:
         profile, applied = values[:, 0], values[:, 1]
         err = self.relay_error_us.setdefault(direction, LogHistogram(1e-3, 1e9))
         err.add(np.abs(applied - profile) * 1e6)
-        ticks = time_ns // self.dt_ns
-        table = self.relay[direction]
-        for t, d in zip(ticks.tolist(), applied.tolist()):    # the first copy delivered: the least delayed
-            if t not in table or d < table[t]:
-                table[t] = d
-        self.relay_seen[direction] = max(self.relay_seen[direction], int(ticks.max()))
-        self.relay_max_delay_s = max(self.relay_max_delay_s, float(np.max(applied)))
+        if self.round_trip is not None:
+            self.round_trip.delivered(direction, time_ns, applied)
 
     # -- the joins --------------------------------------------------------------------------
     def _resolve(self, *, final: bool) -> None:
@@ -419,34 +403,13 @@ class RunSummary:
         self.f_s_by_slot.drop_below(int(M["made_by"][-1]))
 
     def _round_trip(self, final: bool) -> None:
-        if not len(self.rt_rows):
+        if self.round_trip is None:
             return
-        rows = self.rt_rows.rows
-        slack = math.ceil((2 * self.relay_max_delay_s + RELAY_SLACK_S) / self.dt_s)
-        ready = (np.ones(len(rows["j"]), bool) if final else
-                 (rows["j"] + slack <= self.relay_seen["fwd"]) & (rows["j"] + self.D + slack <= self.relay_seen["bwd"]))
-        R = self.rt_rows.take_while(ready)
-        if not n_rows(R):
-            return
-        fwd, bwd = self.relay["fwd"], self.relay["bwd"]
-        n, j = R["n"], R["j"]
-        dt = self.dt_s
-        d_b = np.array([bwd.get(s + self.D, math.nan) for s in j.tolist()])
-        d_f = np.array([fwd.get(s, math.nan) for s in j.tolist()])
-        estimate, expected = (n - j) * dt, self.D * dt + d_b
-        lag = (estimate - expected) / dt
-        lag = lag[np.isfinite(lag)]
-        self.rt_lag.add(lag)
-        self.rt_within += int(np.sum((lag >= -0.05) & (lag <= 1.05)))
-        oldest = int(j[-1]) if not len(self.rt_rows) else int(self.rt_rows.rows["j"][0])
-        for direction, cut in (("fwd", oldest - slack), ("bwd", oldest + self.D - slack)):
-            table = self.relay[direction]
-            for t in [t for t in table if t < cut]:
-                del table[t]
-        if self.out is not None and len(n):
-            self.out.names("/run/network/round_trip", round_trip.FIELDS)
-            self.out.queue("/run/network/round_trip", np.column_stack([estimate, expected, d_f + d_b]),
-                           tick=n, time_ns=n * self.dt_ns)
+        rt = self.round_trip.resolve(final=final)
+        if self.out is not None and n_rows(rt):
+            self.out.names("/run/network/round_trip", ROUND_TRIP_FIELDS)
+            self.out.queue("/run/network/round_trip", np.column_stack([rt[f] for f in ROUND_TRIP_FIELDS]),
+                           tick=rt["n"], time_ns=rt["n"] * self.dt_ns)
 
     def _by_tick(self, final: bool) -> None:
         hi = max(self.tick_m.key[-1] if len(self.tick_m.key) else -1,
@@ -570,16 +533,12 @@ class RunSummary:
         """|applied − profile delay| p50, p99, max per direction [µs]."""
         return {d: self.relay_error_us[d].summary() for d in ("fwd", "bwd") if d in self.relay_error_us}
 
-    def round_trip(self) -> dict[str, Any] | None:
-        """The master's round-trip estimate against the relay's delays (round_trip.summary); None
-        without a relay."""
-        if not self.has_relay or not self.relay_error_us:
+    def round_trip_summary(self) -> dict[str, Any] | None:
+        """The master's round-trip estimate against the relay's delays (:meth:`RoundTrip.summary`);
+        None without a relay."""
+        if self.round_trip is None or not self.relay_error_us:
             return None
-        h = self.rt_lag
-        if h.n == 0:
-            return {"ticks": 0}
-        return {"ticks": h.n, "lag_ticks_p50": h.percentile(50), "lag_ticks_p99": h.percentile(99),
-                "lag_ticks_min": h.min, "lag_ticks_max": h.max, "within_one_tick": self.rt_within / h.n}
+        return self.round_trip.summary()
 
     def live_lag_s(self) -> dict[str, Any] | None:
         """How far behind the run the launcher's stream was at its polls: p50, p99, max [s]."""

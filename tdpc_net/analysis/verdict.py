@@ -15,10 +15,15 @@ A run passes when every check passes:
 * ``memory`` — no paced process (master, slave, relay) grew its resident
   memory faster than ``rss_growth_mib_per_h_max`` (least-squares slope after
   the first quarter of the run, sampled every second by the launcher; a run
-  too short for five such samples is not judged on it).  By design they keep
-  nothing per tick once it is recorded (percentiles come from fixed-size
-  histograms, :mod:`tdpc_net.histogram`).  The launcher's own growth — it
-  holds the whole run for the summary — is reported, not judged;
+  too short for five such samples is not judged on it).  By design no process
+  keeps anything per tick once it is recorded: percentiles come from fixed-size
+  histograms (:mod:`tdpc_net.histogram`), and the launcher computes the summary
+  as the records stream in (:mod:`tdpc_net.analysis.run_summary`).  The
+  launcher's growth is reported, not judged: it polls every 5 s, so its
+  start-up allocations (the first blocks' Rerun batches, scipy's filter at the
+  first chatter block) land after the first quarter of a short run (+12 GB/h
+  "growth" over 15 s); over 10 minutes at 1 kHz it grew +32 MiB/h
+  (docs/runtime.md, "Memory");
 * ``timing`` — every process missed at most ``missed_fraction_max`` of its
   deadlines and its p99 period error is at most ``period_error_p99_max_dt``·ΔT
   (a p99 wake-up later than a whole period: the process was not keeping time;

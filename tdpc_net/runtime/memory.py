@@ -24,10 +24,8 @@ class Memory:
 
     The growth is the least-squares slope over the samples after the first
     quarter of the run (start-up: imports, first allocations), per process: a
-    restarted one is ``<role>.K``.  The children keep ~40 bytes per tick for their end-of-run
-    timing percentiles and the relay 4 bytes per message; the launcher keeps
-    the whole run for the summary (docs/faults.md, "memory").
-    """
+    restarted one is ``<role>.K``.  No process keeps anything per tick once it is
+    recorded (docs/runtime.md, "Memory")."""
 
     PERIOD_S = 1.0
 

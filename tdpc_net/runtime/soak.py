@@ -140,7 +140,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
         return "—" if x is None else format(x, fmt)
 
     lines = ["| profile | controller | verdict | min W_true J | rms tracking m/s | messages sent → received "
-             "(fwd; bwd) | missed ticks (m/s) | RSS growth MiB/h (m/s/r) | failed checks |",
+             "(fwd; bwd) | missed ticks (m/s) | RSS growth MiB/h (m/s/r/launcher) | failed checks |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         s = r["summary"]
@@ -150,7 +150,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
         t = s.get("timing") or {}
         missed = "/".join(num((t.get(role) or {}).get("missed_deadlines"), "d") for role in ("master", "slave"))
         mem = s.get("memory") or {}
-        rss = "/".join(num((mem.get(role) or {}).get("growth_mib_per_h"), "+.0f") for role in ("master", "slave", "relay"))
+        rss = "/".join(num((mem.get(role) or {}).get("growth_mib_per_h"), "+.0f") for role in ("master", "slave", "relay", "launcher"))
         verdict = "pass" if r["passed"] else "FAIL (known)" if r["as_expected"] else "FAIL"
         lines.append(f"| {r['profile']} | {r['controller']} | {verdict} | "
                      f"{num(r['min_W_true_J'], '.4f')} | {num(r['rms_track_mps'], '.4f')} | {msgs} | {missed} | "
