@@ -179,6 +179,12 @@ def passive_bound_J(E_in_m_J: float, *, floor_J: float, fraction: float) -> floa
     return -max(floor_J, fraction * E_in_m_J)
 
 
+def run_keys(sc: Any, *, profile: str | None, playout_ticks: int) -> dict[str, Any]:
+    """The summary's first keys: what the run was."""
+    return {"controller": sc.controller.name, "dt_s": sc.timing.dt_s, "tf_s": sc.delay.tf_s, "tb_s": sc.delay.tb_s,
+            "duration_s": sc.n_ticks * sc.timing.dt_s, "profile": profile, "playout_ticks": playout_ticks}
+
+
 def compute(result: SimResult) -> dict[str, Any]:
     """The summary of ``tdpc-net simulate --json`` (without ``wall_s``)."""
     sc = result.scenario
@@ -196,13 +202,7 @@ def compute(result: SimResult) -> dict[str, Any]:
     if spec.slave_observer:                          # e.g. the TDPN: an observer on each side
         min_W = min(min_W, _min0(S["W_slave_J"]))
     return {
-        "controller": sc.controller.name,
-        "dt_s": sc.timing.dt_s,
-        "tf_s": sc.delay.tf_s,
-        "tb_s": sc.delay.tb_s,
-        "duration_s": sc.n_ticks * sc.timing.dt_s,
-        "profile": result.profile,
-        "playout_ticks": result.playout_ticks,
+        **run_keys(sc, profile=result.profile, playout_ticks=result.playout_ticks),
         "round_trip_ticks": int(np.median(M["horizon"][len(M["horizon"]) // 2:])),
         **_stability(result),
         "min_W_J": min_W,

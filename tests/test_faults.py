@@ -23,6 +23,7 @@ import pytest
 from tdpc_net.runtime.transport import LEASE_MS
 from tdpc_net.analysis.verdict import Bounds
 from realrun import verified
+from tdpc_net.io import recording, spool
 from tdpc_net.runtime.child import command
 
 pytestmark = pytest.mark.realtime      # real processes over real Zenoh (tests/conftest.py)
@@ -226,3 +227,82 @@ def test_a_master_cannot_join_a_running_run(demo, tmp_path):
     summary = json.loads(out)
     assert rc == 0 and summary["stable"]                  # the running one never noticed
     assert all(x["accounted"] and x["invalid"] == 0 for x in summary["network_directions"].values())
+
+
+def gone_within(pids: list[int], timeout_s: float) -> float | None:
+    """Seconds until every pid has exited (they are not our children: polled by signal 0), or None."""
+    t = time.monotonic()
+    while time.monotonic() - t < timeout_s:
+        if not any(alive(p) for p in pids):
+            return time.monotonic() - t
+        threading.Event().wait(0.02)
+    return None
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as f:             # a zombie (its parent, the launcher, is gone) is dead
+        return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def test_a_killed_launcher_s_children_end_their_run_and_report_rebuilds_it_from_the_spools(demo, tmp_path):
+    d, t0, save = start(demo, tmp_path, 30)
+    pids = d.child_pids()
+    at(t0, 4.0)
+    os.kill(d.proc.pid, signal.SIGKILL)              # the launcher only: its children run on, unwatched
+    ended = gone_within(list(pids.values()), LEASE_MS / 1e3 + 2.0)
+    assert ended is not None, "the children ran on after the launcher was killed"
+    d.finish(timeout=10)
+    recording.read(save)                              # the launcher's own file, cut by the kill, still reads
+    save.unlink()                                     # (without its footer, which rerun rrd verify wants)
+    out = tmp_path / "out"
+    for role in pids:                                # each spool complete, with its report
+        reader = spool.SpoolReader(out / f"{role}.spool")
+        frames = reader.read_new()
+        reader.finish()
+        assert reader.error is None
+        report = json.loads(next(f["text"] for f in reversed(frames) if f.get("path") == f"/{role}/report"))
+        assert report["stopped_early"] and report["launcher_lost_wall_ns"] > t0 + 4e9
+    p = subprocess.run([*command(), "report", "--spools", str(out), "--json"], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 0, p.stderr
+    summary = json.loads(p.stdout)
+    assert summary["stopped_early"] and summary["realtime"] and "error" not in summary
+    assert any("rebuilt from the spools" in e for e in summary["events"])
+    assert all(x["accounted"] for x in summary["network_directions"].values())
+    rebuilt = verified(out / "run.rrd")
+    ticks = len(rebuilt.columns("master")["v_m_mps"])
+    assert 350 <= ticks <= 600                        # 4 s and the lease, at 10 ms
+    assert rebuilt.name == "paper · ptdpc-anchored · 10 ms" and rebuilt.json("/run/summary")["stopped_early"]
+    again = subprocess.run([*command(), "report", str(out / "run.rrd"), "--json"], capture_output=True,
+                           text=True, timeout=120)
+    assert again.returncode == 0, again.stderr
+    summary.pop("recording")
+    assert json.loads(again.stdout) == summary
+
+
+def test_a_killed_slave_s_messages_are_accounted_per_incarnation(demo, tmp_path):
+    d, t0, save = start(demo, tmp_path, 15)
+    signal_at(d, t0, 3.0, "slave", signal.SIGKILL)
+    rc, out = d.finish(timeout=60)
+    summary = json.loads(out)
+    assert rc == 1 and "slave restarted as pid" in " ".join(summary["events"])
+    fwd, bwd = summary["network_directions"]["fwd"], summary["network_directions"]["bwd"]
+    assert fwd["accounted"] and bwd["accounted"], (fwd, bwd)
+    assert [r["process"] for r in fwd["incarnations"]] == ["master.0", "slave.0", "slave.1"]
+    assert [r["process"] for r in bwd["incarnations"]] == ["slave.0", "slave.1", "master.0"]
+    who = {r["process"]: r for r in bwd["incarnations"]}
+    assert who["slave.0"]["counted_by"] == "its last record" and who["slave.1"]["counted_by"] == "its report"
+    # the dead slave's messages: the relay's count of its identity stands for what it sent
+    assert who["slave.0"]["relay_received"] >= who["slave.0"]["sent"] - bwd["died_with"]["slave.0"]["sent_never_at_relay"]
+    assert bwd["sent"] - bwd["died_with"]["slave.0"]["sent_never_at_relay"] == bwd["relay_received"]
+    # what the relay delivered to it after its last record, or while no slave ran, died with it: the
+    # master sends nothing in the safe state, so that is what was in flight (~0.2 s at 10 ms)
+    lost = fwd["died_with"]["slave.0"]["delivered_after_its_last_record"]
+    assert 0 < fwd["uncounted_at_receivers"] <= lost
+    again = subprocess.run([*command(), "report", str(save), "--json"], capture_output=True, text=True, timeout=60)
+    assert again.returncode == 0, again.stderr
+    assert json.loads(again.stdout)["network_directions"] == summary["network_directions"]

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from realrun import verified
+from realrun import RERUN, verified
 from tdpc_net.analysis import report
 from tdpc_net.runtime.child import command
 
@@ -97,5 +97,28 @@ def test_three_hosts_in_network_namespaces_run_the_teleoperator(hosts, tmp_path)
     assert reports["master"]["core"]["safe"] == 0 and reports["slave"]["core"]["safe"] == 0
     dirs = report.network_directions(reports)
     assert all(d["accounted"] and d["delivered"] > 500 for d in dirs.values()), dirs
-    for role in procs:                                    # each host wrote its own recording
-        verified(Path(tmp_path / role / f"{role}.rrd"))
+    files = [tmp_path / role / f"{role}.rrd" for role in procs]
+    for f in files:                                       # each host wrote its own recording
+        verified(f)
+    # one run: the three files merged, summarised as a demo's, with the hosts' own accounting
+    merged = tmp_path / "run.rrd"
+    p = subprocess.run([*CLI, "merge", *map(str, files), "--save", str(merged), "--json"],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    summary = json.loads(p.stdout)
+    rec = verified(merged)
+    assert rec.name == "paper · ptdpc-anchored · 10 ms" and len(rec.columns("master")["n"]) == 600
+    assert len(rec.series["/run/energy/W_true"]["W_true_J"]) == 600 - reports["slave"]["core"]["playout_ticks"]
+    again = subprocess.run([*CLI, "report", str(merged), "--json"], capture_output=True, text=True, timeout=120)
+    assert again.returncode == 0, again.stderr
+    summary.pop("recording")
+    assert json.loads(again.stdout) == summary
+    assert summary["network_directions"] == dirs and summary["stable"] and summary["passive"]
+    assert summary["timing"] == {r: reports[r]["timing"] for r in ("master", "slave")}
+    # and Rerun's own merge of the same files summarises the same (the figures that do not depend on order)
+    plain = tmp_path / "plain.rrd"
+    subprocess.run([RERUN, "rrd", "merge", *map(str, files), "-o", str(plain)], check=True, capture_output=True,
+                   timeout=120)
+    by_rerun = json.loads(subprocess.run([*CLI, "report", str(plain), "--json"], capture_output=True, text=True,
+                                         timeout=120, check=True).stdout)
+    assert by_rerun == summary

@@ -22,13 +22,17 @@ import numpy as np
 from .. import metrics
 from ..io.recording import Recorded, load_result, read, replay_file
 from ..scenario import from_dict
-from .run_summary import RunSummary
+from .run_summary import Incarnations, RunSummary
 
 ROLES = ("master", "slave", "relay")
 
 
-def network_directions(reports: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """Per-direction accounting, sender → relay → receiver, from the processes' reports."""
+def network_directions(reports: dict[str, dict[str, Any]],
+                       processes: Incarnations | None = None) -> dict[str, dict[str, Any]]:
+    """Per-direction accounting, sender → relay → receiver, from the processes' reports.
+
+    Where a master or slave was restarted (``processes`` saw more than one incarnation of it),
+    each direction is accounted per incarnation instead (:func:`per_incarnation`)."""
     mrep, srep, rrep = reports["master"], reports["slave"], reports["relay"]
     rc = rrep.get("counts", {})
     dirs = {}
@@ -45,19 +49,86 @@ def network_directions(reports: dict[str, dict[str, Any]]) -> dict[str, dict[str
             "received": r.get("received", 0), "duplicates_at_receiver": r.get("duplicates", 0),
             "invalid": r.get("invalid", 0),
         }
-        # the receivers' CRC rejects every corrupted copy, and anything else they find
-        # invalid came from outside the run (still counted)
-        x["accounted"] = bool(
-            x["sent"] == x["relay_received"]
-            and x["relay_received"] - x["dropped_by_profile"] + x["duplicated"]
-            == x["delivered"] + x["in_flight_at_end"]
-            and x["received"] + x["duplicates_at_receiver"] == x["delivered"] - x["corrupted"]
-            and x["invalid"] >= x["corrupted"])
+        relay_ok = (x["relay_received"] - x["dropped_by_profile"] + x["duplicated"]
+                    == x["delivered"] + x["in_flight_at_end"])
+        restarted = processes is not None and any(len(processes.seen[role]) > 1 for role in ("master", "slave"))
+        if restarted:
+            x.update(per_incarnation(d, x, reports, processes))
+            x["accounted"] = bool(relay_ok and x["accounted"])
+        else:
+            # the receivers' CRC rejects every corrupted copy, and anything else they find
+            # invalid came from outside the run (still counted)
+            x["accounted"] = bool(
+                x["sent"] == x["relay_received"] and relay_ok
+                and x["received"] + x["duplicates_at_receiver"] == x["delivered"] - x["corrupted"]
+                and x["invalid"] >= x["corrupted"])
         dirs[d] = x
     dirs["fwd"]["late_at_slave"] = srep["core"]["late"]
     dirs["fwd"]["missed_slots_at_slave"] = srep["core"]["missed"]
     dirs["bwd"]["stale_at_master"] = mrep["core"]["stale"]
     return dirs
+
+
+def per_incarnation(d: str, x: dict[str, Any], reports: dict[str, dict[str, Any]],
+                    processes: Incarnations) -> dict[str, Any]:
+    """One direction's accounting across a restart (docs/faults.md, "Accounting across a restart").
+
+    Each incarnation of the sender and the receiver counts with its report if it wrote
+    one (it ran to the end), else with its last counters row (≤ one block before it
+    died).  A dead sender is credited with what the relay received from its identity
+    (``received_by_src``), and what it had counted as sent beyond that died with it.  The
+    copies delivered that no incarnation counted (received, duplicate or invalid) died
+    with a dead receiver: there must be no more of them than the relay delivered between
+    its last row and its successor's first tick (or the end).  Returns ``sent``, ``received``,
+    ``duplicates_at_receiver``, ``invalid``, ``incarnations``, ``died_with`` and ``accounted``.
+    """
+    sender, receiver = ("master", "slave") if d == "fwd" else ("slave", "master")
+    by_src = (reports["relay"].get("received_by_src") or {}).get(d, {})
+    dt_s = reports[receiver]["dt_ns"] / 1e9
+    rows, died = [], {}
+
+    def counted(role: str, k: int, c: dict[str, int]) -> tuple[dict[str, int], bool]:
+        rep = reports[role]
+        if rep.get("incarnation", 0) == k and rep.get("src") == c["src"]:
+            return {"sent": rep["sent"], **{f: rep["rx"][f] for f in ("received", "duplicates", "invalid")}}, True
+        return c, False
+
+    sent = unseen = 0
+    for k, c in sorted(processes.seen[sender].items()):
+        n, reported = counted(sender, k, c)
+        seen = int(by_src.get(str(c["src"]), 0))
+        if reported:
+            sent += n["sent"]
+        else:
+            sent += max(n["sent"], seen)
+            lost = max(n["sent"] - seen, 0)
+            unseen += lost
+            died.setdefault(f"{sender}.{k}", {})["sent_never_at_relay"] = lost
+        rows.append({"process": f"{sender}.{k}", "sends": True, "sent": n["sent"], "relay_received": seen,
+                     "counted_by": "its report" if reported else "its last record"})
+    received = duplicates = invalid = 0
+    window = 0
+    incs = sorted(processes.seen[receiver].items())
+    for i, (k, c) in enumerate(incs):
+        n, reported = counted(receiver, k, c)
+        received, duplicates, invalid = (received + n["received"], duplicates + n["duplicates"],
+                                         invalid + n["invalid"])
+        if not reported:
+            after = incs[i + 1][1]["first_tick"] * dt_s if i + 1 < len(incs) else None
+            w = processes.deliveries_between(d, (c["last_tick"] + 1) * dt_s, after)
+            window += w
+            died.setdefault(f"{receiver}.{k}", {})["delivered_after_its_last_record"] = w
+        rows.append({"process": f"{receiver}.{k}", "sends": False, "received": n["received"],
+                     "duplicates": n["duplicates"], "invalid": n["invalid"],
+                     "counted_by": "its report" if reported else "its last record"})
+    # the valid copies delivered that no incarnation counted: they died with a dead receiver
+    uncounted = x["delivered"] - x["corrupted"] - (received + duplicates)
+    for who in died.values():
+        who.setdefault("delivered_after_its_last_record", 0)
+    ok = (sent - unseen == x["relay_received"] and 0 <= uncounted <= window
+          and invalid + window >= x["corrupted"])
+    return {"sent": sent, "received": received, "duplicates_at_receiver": duplicates, "invalid": invalid,
+            "uncounted_at_receivers": uncounted, "incarnations": rows, "died_with": died, "accounted": bool(ok)}
 
 
 def realtime_counts(dirs: dict[str, dict[str, Any]], reports: dict[str, dict[str, Any]]) -> dict[str, int]:
@@ -107,7 +178,7 @@ def summarize(recorded: Recorded, *, source: str = "recording") -> dict[str, Any
                      source=source)
 
 
-class _Static:
+class Static:
     """A recording's static parts (:func:`tdpc_net.io.recording.replay_file` with ``static_only``):
     its documents, and the entities that name their series."""
 
@@ -134,17 +205,36 @@ def summarize_file(path: str | Path) -> dict[str, Any]:
     A real-time recording is read twice, neither time into memory: its static parts
     (documents, which entities it has), then its chunks into a :class:`RunSummary` —
     so a recording of an hour at 1 kHz is summarised in the memory of a minute's.
-    An offline run's recording is read into memory (:func:`summarize`).
+    An offline run's recording is read into memory (:func:`summarize`).  A merge of a
+    run's per-process files (``rerun rrd merge``, ``tdpc-net merge``) has no launcher's
+    ``/run/info``: the processes' reports stand in for it (:func:`run_info`).
     """
-    static = _Static()
+    static = Static()
     recording_id = replay_file(path, static, static_only=True)
-    info = static.documents.get("/run/info")
+    info = run_info(static.documents)
     if info is None:
-        raise ValueError(f"{path}: no /run/info document: not a tdpc-net run recording")
-    if json.loads(info).get("kind") != "realtime":
+        raise ValueError(f"{path}: no /run/info document nor the processes' reports: not a tdpc-net run recording")
+    if info.get("kind") != "realtime":
         return summarize(read(path), source=str(path))
     return _streamed(static.documents, static.entities, lambda rs: replay_file(path, rs),
                      recording_id=recording_id, source=str(path))
+
+
+def run_info(documents: dict[str, str]) -> dict[str, Any] | None:
+    """The run's ``/run/info`` — the launcher's, or, where no launcher wrote one (a multi-host run's
+    files merged, a killed launcher's spools), what the processes' reports say of the run."""
+    if "/run/info" in documents:
+        return json.loads(documents["/run/info"])
+    reports = reports_of(documents)
+    if not any(reports.values()):
+        return None
+    relay = reports["relay"] or {}
+    playout = [rep["playout_ticks"] for rep in (reports["master"], reports["slave"]) if rep and "playout_ticks" in rep]
+    t0 = [rep["t0_ns"] for rep in reports.values() if rep and "t0_ns" in rep]
+    return {"kind": "realtime", "session": next(rep["session"] for rep in reports.values() if rep),
+            "profile": relay.get("profile"), "tf_s": relay.get("tf_s"), "tb_s": relay.get("tb_s"),
+            "playout_ticks": playout[0] if playout else 0, "t0_ns": t0[0] if t0 else None,
+            "wall_s": None, "events": []}
 
 
 def _streamed(documents: dict[str, str], present: set[str], feed: Callable[[RunSummary], Any], *,
@@ -153,9 +243,9 @@ def _streamed(documents: dict[str, str], present: set[str], feed: Callable[[RunS
     ``feed``, then :func:`realtime_summary`."""
     if "/run/scenario" not in documents:
         raise ValueError(f"{source}: no /run/scenario document: not a tdpc-net run recording")
-    info = json.loads(documents["/run/info"])
+    info = run_info(documents)
     sc = from_dict(json.loads(documents["/run/scenario"]), source=f"{source}: /run/scenario")
-    rs = RunSummary(sc, playout_ticks=int(info["playout_ticks"]), present=present)
+    rs = RunSummary(sc, playout_ticks=int(info["playout_ticks"]), present=present, t0_ns=info.get("t0_ns"))
     feed(rs)
     rs.finish()
     return realtime_summary(documents, rs, recording_id=recording_id)
@@ -168,20 +258,20 @@ def realtime_summary(documents: dict[str, str], rs: RunSummary, *, recording_id:
     A run whose processes did not all report (a process that was killed, or never
     started) gives ``{"error": …}`` with what is known.
     """
-    info = json.loads(documents["/run/info"])
+    info = run_info(documents) or {}
     events = info.get("events", [])
     reports = reports_of(documents)
     missing = [r for r, rep in reports.items() if not rep or "core" not in rep and r != "relay"]
     if missing or "counts" not in reports["relay"]:
         return {"error": f"no report from {', '.join(missing) or 'the relay'}", "events": events}
-    dirs = network_directions(reports)
+    dirs = network_directions(reports, rs.processes)
     counts = realtime_counts(dirs, reports)
     if rs.n_rows["master"] == 0 or rs.n_rows["slave"] == 0:
         return {"error": "stopped early, before the first tick", "events": events,
                 "network_directions": dirs, "network": counts}
     summary = rs.metrics(profile=info.get("profile"), counts=counts,
-                         final_E_m_cont_J=float(info["final_E_m_cont_J"]),
-                         final_E_s_cont_J=float(info["final_E_s_cont_J"]))
+                         final_E_m_cont_J=float(reports["master"]["final_E_cont_J"]),
+                         final_E_s_cont_J=float(reports["slave"]["final_E_cont_J"]))
     summary.update(
         tf_s=info["tf_s"], tb_s=info["tb_s"], realtime=True, wall_s=info.get("wall_s"),
         stopped_early=any(bool(rep.get("stopped_early")) for rep in reports.values()),

@@ -40,7 +40,7 @@ from .. import controllers
 from ..histogram import LogHistogram
 from ..identification import THETA_FIELDS, has_true_model, rel_error, scenario_theta
 from ..io.recording import LIVE_LAG, THETA_TRUE_FIELDS
-from ..metrics import (DRIFT_WINDOW_S, IMPULSE_WINDOW_S, NOT_MOTION, StreamingChatter, passive_bound_J)
+from ..metrics import DRIFT_WINDOW_S, IMPULSE_WINDOW_S, NOT_MOTION, StreamingChatter, passive_bound_J, run_keys
 from ..scenario import Scenario
 from .round_trip import FIELDS as ROUND_TRIP_FIELDS, RoundTrip
 from .rows import Columns, Fifo, Keyed, TickRows, n_rows, select
@@ -158,6 +158,49 @@ def _largest(prev: float | None, x: np.ndarray) -> float:
     return float(np.max(x) if prev is None else np.maximum(prev, np.max(x)))
 
 
+#: the processes' counters entities (:class:`tdpc_net.runtime.runfiles.CountsLog`) → role
+COUNTS_PATHS = {f"/{role}/network/counts": role for role in ("master", "slave")}
+
+
+class Incarnations:
+    """Each master and slave process of the run (a restarted one is a new incarnation), as its
+    counters rows say — the newest row is what a killed one had counted by its last block —
+    and the relay's deliveries per :attr:`BUCKET_S` of run time, for the messages that died
+    with a process (:func:`tdpc_net.analysis.report.network_directions`)."""
+
+    BUCKET_S = 0.1
+
+    def __init__(self, t0_ns: int | None):
+        self.t0_ns = t0_ns
+        #: role → incarnation → {"src", "first_tick", "last_tick", "sent", "received", "duplicates", "invalid"}
+        self.seen: dict[str, dict[int, dict[str, int]]] = {"master": {}, "slave": {}}
+        self._deliveries = {"fwd": np.zeros(0, dtype=np.int64), "bwd": np.zeros(0, dtype=np.int64)}
+
+    def counts(self, role: str, values: np.ndarray, tick: np.ndarray) -> None:
+        for row, t in zip(values.tolist(), tick.tolist()):
+            k, src, sent, received, duplicates, invalid = (int(v) for v in row)
+            c = self.seen[role].setdefault(k, {"src": src, "first_tick": t})
+            c.update(last_tick=t, sent=sent, received=received, duplicates=duplicates, invalid=invalid)
+
+    def delivered(self, direction: str, wall_ns: np.ndarray) -> None:
+        if self.t0_ns is None or not wall_ns.size:
+            return
+        bucket = np.maximum((wall_ns - self.t0_ns) // int(self.BUCKET_S * 1e9), 0)
+        counts = np.bincount(bucket)
+        have = self._deliveries[direction]
+        if len(counts) > len(have):
+            have = np.concatenate([have, np.zeros(len(counts) - len(have), dtype=np.int64)])
+        have[:len(counts)] += counts
+        self._deliveries[direction] = have
+
+    def deliveries_between(self, direction: str, a_s: float, b_s: float | None) -> int:
+        """Deliveries in the buckets that overlap run time [a_s, b_s) (b_s None: to the end)."""
+        have = self._deliveries[direction]
+        lo = int(a_s / self.BUCKET_S)
+        hi = len(have) if b_s is None else int(np.ceil(b_s / self.BUCKET_S))
+        return int(have[lo:hi].sum())
+
+
 class RunSummary:
     """The recorder that computes a run's summary (see the module docstring).
 
@@ -220,11 +263,14 @@ class RunSummary:
         self.force, self.force_settled = SeqSum(), SeqSum()
         self.contact = Contact(self.dt_s)
         self.lag = {"newest": LogHistogram(1e-6, 1e6), "oldest": LogHistogram(1e-6, 1e6)}
+        self.processes = Incarnations(t0_ns)
 
     def started(self, t0_ns: int) -> None:
-        """The grid start on the realtime clock (known once the run starts): the events' ``wall``."""
+        """The grid start on the realtime clock (known once the run starts): the events' ``wall``,
+        the relay's deliveries' run time."""
         for events in self.safe.values():
             events.t0_ns = t0_ns
+        self.processes.t0_ns = t0_ns
 
     # -- the recorder interface ------------------------------------------------------------
     def names(self, path: str, names: Iterable[str]) -> None:
@@ -258,6 +304,10 @@ class RunSummary:
         if path.startswith("/relay/") and path.endswith("/delay"):
             self._relay(path.split("/")[2], values, np.asarray(time_ns, dtype=np.int64))
             self._advance()
+        elif path.startswith("/relay/") and path.endswith("/message") and wall_ns is not None:
+            self.processes.delivered(path.split("/")[2], np.asarray(wall_ns, dtype=np.int64))
+        elif path in COUNTS_PATHS:
+            self.processes.counts(COUNTS_PATHS[path], values, np.asarray(tick, dtype=np.int64))
         elif path == LIVE_LAG:
             self.lag["newest"].add(np.maximum(values[:, 0], 0.0))
             self.lag["oldest"].add(np.maximum(values[:, 1], 0.0))
@@ -460,13 +510,7 @@ class RunSummary:
         half = self.n_rows["master"] // 2
         horizon = counted_median(self.horizon.between(half, self.n_rows["master"]))
         return {
-            "controller": sc.controller.name,
-            "dt_s": sc.timing.dt_s,
-            "tf_s": sc.delay.tf_s,
-            "tb_s": sc.delay.tb_s,
-            "duration_s": sc.n_ticks * sc.timing.dt_s,
-            "profile": profile,
-            "playout_ticks": self.D,
+            **run_keys(sc, profile=profile, playout_ticks=self.D),
             "round_trip_ticks": int(horizon) if math.isfinite(horizon) else 0,
             **self._stability(final_E_m_cont_J - final_E_s_cont_J),
             "min_W_J": min_W,

@@ -27,7 +27,7 @@ import json
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, Iterator
 
 import numpy as np
 
@@ -116,6 +116,9 @@ TIMING_FIELDS = ("period_error_s", "step_s", "record_s", "missed_total")
 #: ``/relay/<dir>/delay`` and ``/relay/<dir>/message``
 RELAY_DELAY_FIELDS = ("profile_delay_s", "applied_delay_s")
 RELAY_MESSAGE_FIELDS = RelayMessage._fields
+#: a master's or slave's cumulative message counters, one row per block: ``/<role>/network/counts``
+#: (``src``: its sender identity, 32 bits, exact in a float64)
+COUNT_FIELDS = ("incarnation", "src", "sent", "received", "duplicates", "invalid")
 #: cumulative counters of the relay, one row per block: ``/relay/<dir>/counts``
 RELAY_COUNT_FIELDS = ("received", "invalid", "dropped", "duplicated", "reordered", "corrupted", "delivered")
 
@@ -416,6 +419,10 @@ def queue_run_events(recorder: Any, summary: dict[str, Any], *, end_ns: int,
                        wall_ns=None if t0_ns is None else t0_ns + end_ns)
 
 
+#: how much of a spool :func:`spool_to_rrd` takes at a time (~20 s of a 1 kHz master's blocks)
+SPOOL_PASS_BYTES = 8 << 20
+
+
 def spool_to_rrd(spool_path: str | Path, rrd_path: str | Path, *, recording_id: str) -> str | None:
     """Turn a process's spool (:mod:`tdpc_net.io.spool`) into a ``.rrd`` of the shared recording id.
 
@@ -429,7 +436,11 @@ def spool_to_rrd(spool_path: str | Path, rrd_path: str | Path, *, recording_id: 
     reader = SpoolReader(spool_path)
     try:
         stream.send_blueprint(blueprint())
-        replay(reader.read_new(), rec)
+        # in parts: an hour's spool is not read into memory, and its chunks interleave in time
+        # (what ``tdpc-net merge`` needs to merge the files of a run in bounded memory)
+        while frames := reader.read_new(SPOOL_PASS_BYTES):
+            replay(frames, rec)
+            rec.drain()
         reader.finish()
         rec.drain()
         stream.flush()
@@ -572,6 +583,18 @@ class Tee:
         for r in self.recorders:
             r.queue(path, values, **lines)
 
+    def name(self, text: str) -> None:
+        for r in self.recorders:
+            r.name(text)
+
+    def properties(self, name: str, values: dict[str, Any]) -> None:
+        for r in self.recorders:
+            r.properties(name, values)
+
+    def event(self, text: str, **where: Any) -> None:
+        for r in self.recorders:
+            r.event(text, **where)
+
     def pump(self) -> bool:
         return any([r.pump() for r in self.recorders])
 
@@ -588,14 +611,10 @@ def _timelines(rb: Any) -> dict[str, np.ndarray]:
     return out
 
 
-def replay_file(path: str | Path, sink: Any, *, static_only: bool = False) -> str:
-    """Re-issue a ``.rrd``'s contents on a recorder, chunk by chunk as the file holds them
-    (nothing is kept here): series names, documents, the name, properties, events and every
-    ``Scalars`` block with its timelines.  ``static_only``: names, documents, name and
-    properties only.  Returns the recording id.
-
-    Works on files without footer too (a SIGKILLed writer's), via the chunk stream.
-    """
+def chunks(path: str | Path, *, static_only: bool = False) -> tuple[str, Iterator[Any]]:
+    """(recording id, the file's chunks one at a time as it holds them); ``static_only``: names,
+    documents, name and properties only.  Works on files without footer too (a SIGKILLed
+    writer's), via the chunk stream."""
     import warnings
 
     import rerun.chunk as rc
@@ -608,34 +627,52 @@ def replay_file(path: str | Path, sink: Any, *, static_only: bool = False) -> st
             warnings.simplefilter("ignore")            # "no footer": read by scanning, as intended
             reader = rc.RrdReader(path)
             recs = reader.recordings()
-            if not recs:
-                raise ValueError(f"{path}: no recording in this file")
-            stream = reader.stream(store=recs[0])
-            if static_only:
-                stream = stream.filter(is_static=True)
-            for chunk in stream:
-                _replay_chunk(chunk, sink)
-    except RuntimeError as exc:                        # not an .rrd, or cut mid-frame
+    except RuntimeError as exc:                        # not an .rrd
         raise ValueError(f"{path}: not a readable Rerun recording ({exc})") from None
-    return recs[0].recording_id
+    if not recs:
+        raise ValueError(f"{path}: no recording in this file")
+
+    def each() -> Iterator[Any]:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                stream = reader.stream(store=recs[0])
+                yield from (stream.filter(is_static=True) if static_only else stream)
+        except RuntimeError as exc:                    # cut mid-frame
+            raise ValueError(f"{path}: not a readable Rerun recording ({exc})") from None
+    return recs[0].recording_id, each()
 
 
-def _replay_chunk(chunk: Any, sink: Any) -> None:
+def replay_file(path: str | Path, sink: Any, *, static_only: bool = False) -> str:
+    """Re-issue a ``.rrd``'s contents on a recorder, chunk by chunk as the file holds them
+    (nothing is kept here): series names, documents, the name, properties, events and every
+    ``Scalars`` block with its timelines (:func:`chunks`).  Returns the recording id."""
+    recording_id, each = chunks(path, static_only=static_only)
+    for chunk in each:
+        replay_chunk(chunk, sink)
+    return recording_id
+
+
+def replay_chunk(chunk: Any, sink: Any) -> None:
+    """One chunk of a file on a recorder (:func:`replay_file`)."""
     import pyarrow.compute as pc
 
     rb = chunk.to_record_batch()
     ent = chunk.entity_path
     cols = rb.schema.names
+    last = rb.num_rows - 1                 # static data: the newest row of a chunk is what holds
+    if last < 0:
+        return
     if "SeriesLines:names" in cols:
-        sink.names(ent, [str(x) for x in rb.column("SeriesLines:names")[0].as_py()])
+        sink.names(ent, [str(x) for x in rb.column("SeriesLines:names")[last].as_py()])
     if "TextDocument:text" in cols:
-        text = rb.column("TextDocument:text")[0].as_py()
+        text = rb.column("TextDocument:text")[last].as_py()
         sink.document(ent, str(text[0] if isinstance(text, list) else text))
     if "RecordingInfo:name" in cols:
-        sink.name(str(rb.column("RecordingInfo:name")[0].as_py()[0]))
+        sink.name(str(rb.column("RecordingInfo:name")[last].as_py()[0]))
     if ent.startswith("/__properties/"):
         sink.properties(ent.removeprefix("/__properties/"),
-                        {c: rb.column(c)[0].as_py()[0] for c in cols if not c.startswith("rerun.")})
+                        {c: rb.column(c)[last].as_py()[0] for c in cols if not c.startswith("rerun.")})
     if "TextLog:text" in cols:
         lines = _timelines(rb)
         for i in range(rb.num_rows):

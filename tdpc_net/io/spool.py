@@ -106,14 +106,15 @@ class SpoolReader:
         #: why reading stopped (bad magic, corrupt frame), or None
         self.error: str | None = None
 
-    def read_new(self) -> list[dict[str, Any]]:
-        """Frames completed since the last call (none if the file does not exist yet, or after an error)."""
+    def read_new(self, max_bytes: int = -1) -> list[dict[str, Any]]:
+        """Frames completed since the last call (none if the file does not exist yet, or after an error);
+        ``max_bytes``: read at most that much of the file this time (a long spool in parts)."""
         if self.error is not None:
             return []
         try:
             with open(self.path, "rb") as f:
                 f.seek(self._offset)
-                data = f.read()
+                data = f.read(max_bytes)
         except FileNotFoundError:
             return []
         self._offset += len(data)

@@ -24,7 +24,7 @@ def process_command(role: str, args: argparse.Namespace, session: str, endpoints
     """A process of a demo: its role, session, endpoints, run folder and incarnation (a restart)."""
     cmd = [*command(), role, "--session", session,
            "--listen", endpoints[role], "--out", str(out), "--start-timeout", str(args.start_timeout),
-           "--recording-id", session, "--no-rrd", "--incarnation", str(incarnation),
+           "--recording-id", session, "--no-rrd", "--incarnation", str(incarnation), "--supervised",
            *verbosity_argv(args.log_level)]
     if role != "relay":
         cmd += ["--connect", endpoints["relay"]]

@@ -106,7 +106,17 @@ def cmd_paper(args: argparse.Namespace, scenario: Scenario | None) -> int:
 def cmd_report(args: argparse.Namespace, scenario: Scenario | None) -> int:
     from tdpc_net.analysis import report
     from .offline import print_metrics
-    m = report.summarize_file(args.recording)
+    if (args.recording is None) == (args.spools is None):
+        raise ScenarioError("report: give a recording RUN.rrd, or --spools DIR (not both)")
+    if args.spools is not None:
+        from .rebuild import rebuild
+        if not args.spools.is_dir():
+            raise FileNotFoundError(f"--spools {args.spools}: no such folder")
+        m = rebuild(args.spools, args.save or output_file(args.spools / "run.rrd", "--save"))
+    else:
+        if args.save is not None:
+            raise ScenarioError("report: --save goes with --spools (a recording is read, not written)")
+        m = report.summarize_file(args.recording)
     if args.json:
         print(runfiles.dumps(m))
     elif m.get("realtime") or "error" in m:
@@ -114,6 +124,17 @@ def cmd_report(args: argparse.Namespace, scenario: Scenario | None) -> int:
         print_summary(m)
     else:
         print_metrics(m)
+    return exit_status.OK
+
+
+def cmd_merge(args: argparse.Namespace, scenario: Scenario | None) -> int:
+    from .demo import print_summary
+    from .merge import merge
+    m = merge(args.recordings, args.save)
+    if args.json:
+        print(runfiles.dumps(m))
+    else:
+        print_summary(m)
     return exit_status.OK
 
 
@@ -361,9 +382,25 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scenario_args(p, dt=False, duration=False, controller=None)
 
     p = _subcommand(sub, "report", "a saved run's metrics, recomputed from its .rrd", """
-        Reads a recording written by demo, simulate --save, paper --save-dir or a process, recomputes
-        the metrics from the recorded streams and prints what the run printed.""", common_flags, cmd_report)
-    p.add_argument("recording", type=Path, metavar="RUN.rrd", help="the recording")
+        Reads a recording written by demo, simulate --save, paper --save-dir or a process (or the merge
+        of a run's per-process files), recomputes the metrics from the recorded streams and prints what
+        the run printed.  With --spools DIR instead: rebuilds the recording of a demo whose launcher was
+        killed from the spools in its run folder (its log's "run folder"), and prints its summary.""",
+                    common_flags, cmd_report)
+    p.add_argument("recording", type=Path, metavar="RUN.rrd", nargs="?", help="the recording")
+    p.add_argument("--spools", type=Path, metavar="DIR",
+                   help="rebuild the run from the spools in DIR (a killed launcher's run folder) instead")
+    p.add_argument("--save", type=Path, metavar="FILE.rrd",
+                   help="with --spools: where the rebuilt recording goes (default DIR/run.rrd)")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object")
+
+    p = _subcommand(sub, "merge", "one run's per-process recordings (several hosts) as one, summarised", """
+        Reads the recordings the processes of one run wrote on their hosts (<out>/<role>.rrd) together,
+        their streams interleaved in time, into one recording laid out as a demo's (the streams that need
+        both sides, the summary, the run's name) and prints the summary, as `report` would of it.""",
+                    common_flags, cmd_merge)
+    p.add_argument("recordings", type=Path, nargs="+", metavar="ROLE.rrd", help="the processes' recordings")
+    p.add_argument("--save", type=Path, metavar="RUN.rrd", required=True, help="the merged recording")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")
 
     for role, what in (("master", "operator, master device and the passivity controller"),

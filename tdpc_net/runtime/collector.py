@@ -53,76 +53,33 @@ class LiveFigures:
         return False
 
 
-class Collector:
-    """The run's one Rerun recording, fed from the children's spools while they run.
+class RunRecording:
+    """A real-time run's one Rerun recording, written as its records come, and its summary.
 
-    The launcher is not paced, so the Rerun SDK's cost lands here and not in
-    the 1 kHz loops.  Everything also goes into a :class:`RunSummary`, which
-    computes the summary as the records come — the same data ``tdpc-net report``
-    reads back from the file — and sends the streams that need both sides; the
-    launcher keeps nothing per tick (docs/runtime.md, "Memory").
+    Every block goes to the Rerun stream (``save``, and a live viewer at
+    ``viewer_url`` if any) and into a :class:`RunSummary`, which computes the
+    summary as the records come — the same data ``tdpc-net report`` reads back from
+    the file — and sends the streams that need both sides; nothing is kept per tick
+    (docs/runtime.md, "Memory").  :meth:`finish` adds the run's documents, summary,
+    name, properties and events and closes the file.
     """
 
-    def __init__(self, save: Path, session: str, out: Path, viewer_url: str | None, *,
-                 scenario: Scenario, playout_ticks: int, name: str | None = None):
+    def __init__(self, save: Path, recording_id: str, viewer_url: str | None, *, scenario: Scenario,
+                 playout_ticks: int, name: str | None = None, present: set[str] | None = None):
         save.parent.mkdir(parents=True, exist_ok=True)
-        self.stream = recording.open_stream(session, save=save, grpc_url=viewer_url)
+        self.stream = recording.open_stream(recording_id, save=save, grpc_url=viewer_url)
         self.stream.send_blueprint(recording.blueprint())
         self.rerun = recording.Recorder(self.stream)
         if name is not None:                 # a live viewer shows it from the start
             self.rerun.name(name)
-        self.summary = RunSummary(scenario, playout_ticks=playout_ticks, out=self.rerun)
-        self.out = out
-        #: per role, the spools of its processes in order (a restarted one writes <role>.K.spool)
-        self.readers = {role: [spool.SpoolReader(out / f"{role}.spool")] for role in transport.ROLES}
-        self.live = LiveFigures()
-        self.tee = recording.Tee(self.rerun, self.summary, self.live)
+        self.summary = RunSummary(scenario, playout_ticks=playout_ticks, out=self.rerun, present=present)
+        self.tee = recording.Tee(self.rerun, self.summary)
         self.t0_ns: int | None = None
 
     def started(self, t0_ns: int) -> None:
         """The grid start on the realtime clock: the ``wall`` timeline of what is derived here."""
         self.t0_ns = t0_ns
         self.summary.started(t0_ns)
-
-    def add_incarnation(self, role: str, k: int) -> None:
-        self.readers[role].append(spool.SpoolReader(self.out / f"{role}.{k}.spool"))
-
-    def poll(self, *, final: bool = False) -> None:
-        """Take what the spools completed since the last call, and send it.
-
-        ``final``: the children have ended, so bytes left over in a spool are an error, and
-        the summary's joins resolve with what came.
-        """
-        for readers in self.readers.values():
-            for reader in readers:
-                spool.replay(reader.read_new(), self.tee)
-                if final:
-                    reader.finish()
-        if final:
-            self.summary.finish()
-        self.rerun.drain()
-
-    def note_lag(self, run_ns: int) -> None:
-        """After a poll sent at run time ``run_ns``: how far behind it the master ticks it took were,
-        on ``/run/live/lag`` (the ``time`` and ``wall`` timelines; into the file and the summary alike).
-
-        The launcher's own lag, from a tick's time to its send (docs/recording.md, "Live
-        view"): the newest tick taken is ``run_ns − newest`` behind, the oldest ``run_ns −
-        oldest``; a viewer adds its own.  The last poll, after the children ended, counts too.
-        """
-        span = self.live.since()
-        if span is None or self.t0_ns is None:
-            return
-        oldest, newest = span
-        self.tee.names(recording.LIVE_LAG, ["newest_lag_s", "oldest_lag_s"])
-        lags = np.array([[run_ns / 1e9 - newest, run_ns / 1e9 - oldest]])
-        self.tee.queue(recording.LIVE_LAG, lags, time_ns=np.array([run_ns]), wall_ns=np.array([self.t0_ns + run_ns]))
-        self.rerun.drain()
-
-    @property
-    def errors(self) -> list[str]:
-        """Spools that could not be read to their end (what came before is recorded)."""
-        return [r.error for readers in self.readers.values() for r in readers if r.error]
 
     def finish(self, documents: dict[str, str], summary: dict[str, Any], *,
                events: list[tuple[int, str]] = (), scenario_name: str = "paper",
@@ -149,3 +106,65 @@ class Collector:
         finally:
             failed = runfiles.close_recording(self.stream, self.rerun)
         return failed
+
+
+class Collector(RunRecording):
+    """The :class:`RunRecording` of a demo, fed from its children's spools while they run.
+
+    The launcher is not paced, so the Rerun SDK's cost lands here and not in
+    the 1 kHz loops.
+    """
+
+    def __init__(self, save: Path, session: str, out: Path, viewer_url: str | None, *,
+                 scenario: Scenario, playout_ticks: int, name: str | None = None):
+        super().__init__(save, session, viewer_url, scenario=scenario, playout_ticks=playout_ticks, name=name)
+        self.out = out
+        #: per role, the spools of its processes in order (a restarted one writes <role>.K.spool)
+        self.readers = {role: [spool.SpoolReader(out / f"{role}.spool")] for role in transport.ROLES}
+        self.live = LiveFigures()
+        self.tee = recording.Tee(self.rerun, self.summary, self.live)
+
+    def add_incarnation(self, role: str, k: int) -> None:
+        self.readers[role].append(spool.SpoolReader(self.out / f"{role}.{k}.spool"))
+
+    def poll(self, *, final: bool = False, max_bytes: int = -1) -> int:
+        """Take what the spools completed since the last call (at most ``max_bytes`` of each), and
+        send it; returns the frames taken.
+
+        ``final``: the children have ended, so bytes left over in a spool are an error, and
+        the summary's joins resolve with what came.
+        """
+        taken = 0
+        for readers in self.readers.values():
+            for reader in readers:
+                frames = reader.read_new(max_bytes)
+                taken += len(frames)
+                spool.replay(frames, self.tee)
+                if final:
+                    reader.finish()
+        if final:
+            self.summary.finish()
+        self.rerun.drain()
+        return taken
+
+    def note_lag(self, run_ns: int) -> None:
+        """After a poll sent at run time ``run_ns``: how far behind it the master ticks it took were,
+        on ``/run/live/lag`` (the ``time`` and ``wall`` timelines; into the file and the summary alike).
+
+        The launcher's own lag, from a tick's time to its send (docs/recording.md, "Live
+        view"): the newest tick taken is ``run_ns − newest`` behind, the oldest ``run_ns −
+        oldest``; a viewer adds its own.  The last poll, after the children ended, counts too.
+        """
+        span = self.live.since()
+        if span is None or self.t0_ns is None:
+            return
+        oldest, newest = span
+        self.tee.names(recording.LIVE_LAG, ["newest_lag_s", "oldest_lag_s"])
+        lags = np.array([[run_ns / 1e9 - newest, run_ns / 1e9 - oldest]])
+        self.tee.queue(recording.LIVE_LAG, lags, time_ns=np.array([run_ns]), wall_ns=np.array([self.t0_ns + run_ns]))
+        self.rerun.drain()
+
+    @property
+    def errors(self) -> list[str]:
+        """Spools that could not be read to their end (what came before is recorded)."""
+        return [r.error for readers in self.readers.values() for r in readers if r.error]

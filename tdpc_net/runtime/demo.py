@@ -86,7 +86,7 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
     save = output_file(args.save or default_save_path(session), "--save")
     if args.out:
         out = output_folder(args.out, "--out")
-        for role in transport.ROLES:                  # never report an earlier run's files
+        for role in (*transport.ROLES, "launcher"):   # never report an earlier run's files
             for suffix in (".json", ".spool", ".rrd"):
                 (out / f"{role}{suffix}").unlink(missing_ok=True)
     else:
@@ -133,6 +133,8 @@ class Launcher:
         self.collector: Collector | None = None
         self.memory: Memory | None = None
         self.t0 = 0
+        self.documents_spool: Any = None
+        self.documents_events = -1
 
     def run(self) -> int:
         import zenoh
@@ -144,6 +146,9 @@ class Launcher:
             with zenoh.open(conf) as z:
                 watch = PeerWatch(z, self.keys, transport.ROLES)
                 starter = start_message.StartService(z, self.keys)
+                # the children end their run when it is gone (docs/faults.md, "A launcher that dies")
+                token = z.liveliness().declare_token(self.keys.alive("launcher"))
+                self.run_documents(wall_s=None)
                 self.spawn()
                 self.collector = self.new_collector()
                 self.await_peers(watch)
@@ -153,6 +158,7 @@ class Launcher:
                     self.events.append("stopping: SIGTERM to the children")
                 watch.close()
                 starter.close()
+                token.undeclare()
         finally:
             stop_children(self.children, self.events)
         return self.report(self.collect(time.monotonic() - t_start))
@@ -167,6 +173,27 @@ class Launcher:
             self.viewers.append(viewer)
         if self.web_url:
             log.info(f"web viewer: {self.web_url} (pid {viewer.pid})")
+
+    def info(self, wall_s: float | None) -> dict[str, Any]:
+        """``/run/info``: what the run was, its events so far."""
+        profile = self.profile
+        return {"kind": "realtime", "session": self.session, "profile": profile.name,
+                "tf_s": profile.forward.base_delay_ms(0.0) / 1e3, "tb_s": profile.backward.base_delay_ms(0.0) / 1e3,
+                "playout_ticks": self.playout, "t0_ns": self.t0 or None, "wall_s": wall_s, "events": self.events}
+
+    def run_documents(self, *, wall_s: float | None) -> dict[str, str]:
+        """``/run/scenario`` and ``/run/info``; also written to ``<out>/launcher.spool`` as the run goes
+        (at the start, and when an event is added), for ``tdpc-net report --spools`` should the
+        launcher be killed."""
+        documents = {"/run/scenario": runfiles.dumps(to_dict(self.scenario)),
+                     "/run/info": runfiles.dumps(self.info(wall_s))}
+        if self.documents_spool is None:
+            self.documents_spool = runfiles.open_spool(self.out, "launcher")
+        if len(self.events) != self.documents_events:
+            self.documents_events = len(self.events)
+            for path, text in documents.items():
+                self.documents_spool.document(path, text)
+        return documents
 
     def new_collector(self) -> Collector:
         return Collector(self.save, self.session, self.out, self.viewer_url, scenario=self.scenario,
@@ -185,7 +212,10 @@ class Launcher:
                                         connect=list(self.endpoints.values()), connect_timeout_ms=-1)
 
     def spawn(self) -> None:
-        """Relay, master and slave as child processes (``<role> pid … on …`` on stderr)."""
+        """Relay, master and slave as child processes (``<role> pid … on …`` on stderr), writing into
+        the run folder (``run folder …``: what ``tdpc-net report --spools`` rebuilds the run from, should
+        the launcher be killed)."""
+        log.info(f"run folder {self.out}")
         for role in transport.ROLES:
             if self.stop.is_set():
                 break
@@ -221,6 +251,7 @@ class Launcher:
                                 margin_s=START_MARGIN_S)
         self.collector.started(self.t0)
         self.events.append(f"started all three, t0 = {self.t0}")
+        self.run_documents(wall_s=None)                  # with t0, should the launcher be killed
         log.info(f"running: t0 = {self.t0} ns (realtime), {sc.n_ticks} ticks")
 
     def supervise(self, watch: PeerWatch) -> None:
@@ -239,6 +270,7 @@ class Launcher:
                 if time.monotonic() >= next_poll:
                     collector.poll()
                     collector.note_lag(time.time_ns() - self.t0)
+                    self.run_documents(wall_s=None)      # the events so far, should the launcher be killed
                     next_poll = time.monotonic() + (COLLECT_PERIOD_LIVE_S if self.viewer_url else COLLECT_PERIOD_S)
                     if args.status:
                         runfiles.write_json(Path(args.status), {
@@ -261,18 +293,13 @@ class Launcher:
         """Everything the children wrote into the recording; the run's summary, computed from it."""
         if self.collector is None:                       # stopped before the children were spawned
             self.collector = self.new_collector()
-        collector, profile, sc = self.collector, self.profile, self.scenario
+        collector, sc = self.collector, self.scenario
         collector.poll(final=True)                       # what the children wrote until they ended
         if self.t0:
             collector.note_lag(time.time_ns() - self.t0)
         self.events.extend(collector.errors)
-        reports = report.reports_of(collector.summary.documents)
-        info = {"kind": "realtime", "session": self.session, "profile": profile.name,
-                "tf_s": profile.forward.base_delay_ms(0.0) / 1e3, "tb_s": profile.backward.base_delay_ms(0.0) / 1e3,
-                "playout_ticks": self.playout, "wall_s": wall_s, "events": self.events,
-                "final_E_m_cont_J": (reports["master"] or {}).get("final_E_cont_J", float("nan")),
-                "final_E_s_cont_J": (reports["slave"] or {}).get("final_E_cont_J", float("nan"))}
-        documents = {"/run/scenario": runfiles.dumps(to_dict(sc)), "/run/info": runfiles.dumps(info)}
+        documents = self.run_documents(wall_s=wall_s)
+        self.documents_spool.close()                     # the run ended: the recording has them now
         summary = report.realtime_summary({**collector.summary.documents, **documents}, collector.summary,
                                           recording_id=self.session)
         if "usage" in summary:
@@ -344,6 +371,9 @@ def print_summary(m: dict[str, Any]) -> None:
         print(f"network {d}     sent {x['sent']}, delivered {x['delivered']}, dropped {x['dropped_by_profile']}, "
               f"duplicated {x['duplicated']}, invalid {x['invalid']}, in flight {x['in_flight_at_end']}"
               f"{extra}; {'all accounted for' if x['accounted'] else 'NOT ACCOUNTED'}")
+        for who, lost in (x.get("died_with") or {}).items():
+            print(f"  died with {who}: {lost.get('sent_never_at_relay', 0)} sent that never reached the relay, "
+                  f"{lost['delivered_after_its_last_record']} delivered after its last record")
     de = m.get("relay_delay_error_us") or {}
     if de:
         print("relay accuracy  " + ", ".join(f"{d} |applied − profile| p99 {v['p99']:.0f} µs"

@@ -36,7 +36,7 @@ from tdpc_net import wire
 from tdpc_net.io import recording
 from tdpc_net.gc_pause import paused_gc
 from tdpc_net.master import MasterCore
-from tdpc_net.scenario import Scenario
+from tdpc_net.scenario import Scenario, to_dict
 from tdpc_net.slave import SlaveCore
 from tdpc_net.io.spool import SpoolWriter
 
@@ -245,6 +245,16 @@ def _slave_loop(core: SlaveCore, pacer: pacing.Pacer, link: _Link, record: Calla
         record(core.actuate(i, []))
 
 
+def _final_report(core: MasterCore | SlaveCore, link: _Link, pacer: pacing.Pacer, timing: runfiles.TimingLog,
+                  rec: SpoolWriter, start: dict[str, Any]) -> dict[str, Any]:
+    """What a process reports of its run at the end (beside its identity and peer events)."""
+    return dict(core=_core_counts(core), sent=link.sent, src=link.src, rx=link.rx.summary(),
+                usage=runfiles.cpu_usage(), timing={**pacer.summary(), "record_us": timing.record_summary_us()},
+                t0_ns=int(start["t0_ns"]), dt_ns=int(start["dt_ns"]), n_ticks=int(start["n_ticks"]),
+                playout_ticks=int(start["playout_ticks"]),
+                final_E_cont_J=_port_energy(core), recorded_blocks=rec.n_blocks + len(rec.pending))
+
+
 def _port_energy(core: MasterCore | SlaveCore) -> float:
     return core.plant.E_m_cont_J if isinstance(core, MasterCore) else core.plant.E_s_cont_J
 
@@ -271,7 +281,8 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
         (keys.bwd_rx, keys.fwd_tx, "bwd", "fwd") if role == "master" else
         (keys.fwd_rx, keys.bwd_tx, "fwd", "bwd"))
     inbox, ctl = transport.Inbox(), transport.Inbox()
-    report: dict[str, Any] = {"role": role, "session": args.session, "pid": os.getpid()}
+    report: dict[str, Any] = {"role": role, "session": args.session, "pid": os.getpid(),
+                              "incarnation": getattr(args, "incarnation", 0)}
     stem = runfiles.file_stem(role, args)
     rec = runfiles.open_spool(out, stem)
     try:
@@ -281,6 +292,10 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
     finally:
         runfiles.write_json(out / f"{stem}.json", report)
         rec.document(f"/{role}/report", runfiles.dumps(report))
+        # the scenario it ran (its length is the start's): a run's files summarise without a launcher
+        if "n_ticks" in report:
+            ran = scenario.with_overrides({"timing.duration_s": report["n_ticks"] * report["dt_ns"] / 1e9})
+            rec.document("/run/scenario", runfiles.dumps(to_dict(ran)))
         runfiles.close_spool(rec, args, role, out)
 
 
@@ -334,6 +349,8 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     ctl_sub = session.declare_subscriber(keys.ctl_start, ctl.callback)
     pub = transport.publisher(session, tx_key)
     token = session.liveliness().declare_token(keys.alive(role))
+    launcher = (liveliness.LauncherWatch(session, keys, stop, report, me=role)
+                if getattr(args, "supervised", False) else None)
     peer = "slave" if role == "master" else "master"
     watch = liveliness.PeerWatch(session, keys, ("relay", peer))
     status, start, first, offset = _join(role, scenario, args, session, keys, ctl, stop, watch, report)
@@ -345,15 +362,13 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     rx = RxCounter(not_before_ns=t0_real - transport.STAMP_SLACK_NS, losses=lambda: watch.losses[peer])
     pacer = pacing.Pacer(t0_real - offset, dt_ns, int(start["n_ticks"]), stop=stop, first_tick=first)
     link = _Link(pub, rx, inbox, args.session, kind_in, kind_out, offset, secrets.randbits(32))
-    if role == "master":
-        loop = _master_loop
-    else:
-        core = SlaveCore(scenario, int(start["playout_ticks"]))
-        loop = _slave_loop
+    core = core or SlaveCore(scenario, int(start["playout_ticks"]))     # the master's was built above
+    loop = _master_loop if role == "master" else _slave_loop
     block = pacing.block_ticks(dt_ns)
     table = recording.TickTable(rec, role, dt_ns, block, t0_ns=t0_real)
     faults = FaultWatch(watch, report, dt_ns)
     timing = runfiles.TimingLog(rec, role, pacer, t0_real, block)
+    counts = runfiles.CountsLog(rec, role, link, pacer, t0_real, block, args.incarnation)
 
     def idle() -> None:               # after a tick's work: record in the time left
         pacer.done()
@@ -361,6 +376,7 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
         if t < pacer.next_deadline_ns() - 2 * runfiles.PUMP_MARGIN_NS:   # queueing a block: ~50–150 µs
             table.poll()
             timing.queue()
+            counts.queue()
         runfiles.pump_until(rec, pacer.next_deadline_ns())
         timing.recorded(time.monotonic_ns() - t)
 
@@ -374,12 +390,11 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
         table.flush()
         timing.queue(final=True)
         _drain(args, rec, inbox, rx, kind_in)
-        report.update(core=_core_counts(core), stopped_early=stop.is_set(), sent=link.sent,
-                      rx=rx.summary(), usage=runfiles.cpu_usage(), timing={**pacer.summary(), "record_us": timing.record_summary_us()},
-                      t0_ns=t0_real, dt_ns=dt_ns, final_E_cont_J=_port_energy(core),
-                      recorded_blocks=rec.n_blocks + len(rec.pending))
-    token.undeclare()
+        counts.queue(final=True)
+        report.update(_final_report(core, link, pacer, timing, rec, start), stopped_early=stop.is_set())
+    for declared in (token, sub, ctl_sub):
+        declared.undeclare()
     watch.close()
-    sub.undeclare()
-    ctl_sub.undeclare()
+    if launcher is not None:
+        launcher.close()
     return exit_status.OK

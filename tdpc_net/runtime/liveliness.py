@@ -63,3 +63,63 @@ class PeerWatch:
 
     def close(self) -> None:
         self._sub.undeclare()
+
+
+class LauncherWatch:
+    """Ends this process's run when the launcher that started it is gone (docs/faults.md).
+
+    A demo's children are started ``--supervised``: the launcher holds a liveliness token
+    for the whole run.  Once it was seen and is gone while the run's other processes are
+    still there — the launcher was killed, or its host or link died — ``stop`` is set, so
+    that the loop ends as on SIGTERM: its last ticks recorded, its report written, its
+    spool closed, for ``tdpc-net report --spools``.  A process cut off from *every* peer
+    (it was frozen, its own link died) loses every token at once, the launcher's among
+    them: it waits up to :attr:`CUT_OFF_S` for the launcher to come back with the others.
+    The callback only records and hands the judgement to a timer.
+    """
+
+    #: after the launcher's token went, how long the others may take to go too (all at once: cut off)
+    SETTLE_S = 0.2
+    #: how long a process cut off from every peer waits for the launcher's token to come back
+    CUT_OFF_S = 10.0
+
+    def __init__(self, session: Any, keys: "Keys", stop: threading.Event, report: dict[str, Any], *, me: str):
+        import zenoh
+        self._put = zenoh.SampleKind.PUT
+        self.stop, self.report, self.me = stop, report, me
+        self.alive: set[str] = set()
+        self.seen = False
+        self._gone_at: float | None = None
+        self._sub = session.liveliness().declare_subscriber(f"{keys.alive_prefix}/*", self._callback, history=True)
+
+    def _callback(self, sample: Any) -> None:
+        role = str(sample.key_expr).rsplit("/", 1)[-1]
+        if role == self.me:
+            return
+        if sample.kind == self._put:
+            self.alive.add(role)
+            if role == "launcher":
+                self.seen, self._gone_at = True, None
+        else:
+            self.alive.discard(role)
+            if role == "launcher" and self.seen:
+                self._gone_at = time.monotonic()
+                self._later(self.SETTLE_S)
+
+    def _later(self, delay_s: float) -> None:
+        timer = threading.Timer(delay_s, self._judge)
+        timer.daemon = True
+        timer.start()
+
+    def _judge(self) -> None:
+        gone_at = self._gone_at
+        if gone_at is None or self.stop.is_set():        # back, or the run ends anyway
+            return
+        if self.alive or time.monotonic() - gone_at >= self.CUT_OFF_S:
+            self.report.setdefault("launcher_lost_wall_ns", time.time_ns())
+            self.stop.set()
+        else:                                            # cut off from everyone: wait for them
+            self._later(0.5)
+
+    def close(self) -> None:
+        self._sub.undeclare()

@@ -33,7 +33,7 @@ from tdpc_net.io import recording
 from tdpc_net.histogram import LogHistogram
 from tdpc_net.gc_pause import paused_gc
 
-from . import exit_status, pacing, runfiles, signals, start_message, transport
+from . import exit_status, liveliness, pacing, runfiles, signals, start_message, transport
 
 DIRECTIONS = ("fwd", "bwd")
 _LOG_FIELDS = ("seq", "stamp_ns", "profile_delay_ns", "applied_delay_ns", "corrupt")
@@ -70,6 +70,8 @@ class Relay:
         #: rejected frames by reason (wire.REASONS, "stamped before this run"), per direction
         self.invalid_reasons: dict[str, dict[str, int]] = {d: {} for d in DIRECTIONS}
         self._src: list[int | None] = [None, None]   # a restarted sender's sequence starts afresh
+        #: valid messages received per sender identity: what a killed sender had sent, as the relay saw it
+        self.received_by_src: dict[str, dict[int, int]] = {d: {} for d in DIRECTIONS}
         self.log = {d: {k: array("q") for k in _LOG_FIELDS} for d in DIRECTIONS}
         #: |applied − profile| [ns] of the messages already recorded (and dropped from ``log``):
         #: all a long run keeps of them, in fixed memory, for the percentiles of its report
@@ -92,6 +94,8 @@ class Relay:
             self._reject(d, "stamped before this run")
             return
         c["received"] += 1
+        by_src = self.received_by_src[DIRECTIONS[d]]
+        by_src[env.src] = by_src.get(env.src, 0) + 1
         if env.src != self._src[d]:
             self._src[d], self._max_seq[d] = env.src, -1
         sampler = self.samplers[d]
@@ -232,7 +236,8 @@ def run(args: argparse.Namespace) -> int:
     q: queue.SimpleQueue = queue.SimpleQueue()
     ctl = transport.Inbox()
     report: dict[str, Any] = {"role": "relay", "session": args.session, "pid": os.getpid(),
-                              "profile": profile.name}
+                              "profile": profile.name, "tf_s": profile.forward.base_delay_ms(0.0) / 1e3,
+                              "tb_s": profile.backward.base_delay_ms(0.0) / 1e3}
     stem = runfiles.file_stem("relay", args)
     rec = runfiles.open_spool(out, stem)
     try:
@@ -242,6 +247,8 @@ def run(args: argparse.Namespace) -> int:
                     session.declare_subscriber(keys.ctl_start, ctl.callback)]
             pubs = [transport.publisher(session, keys.fwd_rx), transport.publisher(session, keys.bwd_rx)]
             token = session.liveliness().declare_token(keys.alive("relay"))
+            launcher = (liveliness.LauncherWatch(session, keys, stop, report, me="relay")
+                        if getattr(args, "supervised", False) else None)
             start = start_message.wait_for_start(ctl, args.session, stop, args.start_timeout, wire.decode,
                                           session, keys.ctl_start)
             if start is None:
@@ -257,8 +264,13 @@ def run(args: argparse.Namespace) -> int:
                 result = relay.finish(q, args.drain_s)
                 report.update(stopped_early=stop.is_set(), counts=result["counts"], usage=runfiles.cpu_usage(),
                               invalid_reasons=result["invalid_reasons"],
-                              t0_ns=t0_ns, delay_error_us=result["delay_error_us"])
+                              t0_ns=t0_ns, playout_ticks=int(start["playout_ticks"]),
+                              delay_error_us=result["delay_error_us"],
+                              received_by_src={d: {str(s): n for s, n in by.items()}
+                                               for d, by in relay.received_by_src.items()})
             token.undeclare()
+            if launcher is not None:
+                launcher.close()
             for s in subs:
                 s.undeclare()
     finally:

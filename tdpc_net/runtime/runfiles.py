@@ -42,6 +42,9 @@ def add_recording_args(p: argparse.ArgumentParser) -> None:
                    help="write the spool <out>/<role>.spool only (the demo launcher records it)")
     g.add_argument("--incarnation", type=int, default=0, metavar="K",
                    help="a process restarted into a running run: its files are <out>/<role>.K.* (K ≥ 1)")
+    g.add_argument("--supervised", action="store_true",
+                   help="end the run cleanly (report written, spool closed) once the launcher that started "
+                        "this process is gone (its liveliness token); the demo starts its processes so")
 
 
 def file_stem(role: str, args: argparse.Namespace) -> str:
@@ -141,6 +144,34 @@ class TimingLog:
         self.record_hist.add(got)
         del self.record_ns[:got.size]
         p.fold(end)
+
+
+class CountsLog:
+    """``/<role>/network/counts``: the process's message counters (cumulative) once per block, with
+    its incarnation and sender identity — what a killed process had sent and received up to its
+    last block, for the accounting per incarnation (docs/faults.md, "Accounting across a restart").
+    """
+
+    def __init__(self, recorder: Any, role: str, link: Any, pacer: "Pacer", t0_real_ns: int, block_ticks: int,
+                 incarnation: int):
+        from tdpc_net.io.recording import COUNT_FIELDS
+        self.recorder, self.link, self.pacer, self.t0_real_ns = recorder, link, pacer, t0_real_ns
+        self.block, self.incarnation = block_ticks, incarnation
+        self.path = f"/{role}/network/counts"
+        self._next = pacer.n              # a row at its first tick: where this incarnation begins
+        recorder.names(self.path, COUNT_FIELDS)
+
+    def queue(self, final: bool = False) -> None:
+        """A row at the newest tick run, once a block has passed (``final``: always)."""
+        tick = self.pacer.n - 1
+        if tick < 0 or not final and tick < self._next:
+            return
+        self._next = tick + self.block
+        rx = self.link.rx
+        row = [self.incarnation, self.link.src, self.link.sent, rx.received, rx.duplicates, rx.invalid]
+        time_ns = np.array([tick * self.pacer.dt])
+        self.recorder.queue(self.path, np.array([row], dtype=np.float64), tick=np.array([tick]), time_ns=time_ns,
+                            wall_ns=self.t0_real_ns + time_ns)
 
 
 def write_json(path: Path, obj: Any) -> None:
