@@ -32,7 +32,6 @@ from typing import Any, Iterable, Iterator
 import numpy as np
 
 from ..columns import RelayMessage, typed_columns
-from .json_text import dumps
 from ..master import MASTER_FIELDS
 from ..slave import SLAVE_FIELDS
 
