@@ -179,8 +179,9 @@ def summarize(recorded: Recorded, *, source: str = "recording") -> dict[str, Any
 
 
 class Static:
-    """A recording's static parts (:func:`tdpc_net.io.recording.replay_file` with ``static_only``):
-    its documents, and the entities that name their series."""
+    """A recording's static parts (:func:`tdpc_net.io.recording.replay_file` with ``static_only``,
+    or a spool's frames, :func:`tdpc_net.io.spool.replay`): its documents, and the entities that
+    name their series."""
 
     def __init__(self) -> None:
         self.documents: dict[str, str] = {}
@@ -196,6 +197,9 @@ class Static:
         pass
 
     def properties(self, name: str, values: dict[str, Any]) -> None:
+        pass
+
+    def queue(self, path: str, values: Any, **lines: Any) -> None:
         pass
 
 

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from tdpc_net.analysis.report import realtime_summary
 from tdpc_net.analysis.run_summary import RunSummary
 from tdpc_net.io import recording, spool
 from tdpc_net.scenario import Scenario, from_dict
@@ -65,13 +66,15 @@ class RunRecording:
     """
 
     def __init__(self, save: Path, recording_id: str, viewer_url: str | None, *, scenario: Scenario,
-                 playout_ticks: int, name: str | None = None, present: set[str] | None = None):
+                 playout_ticks: int, profile: str | None, present: set[str] | None = None):
         save.parent.mkdir(parents=True, exist_ok=True)
+        self.save, self.recording_id = save, recording_id
         self.stream = recording.open_stream(recording_id, save=save, grpc_url=viewer_url)
         self.stream.send_blueprint(recording.blueprint())
         self.rerun = recording.Recorder(self.stream)
-        if name is not None:                 # a live viewer shows it from the start
-            self.rerun.name(name)
+        # named from the start, so that a live viewer shows it
+        self.rerun.name(recording.run_name(profile=profile, controller=scenario.controller.name,
+                                           dt_s=scenario.timing.dt_s))
         self.summary = RunSummary(scenario, playout_ticks=playout_ticks, out=self.rerun, present=present)
         self.tee = recording.Tee(self.rerun, self.summary)
         self.t0_ns: int | None = None
@@ -81,13 +84,21 @@ class RunRecording:
         self.t0_ns = t0_ns
         self.summary.started(t0_ns)
 
+    def summarize(self, documents: dict[str, str]) -> dict[str, Any]:
+        """The run's summary (:func:`tdpc_net.analysis.report.realtime_summary`), once the records are
+        in (``summary.finish()``): ``documents`` (the run's) beside those the processes wrote."""
+        return realtime_summary({**self.summary.documents, **documents}, self.summary,
+                                recording_id=self.recording_id)
+
     def finish(self, documents: dict[str, str], summary: dict[str, Any], *,
                events: list[tuple[int, str]] = (), scenario_name: str = "paper",
-               summary_md: str | None = None) -> str | None:
+               summary_md: str | None = None) -> dict[str, Any]:
         """Run documents, the summary, the run's name, properties and events (``events``: the
         launcher's, stamped on the realtime clock); close the file.
 
-        Returns what went wrong closing a sink (the file is written regardless), or None.
+        Returns the summary as the command prints it: with ``recording``, and with what went
+        wrong closing a sink among its events (the file is written regardless; e.g. a live
+        viewer closed mid-run).
         """
         try:
             for key, text in documents.items():
@@ -105,7 +116,10 @@ class RunRecording:
             self.rerun.drain()
         finally:
             failed = runfiles.close_recording(self.stream, self.rerun)
-        return failed
+        if failed:
+            summary.setdefault("events", []).append(failed)
+        summary["recording"] = str(self.save)
+        return summary
 
 
 class Collector(RunRecording):
@@ -116,8 +130,8 @@ class Collector(RunRecording):
     """
 
     def __init__(self, save: Path, session: str, out: Path, viewer_url: str | None, *,
-                 scenario: Scenario, playout_ticks: int, name: str | None = None):
-        super().__init__(save, session, viewer_url, scenario=scenario, playout_ticks=playout_ticks, name=name)
+                 scenario: Scenario, playout_ticks: int, profile: str | None):
+        super().__init__(save, session, viewer_url, scenario=scenario, playout_ticks=playout_ticks, profile=profile)
         self.out = out
         #: per role, the spools of its processes in order (a restarted one writes <role>.K.spool)
         self.readers = {role: [spool.SpoolReader(out / f"{role}.spool")] for role in transport.ROLES}

@@ -45,8 +45,6 @@ from pathlib import Path
 from typing import Any
 
 from tdpc_net import profiles
-from tdpc_net.analysis import report
-from tdpc_net.io import recording
 from tdpc_net.scenario import Scenario, check_history, to_dict
 
 from . import exit_status, runfiles, signals, start_message, transport
@@ -197,13 +195,7 @@ class Launcher:
 
     def new_collector(self) -> Collector:
         return Collector(self.save, self.session, self.out, self.viewer_url, scenario=self.scenario,
-                         playout_ticks=self.playout, name=self.run_name)
-
-    @property
-    def run_name(self) -> str:
-        """The recording's name in the viewer, from the start (docs/recording.md)."""
-        sc = self.scenario
-        return recording.run_name(profile=self.profile.name, controller=sc.controller.name, dt_s=sc.timing.dt_s)
+                         playout_ticks=self.playout, profile=self.profile.name)
 
     def zenoh_config(self) -> Any:
         """The launcher's own peer: connected to all three processes (retried until they are up),
@@ -300,19 +292,14 @@ class Launcher:
         self.events.extend(collector.errors)
         documents = self.run_documents(wall_s=wall_s)
         self.documents_spool.close()                     # the run ended: the recording has them now
-        summary = report.realtime_summary({**collector.summary.documents, **documents}, collector.summary,
-                                          recording_id=self.session)
+        summary = collector.summarize(documents)
         if "usage" in summary:
             summary["usage"]["launcher"] = runfiles.cpu_usage()
         if self.memory is not None and "error" not in summary:
             summary["memory"] = self.memory.summary(sc.timing.duration_s)
-        failed = collector.finish(documents, summary, events=self.events.timed(),
-                                  scenario_name=self.args.scenario or "paper",
-                                  summary_md=as_markdown(print_summary, summary))
-        if failed:                                       # e.g. the live viewer was closed mid-run
-            summary.setdefault("events", []).append(failed)
-        summary["recording"] = str(self.save)
-        return summary
+        return collector.finish(documents, summary, events=self.events.timed(),
+                                scenario_name=self.args.scenario or "paper",
+                                summary_md=as_markdown(print_summary, summary))
 
     def report(self, summary: dict[str, Any]) -> int:
         """Print the summary (one JSON object with ``--json``); the exit status."""

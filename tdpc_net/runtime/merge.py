@@ -64,18 +64,11 @@ def merge(paths: list[Path], save: Path) -> dict[str, Any]:
     documents["/run/info"] = json.dumps(info)
     sc = from_dict(json.loads(documents["/run/scenario"]), source="merge: /run/scenario")
     out = RunRecording(save, next(iter(ids.values())), None, scenario=sc, playout_ticks=int(info["playout_ticks"]),
-                       present=static.entities,
-                       name=recording.run_name(profile=info["profile"], controller=sc.controller.name,
-                                               dt_s=sc.timing.dt_s))
+                       profile=info["profile"], present=static.entities)
     if info.get("t0_ns"):
         out.started(int(info["t0_ns"]))
     for chunk in interleaved(paths):
         recording.replay_chunk(chunk, out.tee)
         out.rerun.drain()
     out.summary.finish()
-    summary = report.realtime_summary(documents, out.summary, recording_id=next(iter(ids.values())))
-    failed = out.finish({k: v for k, v in documents.items() if k.startswith("/run/")}, summary)
-    if failed:
-        summary.setdefault("events", []).append(failed)
-    summary["recording"] = str(save)
-    return summary
+    return out.finish({k: v for k, v in documents.items() if k.startswith("/run/")}, out.summarize(documents))

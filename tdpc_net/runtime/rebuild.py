@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from tdpc_net.analysis import report
-from tdpc_net.io import recording, spool
+from tdpc_net.io import spool
 from tdpc_net.scenario import from_dict
 
 from . import transport
@@ -27,27 +27,11 @@ from .collector import Collector
 PASS_BYTES = 8 << 20
 
 
-class _Documents:
-    """The documents of a spool's frames."""
-
-    def __init__(self) -> None:
-        self.documents: dict[str, str] = {}
-
-    def names(self, path: str, names: Any) -> None:
-        pass
-
-    def document(self, path: str, text: str) -> None:
-        self.documents[path] = text
-
-    def queue(self, path: str, values: Any, **lines: Any) -> None:
-        pass
-
-
-def spool_documents(path: Path, max_bytes: int = -1) -> dict[str, str]:
-    """The documents of a spool (the first ``max_bytes`` of it)."""
-    reader, docs = spool.SpoolReader(path), _Documents()
-    spool.replay(reader.read_new(max_bytes), docs)
-    return docs.documents
+def spool_documents(path: Path) -> dict[str, str]:
+    """The documents of a spool."""
+    static = report.Static()
+    spool.replay(spool.SpoolReader(path).read_new(), static)
+    return static.documents
 
 
 def incarnations(folder: Path, role: str) -> list[int]:
@@ -72,8 +56,7 @@ def rebuild(folder: Path, save: Path) -> dict[str, Any]:
     info["events"] = [*info.get("events", []),
                       f"rebuilt from the spools in {folder}: the launcher did not finish the run"]
     collector = Collector(save, info["session"], folder, None, scenario=sc, playout_ticks=int(info["playout_ticks"]),
-                          name=recording.run_name(profile=info["profile"], controller=sc.controller.name,
-                                                  dt_s=sc.timing.dt_s))
+                          profile=info["profile"])
     if info.get("t0_ns"):
         collector.started(int(info["t0_ns"]))
     for role in transport.ROLES:
@@ -84,10 +67,4 @@ def rebuild(folder: Path, save: Path) -> dict[str, Any]:
     collector.poll(final=True)
     info["events"] += collector.errors
     documents["/run/info"] = json.dumps(info)
-    summary = report.realtime_summary({**collector.summary.documents, **documents}, collector.summary,
-                                      recording_id=info["session"])
-    failed = collector.finish(documents, summary)
-    if failed:
-        summary.setdefault("events", []).append(failed)
-    summary["recording"] = str(save)
-    return summary
+    return collector.finish(documents, collector.summarize(documents))
