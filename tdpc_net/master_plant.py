@@ -80,14 +80,6 @@ class MasterPlant:
         self.x_m, self.v_m = x1, v1
 
 
-def master_plant(operator: OperatorConfig, master: MasterConfig, dt_s: float,
-                 excitation: Excitation) -> MasterPlant | HeldCommandMasterPlant:
-    """The plant of the scenario's command: the exact sine of the paper, or the held command of any other."""
-    if isinstance(excitation, Sine):
-        return MasterPlant(operator, master, dt_s)
-    return HeldCommandMasterPlant(operator, master, dt_s, excitation)
-
-
 class HeldCommandMasterPlant:
     """Operator + master device for any command: ``v_cmd`` and ``x_cmd`` linear over each tick.
 
