@@ -10,20 +10,25 @@ is their only link, and they are its clients (README, "More than one machine").
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import signal
 import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
 from realrun import RERUN, verified
 from tdpc_net.analysis import report
+from tdpc_net.runtime import access_control, certs
 from tdpc_net.runtime.child import command
 
 pytestmark = pytest.mark.netns         # needs root and network namespaces (tests/conftest.py)
 
 CLI = command()
+INTRUDER = Path(__file__).with_name("intruder.py")
 
 
 def ip(*args: str) -> None:
@@ -64,39 +69,61 @@ def hosts():
             ip("netns", "del", name)
 
 
-def test_three_hosts_in_network_namespaces_run_the_teleoperator(hosts, tmp_path):
-    ns, addr = hosts
-    session = "hosts-" + os.urandom(3).hex()
-    port = 7447
-    relay_m, relay_s = f"tcp/{addr['relay_m']}:{port}", f"tcp/{addr['relay_s']}:{port}"
+def run_on_three_hosts(ns, tmp_path, session: str, endpoints: dict[str, str], *, configs=None, duration_s=6,
+                       beside=()) -> tuple[dict[str, dict], list[dict]]:
+    """Relay (a router on ``endpoints["relay_m"]`` and ``["relay_s"]``), master and slave (its clients)
+    in their namespaces, begun by ``tdpc-net start`` from the relay's host; ``configs`` role → Zenoh
+    configuration.  ``beside``: (namespace, argv) of processes started with them, sent SIGTERM once
+    the run has ended; each prints one JSON object.  Returns the run's reports and those objects."""
+    conf = (lambda role: ["--zenoh-config", str(configs[role])]) if configs else (lambda role: [])
     cmds = {
-        "relay": ["relay", "--mode", "router", "--listen", relay_m, "--listen", relay_s, "--profile", "paper"],
-        "master": ["master", "--mode", "client", "--connect", relay_m],
-        "slave": ["slave", "--mode", "client", "--connect", relay_s],
+        "relay": ["relay", "--mode", "router", "--listen", endpoints["relay_m"], "--listen", endpoints["relay_s"],
+                  "--profile", "paper"],
+        "master": ["master", "--mode", "client", "--connect", endpoints["relay_m"]],
+        "slave": ["slave", "--mode", "client", "--connect", endpoints["relay_s"]],
     }
     procs: dict[str, subprocess.Popen] = {}
+    others: list[subprocess.Popen] = []
     try:
         for role, cmd in cmds.items():
             procs[role] = subprocess.Popen(
-                ["ip", "netns", "exec", ns[role], *CLI, *cmd, "--session", session, "--out", str(tmp_path / role)],
+                ["ip", "netns", "exec", ns[role], *CLI, *cmd, *conf(role), "--session", session,
+                 "--out", str(tmp_path / role)],
                 stdout=subprocess.DEVNULL, stderr=open(tmp_path / f"{role}.log", "w"), start_new_session=True)
+        for host, argv in beside:
+            others.append(subprocess.Popen(["ip", "netns", "exec", ns[host], *argv], stdout=subprocess.PIPE,
+                                           stderr=subprocess.PIPE, text=True, start_new_session=True))
         start = subprocess.run(["ip", "netns", "exec", ns["relay"], *CLI, "start", "--session", session,
-                                "--connect", relay_m, "--duration", "6", "--profile", "paper"],
-                               capture_output=True, text=True, timeout=120)
+                                "--connect", endpoints["relay_m"], "--duration", str(duration_s), "--profile", "paper",
+                                *conf("launcher")], capture_output=True, text=True, timeout=120)
         assert start.returncode == 0, start.stderr
         assert "fault" not in start.stderr, start.stderr
         for role, p in procs.items():
             assert p.wait(timeout=60) == 0, (tmp_path / f"{role}.log").read_text()
+        printed = []
+        for p in others:
+            os.killpg(p.pid, signal.SIGTERM)
+            out, err = p.communicate(timeout=60)
+            assert p.returncode == 0, err
+            printed.append(json.loads(out))
     finally:
-        for p in procs.values():
+        for p in [*procs.values(), *others]:
             if p.poll() is None:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait(timeout=10)
-    reports = {r: json.loads((tmp_path / r / f"{r}.json").read_text()) for r in procs}
+    return {r: json.loads((tmp_path / r / f"{r}.json").read_text()) for r in procs}, printed
+
+
+def test_three_hosts_in_network_namespaces_run_the_teleoperator(hosts, tmp_path):
+    ns, addr = hosts
+    session = "hosts-" + os.urandom(3).hex()
+    port = 7447
+    endpoints = {"relay_m": f"tcp/{addr['relay_m']}:{port}", "relay_s": f"tcp/{addr['relay_s']}:{port}"}
+    reports, _ = run_on_three_hosts(ns, tmp_path, session, endpoints)
     assert reports["master"]["core"]["safe"] == 0 and reports["slave"]["core"]["safe"] == 0
     dirs = report.network_directions(reports)
     assert all(d["accounted"] and d["delivered"] > 500 for d in dirs.values()), dirs
-    files = [tmp_path / role / f"{role}.rrd" for role in procs]
+    files = [tmp_path / role / f"{role}.rrd" for role in ("relay", "master", "slave")]
     for f in files:                                       # each host wrote its own recording
         verified(f)
     # one run: the three files merged, summarised as a demo's, with the hosts' own accounting
@@ -121,3 +148,81 @@ def test_three_hosts_in_network_namespaces_run_the_teleoperator(hosts, tmp_path)
     by_rerun = json.loads(subprocess.run([*CLI, "report", str(plain), "--json"], capture_output=True, text=True,
                                          timeout=120, check=True).stdout)
     assert by_rerun == summary
+
+
+def stranger_config(pki, tmp_path) -> Path:
+    """mutual TLS with a certificate the run's CA signed for a name that is none of the run's roles"""
+    (pki / "observer.ext").write_text("basicConstraints=CA:FALSE\nextendedKeyUsage=clientAuth\n")
+    for args in (("req", "-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes", "-subj",
+                  "/CN=observer", "-keyout", "observer.key", "-out", "observer.csr"),
+                 ("x509", "-req", "-in", "observer.csr", "-CA", "ca.pem", "-CAkey", "ca.key", "-CAcreateserial",
+                  "-days", "1", "-extfile", "observer.ext", "-out", "observer.pem")):
+        subprocess.run(["openssl", *args], cwd=pki, check=True, capture_output=True, timeout=60)
+    path = tmp_path / "observer.json5"
+    path.write_text(json.dumps(access_control.role_config(ca=str(pki / "ca.pem"), certificate=str(pki / "observer.pem"),
+                                                          private_key=str(pki / "observer.key"), access=False)))
+    return path
+
+
+@pytest.mark.parametrize("access", [True, False], ids=["mtls-and-access-control", "mtls-only"])
+def test_with_mutual_tls_and_access_control_only_the_run_s_processes_get_in(hosts, tmp_path, access):
+    """Three hosts over mutual TLS with the configurations of ``tdpc-net certs``.  Beside the run, on
+    the master's host: a peer without a client certificate, a peer the CA certified under another
+    name, and one holding the master's own certificate; the last two put forged backward frames
+    (the slave's session, a budget E_in_J = 100 J) on the slave's key for the whole run.  Without
+    the access policy (the control) those frames get in, and the run's own checks count them."""
+    ns, addr = hosts
+    session = "mtls-" + os.urandom(3).hex()
+    pki = tmp_path / "pki"
+    made = subprocess.run([*CLI, "certs", str(pki), "--host", f"relay={addr['relay_m']},{addr['relay_s']}",
+                           *([] if access else ["--no-access-control"])], capture_output=True, text=True, timeout=60)
+    assert made.returncode == 0, made.stderr
+    configs = certs.role_configs(pki)
+    no_certificate = tmp_path / "no-certificate.json5"
+    no_certificate.write_text(json.dumps({"transport": {"link": {"tls": {"root_ca_certificate": str(pki / "ca.pem")}}}}))
+    endpoints = {"relay_m": f"tls/{addr['relay_m']}:7447", "relay_s": f"tls/{addr['relay_s']}:7447"}
+
+    def intruder(config: Path, *puts: str) -> list[str]:
+        return [sys.executable, str(INTRUDER), "--config", str(config), "--connect", endpoints["relay_m"],
+                "--session", session, *(a for k in puts for a in ("--put", k))]
+
+    reports, (uncertified, stranger, member) = run_on_three_hosts(
+        ns, tmp_path, session, endpoints, configs=configs,
+        beside=[("master", intruder(no_certificate, "bwd/tx")),
+                ("master", intruder(stranger_config(pki, tmp_path), "bwd/tx", "bwd/rx")),
+                ("master", intruder(configs["master"], "bwd/tx"))])
+    # no client certificate: no connection
+    assert uncertified["connected"] is False, uncertified
+    # the certified ones were connected to the relay and put all through the run
+    t0, end = reports["master"]["t0_ns"], reports["master"]["t0_ns"] + 6_000_000_000
+    for peer in (stranger, member):
+        assert peer["connected"] and peer["routers"] == 1, peer
+        assert peer["first_put_ns"] < t0 and peer["last_put_ns"] > end and peer["sent"]["bwd/tx"] > 1000, peer
+    relay, forged = reports["relay"], str(intruder_src())
+    if not access:
+        # the control: the forged frames reach the relay under their own identity, and the master hears
+        # two senders on its key — the one it heard first is pinned, the other counted as a second source
+        assert 0 < relay["received_by_src"]["bwd"][forged] <= stranger["sent"]["bwd/tx"] + member["sent"]["bwd/tx"]
+        assert reports["master"]["rx"]["invalid_reasons"]["second source"] > 0
+        assert stranger["heard"] > 500
+        return
+    # denied: the relay heard the slave alone on the slave's key, the master the relay alone on its own
+    assert relay["received_by_src"]["bwd"] == {str(reports["slave"]["src"]): reports["slave"]["sent"]}
+    assert relay["received_by_src"]["fwd"] == {str(reports["master"]["src"]): reports["master"]["sent"]}
+    assert relay["invalid_reasons"] == {"fwd": {}, "bwd": {}}
+    for role in ("master", "slave"):
+        assert reports[role]["rx"]["invalid"] == 0 and reports[role]["rx"]["sender_restarts"] == 0
+    # the stranger is sent nothing of the run; the master's certificate may subscribe what the master does
+    assert stranger["heard"] == 0 and member["heard"] > 500
+    # and the run was not touched
+    assert reports["master"]["core"]["safe"] == 0 and reports["slave"]["core"]["safe"] == 0
+    dirs = report.network_directions(reports)
+    assert all(d["accounted"] and d["delivered"] > 500 for d in dirs.values()), dirs
+
+
+def intruder_src() -> int:
+    """the identity tests/intruder.py signs its frames with"""
+    spec = importlib.util.spec_from_file_location("intruder", INTRUDER)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.SRC

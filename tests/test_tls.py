@@ -53,3 +53,25 @@ def test_tls_without_its_config_is_refused_before_anything_starts(demo):
     rc, _ = d.finish(timeout=30)
     assert rc == 2
     assert any("give --zenoh-config FILE with the TLS certificates" in line for line in d.lines)
+
+
+def test_the_demo_runs_over_mutual_tls_with_each_role_s_certificate_and_the_access_policy(demo, tmp_path):
+    from tdpc_net.runtime import certs
+    import shutil
+    if shutil.which("openssl") is None:
+        pytest.skip("openssl is not installed: tdpc-net certs makes its certificates with it")
+    certs.make(certs.CertRequest(folder=tmp_path / "pki"))
+    d = demo("--duration", "5", "--json", "--certs", str(tmp_path / "pki"))
+    for role in ("master", "slave", "relay"):
+        d.wait_line(rf"^{role} pid \d+ on tls/localhost:\d+")
+    rc, out = d.finish(timeout=90)
+    m = json.loads(out)
+    assert rc == 0 and m["stable"] and m["passive"], m.get("events")
+    assert all(x["accounted"] and x["delivered"] > 400 for x in m["network_directions"].values())
+
+
+def test_certs_and_a_zenoh_config_together_are_refused(demo, tmp_path, tls_config):
+    d = demo("--duration", "5", "--certs", str(tmp_path), "--zenoh-config", str(tls_config))
+    rc, _ = d.finish(timeout=30)
+    assert rc == 2
+    assert any("leave out --zenoh-config" in line for line in d.lines)

@@ -19,6 +19,15 @@ def command(*argv: str) -> list[str]:
     return [sys.executable, "-P", "-m", "tdpc_net", *argv]
 
 
+def role_zenoh_config(args: argparse.Namespace, role: str) -> Path | None:
+    """The Zenoh configuration file of ``role`` in a demo: its own from ``--certs DIR``
+    (mutual TLS, docs/faults.md), else ``--zenoh-config`` (the same for every process), else none."""
+    certs = getattr(args, "certs", None)
+    if certs is not None:
+        return certs / f"zenoh-{role}.json5"
+    return args.zenoh_config
+
+
 def process_command(role: str, args: argparse.Namespace, session: str, endpoints: dict[str, str],
                   out: Path, incarnation: int = 0) -> list[str]:
     """A process of a demo: its role, session, endpoints, run folder and incarnation (a restart)."""
@@ -28,8 +37,9 @@ def process_command(role: str, args: argparse.Namespace, session: str, endpoints
            *verbosity_argv(args.log_level)]
     if role != "relay":
         cmd += ["--connect", endpoints["relay"]]
-    if args.zenoh_config is not None:
-        cmd += ["--zenoh-config", str(args.zenoh_config)]
+    conf = role_zenoh_config(args, role)
+    if conf is not None:
+        cmd += ["--zenoh-config", str(conf)]
     if role == "relay":
         cmd += ["--profile", args.profile]
     else:

@@ -174,10 +174,27 @@ def cmd_demo(args: argparse.Namespace, scenario: Scenario | None) -> int:
     from . import demo
     if args.zenoh_config is not None and not args.zenoh_config.is_file():
         raise FileNotFoundError(f"--zenoh-config {args.zenoh_config}: no such file")
-    if args.protocol == "tls" and args.zenoh_config is None:
-        raise ScenarioError("demo --protocol tls: give --zenoh-config FILE with the TLS certificates (README, TLS)")
+    if args.certs is not None:
+        if args.zenoh_config is not None:
+            raise ScenarioError("demo --certs DIR gives each process its own Zenoh configuration: "
+                                "leave out --zenoh-config")
+        from .certs import role_configs
+        role_configs(args.certs)
+    elif args.protocol == "tls" and args.zenoh_config is None:
+        raise ScenarioError("demo --protocol tls: give --zenoh-config FILE with the TLS certificates, "
+                            "or --certs DIR (README, TLS)")
     profiles.load(args.profile)          # validate before anything starts
     return demo.run(args, scenario)
+
+
+def cmd_certs(args: argparse.Namespace, scenario: Scenario | None) -> int:
+    from . import certs
+    req = certs.CertRequest(folder=output_folder(args.folder, "certs"), hosts=certs.parse_hosts(args.host),
+                            days=args.days, access=not args.no_access_control)
+    configs = certs.make(req)
+    for role, path in configs.items():
+        print(f"{role}: {path}")
+    return exit_status.OK
 
 
 def cmd_start(args: argparse.Namespace, scenario: Scenario | None) -> int:
@@ -337,9 +354,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--start-timeout", type=float, default=20.0, metavar="S",
                    help="how long the processes may take to come up")
     p.add_argument("--protocol", choices=["tcp", "tls"], default="tcp",
-                   help="Zenoh transport between the processes (tls needs --zenoh-config with the certificates)")
+                   help="Zenoh transport between the processes (tls needs --zenoh-config with the certificates; --certs implies it)")
     p.add_argument("--zenoh-config", metavar="FILE.json5", type=Path,
                    help="Zenoh configuration for every process of the run (TLS certificates, …)")
+    p.add_argument("--certs", metavar="DIR", type=Path,
+                   help="mutual TLS with access control: each process with its role's configuration "
+                        "from DIR (written by `tdpc-net certs DIR`)")
     p.add_argument("--status", metavar="FILE.json", type=Path,
                    help="keep FILE.json up to date with the run's progress (time, lowest W_true so far)")
     p.add_argument("--no-restart", action="store_true",
@@ -430,6 +450,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="how long to wait for the three processes")
     transport.add_zenoh_args(p, session_required=True)
     _add_scenario_args(p, controller=None)
+
+    p = _subcommand(sub, "certs", "a CA, a certificate per role and each role's Zenoh configuration", """
+        Writes into DIR a certificate authority (kept if DIR has one), a certificate and key for each of
+        master, slave, relay and launcher (common name = the role) and zenoh-<role>.json5: mutual TLS with
+        that certificate and the run's access policy, under which each role may send only what it sends in
+        a run (docs/faults.md, "Who may connect").  Give a process its file with --zenoh-config, or a demo
+        the folder with --certs DIR.  Needs the openssl command.""", common_flags, cmd_certs)
+    p.add_argument("folder", type=Path, metavar="DIR", help="where the CA, certificates and configurations go")
+    p.add_argument("--host", action="append", default=[], metavar="ROLE=NAME[,NAME…]",
+                   help="a host name or IP address the role is reached by, beside localhost (repeatable)")
+    p.add_argument("--days", type=int, default=365, help="how long the certificates are valid")
+    p.add_argument("--no-access-control", action="store_true",
+                   help="mutual TLS only: any certified peer may publish on any key")
 
     p = _subcommand(sub, "soak", "every profile × controller as a real-time demo, judged; a report", """
         Runs each profile × controller as a real-time demo, one after another, judges each run (stable,

@@ -21,9 +21,11 @@ that need both sides.  SIGINT/SIGTERM at any moment: the children are sent
 SIGTERM, given a second, then killed; the partial run is still recorded and
 reported.
 
-Transport: TCP on 127.0.0.1, or with ``--protocol tls --zenoh-config FILE``
+Transport: TCP on 127.0.0.1; with ``--protocol tls --zenoh-config FILE``
 TLS on ``localhost`` — the file carries the certificates (README, "TLS"), and
-every process of the run and the launcher use it.
+every process of the run and the launcher use it; with ``--certs DIR`` (written
+by ``tdpc-net certs``) mutual TLS, each process with its own role's certificate
+and the run's access policy (docs/faults.md, "Who may connect").
 
 Live viewing: ``--viewer`` starts the native Rerun viewer, ``--web`` a web
 viewer (both bound to 127.0.0.1) that the launcher's stream also goes to.
@@ -48,7 +50,7 @@ from tdpc_net import profiles
 from tdpc_net.scenario import Scenario, check_history, to_dict
 
 from . import exit_status, runfiles, signals, start_message, transport
-from .child import process_command
+from .child import process_command, role_zenoh_config
 from .collector import Collector
 from .liveliness import PeerWatch
 from .memory import Memory
@@ -120,8 +122,9 @@ class Launcher:
         self.keys = transport.Keys(session)
         self.playout = profiles.playout_ticks(profile, scenario.dt_ns)
         # TLS names the host it verifies: the certificate is for "localhost"
-        host = "localhost" if args.protocol == "tls" else "127.0.0.1"
-        self.endpoints = {role: f"{args.protocol}/{host}:{port}"
+        self.protocol = "tls" if args.certs is not None else args.protocol
+        host = "localhost" if self.protocol == "tls" else "127.0.0.1"
+        self.endpoints = {role: f"{self.protocol}/{host}:{port}"
                           for role, port in zip(transport.ROLES, transport.free_ports(3))}
         self.events = EventLog()
         self.children: dict[str, subprocess.Popen] = {}
@@ -199,8 +202,9 @@ class Launcher:
 
     def zenoh_config(self) -> Any:
         """The launcher's own peer: connected to all three processes (retried until they are up),
-        listening on 127.0.0.1 only."""
-        return transport.session_config(file=self.args.zenoh_config, mode="peer", listen=transport.DEFAULT_LISTEN,
+        listening on 127.0.0.1 only (over TLS when the run is)."""
+        listen = ["tls/localhost:0"] if self.protocol == "tls" else transport.DEFAULT_LISTEN
+        return transport.session_config(file=role_zenoh_config(self.args, "launcher"), mode="peer", listen=listen,
                                         connect=list(self.endpoints.values()), connect_timeout_ms=-1)
 
     def spawn(self) -> None:

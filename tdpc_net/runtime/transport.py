@@ -62,6 +62,14 @@ def add_zenoh_args(p: argparse.ArgumentParser, *, session_required: bool = False
 DEFAULT_LISTEN = ["tcp/127.0.0.1:0"]
 
 
+def default_listen(conf: Any) -> list[str]:
+    """Where a session listens when nobody said: 127.0.0.1 only, and over TLS when the
+    configuration asks for client certificates — a plain TCP listener would let a peer
+    without one in (docs/faults.md, "Who may connect")."""
+    mtls = json.loads(conf.get_json("transport/link/tls/enable_mtls")) is True
+    return ["tls/localhost:0"] if mtls else DEFAULT_LISTEN
+
+
 def zenoh_config(args: argparse.Namespace):
     """The zenoh.Config of a process from its ``--zenoh-config``, ``--mode``, ``--listen``, ``--connect``.
 
@@ -96,7 +104,7 @@ def session_config(*, file: Path | None, mode: str, listen: list[str] | None, co
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("mode", json.dumps(mode))
     fault_detection(conf)
-    listen = listen or (None if file_listens else DEFAULT_LISTEN)
+    listen = listen or (None if file_listens else default_listen(conf))
     if listen:
         conf.insert_json5("listen/endpoints", json.dumps(listen))
     if connect:
