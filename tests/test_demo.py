@@ -414,7 +414,8 @@ def test_the_web_viewer_draws_fig_6_during_the_run_in_a_real_browser(demo, tmp_p
         os.killpg(d.proc.pid, signal.SIGINT)             # a --web demo serves until Ctrl-C
         rc, out = d.finish(timeout=60)
         m = json.loads(out)
-        assert m["stable"] and m["live_lag_s"]["polls"] >= 20 and m["live_lag_s"]["oldest"]["p50"] < 2.0
+        assert m.get("stable"), {k: m.get(k) for k in ("error", "events", "stopped_early")}
+        assert m["live_lag_s"]["polls"] >= 20 and m["live_lag_s"]["oldest"]["p50"] < 2.0
     finally:
         if not gone(viewer_pid):
             os.kill(viewer_pid, signal.SIGKILL)
