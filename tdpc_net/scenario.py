@@ -314,6 +314,9 @@ class TimingConfig(_Section):
     _section = "timing"
     dt_s: float = _num(0.01, "s", min=1e-5, max=1.0, doc="sample time ΔT")
     duration_s: float = _num(20.0, "s", min=0.0, strict_min=True, doc="run length")
+    realtime_scheduling: bool = field(default=False, metadata=dict(
+        unit="-", doc="real-time runs: the paced threads under SCHED_FIFO with memory locked, where the "
+                      "OS permits it (--rt, docs/runtime.md)"))
 
 
 @dataclass(frozen=True)

@@ -196,7 +196,7 @@ def _bare_loop(dt_s: float, duration_s: float) -> dict[str, Any]:
     s = pacer.summary()
     return {"dt_s": dt_s, "duration_s": duration_s, "missed_deadlines": s["missed_deadlines"],
             "missed_fraction": s["missed_fraction"], "period_error_us": s["period_error_us"],
-            "steal_ms": _steal_since(steal0)}
+            "cpu_share": s["cpu_share"], "steal_ms": _steal_since(steal0)}
 
 
 def _demo(dt_s: float, duration_s: float, tmp: Path) -> dict[str, Any]:
@@ -212,6 +212,9 @@ def _demo(dt_s: float, duration_s: float, tmp: Path) -> dict[str, Any]:
         "dt_s": dt_s, "duration_s": duration_s, "stable": m["stable"],
         "timing": m["timing"], "relay_delay_error_us": m["relay_delay_error_us"],
         "cpu_s": {r: round(u["cpu_user_s"] + u["cpu_sys_s"], 2) for r, u in m["usage"].items()},
+        # a share of one core over the loop (every thread of the process), start-up excluded
+        "cpu_share": {**{r: m["timing"][r]["cpu_share"] for r in m["timing"]},
+                      "relay": m["usage"]["relay"].get("loop_cpu_share")},
         "accounted": all(x["accounted"] for x in m["network_directions"].values()),
         "steal_ms": _steal_since(steal0),
         "recording": {"record_us_per_tick": {r: m["timing"][r].get("record_us") for r in m["timing"]},
@@ -228,7 +231,11 @@ def run_realtime(*, duration_1ms_s: float = 20.0, duration_10ms_s: float = 60.0)
     (what any process here can get) and the hypervisor steal time during the
     demo, so that a missed target can be told apart from the machine's floor.
     """
+    from .pingpong import probe
     bare = _bare_loop(0.001, duration_1ms_s)
+    floors = {"bare_loop_1ms": bare,
+              "step_alone_1ms": {"master": _step_stats(0.001, 6.0), "slave": _slave_step_stats("paper", 0.001, 6.0)},
+              "zenoh_round_trip_1ms": probe(n=2000, dt_s=0.001)}
     with tempfile.TemporaryDirectory(prefix="tdpc-bench-") as tmp:
         fast = _demo(0.001, duration_1ms_s, Path(tmp))
         slow = _demo(0.01, duration_10ms_s, Path(tmp))
@@ -238,6 +245,6 @@ def run_realtime(*, duration_1ms_s: float = 20.0, duration_10ms_s: float = 60.0)
     fast_ok = all(x["period_error_us"]["p99"] <= t["period_error_p99_us_max_1ms"]
                   and x["missed_fraction"] <= t["missed_fraction_max_1ms"] for x in fast["timing"].values())
     slow_ok = all(x["missed_deadlines"] <= t["missed_deadlines_max_10ms"] for x in slow["timing"].values())
-    return {"bare_loop_1ms": bare, "demo_1ms": fast, "demo_10ms": slow, "targets": t,
+    return {"bare_loop_1ms": bare, "floors": floors, "demo_1ms": fast, "demo_10ms": slow, "targets": t,
             "meets_targets": {"relay_accuracy": relay_ok, "pacing_1ms": fast_ok, "pacing_10ms": slow_ok},
             "machine": {"python": platform.python_version(), "cpus": os.cpu_count()}}

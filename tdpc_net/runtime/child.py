@@ -40,6 +40,8 @@ def process_command(role: str, args: argparse.Namespace, session: str, endpoints
     conf = role_zenoh_config(args, role)
     if conf is not None:
         cmd += ["--zenoh-config", str(conf)]
+    if getattr(args, "rt", None):
+        cmd += ["--rt"]
     if role == "relay":
         cmd += ["--profile", args.profile]
     else:

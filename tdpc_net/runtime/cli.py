@@ -37,7 +37,7 @@ CONTROLLERS_COMPARED = ("ptdpc-anchored", "none", "tdpa", "ptdpc-deriv", "tdpn",
 
 #: flags that mirror a scenario key: (attribute, key); None means "the scenario's value"
 SCENARIO_FLAGS = (("controller", "controller.name"), ("tf", "delay.tf_s"), ("tb", "delay.tb_s"),
-                  ("dt", "timing.dt_s"), ("duration", "timing.duration_s"))
+                  ("dt", "timing.dt_s"), ("duration", "timing.duration_s"), ("rt", "timing.realtime_scheduling"))
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
@@ -184,6 +184,7 @@ def cmd_demo(args: argparse.Namespace, scenario: Scenario | None) -> int:
         raise ScenarioError("demo --protocol tls: give --zenoh-config FILE with the TLS certificates, "
                             "or --certs DIR (README, TLS)")
     profiles.load(args.profile)          # validate before anything starts
+    args.rt = scenario.timing.realtime_scheduling       # the relay, which reads no scenario, is told
     return demo.run(args, scenario)
 
 
@@ -283,6 +284,8 @@ def _add_scenario_args(p: argparse.ArgumentParser, *, dt: bool = True, duration:
                 help="passivity controller")
     if dt:
         _mirror(g, "--dt", attr="dt", key="timing.dt_s", type=float, metavar="S", help="sample time ΔT [s]")
+        _mirror(g, "--rt", attr="rt", key="timing.realtime_scheduling", action="store_const", const=True,
+                help="real-time runs: the paced threads under SCHED_FIFO, memory locked, where permitted")
     if duration:
         _mirror(g, "--duration", attr="duration", key="timing.duration_s", type=float, metavar="S",
                 help="run length [s]")
@@ -439,6 +442,8 @@ def build_parser() -> argparse.ArgumentParser:
                     common_flags, cmd_relay)
     _add_profile(p, default="paper", help="the delay profile")
     _add_process_args(p, drain_s=0.3, start_timeout_s=30.0)
+    p.add_argument("--rt", action="store_true",
+                   help="its pacing thread under SCHED_FIFO, memory locked, where permitted (docs/runtime.md)")
 
     p = _subcommand(sub, "start", "start a run of master, slave and relay started elsewhere", """
         Waits for the three processes of --session (on other hosts, README "More than one machine") and

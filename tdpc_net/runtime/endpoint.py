@@ -40,7 +40,7 @@ from tdpc_net.scenario import Scenario, to_dict
 from tdpc_net.slave import SlaveCore
 from tdpc_net.io.spool import SpoolWriter
 
-from . import exit_status, liveliness, pacing, runfiles, signals, start_message, transport
+from . import exit_status, liveliness, pacing, runfiles, scheduling, signals, start_message, transport
 
 
 class RxCounter:
@@ -129,7 +129,7 @@ class RxCounter:
 class _Link:
     """The process's side of the network: decode what arrived, encode and publish."""
 
-    def __init__(self, pub: Any, rx: RxCounter, inbox: transport.Inbox, session: str,
+    def __init__(self, pub: Any, rx: RxCounter, inbox: transport.ChannelInbox, session: str,
                  kind_in: str, kind_out: str, offset_ns: int, src: int):
         self.pub, self.rx, self.inbox, self.session = pub, rx, inbox, session
         self.kind_in, self.kind_out, self.offset_ns = kind_in, kind_out, offset_ns
@@ -280,7 +280,7 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
     rx_key, tx_key, kind_in, kind_out = (
         (keys.bwd_rx, keys.fwd_tx, "bwd", "fwd") if role == "master" else
         (keys.fwd_rx, keys.bwd_tx, "fwd", "bwd"))
-    inbox, ctl = transport.Inbox(), transport.Inbox()
+    ctl = transport.Inbox()
     report: dict[str, Any] = {"role": role, "session": args.session, "pid": os.getpid(),
                               "incarnation": getattr(args, "incarnation", 0)}
     stem = runfiles.file_stem(role, args)
@@ -288,7 +288,7 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
     try:
         with zenoh.open(transport.zenoh_config(args)) as session:
             return _run(role, scenario, args, session, keys, (rx_key, tx_key, kind_in, kind_out),
-                        inbox, ctl, stop, rec, report)
+                        ctl, stop, rec, report)
     finally:
         runfiles.write_json(out / f"{stem}.json", report)
         rec.document(f"/{role}/report", runfiles.dumps(report))
@@ -324,10 +324,12 @@ def _join(role: str, scenario: Scenario, args: argparse.Namespace, session: Any,
     if not watch.wait_all(stop, 5.0):
         report["error"] = f"peers not alive at the start: {sorted(set(watch.roles) - watch.alive)}"
         return exit_status.NO_PEERS, start, first, offset
+    if scenario.timing.realtime_scheduling:       # Zenoh's threads exist: this thread alone
+        report["scheduling"] = scheduling.realtime_pacing(role)
     return None, start, first, offset
 
 
-def _drain(args: argparse.Namespace, rec: SpoolWriter, inbox: transport.Inbox, rx: "RxCounter",
+def _drain(args: argparse.Namespace, rec: SpoolWriter, inbox: transport.ChannelInbox, rx: "RxCounter",
            kind_in: str) -> None:
     """What the relay published before the end may still be in transit: count it for a moment
     (received, unused), so that every delivered message is accounted for."""
@@ -340,12 +342,12 @@ def _drain(args: argparse.Namespace, rec: SpoolWriter, inbox: transport.Inbox, r
 
 
 def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, keys: transport.Keys,
-         link_keys: tuple[str, str, str, str], inbox: transport.Inbox, ctl: transport.Inbox,
+         link_keys: tuple[str, str, str, str], ctl: transport.Inbox,
          stop: threading.Event, rec: SpoolWriter, report: dict[str, Any]) -> int:
     rx_key, tx_key, kind_in, kind_out = link_keys
     # built before the token: scipy's import (~0.5 s) would make the master late for the grid
     core: Any = MasterCore(scenario) if role == "master" else None
-    sub = session.declare_subscriber(rx_key, inbox.callback)
+    inbox = transport.ChannelInbox(session, rx_key)
     ctl_sub = session.declare_subscriber(keys.ctl_start, ctl.callback)
     pub = transport.publisher(session, tx_key)
     token = session.liveliness().declare_token(keys.alive(role))
@@ -392,7 +394,7 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
         _drain(args, rec, inbox, rx, kind_in)
         counts.queue(final=True)
         report.update(_final_report(core, link, pacer, timing, rec, start), stopped_early=stop.is_set())
-    for declared in (token, sub, ctl_sub):
+    for declared in (token, inbox, ctl_sub):
         declared.undeclare()
     watch.close()
     if launcher is not None:

@@ -30,6 +30,29 @@ def realtime_offset_ns() -> int:
     return offset
 
 
+#: how long a paced loop spins before a deadline: what a sleep may overshoot here with the
+#: thread's timer slack at 1 ns (p99 of 45–67 µs measured on this machine; docs/runtime.md)
+SPIN_NS = 50_000
+
+#: the longest single sleep: a stop (SIGTERM sets it) is seen at least this often
+SLEEP_SLICE_NS = 50_000_000
+
+
+def tight_timer_slack() -> bool:
+    """Set the calling thread's timer slack to 1 ns (Linux ``prctl``): its sleeps end when asked.
+
+    Linux lets a normal thread's timer expire up to 50 µs late by default, so that
+    wake-ups can be batched; a paced loop would spin that away.  Per thread: the
+    pacing thread calls it.  Returns whether it was set.
+    """
+    import ctypes
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(29, ctypes.c_ulong(1), 0, 0, 0) == 0     # PR_SET_TIMERSLACK
+    except (OSError, AttributeError):
+        return False
+
+
 class MonotonicClock:
     """The monotonic clock the runtime paces on (a test gives a scripted clock instead)."""
 
@@ -38,8 +61,11 @@ class MonotonicClock:
 
     def wait_until(self, deadline_ns: int, stop: threading.Event, spin_ns: int) -> bool:
         """Sleep until ``spin_ns`` before the deadline, spin the rest; True if stopped meanwhile."""
-        remaining = deadline_ns - time.monotonic_ns()
-        if remaining > spin_ns and stop.wait((remaining - spin_ns) / 1e9):
+        while (remaining := deadline_ns - time.monotonic_ns()) > spin_ns:
+            if stop.is_set():
+                return True
+            time.sleep(min(remaining - spin_ns, SLEEP_SLICE_NS) / 1e9)
+        if stop.is_set():
             return True
         while time.monotonic_ns() < deadline_ns:
             pass
@@ -57,10 +83,13 @@ class Pacer:
     """
 
     def __init__(self, t0_mono_ns: int, dt_ns: int, n_ticks: int, *,
-                 spin_ns: int = 200_000, stop: threading.Event | None = None, first_tick: int = 0,
+                 spin_ns: int = SPIN_NS, stop: threading.Event | None = None, first_tick: int = 0,
                  clock: MonotonicClock | None = None):
         self.t0, self.dt, self.n_ticks = t0_mono_ns, dt_ns, n_ticks
-        self.clock = clock or MonotonicClock()
+        if clock is None:                  # the real clock: this thread paces
+            clock = MonotonicClock()
+            tight_timer_slack()
+        self.clock = clock
         self.spin_ns = spin_ns
         self.stop = stop or threading.Event()
         self.n = first_tick               # a process that joins a running grid starts there
@@ -76,6 +105,8 @@ class Pacer:
         #: ticks skipped at the very end (the run was over before a next tick could run)
         self.trailing_skipped: list[int] = []
         self._work_start = 0
+        #: (process CPU s, monotonic s) at the first tick: what the loop costs the machine
+        self._cpu_start: tuple[float, float] | None = None
 
     def next(self) -> tuple[int, list[int]] | None:
         """Wait for the next tick; ``None`` when the run is over or stopped."""
@@ -98,6 +129,8 @@ class Pacer:
         if clock.wait_until(deadline, self.stop, self.spin_ns):   # sleep, then spin the last bit
             return None
         woke = clock.now_ns()
+        if self._cpu_start is None:
+            self._cpu_start = (time.process_time(), time.monotonic())
         self.period_error_ns.append(woke - deadline)
         self._work_start = woke
         n = self.n
@@ -137,7 +170,17 @@ class Pacer:
             "missed_fraction": self.missed / ticks if ticks else 0.0,
             "period_error_us": self.period_error_hist.summary(1e-3),
             "step_us": self.step_hist.summary(1e-3),
+            "cpu_share": cpu_share(self._cpu_start),
         }
+
+
+def cpu_share(start: tuple[float, float] | None) -> float | None:
+    """CPU seconds of the whole process (every thread) per second since ``start`` =
+    (``time.process_time()``, ``time.monotonic()``): 1.0 is one core kept busy."""
+    if start is None:
+        return None
+    wall = time.monotonic() - start[1]
+    return (time.process_time() - start[0]) / wall if wall > 0 else None
 
 
 def join_tick(t0_real_ns: int, dt_ns: int, now_real_ns: int, margin_ns: int = 20_000_000) -> int:

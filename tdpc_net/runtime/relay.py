@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import heapq
 import os
-import queue
 import threading
 import time
 from array import array
@@ -33,20 +32,14 @@ from tdpc_net.io import recording
 from tdpc_net.histogram import LogHistogram
 from tdpc_net.gc_pause import paused_gc
 
-from . import exit_status, liveliness, pacing, runfiles, signals, start_message, transport
+from . import exit_status, liveliness, pacing, runfiles, scheduling, signals, start_message, transport
 
 DIRECTIONS = ("fwd", "bwd")
+
+#: how often the relay looks for arrivals when nothing is due sooner: a message whose delay is
+#: shorter than this (a zero-delay profile) may go out up to this late (docs/runtime.md)
+POLL_NS = 250_000
 _LOG_FIELDS = ("seq", "stamp_ns", "profile_delay_ns", "applied_delay_ns", "corrupt")
-
-
-class _Tagged:
-    """Zenoh callback: enqueue (direction, bytes); nothing else."""
-
-    def __init__(self, q: queue.SimpleQueue, direction: int):
-        self.q, self.direction = q, direction
-
-    def __call__(self, sample: Any) -> None:
-        self.q.put((self.direction, sample.payload.to_bytes()))
 
 
 class Relay:
@@ -55,7 +48,10 @@ class Relay:
     def __init__(self, profile: profiles.Profile, session: str, t0_ns: int, pubs: list, offset_ns: int,
                  recorder: Any = None, block: int = 100, clock: pacing.MonotonicClock | None = None):
         self.session, self.t0_ns, self.pubs, self.offset_ns = session, t0_ns, pubs, offset_ns
-        self.clock = clock or pacing.MonotonicClock()
+        if clock is None:                  # the real clock: this thread paces the releases
+            clock = pacing.MonotonicClock()
+            pacing.tight_timer_slack()
+        self.clock = clock
         self.recorder, self.block = recorder, block
         if recorder is not None:
             for d in DIRECTIONS:
@@ -78,6 +74,8 @@ class Relay:
         self.delay_error_hist = {d: LogHistogram() for d in DIRECTIONS}
         self.heap: list[tuple] = []
         self._order = 0
+        #: (process CPU s, monotonic s) when :meth:`run` began
+        self.cpu_start: tuple[float, float] | None = None
 
     def now_real_ns(self) -> int:
         return self.clock.now_ns() + self.offset_ns
@@ -111,6 +109,17 @@ class Relay:
             heapq.heappush(self.heap, (env.stamp_ns + delay_ns, self._order, d, out, env.seq,
                                        env.stamp_ns, delay_ns, corrupt))
             self._order += 1
+
+    def _count_left(self, d: int, frame: bytes) -> None:
+        """A frame that came after the end: received and in flight, or invalid."""
+        try:
+            wire.decode(frame, session=self.session, kind=DIRECTIONS[d])
+        except wire.InvalidMessage as exc:
+            self._reject(d, exc.reason)
+            return
+        c = self.counts[DIRECTIONS[d]]
+        c["received"] += 1
+        c["in_flight_at_end"] += 1
 
     def _reject(self, d: int, reason: str) -> None:
         self.counts[DIRECTIONS[d]]["invalid"] += 1
@@ -171,30 +180,36 @@ class Relay:
                             np.array([[c[k] for k in recording.RELAY_COUNT_FIELDS]], dtype=np.float64),
                             time_ns=np.array([now_real_ns - self.t0_ns]), wall_ns=np.array([now_real_ns]))
 
-    def run(self, q: queue.SimpleQueue, end_real_ns: int, stop: threading.Event,
-            spin_ns: int = 100_000, poll_ns: int = 50_000_000) -> None:
-        """Until the grid's end: publish what is due, wait for the next arrival or due time.
-
-        The wait never exceeds ``poll_ns``, so that a stop is seen within 50 ms.
+    def run(self, inboxes: list, end_real_ns: int, stop: threading.Event,
+            spin_ns: int = pacing.SPIN_NS, poll_ns: int = POLL_NS) -> None:
+        """Until the grid's end, paced on absolute due times: take what arrived (``inboxes``,
+        one per direction), publish what is due, and sleep until the next due time — spinning
+        its last ``spin_ns`` — or the next look for arrivals, ``poll_ns`` on, whichever is first.
         """
+        clock, offset = self.clock, self.offset_ns
+        self.cpu_start = (time.process_time(), time.monotonic())
         while not stop.is_set():
+            # what is due first: the senders tick on one grid, so arrivals come in bursts at the
+            # moment earlier ticks' messages fall due, and taking them in costs ~20 µs each
+            self.publish_due()
+            for d, inbox in enumerate(inboxes):
+                for frame in inbox.drain():
+                    self.schedule(d, frame)
             self.publish_due()
             now = self.now_real_ns()
             if now >= end_real_ns:
                 return
-            wait_ns = min(self.heap[0][0] if self.heap else end_real_ns, end_real_ns, now + poll_ns) - now
-            # idle (nothing due soon, nothing waiting to be scheduled): record
-            if self.recorder is not None and wait_ns > 2 * runfiles.PUMP_MARGIN_NS and q.empty():
+            due = min(self.heap[0][0] if self.heap else end_real_ns, end_real_ns)
+            wake = min(due, now + poll_ns)
+            # idle (nothing due soon): record
+            if self.recorder is not None and wake - now > 2 * runfiles.PUMP_MARGIN_NS:
                 self.queue_log()
                 if self.recorder.pump():
                     continue
-            try:
-                item = q.get(timeout=(wait_ns - spin_ns) / 1e9) if wait_ns > spin_ns else q.get_nowait()
-            except queue.Empty:
-                continue
-            self.schedule(*item)
+            if clock.wait_until(wake - offset, stop, spin_ns if wake == due else 0):
+                return
 
-    def finish(self, q: queue.SimpleQueue, drain_s: float) -> dict[str, Any]:
+    def finish(self, inboxes: list, drain_s: float) -> dict[str, Any]:
         """Count what is left and summarise.
 
         Still in flight: the copies not yet due, and whatever the senders' last
@@ -203,25 +218,18 @@ class Relay:
         for item in self.heap:
             self.counts[DIRECTIONS[item[2]]]["in_flight_at_end"] += 1
         deadline = time.monotonic() + drain_s
-        while (left := deadline - time.monotonic()) > 0:
-            try:
-                d, frame = q.get(timeout=left)
-            except queue.Empty:
-                break
-            c = self.counts[DIRECTIONS[d]]
-            try:
-                wire.decode(frame, session=self.session, kind=DIRECTIONS[d])
-            except wire.InvalidMessage as exc:
-                self._reject(d, exc.reason)
-                continue
-            c["received"] += 1
-            c["in_flight_at_end"] += 1
+        while time.monotonic() < deadline:
+            for d, inbox in enumerate(inboxes):
+                for frame in inbox.drain():
+                    self._count_left(d, frame)
+            time.sleep(transport.ChannelInbox.POLL_S)
         self.queue_log(final=True)
         delay_error = {}
         for d in DIRECTIONS:
             self._forget(d, len(self.log[d]["seq"]))          # without a recorder, nothing was yet
             delay_error[d] = self.delay_error_hist[d].summary(1e-3)
-        return {"counts": self.counts, "invalid_reasons": self.invalid_reasons, "delay_error_us": delay_error}
+        return {"counts": self.counts, "invalid_reasons": self.invalid_reasons, "delay_error_us": delay_error,
+                "cpu_share": pacing.cpu_share(self.cpu_start)}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -233,7 +241,6 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     stop = threading.Event()
     signals.install_stop_handlers(stop)
-    q: queue.SimpleQueue = queue.SimpleQueue()
     ctl = transport.Inbox()
     report: dict[str, Any] = {"role": "relay", "session": args.session, "pid": os.getpid(),
                               "profile": profile.name, "tf_s": profile.forward.base_delay_ms(0.0) / 1e3,
@@ -242,9 +249,8 @@ def run(args: argparse.Namespace) -> int:
     rec = runfiles.open_spool(out, stem)
     try:
         with zenoh.open(transport.zenoh_config(args)) as session:
-            subs = [session.declare_subscriber(keys.fwd_tx, _Tagged(q, 0)),
-                    session.declare_subscriber(keys.bwd_tx, _Tagged(q, 1)),
-                    session.declare_subscriber(keys.ctl_start, ctl.callback)]
+            inboxes = [transport.ChannelInbox(session, keys.fwd_tx), transport.ChannelInbox(session, keys.bwd_tx)]
+            subs = [*inboxes, session.declare_subscriber(keys.ctl_start, ctl.callback)]
             pubs = [transport.publisher(session, keys.fwd_rx), transport.publisher(session, keys.bwd_rx)]
             token = session.liveliness().declare_token(keys.alive("relay"))
             launcher = (liveliness.LauncherWatch(session, keys, stop, report, me="relay")
@@ -257,12 +263,15 @@ def run(args: argparse.Namespace) -> int:
             t0_ns = int(start["t0_ns"])
             report["joined_late_s"] = max(time.time_ns() - t0_ns, 0) / 1e9   # > 0: restarted into the run
             relay = Relay(profile, args.session, t0_ns, pubs, pacing.realtime_offset_ns(), rec)
+            if args.rt:
+                report["scheduling"] = scheduling.realtime_pacing("relay")
             try:
                 with paused_gc(collect_first=True):
-                    relay.run(q, t0_ns + int(start["n_ticks"]) * int(start["dt_ns"]), stop)
+                    relay.run(inboxes, t0_ns + int(start["n_ticks"]) * int(start["dt_ns"]), stop)
             finally:
-                result = relay.finish(q, args.drain_s)
-                report.update(stopped_early=stop.is_set(), counts=result["counts"], usage=runfiles.cpu_usage(),
+                result = relay.finish(inboxes, args.drain_s)
+                report.update(stopped_early=stop.is_set(), counts=result["counts"],
+                              usage={**runfiles.cpu_usage(), "loop_cpu_share": result["cpu_share"]},
                               invalid_reasons=result["invalid_reasons"],
                               t0_ns=t0_ns, playout_ticks=int(start["playout_ticks"]),
                               delay_error_us=result["delay_error_us"],

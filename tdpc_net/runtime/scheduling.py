@@ -1,8 +1,12 @@
-"""The launcher's threads yield to the paced children while a run goes on (Linux scheduling)."""
+"""Linux scheduling: the launcher's threads yield to the paced children while a run goes on, and
+``--rt`` puts the paced threads under real-time scheduling (docs/runtime.md, "Pacing on this machine")."""
 
 from __future__ import annotations
 
+import logging
 import os
+
+log = logging.getLogger("tdpc_net.scheduling")
 
 
 def yield_to_children(idle: bool) -> bool:
@@ -34,3 +38,46 @@ def _may_leave_sched_idle() -> bool:
         return False
     soft = resource.getrlimit(resource.RLIMIT_NICE)[0]
     return os.geteuid() == 0 or soft == resource.RLIM_INFINITY or soft >= 20
+
+
+#: SCHED_FIFO priority of each role's pacing thread under ``--rt``: the relay's releases
+#: preempt the endpoints' ticks (all three wake on the same grid phase)
+RT_PRIORITY = {"relay": 60, "master": 50, "slave": 50}
+
+#: the core each paced process is pinned to under ``--rt``, when there are enough for the
+#: three and one more for everything else (Zenoh's threads, the launcher, the system)
+RT_CORE_INDEX = {"master": 1, "slave": 2, "relay": 3}
+
+
+def realtime_pacing(role: str) -> dict[str, object]:
+    """``--rt``: real-time scheduling for the calling thread — the pacing one — only.
+
+    Call it once Zenoh's threads exist (a thread inherits its creator's policy, and a
+    whole process under SCHED_FIFO livelocks: Zenoh's own threads would spin at
+    real-time priority against the loop).  SCHED_FIFO at :data:`RT_PRIORITY`, the
+    process's memory locked (``mlockall``: no page fault in a tick), and the thread
+    pinned to a core of its own where the machine has one per paced process and one
+    more.  What the OS refuses is left as it was and said.  Returns what was done.
+    """
+    import ctypes
+    done: dict[str, object] = {"policy": "other", "priority": 0, "memory_locked": False, "core": None}
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RT_PRIORITY[role]))
+        done.update(policy="fifo", priority=RT_PRIORITY[role])
+    except (OSError, AttributeError) as exc:
+        done["refused"] = f"SCHED_FIFO: {exc}"
+        log.warning(f"--rt: real-time scheduling is not permitted here ({exc}); the {role} runs "
+                    "under normal scheduling")
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        done["memory_locked"] = libc.mlockall(3) == 0       # MCL_CURRENT | MCL_FUTURE
+    except (OSError, AttributeError):
+        pass
+    cores = sorted(os.sched_getaffinity(0))
+    if len(cores) > max(RT_CORE_INDEX.values()):
+        core = cores[RT_CORE_INDEX[role]]
+        os.sched_setaffinity(0, {core})
+        done["core"] = core
+    else:
+        done["core_note"] = f"{len(cores)} cores: too few to give each paced process its own"
+    return done

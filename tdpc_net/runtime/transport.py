@@ -4,7 +4,8 @@
   default (``--connect``, ``--listen``, ``--mode``, ``--zenoh-config FILE.json5``).
 * Keys (docs/design.md §2.2): ``tdpc/<session>/{fwd,bwd}/{tx,rx}``, liveliness tokens
   ``tdpc/<session>/alive/<role>``, control under ``tdpc/<session>/ctl/…``.
-* Callbacks only hand the payload to a queue (:class:`Inbox`); the tick loop does the work.
+* Data messages wait in Zenoh's channel until the tick loop takes them (:class:`ChannelInbox`);
+  the control callbacks only hand the payload to a queue (:class:`Inbox`).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import json
 import queue
 import re
 import socket
+import time
 from pathlib import Path
 from typing import Any
 
@@ -158,6 +160,47 @@ class Inbox:
             return self._q.get(timeout=max(timeout, 0.0))
         except queue.Empty:
             return None
+
+
+class ChannelInbox:
+    """A subscriber whose samples wait in Zenoh's own FIFO channel until the loop takes them.
+
+    No Python runs on Zenoh's threads for a data message (a callback would take the
+    GIL from the paced thread for each one): the tick loop drains the channel with
+    ``try_recv`` at its tick (docs/runtime.md, "Where a tick's time goes").  The
+    channel holds ``capacity`` samples — over a minute at 1 kHz; a full one would hold
+    up Zenoh's receiving thread rather than lose a message.
+    """
+
+    #: samples the channel holds before it holds up the link
+    CAPACITY = 1 << 16
+    #: how often :meth:`get` looks (it waits outside the paced loop only)
+    POLL_S = 0.001
+
+    def __init__(self, session: Any, key: str, capacity: int = CAPACITY):
+        import zenoh
+        self._sub = session.declare_subscriber(key, zenoh.handlers.FifoChannel(capacity))
+        self._try_recv = self._sub.try_recv
+
+    def drain(self) -> list[bytes]:
+        out = []
+        recv = self._try_recv
+        while (sample := recv()) is not None:
+            out.append(sample.payload.to_bytes())
+        return out
+
+    def get(self, timeout: float) -> bytes | None:
+        """The next frame within ``timeout`` seconds, or None."""
+        deadline = time.monotonic() + max(timeout, 0.0)
+        while (sample := self._try_recv()) is None:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return None
+            time.sleep(min(left, self.POLL_S))
+        return sample.payload.to_bytes()
+
+    def undeclare(self) -> None:
+        self._sub.undeclare()
 
 
 def publisher(session: Any, key: str):
