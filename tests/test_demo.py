@@ -419,3 +419,17 @@ def test_the_web_viewer_draws_fig_6_during_the_run_in_a_real_browser(demo, tmp_p
     finally:
         if not gone(viewer_pid):
             os.kill(viewer_pid, signal.SIGKILL)
+
+
+def test_rt_puts_each_process_s_pacing_thread_under_real_time_scheduling_where_permitted(demo, tmp_path):
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except OSError as exc:
+        pytest.skip(f"real-time scheduling is not permitted here: {exc}")
+    d = demo("--duration", "3", "--rt", "--json", "--out", str(tmp_path / "run"))
+    rc, out = d.finish(timeout=60)
+    assert rc == 0 and json.loads(out)["stable"], "\n".join(d.lines)
+    for role in ("master", "slave", "relay"):
+        report = json.loads((tmp_path / "run" / f"{role}.json").read_text())
+        assert report["scheduling"]["policy"] == "fifo" and report["scheduling"]["memory_locked"], role

@@ -1,0 +1,55 @@
+"""Linux scheduling of the runtime's threads: the pacing thread's timer slack and ``--rt``."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import threading
+
+import pytest
+
+from tdpc_net.runtime import pacing, scheduling
+
+
+def timer_slack_ns() -> int:
+    """the calling thread's timer slack (prctl PR_GET_TIMERSLACK)"""
+    return ctypes.CDLL(None).prctl(30, 0, 0, 0, 0)
+
+
+def in_a_thread(fn):
+    """``fn()`` run in a thread of its own (what it changes is that thread's), with the thread's id"""
+    out = {}
+
+    def run():
+        out["result"], out["tid"] = fn(), threading.get_native_id()
+        out["slack"] = timer_slack_ns()
+        out["policy"] = os.sched_getscheduler(0)
+    t = threading.Thread(target=run)
+    t.start()
+    t.join(10)
+    return out
+
+
+def test_the_pacing_thread_s_timer_slack_is_1_ns_and_no_other_thread_s():
+    before = timer_slack_ns()
+    got = in_a_thread(pacing.tight_timer_slack)
+    assert got["result"] is True and got["slack"] == 1
+    assert timer_slack_ns() == before > 1
+
+
+def test_rt_puts_the_calling_thread_alone_under_sched_fifo_and_locks_memory():
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except OSError as exc:
+        pytest.skip(f"real-time scheduling is not permitted here: {exc}")
+    try:
+        got = in_a_thread(lambda: scheduling.realtime_pacing("relay"))
+    finally:
+        ctypes.CDLL(None).munlockall()
+    done = got["result"]
+    assert done["policy"] == "fifo" and done["priority"] == scheduling.RT_PRIORITY["relay"]
+    assert got["policy"] == os.SCHED_FIFO and os.sched_getscheduler(0) == os.SCHED_OTHER
+    assert done["memory_locked"] is True
+    if len(os.sched_getaffinity(0)) <= max(scheduling.RT_CORE_INDEX.values()):
+        assert done["core"] is None and "too few" in done["core_note"]
