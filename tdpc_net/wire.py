@@ -73,6 +73,13 @@ def _float(name: str, v: Any, bound: float) -> float:
 
 
 def _fwd(f: list) -> ForwardPacket:
+    # the common case in one test: every field of its type, finite and in range (NaN fails
+    # every comparison); anything else goes through the checks that name what is wrong
+    if (len(f) == 5 and type(f[0]) is int and 0 <= f[0] <= N_MAX and type(f[1]) is float
+            and type(f[2]) is float and type(f[3]) is float and type(f[4]) is float
+            and -V_MAX_MPS <= f[1] <= V_MAX_MPS and -V_MAX_MPS <= f[2] <= V_MAX_MPS
+            and 0.0 <= f[3] <= E_MAX_J and -W_MAX_SQRTW <= f[4] <= W_MAX_SQRTW):
+        return ForwardPacket(*f)
     if len(f) != 5:
         raise InvalidMessage(f"fwd: expected 5 fields, got {len(f)}", "field count")
     E_in = _float("E_in_J", f[3], E_MAX_J)
@@ -83,6 +90,15 @@ def _fwd(f: list) -> ForwardPacket:
 
 
 def _bwd(f: list) -> BackwardPacket:
+    if (len(f) == 9 and type(f[0]) is int and type(f[3]) is int and 0 <= f[0] <= N_MAX
+            and -1 <= f[3] <= f[0] and type(f[1]) is float and type(f[2]) is float
+            and type(f[4]) is float and type(f[5]) is float and type(f[6]) is float
+            and type(f[7]) is float and type(f[8]) is float
+            and -F_MAX_N <= f[1] <= F_MAX_N and -V_MAX_MPS <= f[2] <= V_MAX_MPS
+            and -V_MAX_MPS <= f[4] <= V_MAX_MPS and -E_MAX_J <= f[5] <= E_MAX_J
+            and -E_MAX_J <= f[6] <= E_MAX_J and 0.0 <= f[7] <= E_MAX_J
+            and -W_MAX_SQRTW <= f[8] <= W_MAX_SQRTW):
+        return BackwardPacket(*f)           # as _fwd: the common case in one test
     if len(f) != 9:
         raise InvalidMessage(f"bwd: expected 9 fields, got {len(f)}", "field count")
     n = _int("n", f[0], 0)
@@ -158,8 +174,10 @@ def decode(frame: bytes, *, session: str | None = None, kind: str | None = None)
     if session is not None and sess != session:
         raise InvalidMessage(f"session {sess!r}, expected {session!r}", "session")
     try:
-        return Envelope(k, sess, _int("src", src, 0, SRC_MAX), _int("seq", seq, 0),
-                        _int("stamp_ns", stamp, 0, 1 << 63), SCHEMAS[k][2](items[_HEADER:]))
+        if not (type(src) is int and 0 <= src <= SRC_MAX and type(seq) is int and 0 <= seq <= N_MAX
+                and type(stamp) is int and 0 <= stamp <= 1 << 63):      # else: which one, and why
+            src, seq, stamp = _int("src", src, 0, SRC_MAX), _int("seq", seq, 0), _int("stamp_ns", stamp, 0, 1 << 63)
+        return Envelope(k, sess, src, seq, stamp, SCHEMAS[k][2](items[_HEADER:]))
     except InvalidMessage:
         raise
     except Exception as exc:  # any other surprise in a field is still just an invalid frame

@@ -78,3 +78,17 @@ def test_a_process_joins_at_the_first_tick_it_can_still_make(now, first):
     t0 = 10**12
     assert join_tick(t0, DT, t0 + now) == first
     assert first == 0 or t0 + first * DT >= t0 + now + 20_000_000
+
+
+def test_the_clock_learns_how_late_its_sleeps_end_and_spins_no_more_than_that():
+    import threading
+    import time
+    from tdpc_net.runtime.pacing import MonotonicClock
+    clock, stop = MonotonicClock(), threading.Event()
+    asked = 1_000_000                       # 1 ms: far more than a sleep here overshoots
+    for _ in range(MonotonicClock.LEARN_SLEEPS):
+        assert clock.learned_spin_ns is None
+        clock.wait_until(time.monotonic_ns() + asked + 100_000, stop, asked)
+    assert MonotonicClock.SPIN_MARGIN_NS <= clock.learned_spin_ns < asked
+    deadline = time.monotonic_ns() + asked + 100_000
+    assert clock.wait_until(deadline, stop, asked) is False and time.monotonic_ns() >= deadline

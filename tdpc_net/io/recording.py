@@ -237,9 +237,10 @@ class TickTable:
         self.recorder, self.role, self.dt_ns, self.t0_ns = recorder, role, dt_ns, t0_ns
         self.block_ticks = block_ticks
         fields = FIELDS[role]
-        #: the block being filled, one row per tick: each tick pays ~5 µs, a block ~50 µs
-        self._buf = np.empty((block_ticks, len(fields)), dtype=np.float64)
-        self._n = 0
+        #: the block being filled, one record per tick: a tick pays a list append, the block's
+        #: conversion into a table (~1 µs a row) is paid when it is queued, in the loop's idle time
+        self._rows: list[tuple] = []
+        self._width = len(fields)
         self._tick_i = fields.index(TICK_FIELD[role])
         self._slot_i = fields.index("n")
         self._cols = [[fields.index(f) for f in g.fields] for g in GROUPS[role]]
@@ -249,26 +250,25 @@ class TickTable:
     @property
     def held(self) -> int:
         """Rows held, not yet queued."""
-        return self._n
+        return len(self._rows)
 
     def append(self, record: tuple) -> None:
         """Hold one tick's record; a full block is queued first, so that nothing is lost
         when the loop had no idle time to :meth:`poll` for a while."""
-        if self._n == self.block_ticks:
+        if len(self._rows) == self.block_ticks:
             self.flush()
-        self._buf[self._n] = record
-        self._n += 1
+        self._rows.append(record)
 
     def poll(self) -> None:
         """Queue the block once it is full (called in the loop's idle time)."""
-        if self._n == self.block_ticks:
+        if len(self._rows) == self.block_ticks:
             self.flush()
 
     def flush(self) -> None:
         """Queue every row held (at a block boundary, and at the end of the run)."""
-        if self._n:
-            table = self._buf[:self._n].copy()
-            self._n = 0
+        if self._rows:
+            table = np.array(self._rows, dtype=np.float64).reshape(len(self._rows), self._width)
+            self._rows = []
             self.queue_table(table)
 
     def queue_table(self, table: np.ndarray) -> None:

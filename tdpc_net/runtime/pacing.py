@@ -54,22 +54,58 @@ def tight_timer_slack() -> bool:
 
 
 class MonotonicClock:
-    """The monotonic clock the runtime paces on (a test gives a scripted clock instead)."""
+    """The monotonic clock the runtime paces on (a test gives a scripted clock instead).
+
+    It learns how late its sleeps end: after every :data:`LEARN_SLEEPS` sleeps the spin
+    becomes their 99th-percentile overshoot plus :data:`SPIN_MARGIN_NS` (never more than the
+    spin a caller asks for), so that a thread whose wake-ups are precise (``--rt``) spins
+    less than one on a busy machine.
+    """
+
+    #: sleeps between two estimates of the overshoot
+    LEARN_SLEEPS = 1024
+    SPIN_MARGIN_NS = 5_000
+
+    def __init__(self) -> None:
+        self._overshoot_ns = array("q")
+        self._learned_spin_ns: int | None = None
+
+    @property
+    def learned_spin_ns(self) -> int | None:
+        """The spin learned from the last sleeps' overshoot (None until there were enough)."""
+        return self._learned_spin_ns
 
     def now_ns(self) -> int:
         return time.monotonic_ns()
 
     def wait_until(self, deadline_ns: int, stop: threading.Event, spin_ns: int) -> bool:
-        """Sleep until ``spin_ns`` before the deadline, spin the rest; True if stopped meanwhile."""
+        """Sleep until the spin before the deadline, spin the rest; True if stopped meanwhile.
+
+        The spin is ``spin_ns``, or less once the clock has learned its sleeps' overshoot.
+        """
+        if spin_ns and self._learned_spin_ns is not None:
+            spin_ns = min(spin_ns, self._learned_spin_ns)
+        slept = False
         while (remaining := deadline_ns - time.monotonic_ns()) > spin_ns:
             if stop.is_set():
                 return True
             time.sleep(min(remaining - spin_ns, SLEEP_SLICE_NS) / 1e9)
+            slept = True
+        if slept and spin_ns:
+            self._learn(spin_ns - (deadline_ns - time.monotonic_ns()))
         if stop.is_set():
             return True
         while time.monotonic_ns() < deadline_ns:
             pass
         return False
+
+    def _learn(self, overshoot_ns: int) -> None:
+        o = self._overshoot_ns
+        o.append(overshoot_ns)
+        if len(o) >= self.LEARN_SLEEPS:
+            self._learned_spin_ns = max(int(np.percentile(np.frombuffer(o, dtype=np.int64), 99)), 0) \
+                + self.SPIN_MARGIN_NS
+            del o[:]
 
 
 class Pacer:
