@@ -76,3 +76,21 @@ def test_frames_of_another_session_or_an_earlier_run_are_rejected_by_reason():
 def _empty():
     import queue
     return queue.SimpleQueue()
+
+
+def test_the_relay_looks_for_arrivals_as_often_as_the_least_time_they_had_to_spare_requires():
+    from tdpc_net.runtime.relay import POLL_MAX_NS, POLL_MIN_NS, SLACK_WINDOW
+    r, clock, _ = relay(profiles.constant(0.2, 0.3))
+    assert r.poll_ns() == POLL_MIN_NS                     # nothing known yet: as often as it may
+    r.schedule(0, fwd(0, T0))                             # 200 ms to spare: a look every 5 ms is plenty
+    assert r.poll_ns() == POLL_MAX_NS
+    clock.t_ns = T0 + 190 * MS                            # taken in late: 10 ms to spare, a look every 2.5 ms
+    r.schedule(0, fwd(1, T0))
+    assert r.poll_ns() == 10 * MS // 4
+    clock.t_ns = T0
+    for i in range(2 * SLACK_WINDOW):                     # two windows of 200 ms to spare forget the 10 ms
+        r.schedule(0, fwd(2 + i, T0))
+    assert r.poll_ns() == POLL_MAX_NS
+    z, _, _ = relay(profiles.constant(0.0, 0.0))          # no delay: no time to spare
+    z.schedule(0, fwd(0, T0))
+    assert z.poll_ns() == POLL_MIN_NS

@@ -36,9 +36,13 @@ from . import exit_status, liveliness, pacing, runfiles, scheduling, signals, st
 
 DIRECTIONS = ("fwd", "bwd")
 
-#: how often the relay looks for arrivals when nothing is due sooner: a message whose delay is
-#: shorter than this (a zero-delay profile) may go out up to this late (docs/runtime.md)
-POLL_NS = 250_000
+#: how often the relay looks for arrivals when nothing is due sooner: a quarter of the least
+#: time to spare an arrival had lately (its due time − when it was taken in), within these
+#: bounds — so a message whose delay is shorter than the shortest goes out up to that late
+#: (docs/runtime.md, "Where a tick's time goes")
+POLL_MIN_NS, POLL_MAX_NS = 250_000, 5_000_000
+#: arrivals per window of the least time to spare (the last two windows count)
+SLACK_WINDOW = 1024
 _LOG_FIELDS = ("seq", "stamp_ns", "profile_delay_ns", "applied_delay_ns", "corrupt")
 
 
@@ -76,6 +80,9 @@ class Relay:
         self._order = 0
         #: (process CPU s, monotonic s) when :meth:`run` began
         self.cpu_start: tuple[float, float] | None = None
+        #: least time to spare of the arrivals [ns]: the last window's and this one's
+        self._slack_ns: list[int | None] = [None, None]
+        self._slack_seen = 0
 
     def now_real_ns(self) -> int:
         return self.clock.now_ns() + self.offset_ns
@@ -99,6 +106,8 @@ class Relay:
         sampler = self.samplers[d]
         reordered = sampler.n_reordered
         copies = sampler.sample(env.stamp_ns - self.t0_ns)
+        if copies:
+            self._note_slack(env.stamp_ns + min(c[0] for c in copies) - self.now_real_ns())
         c["reordered"] += sampler.n_reordered - reordered
         if not copies:
             c["dropped"] += 1
@@ -109,6 +118,14 @@ class Relay:
             heapq.heappush(self.heap, (env.stamp_ns + delay_ns, self._order, d, out, env.seq,
                                        env.stamp_ns, delay_ns, corrupt))
             self._order += 1
+
+    def _note_slack(self, slack_ns: int) -> None:
+        """The least time to spare of this window's arrivals; a new window every SLACK_WINDOW."""
+        prev, cur = self._slack_ns
+        self._slack_ns = [prev, slack_ns if cur is None else min(cur, slack_ns)]
+        self._slack_seen += 1
+        if self._slack_seen % SLACK_WINDOW == 0:
+            self._slack_ns = [self._slack_ns[1], None]
 
     def _count_left(self, d: int, frame: bytes) -> None:
         """A frame that came after the end: received and in flight, or invalid."""
@@ -180,11 +197,16 @@ class Relay:
                             np.array([[c[k] for k in recording.RELAY_COUNT_FIELDS]], dtype=np.float64),
                             time_ns=np.array([now_real_ns - self.t0_ns]), wall_ns=np.array([now_real_ns]))
 
+    def poll_ns(self) -> int:
+        """How long until the next look for arrivals (:data:`POLL_MIN_NS` … :data:`POLL_MAX_NS`)."""
+        known = [v for v in self._slack_ns if v is not None]
+        return POLL_MIN_NS if not known else min(max(min(known) // 4, POLL_MIN_NS), POLL_MAX_NS)
+
     def run(self, inboxes: list, end_real_ns: int, stop: threading.Event,
-            spin_ns: int = pacing.SPIN_NS, poll_ns: int = POLL_NS) -> None:
+            spin_ns: int = pacing.SPIN_NS) -> None:
         """Until the grid's end, paced on absolute due times: take what arrived (``inboxes``,
         one per direction), publish what is due, and sleep until the next due time — spinning
-        its last ``spin_ns`` — or the next look for arrivals, ``poll_ns`` on, whichever is first.
+        its last ``spin_ns`` — or the next look for arrivals (:meth:`poll_ns`), whichever is first.
         """
         clock, offset = self.clock, self.offset_ns
         self.cpu_start = (time.process_time(), time.monotonic())
@@ -200,7 +222,7 @@ class Relay:
             if now >= end_real_ns:
                 return
             due = min(self.heap[0][0] if self.heap else end_real_ns, end_real_ns)
-            wake = min(due, now + poll_ns)
+            wake = min(due, now + self.poll_ns())
             # idle (nothing due soon): record
             if self.recorder is not None and wake - now > 2 * runfiles.PUMP_MARGIN_NS:
                 self.queue_log()
