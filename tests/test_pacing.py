@@ -89,6 +89,6 @@ def test_the_clock_learns_how_late_its_sleeps_end_and_spins_no_more_than_that():
     for _ in range(MonotonicClock.LEARN_SLEEPS):
         assert clock.learned_spin_ns is None
         clock.wait_until(time.monotonic_ns() + asked + 100_000, stop, asked)
-    assert MonotonicClock.SPIN_MARGIN_NS <= clock.learned_spin_ns < asked
-    deadline = time.monotonic_ns() + asked + 100_000
+    deadline = time.monotonic_ns() + asked + 100_000      # learnt before this sleep, used in it
     assert clock.wait_until(deadline, stop, asked) is False and time.monotonic_ns() >= deadline
+    assert MonotonicClock.SPIN_MARGIN_NS <= clock.learned_spin_ns < asked

@@ -83,6 +83,8 @@ class MonotonicClock:
 
         The spin is ``spin_ns``, or less once the clock has learned its sleeps' overshoot.
         """
+        if len(self._overshoot_ns) >= self.LEARN_SLEEPS:      # before the sleep, not in the spin
+            self._relearn()
         if spin_ns and self._learned_spin_ns is not None:
             spin_ns = min(spin_ns, self._learned_spin_ns)
         slept = False
@@ -92,20 +94,19 @@ class MonotonicClock:
             time.sleep(min(remaining - spin_ns, SLEEP_SLICE_NS) / 1e9)
             slept = True
         if slept and spin_ns:
-            self._learn(spin_ns - (deadline_ns - time.monotonic_ns()))
+            self._overshoot_ns.append(spin_ns - (deadline_ns - time.monotonic_ns()))
         if stop.is_set():
             return True
         while time.monotonic_ns() < deadline_ns:
             pass
         return False
 
-    def _learn(self, overshoot_ns: int) -> None:
-        o = self._overshoot_ns
-        o.append(overshoot_ns)
-        if len(o) >= self.LEARN_SLEEPS:
-            self._learned_spin_ns = max(int(np.percentile(np.frombuffer(o, dtype=np.int64), 99)), 0) \
-                + self.SPIN_MARGIN_NS
-            del o[:]
+    def _relearn(self) -> None:
+        # plain Python: a first np.percentile in a running loop would load code and grow the
+        # process's memory in the middle of the run (seen as growth by the soak's verdict)
+        o = sorted(self._overshoot_ns)
+        self._learned_spin_ns = max(o[(99 * len(o)) // 100], 0) + self.SPIN_MARGIN_NS
+        del self._overshoot_ns[:]
 
 
 class Pacer:
