@@ -86,7 +86,7 @@ def test_the_clock_learns_how_late_its_sleeps_end_and_spins_no_more_than_that():
     from tdpc_net.runtime.pacing import MonotonicClock
     clock, stop = MonotonicClock(), threading.Event()
     asked = 1_000_000                       # 1 ms: far more than a sleep here overshoots
-    for _ in range(MonotonicClock.LEARN_SLEEPS):
+    for _ in range(MonotonicClock.LEARN_FIRST):
         assert clock.learned_spin_ns is None
         clock.wait_until(time.monotonic_ns() + asked + 100_000, stop, asked)
     deadline = time.monotonic_ns() + asked + 100_000      # learnt before this sleep, used in it

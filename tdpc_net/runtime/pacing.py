@@ -30,9 +30,15 @@ def realtime_offset_ns() -> int:
     return offset
 
 
-#: how long a paced loop spins before a deadline: what a sleep may overshoot here with the
-#: thread's timer slack at 1 ns (p99 of 45–67 µs measured on this machine; docs/runtime.md)
-SPIN_NS = 50_000
+#: how long a paced loop may spin before a deadline: at least what a 1 ms sleep may overshoot
+#: here with the thread's timer slack at 1 ns (p99 45–67 µs), a twentieth of a longer period
+#: (10 ms sleeps overshoot ~130 µs), at most SPIN_MAX_NS (docs/runtime.md)
+SPIN_NS, SPIN_MAX_NS = 50_000, 300_000
+
+
+def spin_for(dt_ns: int) -> int:
+    """The most a loop of period ``dt_ns`` spins (its clock may learn to spin less)."""
+    return min(SPIN_MAX_NS, max(SPIN_NS, dt_ns // 20))
 
 #: the longest single sleep: a stop (SIGTERM sets it) is seen at least this often
 SLEEP_SLICE_NS = 50_000_000
@@ -56,14 +62,14 @@ def tight_timer_slack() -> bool:
 class MonotonicClock:
     """The monotonic clock the runtime paces on (a test gives a scripted clock instead).
 
-    It learns how late its sleeps end: after every :data:`LEARN_SLEEPS` sleeps the spin
-    becomes their 99th-percentile overshoot plus :data:`SPIN_MARGIN_NS` (never more than the
-    spin a caller asks for), so that a thread whose wake-ups are precise (``--rt``) spins
-    less than one on a busy machine.
+    It learns how late its sleeps end: after the first :data:`LEARN_FIRST` sleeps and then
+    every :data:`LEARN_SLEEPS` the spin becomes their 99th-percentile overshoot plus
+    :data:`SPIN_MARGIN_NS` — never more than the spin the caller allows — so a thread whose
+    wake-ups are precise (``--rt``) spins less than that.
     """
 
-    #: sleeps between two estimates of the overshoot
-    LEARN_SLEEPS = 1024
+    #: sleeps before the first estimate of the overshoot, and between two later ones
+    LEARN_FIRST, LEARN_SLEEPS = 64, 1024
     SPIN_MARGIN_NS = 5_000
 
     def __init__(self) -> None:
@@ -81,10 +87,11 @@ class MonotonicClock:
     def wait_until(self, deadline_ns: int, stop: threading.Event, spin_ns: int) -> bool:
         """Sleep until the spin before the deadline, spin the rest; True if stopped meanwhile.
 
-        The spin is ``spin_ns``, or less once the clock has learned its sleeps' overshoot.
+        The spin is at most ``spin_ns`` (0: none), less once the clock has learned that its
+        sleeps overshoot less.
         """
-        if len(self._overshoot_ns) >= self.LEARN_SLEEPS:      # before the sleep, not in the spin
-            self._relearn()
+        if len(self._overshoot_ns) >= (self.LEARN_SLEEPS if self._learned_spin_ns else self.LEARN_FIRST):
+            self._relearn()                    # before the sleep, not in the spin
         if spin_ns and self._learned_spin_ns is not None:
             spin_ns = min(spin_ns, self._learned_spin_ns)
         slept = False
@@ -120,14 +127,14 @@ class Pacer:
     """
 
     def __init__(self, t0_mono_ns: int, dt_ns: int, n_ticks: int, *,
-                 spin_ns: int = SPIN_NS, stop: threading.Event | None = None, first_tick: int = 0,
+                 spin_ns: int | None = None, stop: threading.Event | None = None, first_tick: int = 0,
                  clock: MonotonicClock | None = None):
         self.t0, self.dt, self.n_ticks = t0_mono_ns, dt_ns, n_ticks
         if clock is None:                  # the real clock: this thread paces
             clock = MonotonicClock()
             tight_timer_slack()
         self.clock = clock
-        self.spin_ns = spin_ns
+        self.spin_ns = spin_for(dt_ns) if spin_ns is None else spin_ns
         self.stop = stop or threading.Event()
         self.n = first_tick               # a process that joins a running grid starts there
         self.missed = 0
