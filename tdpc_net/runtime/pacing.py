@@ -40,6 +40,7 @@ def spin_for(dt_ns: int) -> int:
     """The most a loop of period ``dt_ns`` spins (its clock may learn to spin less)."""
     return min(SPIN_MAX_NS, max(SPIN_NS, dt_ns // 20))
 
+
 #: the longest single sleep: a stop (SIGTERM sets it) is seen at least this often
 SLEEP_SLICE_NS = 50_000_000
 
@@ -90,7 +91,7 @@ class MonotonicClock:
         The spin is at most ``spin_ns`` (0: none), less once the clock has learned that its
         sleeps overshoot less.
         """
-        if len(self._overshoot_ns) >= (self.LEARN_SLEEPS if self._learned_spin_ns else self.LEARN_FIRST):
+        if len(self._overshoot_ns) >= (self.LEARN_FIRST if self._learned_spin_ns is None else self.LEARN_SLEEPS):
             self._relearn()                    # before the sleep, not in the spin
         if spin_ns and self._learned_spin_ns is not None:
             spin_ns = min(spin_ns, self._learned_spin_ns)
