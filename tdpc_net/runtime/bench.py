@@ -227,13 +227,13 @@ def _demo(dt_s: float, duration_s: float, tmp: Path) -> dict[str, Any]:
 def run_realtime(*, duration_1ms_s: float = 20.0, duration_10ms_s: float = 60.0) -> dict[str, Any]:
     """Relay accuracy and pacing of real demos (1 kHz, then 100 Hz), as one object.
 
-    Beside each demo: a bare Pacer loop alone on the machine for the same time
-    (what any process here can get) and the hypervisor steal time during the
-    demo, so that a missed target can be told apart from the machine's floor.
+    Beside the demos, ``floors`` from the same run: a bare Pacer loop alone on the
+    machine for the 1 kHz demo's time (what any process here can get), the step
+    alone, and a Zenoh put/echo round trip; beside each demo the hypervisor steal
+    time, so that a missed target can be told apart from the machine's floor.
     """
     from .pingpong import probe
-    bare = _bare_loop(0.001, duration_1ms_s)
-    floors = {"bare_loop_1ms": bare,
+    floors = {"bare_loop_1ms": _bare_loop(0.001, duration_1ms_s),
               "step_alone_1ms": {"master": _step_stats(0.001, 6.0), "slave": _slave_step_stats("paper", 0.001, 6.0)},
               "zenoh_round_trip_1ms": probe(n=2000, dt_s=0.001)}
     with tempfile.TemporaryDirectory(prefix="tdpc-bench-") as tmp:
@@ -245,6 +245,6 @@ def run_realtime(*, duration_1ms_s: float = 20.0, duration_10ms_s: float = 60.0)
     fast_ok = all(x["period_error_us"]["p99"] <= t["period_error_p99_us_max_1ms"]
                   and x["missed_fraction"] <= t["missed_fraction_max_1ms"] for x in fast["timing"].values())
     slow_ok = all(x["missed_deadlines"] <= t["missed_deadlines_max_10ms"] for x in slow["timing"].values())
-    return {"bare_loop_1ms": bare, "floors": floors, "demo_1ms": fast, "demo_10ms": slow, "targets": t,
+    return {"floors": floors, "demo_1ms": fast, "demo_10ms": slow, "targets": t,
             "meets_targets": {"relay_accuracy": relay_ok, "pacing_1ms": fast_ok, "pacing_10ms": slow_ok},
             "machine": {"python": platform.python_version(), "cpus": os.cpu_count()}}
