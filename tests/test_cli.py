@@ -61,9 +61,9 @@ def test_bad_input_is_a_clear_error(args, message):
     assert message in p.stderr
 
 
-def verify(path):
+def verify(*paths):
     rerun = os.path.join(os.path.dirname(sys.executable), "rerun")
-    return subprocess.run([rerun, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120)
+    return subprocess.run([rerun, "rrd", "verify", *map(str, paths)], capture_output=True, text=True, timeout=120)
 
 
 def test_paper_prints_one_table_and_saves_every_run(tmp_path):
@@ -75,10 +75,8 @@ def test_paper_prints_one_table_and_saves_every_run(tmp_path):
     assert "NO" in p.stdout             # Fig. 4 is unstable
     files = sorted((tmp_path / "runs").glob("*.rrd"))
     assert len(files) == 18
-    from concurrent.futures import ThreadPoolExecutor
-    with ThreadPoolExecutor(2) as pool:                  # rerun rrd verify is a process each: two at a time
-        for f, p_verify in zip(files, pool.map(verify, files)):
-            assert p_verify.returncode == 0, f
+    if verify(*files).returncode != 0:                  # all in one rerun process; if one fails, which
+        assert [f.name for f in files if verify(f).returncode != 0] == []
     r = tdpc("report", str(tmp_path / "runs" / "fig6-ptdpc-deriv-tf200-tb300-dt10ms.rrd"), "--json")
     m = json.loads(r.stdout)
     assert (m["controller"], m["dt_s"], m["tf_s"], m["tb_s"]) == ("ptdpc-deriv", 0.01, 0.2, 0.3)

@@ -29,6 +29,9 @@ from tdpc_net.runtime.child import command
 pytestmark = pytest.mark.realtime      # real processes over real Zenoh (tests/conftest.py)
 
 DT_NS = 10_000_000
+#: a fault's run: the fault at FAULT_S, and the time after it to restart and resume (10 ms ticks)
+RUN_S, FAULT_S = 10, 3.0
+LAST_TICK = RUN_S * 1_000_000_000 // DT_NS - 1
 
 
 def at(grid_t0: int, t_s: float) -> None:
@@ -90,8 +93,8 @@ def assert_safe_books_nothing(m: dict, span: tuple[int, int], controller: str = 
 
 @pytest.mark.parametrize("controller", ["ptdpc-anchored", "ptdpc-deriv", "tdpn"])
 def test_a_killed_slave_is_seen_at_once_restarted_and_the_energy_account_goes_on(demo, tmp_path, controller):
-    d, t0, save = start(demo, tmp_path, 14, "--controller", controller)
-    _, kill_tick = signal_at(d, t0, 4.0, "slave", signal.SIGKILL)
+    d, t0, save = start(demo, tmp_path, RUN_S, "--controller", controller)
+    _, kill_tick = signal_at(d, t0, FAULT_S, "slave", signal.SIGKILL)
     rc, out = d.finish(timeout=60)
     summary = json.loads(out)
     events = " ".join(summary["events"])
@@ -104,10 +107,10 @@ def test_a_killed_slave_is_seen_at_once_restarted_and_the_energy_account_goes_on
     assert len(spans) == 1
     first, last = spans[0]
     assert kill_tick <= first <= kill_tick + 10      # seen gone within 0.1 s (TCP closes at once)
-    assert last < 1400 - 1                           # and the master resumed
+    assert last < LAST_TICK                          # and the master resumed
     assert_safe_books_nothing(m, spans[0], controller)
     assert rec.json("/master/report")["core"]["slave_restarts"] == 1
-    assert s["m"].max() == 1399 and np.any(s["m"] > last)   # the new slave ran to the end
+    assert s["m"].max() == LAST_TICK and np.any(s["m"] > last)   # the new slave ran to the end
     # one energy account across the restart: W_true moves smoothly, the run stays passive
     assert np.max(np.abs(np.diff(m["W_true_J"]))) < 0.01
     assert summary["stable"]
@@ -140,8 +143,8 @@ def test_a_killed_slave_is_seen_at_once_restarted_and_the_energy_account_goes_on
 
 
 def test_a_killed_relay_stops_both_sides_safely_and_both_resume(demo, tmp_path):
-    d, t0, save = start(demo, tmp_path, 14)
-    _, kill_tick = signal_at(d, t0, 4.0, "relay", signal.SIGKILL)
+    d, t0, save = start(demo, tmp_path, RUN_S)
+    _, kill_tick = signal_at(d, t0, FAULT_S, "relay", signal.SIGKILL)
     rc, out = d.finish(timeout=60)
     events = " ".join(json.loads(out)["events"])
     assert "fault: relay exited with signal 9" in events and "relay restarted as pid" in events
@@ -149,7 +152,7 @@ def test_a_killed_relay_stops_both_sides_safely_and_both_resume(demo, tmp_path):
     m, s = master_cols(rec), slave_cols(rec)
     for tick, cols in ((m["n"], m), (s["m"], s)):
         spans = safe_spans(tick, cols["safe"])
-        assert len(spans) == 1 and kill_tick <= spans[0][0] <= kill_tick + 10 and spans[0][1] < 1399
+        assert len(spans) == 1 and kill_tick <= spans[0][0] <= kill_tick + 10 and spans[0][1] < LAST_TICK
     assert_safe_books_nothing(m, safe_spans(m["n"], m["safe"])[0])
     first, last = safe_spans(s["m"], s["safe"])[0]
     sel = (s["m"] >= first) & (s["m"] <= last)
@@ -157,7 +160,7 @@ def test_a_killed_relay_stops_both_sides_safely_and_both_resume(demo, tmp_path):
     assert np.ptp(s["E_s_J"][sel]) == 0.0            # and its port does no work
     assert abs(s["v_s_mps"][s["m"] == last][0]) < 0.01 or last - first < 100   # at rest if it lasted 1 s
     assert len(rec.series["/relay/fwd/delay"]["applied_delay_s"]) > 0
-    assert rec.json("/relay/report")["joined_late_s"] > 4.0   # the restarted relay's report
+    assert rec.json("/relay/report")["joined_late_s"] > FAULT_S   # the restarted relay's report
     # the fault, the restart and both safe states are events on the timelines, where they happened
     by_text = {e["text"].split(" at ")[0]: e for e in rec.events}
     killed = by_text["fault: relay exited with signal 9"]
@@ -172,10 +175,10 @@ def test_a_killed_relay_stops_both_sides_safely_and_both_resume(demo, tmp_path):
 
 
 def test_a_frozen_slave_is_seen_gone_within_the_lease_and_the_run_resumes(demo, tmp_path):
-    d, t0, save = start(demo, tmp_path, 14)
-    pid, stop_tick = signal_at(d, t0, 4.0, "slave", signal.SIGSTOP)
+    d, t0, save = start(demo, tmp_path, RUN_S)
+    pid, stop_tick = signal_at(d, t0, FAULT_S, "slave", signal.SIGSTOP)
     try:
-        at(t0, 7.0)
+        at(t0, FAULT_S + 3.0)
     finally:
         os.kill(pid, signal.SIGCONT)
     rc, out = d.finish(timeout=60)
@@ -190,9 +193,9 @@ def test_a_frozen_slave_is_seen_gone_within_the_lease_and_the_run_resumes(demo, 
     first, last = spans[0]
     lease_ticks = LEASE_MS * 1_000_000 / DT_NS
     assert stop_tick + 0.3 * lease_ticks <= first <= stop_tick + 1.5 * lease_ticks   # the lease, not at once
-    assert last < 1399
+    assert last < LAST_TICK
     assert_safe_books_nothing(m, spans[0])
-    frozen = (s["m"] > stop_tick + 5) & (s["m"] < 690)
+    frozen = (s["m"] > stop_tick + 5) & (s["m"] < (FAULT_S + 3.0) * 1e9 / DT_NS - 10)
     assert np.all(s["safe"][frozen] > 0) and np.all(s["v_sd_mps"][frozen] == 0.0)   # not held moving
     assert summary["stable"] and summary["min_W_true_J"] >= Bounds().passive_bound_J(summary["E_in_m_J"])
 
@@ -285,8 +288,8 @@ def test_a_killed_launcher_s_children_end_their_run_and_report_rebuilds_it_from_
 
 
 def test_a_killed_slave_s_messages_are_accounted_per_incarnation(demo, tmp_path):
-    d, t0, save = start(demo, tmp_path, 15)
-    signal_at(d, t0, 3.0, "slave", signal.SIGKILL)
+    d, t0, save = start(demo, tmp_path, RUN_S)
+    signal_at(d, t0, FAULT_S, "slave", signal.SIGKILL)
     rc, out = d.finish(timeout=60)
     summary = json.loads(out)
     assert rc == 1 and "slave restarted as pid" in " ".join(summary["events"])

@@ -1,14 +1,22 @@
-"""The transport's own limit, for ``tdpc-net bench --realtime``: a Zenoh put → receive round trip.
+"""The transport's own limits, for ``tdpc-net bench --realtime``.
 
-Two processes on loopback, as a run's are: this module as a script echoes every
-sample of ``<key>/ping`` back on ``<key>/pong`` (a put in the subscriber's callback), and
-:func:`probe` puts a frame of a run's size once per tick, paced as the loops are,
-and spins on its channel until the echo is back.  Half the round trip is the
-least a message of the run can take from one process to the next here.
+Two processes on loopback, as a run's are:
+
+* :func:`probe`, a put → receive round trip: the script (``echo``) echoes every
+  sample of ``<key>/ping`` back on ``<key>/pong`` (a put in the subscriber's
+  callback), and the probe puts a frame of a run's size once per tick, paced as the
+  loops are, and spins on its channel until the echo is back.  Half the round trip
+  is the least a message of the run can take from one process to the next here;
+* :func:`exchange`, what a paced process costs with no work: both sides tick on one
+  1 kHz grid with the run's own ``Pacer``, and at each tick drain their channel
+  (``transport.ChannelInbox``) and put one frame to the other, as a master and a slave
+  do, with no step and no recording.  Its CPU share per process is the least a paced
+  endpoint of a run can cost here.
 """
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import threading
@@ -78,5 +86,66 @@ def probe(*, n: int = 2000, dt_s: float = 0.001, payload_bytes: int = 90) -> dic
     return {"n": n, "answered": len(rtt), "round_trip_us": stats(rtt), "put_us": stats(put)}
 
 
+def _exchange_loop(pub: Any, inbox: transport.ChannelInbox, t0_mono_ns: int, dt_ns: int, n: int,
+                   payload_bytes: int) -> dict[str, Any]:
+    """One side of :func:`exchange`: ``n`` paced ticks of drain + put; the Pacer's summary."""
+    frame, received = bytes(payload_bytes), 0
+    pacer = pacing.Pacer(t0_mono_ns, dt_ns, n, stop=threading.Event())
+    while pacer.next() is not None:
+        received += len(inbox.drain())
+        pub.put(frame)
+    return {"received": received, **pacer.summary()}
+
+
+def _exchange_side(port: int, key: str, n: int, dt_ns: int, payload_bytes: int) -> None:
+    """The script's side of :func:`exchange`: ready once matched, the grid start from stdin."""
+    with _session([f"tcp/127.0.0.1:{port}"], []) as s:
+        pub = transport.publisher(s, f"{key}/b")
+        inbox = transport.ChannelInbox(s, f"{key}/a")
+        while not pub.matching_status.matching:
+            time.sleep(0.01)
+        print("ready", flush=True)
+        t0 = int(sys.stdin.readline())
+        print(json.dumps(_exchange_loop(pub, inbox, t0, dt_ns, n, payload_bytes)), flush=True)
+        inbox.undeclare()
+
+
+def exchange(*, n: int = 10_000, dt_s: float = 0.001, payload_bytes: int = 90) -> dict[str, Any]:
+    """Two paced processes that only exchange one frame per tick each way, for ``n`` ticks.
+
+    Per side: frames received in its loop, missed deadlines, period error and ``cpu_share``
+    (every thread of the process over its loop, as a demo's processes report it).
+    """
+    port = transport.free_ports(1)[0]
+    key = f"tdpc-bench/{port}"
+    dt_ns = round(dt_s * 1e9)
+    child = subprocess.Popen([sys.executable, "-P", "-m", "tdpc_net.runtime.pingpong", "exchange", str(port),
+                              key, str(n), str(dt_ns), str(payload_bytes)],
+                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        with _session(transport.DEFAULT_LISTEN, [f"tcp/127.0.0.1:{port}"]) as s:
+            pub = transport.publisher(s, f"{key}/a")
+            inbox = transport.ChannelInbox(s, f"{key}/b")
+            if child.stdout.readline().strip() != "ready":
+                raise RuntimeError("the exchange's other side did not start")
+            while not pub.matching_status.matching:
+                time.sleep(0.01)
+            t0 = time.monotonic_ns() + 200_000_000      # one monotonic clock: the same host
+            child.stdin.write(f"{t0}\n")
+            child.stdin.flush()
+            here = _exchange_loop(pub, inbox, t0, dt_ns, n, payload_bytes)
+            there = json.loads(child.stdout.readline())
+            inbox.undeclare()
+    finally:
+        child.kill()
+        child.wait(timeout=10)
+    return {"n": n, "dt_s": dt_s, "payload_bytes": payload_bytes,
+            "sides": [{k: side[k] for k in ("received", "missed_fraction", "period_error_us", "cpu_share")}
+                      for side in (here, there)]}
+
+
 if __name__ == "__main__":
-    echo(int(sys.argv[1]), sys.argv[2], float(sys.argv[3]))
+    if sys.argv[1] == "exchange":
+        _exchange_side(int(sys.argv[2]), sys.argv[3], int(sys.argv[4]), int(sys.argv[5]), int(sys.argv[6]))
+    else:
+        echo(int(sys.argv[1]), sys.argv[2], float(sys.argv[3]))
