@@ -1,4 +1,4 @@
-"""Linux scheduling of the runtime's threads: the pacing thread's timer slack and ``--rt``."""
+"""Linux scheduling of the runtime's threads: the pacing thread's timer slack, the relay's short slice and ``--rt``."""
 
 from __future__ import annotations
 
@@ -53,3 +53,22 @@ def test_rt_puts_the_calling_thread_alone_under_sched_fifo_and_locks_memory():
     assert done["memory_locked"] is True
     if len(os.sched_getaffinity(0)) <= max(scheduling.RT_CORE_INDEX.values()):
         assert done["core"] is None and "too few" in done["core_note"]
+
+
+def thread_slice_ns() -> int | None:
+    """the calling thread's time slice as Linux reports it (/proc/thread-self/sched), None where it does not"""
+    try:
+        with open("/proc/thread-self/sched") as f:
+            return next((int(line.split(":")[1]) for line in f if line.startswith("se.slice")), None)
+    except OSError:
+        return None
+
+
+def test_the_relay_s_pacing_thread_asks_for_a_short_slice_under_normal_scheduling_and_no_other_thread_does():
+    before = thread_slice_ns()
+    got = in_a_thread(lambda: (scheduling.short_slice(), thread_slice_ns()))
+    took, slice_ns = got["result"]
+    assert took is True and got["policy"] == os.SCHED_OTHER      # no real-time policy for it
+    if before is None:
+        pytest.skip("this kernel does not report a thread's slice (/proc/thread-self/sched)")
+    assert slice_ns == scheduling.RELAY_SLICE_NS and thread_slice_ns() == before != slice_ns

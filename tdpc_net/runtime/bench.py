@@ -229,13 +229,17 @@ def run_realtime(*, duration_1ms_s: float = 20.0, duration_10ms_s: float = 60.0)
 
     Beside the demos, ``floors`` from the same run: a bare Pacer loop alone on the
     machine for the 1 kHz demo's time (what any process here can get), the step
-    alone, and a Zenoh put/echo round trip; beside each demo the hypervisor steal
-    time, so that a missed target can be told apart from the machine's floor.
+    alone, a Zenoh put/echo round trip, and two paced processes that only exchange a
+    frame per tick each way for that time (what a paced endpoint costs with no work:
+    its ``cpu_share`` is the least a master or slave can take); beside each demo the
+    hypervisor steal time, so that a missed target can be told apart from the
+    machine's floor.
     """
-    from .pingpong import probe
+    from .pingpong import exchange, probe
     floors = {"bare_loop_1ms": _bare_loop(0.001, duration_1ms_s),
               "step_alone_1ms": {"master": _step_stats(0.001, 6.0), "slave": _slave_step_stats("paper", 0.001, 6.0)},
-              "zenoh_round_trip_1ms": probe(n=2000, dt_s=0.001)}
+              "zenoh_round_trip_1ms": probe(n=2000, dt_s=0.001),
+              "paced_exchange_1ms": exchange(n=round(duration_1ms_s / 0.001), dt_s=0.001)}
     with tempfile.TemporaryDirectory(prefix="tdpc-bench-") as tmp:
         fast = _demo(0.001, duration_1ms_s, Path(tmp))
         slow = _demo(0.01, duration_10ms_s, Path(tmp))

@@ -89,12 +89,13 @@ def probe(*, n: int = 2000, dt_s: float = 0.001, payload_bytes: int = 90) -> dic
 def _exchange_loop(pub: Any, inbox: transport.ChannelInbox, t0_mono_ns: int, dt_ns: int, n: int,
                    payload_bytes: int) -> dict[str, Any]:
     """One side of :func:`exchange`: ``n`` paced ticks of drain + put; the Pacer's summary."""
-    frame, received = bytes(payload_bytes), 0
+    frame, received, sent = bytes(payload_bytes), 0, 0
     pacer = pacing.Pacer(t0_mono_ns, dt_ns, n, stop=threading.Event())
     while pacer.next() is not None:
         received += len(inbox.drain())
         pub.put(frame)
-    return {"received": received, **pacer.summary()}
+        sent += 1
+    return {"sent": sent, "received": received, **pacer.summary()}
 
 
 def _exchange_side(port: int, key: str, n: int, dt_ns: int, payload_bytes: int) -> None:
@@ -113,7 +114,7 @@ def _exchange_side(port: int, key: str, n: int, dt_ns: int, payload_bytes: int) 
 def exchange(*, n: int = 10_000, dt_s: float = 0.001, payload_bytes: int = 90) -> dict[str, Any]:
     """Two paced processes that only exchange one frame per tick each way, for ``n`` ticks.
 
-    Per side: frames received in its loop, missed deadlines, period error and ``cpu_share``
+    Per side: frames sent and received in its loop, missed deadlines, period error and ``cpu_share``
     (every thread of the process over its loop, as a demo's processes report it).
     """
     port = transport.free_ports(1)[0]
@@ -140,7 +141,7 @@ def exchange(*, n: int = 10_000, dt_s: float = 0.001, payload_bytes: int = 90) -
         child.kill()
         child.wait(timeout=10)
     return {"n": n, "dt_s": dt_s, "payload_bytes": payload_bytes,
-            "sides": [{k: side[k] for k in ("received", "missed_fraction", "period_error_us", "cpu_share")}
+            "sides": [{k: side[k] for k in ("sent", "received", "missed_fraction", "period_error_us", "cpu_share")}
                       for side in (here, there)]}
 
 

@@ -145,10 +145,11 @@ class Relay:
 
     def publish_due(self) -> None:
         heap = self.heap
-        while heap and heap[0][0] <= self.now_real_ns():
+        while heap and heap[0][0] <= (now := self.now_real_ns()):
             _, _, d, frame, seq, stamp, pdelay, corrupt = heapq.heappop(heap)
+            # released now: handed to the transport, as the sender's stamp is taken before its put
+            applied = now - stamp
             self.pubs[d].put(frame)
-            applied = self.now_real_ns() - stamp
             c, L = self.counts[DIRECTIONS[d]], self.log[DIRECTIONS[d]]
             c["delivered"] += 1
             if seq < self._max_seq[d]:          # delivered behind a later message (jitter, reorder)
@@ -287,6 +288,9 @@ def run(args: argparse.Namespace) -> int:
             relay = Relay(profile, args.session, t0_ns, pubs, pacing.realtime_offset_ns(), rec)
             if args.rt:
                 report["scheduling"] = scheduling.realtime_pacing("relay")
+            else:           # its releases preempt the endpoints' ticks, without privilege
+                report["scheduling"] = {"policy": "other",
+                                        "slice_ns": scheduling.RELAY_SLICE_NS if scheduling.short_slice() else None}
             try:
                 with paused_gc(collect_first=True):
                     relay.run(inboxes, t0_ns + int(start["n_ticks"]) * int(start["dt_ns"]), stop)

@@ -40,6 +40,38 @@ def _may_leave_sched_idle() -> bool:
     return os.geteuid() == 0 or soft == resource.RLIM_INFINITY or soft >= 20
 
 
+#: the time slice the relay's pacing thread asks for [ns]: the least Linux allows
+RELAY_SLICE_NS = 100_000
+
+
+def short_slice(slice_ns: int = RELAY_SLICE_NS) -> bool:
+    """Ask Linux for a short time slice for the calling thread (no privilege needed, no ``--rt``).
+
+    Linux's fair scheduler (EEVDF, 6.6 on; a thread's own slice since 6.12) gives a
+    thread that asks for a shorter slice an earlier deadline: when it wakes it preempts
+    a thread that asked for the default (~3 ms here) instead of waiting for it.  The
+    relay's releases fall due while master and slave run their ticks on this machine's
+    two cores; with its slice at 100 µs its backward releases went from 140–155 to
+    30 µs late (p50) at 1 kHz (docs/runtime.md, "Where a tick's time goes").  Per
+    thread: the relay's pacing thread calls it.  Returns whether Linux took the request
+    (an older kernel takes it and ignores it).
+    """
+    import ctypes
+    import struct
+    # struct sched_attr: size, policy (SCHED_OTHER), flags, nice, priority, runtime (the slice), …
+    attr = struct.pack("IIQiIQQQII", 56, 0, 0, 0, 0, slice_ns, 0, 0, 0, 0)
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.syscall(_SYS_SCHED_SETATTR.get(os.uname().machine, -1), 0,
+                            ctypes.create_string_buffer(attr, len(attr)), 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+#: sched_setattr's system call number (Linux)
+_SYS_SCHED_SETATTR = {"x86_64": 314, "aarch64": 274, "armv7l": 380, "riscv64": 274}
+
+
 #: SCHED_FIFO priority of each role's pacing thread under ``--rt``: the relay's releases
 #: preempt the endpoints' ticks (all three wake on the same grid phase)
 RT_PRIORITY = {"relay": 60, "master": 50, "slave": 50}

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import queue
 import re
 import socket
@@ -82,6 +83,13 @@ def zenoh_config(args: argparse.Namespace):
                           connect_timeout_ms=int(1000 * getattr(args, "start_timeout", 30.0)))
 
 
+#: Zenoh's runtime threads (``ZENOH_RUNTIME``, read when a process opens its first session): one
+#: thread receives from every link.  Its default two handed each message between them: 3 % of a
+#: core per process at 1 kHz (docs/runtime.md, "Where a tick's time goes").  A user's own
+#: ``ZENOH_RUNTIME`` is kept.
+ZENOH_RUNTIME = "(rx: (worker_threads: 1))"
+
+
 def session_config(*, file: Path | None, mode: str, listen: list[str] | None, connect: list[str],
                    connect_timeout_ms: int):
     """A zenoh.Config: the file (if any), then mode and endpoints; multicast scouting off.
@@ -90,6 +98,7 @@ def session_config(*, file: Path | None, mode: str, listen: list[str] | None, co
     listens on an ephemeral port of 127.0.0.1 only, never on all interfaces.
     ``connect_timeout_ms`` −1 retries the connections for ever.
     """
+    os.environ.setdefault("ZENOH_RUNTIME", ZENOH_RUNTIME)    # before Zenoh starts its runtime
     import zenoh
     from .verbosity import start_zenoh_log
     start_zenoh_log()

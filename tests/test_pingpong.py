@@ -1,0 +1,27 @@
+"""The transport's floors of ``bench --realtime``: real processes over real Zenoh on loopback."""
+
+import pytest
+
+from tdpc_net.runtime import pingpong
+
+pytestmark = pytest.mark.realtime
+
+
+def test_every_ping_comes_back_and_a_round_trip_takes_longer_than_its_put():
+    r = pingpong.probe(n=300, dt_s=0.002)
+    assert r["n"] == 300 and r["answered"] == 300
+    rtt, put = r["round_trip_us"], r["put_us"]
+    assert 0 < put["p50"] < rtt["p50"] <= rtt["p99"] <= rtt["max"]
+
+
+def test_two_paced_processes_exchange_a_frame_a_tick_and_report_what_they_cost():
+    n = 1000
+    r = pingpong.exchange(n=n, dt_s=0.001)
+    assert len(r["sides"]) == 2
+    for side, other in (r["sides"], r["sides"][::-1]):
+        # a frame a tick, but for missed deadlines; every frame of the other side but those
+        # still in flight at its end
+        assert side["sent"] == round(n * (1 - side["missed_fraction"]))
+        assert other["sent"] - 20 <= side["received"] <= other["sent"], (side, other)
+        assert 0.0 < side["cpu_share"] < 2.0          # every thread of the process: ≤ 2 cores here
+        assert side["period_error_us"]["p50"] <= side["period_error_us"]["p99"]
