@@ -308,6 +308,11 @@ def test_the_relay_applies_the_delays_the_offline_sampler_draws(demo, tmp_path):
         np.testing.assert_array_equal(np.rint(log["profile_delay_s"][order] * 1e9), expected)
         applied = log["applied_delay_s"][order] * 1e9
         assert np.median(np.abs(applied - expected)) < 1_000_000      # within 1 ms, typically
+    # each paced process's other threads (Zenoh's) run between its ticks; the relay asks for a short slice
+    reports = {role: json.loads((tmp_path / f"{role}.json").read_text()) for role in ("master", "slave", "relay")}
+    assert all(r["scheduling"]["policy"] == "other" and r["scheduling"]["background_threads_batch"] >= 4
+               for r in reports.values()), {role: r["scheduling"] for role, r in reports.items()}
+    assert reports["relay"]["scheduling"]["slice_ns"] == 100_000
 
 
 def test_a_process_on_its_own_turns_its_spool_into_its_own_recording(tmp_path):
@@ -433,3 +438,4 @@ def test_rt_puts_each_process_s_pacing_thread_under_real_time_scheduling_where_p
     for role in ("master", "slave", "relay"):
         report = json.loads((tmp_path / "run" / f"{role}.json").read_text())
         assert report["scheduling"]["policy"] == "fifo" and report["scheduling"]["memory_locked"], role
+        assert report["scheduling"]["background_threads_batch"] >= 4, role      # Zenoh's, not under FIFO

@@ -72,3 +72,27 @@ def test_the_relay_s_pacing_thread_asks_for_a_short_slice_under_normal_schedulin
     if before is None:
         pytest.skip("this kernel does not report a thread's slice (/proc/thread-self/sched)")
     assert slice_ns == scheduling.RELAY_SLICE_NS and thread_slice_ns() == before != slice_ns
+
+
+def test_every_other_thread_of_the_process_goes_to_sched_batch_and_the_calling_one_stays():
+    # in a process of its own: the test process's threads are left as they are
+    import json
+    import subprocess
+    import sys
+    script = """
+import json, os, threading
+from tdpc_net.runtime import scheduling
+hold = threading.Event()
+helpers = [threading.Thread(target=hold.wait) for _ in range(2)]
+for t in helpers:
+    t.start()
+moved = scheduling.background_threads()
+print(json.dumps({"moved": moved, "helpers": [os.sched_getscheduler(t.native_id) for t in helpers],
+                  "caller": os.sched_getscheduler(0)}))
+hold.set()
+"""
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    got = json.loads(p.stdout)
+    assert got["moved"] >= 2 and got["helpers"] == [os.SCHED_BATCH, os.SCHED_BATCH]
+    assert got["caller"] == os.SCHED_OTHER

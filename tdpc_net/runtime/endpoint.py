@@ -324,8 +324,10 @@ def _join(role: str, scenario: Scenario, args: argparse.Namespace, session: Any,
     if not watch.wait_all(stop, 5.0):
         report["error"] = f"peers not alive at the start: {sorted(set(watch.roles) - watch.alive)}"
         return exit_status.NO_PEERS, start, first, offset
-    if scenario.timing.realtime_scheduling:       # Zenoh's threads exist: this thread alone
-        report["scheduling"] = scheduling.realtime_pacing(role)
+    # Zenoh's threads exist: they run between ticks, and this thread alone under --rt
+    background = scheduling.background_threads()
+    report["scheduling"] = (scheduling.realtime_pacing(role) if scenario.timing.realtime_scheduling
+                            else {"policy": "other"}) | {"background_threads_batch": background}
     return None, start, first, offset
 
 

@@ -286,11 +286,12 @@ def run(args: argparse.Namespace) -> int:
             t0_ns = int(start["t0_ns"])
             report["joined_late_s"] = max(time.time_ns() - t0_ns, 0) / 1e9   # > 0: restarted into the run
             relay = Relay(profile, args.session, t0_ns, pubs, pacing.realtime_offset_ns(), rec)
-            if args.rt:
-                report["scheduling"] = scheduling.realtime_pacing("relay")
-            else:           # its releases preempt the endpoints' ticks, without privilege
-                report["scheduling"] = {"policy": "other",
-                                        "slice_ns": scheduling.RELAY_SLICE_NS if scheduling.short_slice() else None}
+            background = scheduling.background_threads()     # Zenoh's: between releases
+            # its releases preempt the endpoints' ticks: real-time under --rt, else a short slice
+            report["scheduling"] = (scheduling.realtime_pacing("relay") if args.rt else
+                                    {"policy": "other",
+                                     "slice_ns": scheduling.RELAY_SLICE_NS if scheduling.short_slice() else None}
+                                    ) | {"background_threads_batch": background}
             try:
                 with paused_gc(collect_first=True):
                     relay.run(inboxes, t0_ns + int(start["n_ticks"]) * int(start["dt_ns"]), stop)

@@ -1,10 +1,13 @@
-"""Linux scheduling: the launcher's threads yield to the paced children while a run goes on, and
-``--rt`` puts the paced threads under real-time scheduling (docs/runtime.md, "Pacing on this machine")."""
+"""Linux scheduling: the launcher's threads yield to the paced children while a run goes on, a paced
+process's other threads never break into its ticks, the relay's releases preempt the endpoints'
+ticks, and ``--rt`` puts the paced threads under real-time scheduling (docs/runtime.md, "Pacing on
+this machine")."""
 
 from __future__ import annotations
 
 import logging
 import os
+import threading
 
 log = logging.getLogger("tdpc_net.scheduling")
 
@@ -38,6 +41,34 @@ def _may_leave_sched_idle() -> bool:
         return False
     soft = resource.getrlimit(resource.RLIMIT_NICE)[0]
     return os.geteuid() == 0 or soft == resource.RLIM_INFINITY or soft >= 20
+
+
+def background_threads() -> int:
+    """Every thread of the process but the calling (pacing) one to SCHED_BATCH; how many were moved.
+
+    A thread woken under Linux's normal policy may preempt the running one: each put
+    woke Zenoh's send thread, each arrival its receive thread, and they broke into the
+    tick they were woken from — ~3 involuntary switches per tick.  SCHED_BATCH is the
+    normal policy without wake-up preemption: those threads run when the tick is done
+    or on another core.  No privilege is needed.  Call it once Zenoh's threads exist
+    (threads they start later inherit it).  At 1 kHz here: tick work p50 master
+    275 → 190 µs, slave 170 → 115 µs, 3–5 % of a core less per process, and the relay's
+    forward releases 25–35 → 4 µs late (p50) (docs/runtime.md, "Where a tick's time goes").
+    """
+    me, moved = threading.get_native_id(), 0
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:                     # not Linux
+        return 0
+    for tid in tids:
+        if tid == me:
+            continue
+        try:
+            os.sched_setscheduler(tid, os.SCHED_BATCH, os.sched_param(0))
+            moved += 1
+        except (OSError, AttributeError):   # a thread that has just ended
+            pass
+    return moved
 
 
 #: the time slice the relay's pacing thread asks for [ns]: the least Linux allows
