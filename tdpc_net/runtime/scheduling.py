@@ -48,7 +48,7 @@ def background_threads() -> int:
 
     A thread woken under Linux's normal policy may preempt the running one: each put
     woke Zenoh's send thread, each arrival its receive thread, and they broke into the
-    tick they were woken from — ~3 involuntary switches per tick.  SCHED_BATCH is the
+    tick they were woken from — ~2 involuntary switches per tick.  SCHED_BATCH is the
     normal policy without wake-up preemption: those threads run when the tick is done
     or on another core.  No privilege is needed.  Call it once Zenoh's threads exist
     (threads they start later inherit it).  At 1 kHz here: tick work p50 master
