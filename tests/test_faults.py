@@ -217,7 +217,7 @@ def test_a_killed_master_ends_the_run_with_a_clear_message_and_a_valid_recording
 
 
 def test_a_master_cannot_join_a_running_run(demo, tmp_path):
-    d, t0, save = start(demo, tmp_path, 10)
+    d, t0, save = start(demo, tmp_path, 7)
     relay = d.child_endpoints()["relay"]
     session = d.wait_line(r"^demo (\S+):").group(1)
     p = subprocess.run([*command(), "master", "--session", session,

@@ -85,10 +85,22 @@ def test_the_clock_learns_how_late_its_sleeps_end_and_spins_no_more_than_that():
     import time
     from tdpc_net.runtime.pacing import MonotonicClock
     clock, stop = MonotonicClock(), threading.Event()
-    asked = 1_000_000                       # 1 ms: far more than a sleep here overshoots
-    for _ in range(MonotonicClock.LEARN_FIRST):
-        assert clock.learned_spin_ns is None
-        clock.wait_until(time.monotonic_ns() + asked + 100_000, stop, asked)
-    deadline = time.monotonic_ns() + asked + 100_000      # learnt before this sleep, used in it
-    assert clock.wait_until(deadline, stop, asked) is False and time.monotonic_ns() >= deadline
-    assert MonotonicClock.SPIN_MARGIN_NS <= clock.learned_spin_ns < asked
+    asked = 1_000_000
+    seen: list[int] = []
+    for _ in range(10 * MonotonicClock.LEARN_FIRST):     # real sleeps, each 100 µs before its spin
+        if clock.learned_spin_ns is not None:
+            break
+        seen = sorted(clock._overshoot_ns)                # what the next sleep may learn from
+        deadline = time.monotonic_ns() + asked + 100_000
+        assert clock.wait_until(deadline, stop, asked) is False and time.monotonic_ns() >= deadline
+    # learnt before the sleep after the first LEARN_FIRST: their 99th percentile, plus the margin
+    assert len(seen) == MonotonicClock.LEARN_FIRST
+    assert clock.learned_spin_ns == max(seen[(99 * len(seen)) // 100], 0) + MonotonicClock.SPIN_MARGIN_NS
+    # then again after LEARN_SLEEPS more, from them alone
+    clock._overshoot_ns[:] = type(clock._overshoot_ns)("q", range(1000, 1000 + MonotonicClock.LEARN_SLEEPS))
+    clock.wait_until(time.monotonic_ns() + 200_000, stop, 100_000)
+    assert clock.learned_spin_ns == 1000 + (99 * MonotonicClock.LEARN_SLEEPS) // 100 + MonotonicClock.SPIN_MARGIN_NS
+    # a caller that allows a 20 ms spin spins what was learnt (~15 µs), not 20 ms: the CPU says so
+    cpu = time.thread_time_ns()
+    clock.wait_until(time.monotonic_ns() + 30_000_000, stop, 20_000_000)
+    assert time.thread_time_ns() - cpu < 10_000_000

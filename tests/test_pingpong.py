@@ -1,5 +1,7 @@
 """The transport's floors of ``bench --realtime``: real processes over real Zenoh on loopback."""
 
+import threading
+
 import pytest
 
 from tdpc_net.runtime import pingpong
@@ -7,8 +9,17 @@ from tdpc_net.runtime import pingpong
 pytestmark = pytest.mark.realtime
 
 
+def in_a_thread(fn, **kw):
+    """``fn(**kw)`` on a thread of its own: its Pacer sets that thread's timer slack, not the test's"""
+    out = {}
+    t = threading.Thread(target=lambda: out.update(result=fn(**kw)))
+    t.start()
+    t.join(120)
+    return out["result"]
+
+
 def test_every_ping_comes_back_and_a_round_trip_takes_longer_than_its_put():
-    r = pingpong.probe(n=300, dt_s=0.002)
+    r = in_a_thread(pingpong.probe, n=300, dt_s=0.002)
     assert r["n"] == 300 and r["answered"] == 300
     rtt, put = r["round_trip_us"], r["put_us"]
     assert 0 < put["p50"] < rtt["p50"] <= rtt["p99"] <= rtt["max"]
@@ -16,7 +27,7 @@ def test_every_ping_comes_back_and_a_round_trip_takes_longer_than_its_put():
 
 def test_two_paced_processes_exchange_a_frame_a_tick_and_report_what_they_cost():
     n = 1000
-    r = pingpong.exchange(n=n, dt_s=0.001)
+    r = in_a_thread(pingpong.exchange, n=n, dt_s=0.001)
     assert len(r["sides"]) == 2
     for side, other in (r["sides"], r["sides"][::-1]):
         # a frame a tick, but for missed deadlines; every frame of the other side but those

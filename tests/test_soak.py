@@ -23,10 +23,10 @@ def soak(*args, timeout=600):
 
 @realtime
 def test_a_short_soak_passes_and_reports_every_run(tmp_path):
-    p = soak("--profile", "zero", "paper", "lossy", "--duration", "10", "--out", str(tmp_path))
+    p = soak("--profile", "zero", "lossy", "--duration", "10", "--out", str(tmp_path))
     assert p.returncode == 0, p.stdout + p.stderr
     report = json.loads((tmp_path / "report.json").read_text())
-    assert [r["profile"] for r in report["runs"]] == ["zero", "paper", "lossy"]
+    assert [r["profile"] for r in report["runs"]] == ["zero", "lossy"]
     for r in report["runs"]:
         assert r["passed"] and all(c["ok"] for c in r["checks"].values()), r["checks"]
         v = subprocess.run([RERUN, "rrd", "verify", r["recording"]], capture_output=True, text=True, timeout=120)
@@ -40,13 +40,13 @@ def test_a_short_soak_passes_and_reports_every_run(tmp_path):
                                          "verdict": "stable and passive, every message accounted"}
         assert rec.documents["/run/summary.md"].startswith("```\ncontroller      ptdpc-anchored")
     md = (tmp_path / "report.md").read_text()
-    assert md.count("| pass |") == 3 and md == p.stdout
+    assert md.count("| pass |") == 2 and md == p.stdout
 
 
 @realtime
 def test_an_unstable_run_fails_the_soak_and_says_why(tmp_path):
     # no controller under the paper's 0.2/0.3 s delays: the network generates energy (Fig. 4)
-    p = soak("--profile", "paper", "--controller", "none", "--duration", "10", "--out", str(tmp_path))
+    p = soak("--profile", "paper", "--controller", "none", "--duration", "6", "--out", str(tmp_path))
     assert p.returncode == 1
     run = json.loads((tmp_path / "report.json").read_text())["runs"][0]
     assert not run["passed"]

@@ -34,6 +34,15 @@ def _session(listen: list[str], connect: list[str]):
                                                connect_timeout_ms=10_000))
 
 
+def _await_match(pub: Any, timeout_s: float = 10.0) -> None:
+    """Until the other process's subscriber is known to ``pub``."""
+    deadline = time.monotonic() + timeout_s
+    while not pub.matching_status.matching:
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"no subscriber matched {pub.key_expr} within {timeout_s:g} s")
+        time.sleep(0.01)
+
+
 def echo(port: int, key: str, seconds: float) -> None:
     """The echo side: every ping back as a pong from Zenoh's receiving thread, for ``seconds``."""
     with _session([f"tcp/127.0.0.1:{port}"], []) as s:
@@ -62,8 +71,14 @@ def probe(*, n: int = 2000, dt_s: float = 0.001, payload_bytes: int = 90) -> dic
                 back.set()
             sub = s.declare_subscriber(f"{key}/pong", pong)
             frame = bytes(payload_bytes)
-            while not pub.matching_status.matching:          # the echo's subscriber is known
-                time.sleep(0.01)
+            _await_match(pub)                                # the echo's subscriber is known
+            for _ in range(1000):                            # and its publisher knows ours: one comes back
+                pub.put(frame)
+                if back.wait(0.01):
+                    break
+            else:
+                raise RuntimeError("the ping-pong echo never answered")
+            time.sleep(0.05)                                 # the warm-up's other echoes
             rtt, put = [], []
             pacer = pacing.Pacer(time.monotonic_ns() + 100_000_000, round(dt_s * 1e9), n,
                                  stop=threading.Event())
@@ -103,8 +118,7 @@ def _exchange_side(port: int, key: str, n: int, dt_ns: int, payload_bytes: int) 
     with _session([f"tcp/127.0.0.1:{port}"], []) as s:
         pub = transport.publisher(s, f"{key}/b")
         inbox = transport.ChannelInbox(s, f"{key}/a")
-        while not pub.matching_status.matching:
-            time.sleep(0.01)
+        _await_match(pub)
         print("ready", flush=True)
         t0 = int(sys.stdin.readline())
         print(json.dumps(_exchange_loop(pub, inbox, t0, dt_ns, n, payload_bytes)), flush=True)
@@ -129,8 +143,7 @@ def exchange(*, n: int = 10_000, dt_s: float = 0.001, payload_bytes: int = 90) -
             inbox = transport.ChannelInbox(s, f"{key}/b")
             if child.stdout.readline().strip() != "ready":
                 raise RuntimeError("the exchange's other side did not start")
-            while not pub.matching_status.matching:
-                time.sleep(0.01)
+            _await_match(pub)
             t0 = time.monotonic_ns() + 200_000_000      # one monotonic clock: the same host
             child.stdin.write(f"{t0}\n")
             child.stdin.flush()

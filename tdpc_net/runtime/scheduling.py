@@ -55,18 +55,16 @@ def background_threads() -> int:
     275 → 190 µs, slave 170 → 115 µs, 3–5 % of a core less per process, and the relay's
     forward releases 25–35 → 4 µs late (p50) (docs/runtime.md, "Where a tick's time goes").
     """
-    me, moved = threading.get_native_id(), 0
-    try:
-        tids = [int(t) for t in os.listdir("/proc/self/task")]
-    except OSError:                     # not Linux
+    if not hasattr(os, "SCHED_BATCH") or not os.path.isdir("/proc/self/task"):     # not Linux
         return 0
-    for tid in tids:
+    me, moved = threading.get_native_id(), 0
+    for tid in (int(t) for t in os.listdir("/proc/self/task")):
         if tid == me:
             continue
         try:
             os.sched_setscheduler(tid, os.SCHED_BATCH, os.sched_param(0))
             moved += 1
-        except (OSError, AttributeError):   # a thread that has just ended
+        except OSError:                 # a thread that has just ended
             pass
     return moved
 
