@@ -100,7 +100,7 @@ def test_the_clock_learns_how_late_its_sleeps_end_and_spins_no_more_than_that():
     clock._overshoot_ns[:] = type(clock._overshoot_ns)("q", range(1000, 1000 + MonotonicClock.LEARN_SLEEPS))
     clock.wait_until(time.monotonic_ns() + 200_000, stop, 100_000)
     assert clock.learned_spin_ns == 1000 + (99 * MonotonicClock.LEARN_SLEEPS) // 100 + MonotonicClock.SPIN_MARGIN_NS
-    # a caller that allows a 20 ms spin spins what was learnt (~15 µs), not 20 ms: the CPU says so
+    # a caller that allows a 20 ms spin spins what was learnt (7 µs), not 20 ms: the CPU says so
     cpu = time.thread_time_ns()
     clock.wait_until(time.monotonic_ns() + 30_000_000, stop, 20_000_000)
     assert time.thread_time_ns() - cpu < 10_000_000

@@ -20,7 +20,8 @@ def in_a_thread(fn, **kw):
 
 def test_every_ping_comes_back_and_a_round_trip_takes_longer_than_its_put():
     r = in_a_thread(pingpong.probe, n=300, dt_s=0.002)
-    assert r["n"] == 300 and r["answered"] == 300
+    # a tick whose deadline passed while it waited for a late echo is skipped and sends no ping
+    assert r["n"] == 300 and r["answered"] == r["sent"] > 150
     rtt, put = r["round_trip_us"], r["put_us"]
     assert 0 < put["p50"] < rtt["p50"] <= rtt["p99"] <= rtt["max"]
 

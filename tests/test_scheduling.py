@@ -96,3 +96,31 @@ hold.set()
     got = json.loads(p.stdout)
     assert got["moved"] >= 2 and got["helpers"] == [os.SCHED_BATCH, os.SCHED_BATCH]
     assert got["caller"] == os.SCHED_OTHER
+
+
+def test_the_launcher_yields_to_the_children_idle_or_with_a_live_viewer_batch_and_comes_back():
+    import json
+    import subprocess
+    import sys
+    script = """
+import json, os, threading
+from tdpc_net.runtime import scheduling
+hold = threading.Event()
+helper = threading.Thread(target=hold.wait)
+helper.start()
+policies = lambda: [os.sched_getscheduler(0), os.sched_getscheduler(helper.native_id)]
+out = {}
+for live in (False, True):
+    out[str(live)] = [scheduling.yield_to_children(True, live=live), policies()]
+    scheduling.yield_to_children(False)
+    out[str(live)].append(policies())
+hold.set()
+print(json.dumps(out))
+"""
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    got = json.loads(p.stdout)
+    assert got["True"] == [True, [os.SCHED_BATCH] * 2, [os.SCHED_OTHER] * 2]     # needs no privilege
+    if not got["False"][0]:
+        pytest.skip("leaving SCHED_IDLE is not permitted here (RLIMIT_NICE < 20): the launcher stays as it is")
+    assert got["False"] == [True, [os.SCHED_IDLE] * 2, [os.SCHED_OTHER] * 2]

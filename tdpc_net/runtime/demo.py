@@ -259,7 +259,7 @@ class Launcher:
                                 self.t0 + sc.n_ticks * sc.dt_ns if self.t0 else 0)
         next_poll = 0.0
         self.memory = Memory()
-        idle = not self.stop.is_set() and yield_to_children(True)
+        idle = not self.stop.is_set() and yield_to_children(True, live=self.viewer_url is not None)
         try:
             while not self.stop.is_set() and any(p.poll() is None for p in self.children.values()):
                 self.stop.wait(0.05)

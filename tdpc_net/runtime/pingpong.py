@@ -54,7 +54,8 @@ def echo(port: int, key: str, seconds: float) -> None:
 
 
 def probe(*, n: int = 2000, dt_s: float = 0.001, payload_bytes: int = 90) -> dict[str, Any]:
-    """Round trips [µs] of ``n`` puts, one per ``dt_s``: p50, p99, max; and the put's own cost."""
+    """Round trips [µs] of a put a tick for ``n`` ticks of ``dt_s``: p50, p99, max; the put's own cost;
+    how many pings were sent (a missed deadline sends none) and answered."""
     port = transport.free_ports(1)[0]
     key = f"tdpc-bench/{port}"
     child = subprocess.Popen([sys.executable, "-P", "-m", "tdpc_net.runtime.pingpong", str(port), key,
@@ -98,7 +99,8 @@ def probe(*, n: int = 2000, dt_s: float = 0.001, payload_bytes: int = 90) -> dic
         us = np.array(ns, dtype=np.float64) / 1e3
         return {"p50": float(np.percentile(us, 50)), "p99": float(np.percentile(us, 99)), "max": float(us.max())}
 
-    return {"n": n, "answered": len(rtt), "round_trip_us": stats(rtt), "put_us": stats(put)}
+    # a tick the Pacer skipped (a missed deadline) put no ping: answered is of those sent
+    return {"n": n, "sent": len(put), "answered": len(rtt), "round_trip_us": stats(rtt), "put_us": stats(put)}
 
 
 def _exchange_loop(pub: Any, inbox: transport.ChannelInbox, t0_mono_ns: int, dt_ns: int, n: int,

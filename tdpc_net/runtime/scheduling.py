@@ -12,7 +12,7 @@ import threading
 log = logging.getLogger("tdpc_net.scheduling")
 
 
-def yield_to_children(idle: bool) -> bool:
+def yield_to_children(idle: bool, *, live: bool = False) -> bool:
     """While the run goes on, every thread of the launcher yields to the children's loops.
 
     SCHED_IDLE runs a thread only when a CPU has nothing else to do, and a
@@ -21,11 +21,15 @@ def yield_to_children(idle: bool) -> bool:
     Zenoh runtime's, the Rerun SDK's) are switched.  Not during start-up and
     shut-down, when the children's imports would starve the launcher, and not
     at all where the switch back is not allowed (an unprivileged user whose
-    RLIMIT_NICE is below 20).  Returns whether the switch was made.
+    RLIMIT_NICE is below 20).  With a ``live`` viewer SCHED_BATCH instead: the
+    viewer draws what the launcher sends, and under SCHED_IDLE any busy process
+    — the browser's own software rasteriser here — starved the launcher, and the
+    web viewer fell 14 s behind a 30 s run; SCHED_BATCH keeps a fair share without
+    breaking into a child's tick.  Returns whether the switch was made.
     """
-    if idle and not _may_leave_sched_idle():
+    if idle and not live and not _may_leave_sched_idle():
         return False
-    policy = os.SCHED_IDLE if idle else os.SCHED_OTHER
+    policy = (os.SCHED_BATCH if live else os.SCHED_IDLE) if idle else os.SCHED_OTHER
     for tid in os.listdir("/proc/self/task"):
         try:
             os.sched_setscheduler(int(tid), policy, os.sched_param(0))
@@ -78,7 +82,7 @@ def short_slice(slice_ns: int = RELAY_SLICE_NS) -> bool:
 
     Linux's fair scheduler (EEVDF, 6.6 on; a thread's own slice since 6.12) gives a
     thread that asks for a shorter slice an earlier deadline: when it wakes it preempts
-    a thread that asked for the default (~3 ms here) instead of waiting for it.  The
+    a thread that asked for the default (1.4 ms here) instead of waiting for it.  The
     relay's releases fall due while master and slave run their ticks on this machine's
     two cores; with its slice at 100 µs its backward releases went from 140–155 to
     30 µs late (p50) at 1 kHz (docs/runtime.md, "Where a tick's time goes").  Per
