@@ -390,7 +390,9 @@ def test_the_web_viewer_draws_fig_6_during_the_run_in_a_real_browser(demo, tmp_p
     if chromium is None:
         pytest.skip("Debian's chromium is missing (apt-get install chromium): the browser test needs a browser")
     sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is missing (pip install -e '.[test]')")
-    duration_s = 30
+    # the run is stopped once the figure has changed; its length is only how long the browser may
+    # take: under chromium's software rasteriser one screenshot here takes 3–13 s
+    duration_s = 60
     d = demo("--web", "--duration", str(duration_s), "--json")
     found = d.wait_line(r"web viewer: (\S+) \(pid (\d+)\)", timeout=60)
     url, viewer_pid = found.group(1), int(found.group(2))

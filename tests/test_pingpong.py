@@ -11,10 +11,18 @@ pytestmark = pytest.mark.realtime
 
 def in_a_thread(fn, **kw):
     """``fn(**kw)`` on a thread of its own: its Pacer sets that thread's timer slack, not the test's"""
-    out = {}
-    t = threading.Thread(target=lambda: out.update(result=fn(**kw)))
+    out: dict = {}
+
+    def run():
+        try:
+            out["result"] = fn(**kw)
+        except BaseException as exc:          # raised again in the test
+            out["error"] = exc
+    t = threading.Thread(target=run)
     t.start()
     t.join(120)
+    if "error" in out:
+        raise out["error"]
     return out["result"]
 
 
@@ -30,7 +38,7 @@ def test_two_paced_processes_exchange_a_frame_a_tick_and_report_what_they_cost()
     n = 1000
     r = in_a_thread(pingpong.exchange, n=n, dt_s=0.001)
     assert len(r["sides"]) == 2
-    for side, other in (r["sides"], r["sides"][::-1]):
+    for side, other in zip(r["sides"], r["sides"][::-1]):
         # a frame a tick, but for missed deadlines; every frame of the other side but those
         # still in flight at its end
         assert side["sent"] == round(n * (1 - side["missed_fraction"]))
