@@ -29,13 +29,22 @@ def yield_to_children(idle: bool, *, live: bool = False) -> bool:
     """
     if idle and not live and not _may_leave_sched_idle():
         return False
-    policy = (os.SCHED_BATCH if live else os.SCHED_IDLE) if idle else os.SCHED_OTHER
-    for tid in os.listdir("/proc/self/task"):
+    _threads_to((os.SCHED_BATCH if live else os.SCHED_IDLE) if idle else os.SCHED_OTHER)
+    return True
+
+
+def _threads_to(policy: int, *, but: int | None = None) -> int:
+    """Every thread of this process (but the one of native id ``but``) under ``policy``; how many."""
+    moved = 0
+    for tid in (int(t) for t in os.listdir("/proc/self/task")):
+        if tid == but:
+            continue
         try:
-            os.sched_setscheduler(int(tid), policy, os.sched_param(0))
+            os.sched_setscheduler(tid, policy, os.sched_param(0))
+            moved += 1
         except OSError:                 # a thread that has just ended
             pass
-    return True
+    return moved
 
 
 def _may_leave_sched_idle() -> bool:
@@ -61,16 +70,7 @@ def background_threads() -> int:
     """
     if not hasattr(os, "SCHED_BATCH") or not os.path.isdir("/proc/self/task"):     # not Linux
         return 0
-    me, moved = threading.get_native_id(), 0
-    for tid in (int(t) for t in os.listdir("/proc/self/task")):
-        if tid == me:
-            continue
-        try:
-            os.sched_setscheduler(tid, os.SCHED_BATCH, os.sched_param(0))
-            moved += 1
-        except OSError:                 # a thread that has just ended
-            pass
-    return moved
+    return _threads_to(os.SCHED_BATCH, but=threading.get_native_id())
 
 
 #: the time slice the relay's pacing thread asks for [ns]: the least Linux allows
