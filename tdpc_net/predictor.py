@@ -17,6 +17,7 @@ release moves it, the public ``lfilter`` is used, with the same result.
 from __future__ import annotations
 
 from functools import cache
+from types import ModuleType
 from typing import Callable
 
 import numpy as np
@@ -26,15 +27,44 @@ from .history import SlotHistory
 
 @cache
 def linear_filter() -> Callable:
-    """scipy's filter ``f(b, a, x, axis, zi)``, imported with the first predictor (scipy.signal
-    takes ~0.5 s to import: a command that only checks its input should not pay it; a timed
-    run calls this first).  The C core itself where it exists: no wrapper in the tick."""
+    """scipy's filter ``f(b, a, x, axis, zi)``, loaded with the first predictor (a command that only
+    checks its input should not pay for it; a timed run calls this first).  The C core itself where
+    it exists: no wrapper in the tick."""
     try:  # the C core of lfilter: same algorithm, without the wrapper's overhead
-        from scipy.signal._sigtools import _linear_filter
-        return _linear_filter
-    except ImportError:  # pragma: no cover - depends on the scipy release
+        return _sigtools()._linear_filter
+    except (ImportError, AttributeError):  # pragma: no cover - depends on the scipy release
         from scipy.signal import lfilter
         return lambda b, a, x, axis, zi: lfilter(b, a, x, axis=axis, zi=zi)
+
+
+def _sigtools() -> ModuleType:
+    """scipy.signal's C extension ``_sigtools``, loaded from its file.
+
+    ``import scipy.signal._sigtools`` runs ``scipy/signal/__init__.py`` first, which
+    imports all of scipy.signal: 1.5 s of a master's start-up here, for one function.
+    The extension itself needs numpy only.  A scipy that has it elsewhere raises
+    ImportError, and the public ``lfilter`` is used.
+    """
+    import importlib.machinery
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    name = "scipy.signal._sigtools"
+    if name in sys.modules:
+        return sys.modules[name]
+    scipy = importlib.util.find_spec("scipy")
+    folders = scipy.submodule_search_locations if scipy is not None else None
+    for folder in folders or ():
+        for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+            path = Path(folder) / "signal" / f"_sigtools{suffix}"
+            if path.is_file():
+                loader = importlib.machinery.ExtensionFileLoader(name, str(path))
+                module = importlib.util.module_from_spec(importlib.util.spec_from_loader(name, loader))
+                loader.exec_module(module)
+                return module
+    raise ImportError(f"{name}: no extension file under scipy/signal")
+
 
 #: Below this horizon the plain recursion is cheaper than a call into scipy.
 _PLAIN_MAX_HORIZON = 12

@@ -48,20 +48,22 @@ def main() -> int:
         print(json.dumps({"connected": False, "error": str(exc)}))
         return 0
     routers = len(list(session.info.routers_zid()))
-    heard = [0]
-    lock = threading.Lock()
+    heard = 0
 
-    def hear(sample) -> None:              # the run's frames, not its own (delivered to it locally)
-        try:
-            own = wire.decode(sample.payload.to_bytes(), session=args.session).src == SRC
-        except wire.InvalidMessage:
-            own = False
-        if not own:
-            with lock:
-                heard[0] += 1
+    def hear(sub) -> int:                  # the run's frames, not its own (delivered to it locally)
+        n = 0
+        while (sample := sub.try_recv()) is not None:
+            try:
+                n += wire.decode(sample.payload.to_bytes(), session=args.session).src != SRC
+            except wire.InvalidMessage:
+                n += 1
+        return n
 
+    # the frames wait in Zenoh's channels and this loop takes them: no Python on Zenoh's threads, so
+    # nothing of this script's holds Zenoh up when the session closes
     base = f"tdpc/{args.session}"
-    subs = [session.declare_subscriber(f"{base}/{k}", hear) for k in ("fwd/tx", "fwd/rx", "bwd/tx", "bwd/rx")]
+    subs = [session.declare_subscriber(f"{base}/{k}", zenoh.handlers.FifoChannel(1 << 16))
+            for k in ("fwd/tx", "fwd/rx", "bwd/tx", "bwd/rx")]
     pubs = {k: session.declare_publisher(f"{base}/{k}") for k in args.put}
     sent = {k: 0 for k in args.put}
     first_ns = last_ns = None
@@ -77,13 +79,14 @@ def main() -> int:
         first_ns = first_ns or now
         last_ns = now
         seq += 1
+        heard += sum(hear(sub) for sub in subs)
         stop.wait(0.005)
-    for s in subs:
-        s.undeclare()
+    heard += sum(hear(sub) for sub in subs)
+    for sub in subs:
+        sub.undeclare()
     session.close()
-    with lock:
-        print(json.dumps({"connected": True, "routers": routers, "sent": sent, "first_put_ns": first_ns,
-                          "last_put_ns": last_ns, "heard": heard[0]}))
+    print(json.dumps({"connected": True, "routers": routers, "sent": sent, "first_put_ns": first_ns,
+                      "last_put_ns": last_ns, "heard": heard}))
     return 0
 
 

@@ -4,7 +4,6 @@ import math
 from decimal import Decimal
 
 import numpy as np
-import pytest
 from scipy.linalg import expm
 
 from tdpc_net.discretise import expm_rounded

@@ -220,6 +220,7 @@ def test_a_master_cannot_join_a_running_run(demo, tmp_path):
     d, t0, save = start(demo, tmp_path, 7)
     relay = d.child_endpoints()["relay"]
     session = d.wait_line(r"^demo (\S+):").group(1)
+    at(t0, 0.2)                # the run has begun (a master up within the start margin would be its master)
     p = subprocess.run([*command(), "master", "--session", session,
                         "--connect", relay, "--out", str(tmp_path / "late"), "--no-rrd", "--start-timeout", "10"],
                        capture_output=True, text=True, timeout=40)

@@ -51,3 +51,21 @@ def test_saturation():
     assert p.saturate(5.0) == 2.0 and p.saturate(-7.0) == -2.0 and p.saturate(0.3) == 0.3
     assert p.saturate(float("inf")) == 2.0
     assert p.saturate(float("nan")) == 0.0
+
+
+def test_the_filter_is_scipy_s_own_and_loads_without_all_of_scipy_signal():
+    import subprocess
+    import sys
+    # in a fresh interpreter: loading the filter leaves scipy.signal unimported (1.5 s of a start-up)
+    code = ("import sys; from tdpc_net.predictor import linear_filter; f = linear_filter(); "
+            "print(f.__name__, 'scipy.signal' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    assert out.stdout.split() == ["_linear_filter", "False"]
+    from scipy.signal import lfilter
+
+    from tdpc_net.predictor import linear_filter
+    rng = np.random.default_rng(3)
+    b, a, x, zi = rng.normal(size=4), np.array([1.0, *THETA[:3]]), rng.normal(size=500), rng.normal(size=3)
+    y, zf = linear_filter()(b, a, x, -1, zi)
+    y_ref, zf_ref = lfilter(b, a, x, zi=zi)
+    assert np.array_equal(y, y_ref) and np.array_equal(zf, zf_ref)      # the same C routine: bit for bit

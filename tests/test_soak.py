@@ -51,7 +51,8 @@ def test_an_unstable_run_fails_the_soak_and_says_why(tmp_path):
     run = json.loads((tmp_path / "report.json").read_text())["runs"][0]
     assert not run["passed"]
     failed = {k for k, c in run["checks"].items() if not c["ok"]}
-    assert "passive" in failed and failed <= {"passive", "stable"}
+    # timing is the machine's (a stall of this VM fails it in a 6 s run); every other check is the software's
+    assert "passive" in failed and failed <= {"passive", "stable", "timing"}
     assert "| FAIL |" in (tmp_path / "report.md").read_text()
 
 
@@ -128,7 +129,6 @@ def test_the_report_folder_is_made_and_the_progress_line_fits_80_columns(tmp_pat
     import fcntl
     import os
     import pty
-    import re
     import struct
     import termios
     import threading
@@ -168,9 +168,9 @@ def test_the_report_folder_is_made_and_the_progress_line_fits_80_columns(tmp_pat
     assert proc.returncode in (0, 1), b"".join(chunks).decode(errors="replace")
     assert report.is_file() and report.with_suffix(".json").is_file() and out.decode() == report.read_text()
     text = b"".join(chunks).decode()
-    # every progress update starts with carriage return + erase-line and ends where the next begins
-    updates = [re.split(r"[\r\n]", part, maxsplit=1)[0] for part in text.split("\r\x1b[K")[1:]]
-    shown = [u for u in updates if u]
+    # every progress update starts with carriage return + erase-line and ends where the next begins; the
+    # line's clear is the same sequence followed by a log line (which ends in a new line and may wrap)
+    shown = [part for part in text.split("\r\x1b[K")[1:] if part and "\n" not in part]
     assert any("zero ptdpc-anchored" in u and "min W_true" in u for u in shown), text
     assert any(u.endswith("…") for u in shown)          # the full line is longer than 80 columns: cut
     assert all(len(u) <= 79 for u in shown), [u for u in shown if len(u) > 79]

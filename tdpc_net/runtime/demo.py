@@ -9,7 +9,8 @@ and no router sits in the data path (at 1 kHz a router hop cost ~12 % of a
 core).  Multicast scouting is off everywhere.
 
 Sequence: validate scenario and profile (a bad one stops here) → open the
-launcher's session → spawn the children → wait for their liveliness tokens → publish
+launcher's session → spawn the children (and import Rerun's SDK meanwhile) →
+wait for their liveliness tokens → publish
 ``start`` with a grid start ``t0`` a moment ahead → wait for the children to
 finish → one summary, with the metric names of ``tdpc-net simulate --json``
 (:func:`tdpc_net.analysis.report.realtime_summary`), computed while the run is
@@ -141,7 +142,6 @@ class Launcher:
         import zenoh
         self.open_viewer()
         conf = self.zenoh_config()
-        importlib.import_module("rerun")    # the SDK's import takes a second: not while a stop may come
         t_start = time.monotonic()
         try:
             with zenoh.open(conf) as z:
@@ -151,8 +151,15 @@ class Launcher:
                 token = z.liveliness().declare_token(self.keys.alive("launcher"))
                 self.run_documents(wall_s=None)
                 self.spawn()
-                self.collector = self.new_collector()
+                # Rerun's SDK takes ~1 s to import: on a thread, while the children start (~1 s: their
+                # imports, the master's core), so that a stop meanwhile is heard at once
+                rerun_sdk = threading.Thread(target=importlib.import_module, args=("rerun",),
+                                             name="import rerun", daemon=True)
+                rerun_sdk.start()
                 self.await_peers(watch)
+                if not self.stop.is_set():
+                    rerun_sdk.join()
+                    self.collector = self.new_collector()
                 self.start(starter)
                 self.supervise(watch)
                 if self.stop.is_set():

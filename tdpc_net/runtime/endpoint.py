@@ -347,7 +347,7 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
          link_keys: tuple[str, str, str, str], ctl: transport.Inbox,
          stop: threading.Event, rec: SpoolWriter, report: dict[str, Any]) -> int:
     rx_key, tx_key, kind_in, kind_out = link_keys
-    # built before the token: scipy's import (~0.5 s) would make the master late for the grid
+    # built before the token: its first build loads scipy's filter, which would make it late for the grid
     core: Any = MasterCore(scenario) if role == "master" else None
     inbox = transport.ChannelInbox(session, rx_key)
     ctl_sub = session.declare_subscriber(keys.ctl_start, ctl.callback)

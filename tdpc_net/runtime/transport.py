@@ -14,6 +14,7 @@ import argparse
 import json
 import os
 import queue
+import random
 import re
 import socket
 import time
@@ -22,8 +23,6 @@ from typing import Any
 
 
 ROLES = ("master", "slave", "relay")
-
-
 
 
 class Keys:
@@ -90,13 +89,18 @@ def zenoh_config(args: argparse.Namespace):
 ZENOH_RUNTIME = "(rx: (worker_threads: 1))"
 
 
+#: how long a peer's open waits for other peers to appear [ms] (Zenoh's default: 500)
+SCOUTING_DELAY_MS = 0
+
+
 def session_config(*, file: Path | None, mode: str, listen: list[str] | None, connect: list[str],
                    connect_timeout_ms: int):
     """A zenoh.Config: the file (if any), then mode and endpoints; multicast scouting off.
 
     Without ``listen`` (and without a file that says where to listen) the session
     listens on an ephemeral port of 127.0.0.1 only, never on all interfaces.
-    ``connect_timeout_ms`` −1 retries the connections for ever.
+    ``connect_timeout_ms`` −1 retries the connections for ever.  The open does not
+    wait for peers (``scouting/delay`` 0, unless the file sets a delay).
     """
     os.environ.setdefault("ZENOH_RUNTIME", ZENOH_RUNTIME)    # before Zenoh starts its runtime
     import zenoh
@@ -108,11 +112,17 @@ def session_config(*, file: Path | None, mode: str, listen: list[str] | None, co
         conf = zenoh.Config.from_file(str(file))
         # Zenoh's own default listens on all interfaces: keep the file's endpoints
         # only when the file names some
-        file_listens = re.search(r"\blisten\b", file.read_text(encoding="utf-8")) is not None
+        text = file.read_text(encoding="utf-8")
+        file_listens = re.search(r"\blisten\b", text) is not None
+        file_delays = re.search(r"\bdelay\b", text) is not None
     else:
         conf = zenoh.Config()
-        file_listens = False
+        file_listens = file_delays = False
     conf.insert_json5("scouting/multicast/enabled", "false")
+    if not file_delays:
+        # Zenoh waits 500 ms in every peer's open for peers to appear; a run's processes wait
+        # for each other's liveliness tokens instead (docs/runtime.md, "One run")
+        conf.insert_json5("scouting/delay", str(SCOUTING_DELAY_MS))
     conf.insert_json5("mode", json.dumps(mode))
     fault_detection(conf)
     listen = listen or (None if file_listens else default_listen(conf))
@@ -223,12 +233,55 @@ def publisher(session: Any, key: str):
 STAMP_SLACK_NS = 2_000_000_000
 
 
-def free_ports(n: int) -> list[int]:
-    """n distinct free TCP ports of 127.0.0.1 (held open together while chosen)."""
-    socks = [socket.socket(socket.AF_INET, socket.SOCK_STREAM) for _ in range(n)]
+#: where Linux keeps the range it hands out ports from by itself (ports 0 and connections' local ends)
+EPHEMERAL_RANGE_FILE = Path("/proc/sys/net/ipv4/ip_local_port_range")
+#: the lowest port :func:`free_ports` hands out
+LOWEST_FREE_PORT = 10_000
+
+
+def ephemeral_range(file: Path = EPHEMERAL_RANGE_FILE) -> tuple[int, int]:
+    """The kernel's ephemeral port range (lowest, highest); Linux's default where it cannot be read."""
     try:
-        for s in socks:
-            s.bind(("127.0.0.1", 0))
+        lo, hi = (int(x) for x in file.read_text().split())
+    except (OSError, ValueError):
+        return 32768, 60999
+    return lo, hi
+
+
+def free_ports(n: int, *, tries: int = 1000) -> list[int]:
+    """n distinct free TCP ports of 127.0.0.1, outside the kernel's ephemeral range.
+
+    The launcher hands these to its children, which bind them a second later.  A
+    port from the ephemeral range could be taken in between by the kernel
+    itself: by a session listening on port 0 (the launcher's own) or as the
+    local end of a connection.  So the ports are drawn at random below
+    (from :data:`LOWEST_FREE_PORT`) or above that range and each is bound once
+    to check it is free; the chosen ones are held open together while chosen.
+    Only another caller drawing the same port at the same moment can collide.
+
+    Raises
+    ------
+    OSError
+        No n free ports were found in ``tries`` draws.
+    """
+    lo, hi = ephemeral_range()
+    pool = [*range(LOWEST_FREE_PORT, max(lo, LOWEST_FREE_PORT)), *range(max(hi + 1, LOWEST_FREE_PORT), 65536)]
+    draw = random.SystemRandom()
+    socks: list[socket.socket] = []
+    try:
+        for _ in range(tries):
+            if len(socks) == n:
+                break
+            s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            try:
+                # a port is bound on its own when no pool is left outside the ephemeral range
+                s.bind(("127.0.0.1", draw.choice(pool) if len(pool) >= 16 * n else 0))
+            except OSError:
+                s.close()
+                continue
+            socks.append(s)
+        if len(socks) < n:
+            raise OSError(f"no {n} free TCP ports of 127.0.0.1 in {tries} draws from {len(pool)} ports")
         return [s.getsockname()[1] for s in socks]
     finally:
         for s in socks:
