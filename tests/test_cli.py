@@ -82,6 +82,11 @@ def test_paper_prints_one_table_and_saves_every_run(tmp_path):
     assert (m["controller"], m["dt_s"], m["tf_s"], m["tb_s"]) == ("ptdpc-deriv", 0.01, 0.2, 0.3)
 
 
+def test_paper_with_no_process_to_run_on_is_a_clear_error():
+    p = tdpc("paper", "--jobs", "0")
+    assert p.returncode == 2 and "paper: --jobs 0: need at least 1 process" in p.stderr
+
+
 def test_simulate_save_then_report_gives_the_same_metrics(tmp_path):
     rrd = tmp_path / "sim.rrd"
     p = tdpc("simulate", "--profile", "lossy", "--duration", "4", "--json", "--save", str(rrd))

@@ -403,7 +403,8 @@ def test_the_web_viewer_draws_fig_6_during_the_run_in_a_real_browser(demo, tmp_p
             browser = pw.chromium.launch(executable_path=chromium, headless=True,
                                          args=["--enable-unsafe-swiftshader", "--use-angle=swiftshader"])
             try:
-                page = browser.new_page(viewport={"width": 1400, "height": 900})
+                # a screenshot's cost grows with its pixels: 1400 × 900 took ~3.5 s each, this ~2.2 s
+                page = browser.new_page(viewport={"width": 1100, "height": 700})
                 page.goto(url)
 
                 def screenshot_until(done, what: str) -> np.ndarray:

@@ -87,15 +87,18 @@ def cmd_simulate(args: argparse.Namespace, scenario: Scenario | None) -> int:
 
 def cmd_paper(args: argparse.Namespace, scenario: Scenario | None) -> int:
     from tdpc_net.analysis import paper
-    from .offline import run_timed
-    base = scenario
-    rows = []
+    from .offline import available_cores, run_timed_many
+    jobs = available_cores() if args.jobs is None else args.jobs
+    if jobs < 1:
+        raise ScenarioError(f"paper: --jobs {jobs}: need at least 1 process")
     exps = paper.experiments()
-    for i, exp in enumerate(exps, 1):
-        log.info(f"[{i}/{len(exps)}] {exp.label} {exp.controller} Tf/Tb {exp.tf_s:g}/{exp.tb_s:g} s "
-                 f"ΔT {exp.dt_s * 1e3:g} ms")
-        save = None if args.save_dir is None else args.save_dir / f"{exp.slug}.rrd"
-        rows.append((exp, run_timed(exp.scenario(base), save=save)))
+
+    def finished(i: int) -> None:
+        e = exps[i]
+        log.info(f"[{i + 1}/{len(exps)}] {e.label} {e.controller} Tf/Tb {e.tf_s:g}/{e.tb_s:g} s "
+                 f"ΔT {e.dt_s * 1e3:g} ms")
+    runs = [(e.scenario(scenario), None if args.save_dir is None else args.save_dir / f"{e.slug}.rrd") for e in exps]
+    rows = list(zip(exps, run_timed_many(runs, jobs=jobs, finished=finished)))
     if args.json:
         print(runfiles.dumps([{"label": e.label, **m} for e, m in rows]))
     else:
@@ -402,6 +405,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--markdown", action="store_true", help="a Markdown table")
     p.add_argument("--json", action="store_true", help="one JSON array of the runs' metrics")
     p.add_argument("--save-dir", metavar="DIR", type=Path, help="write every run as DIR/<run>.rrd")
+    p.add_argument("--jobs", "-j", type=int, metavar="N",
+                   help="runs side by side, each in its own process (default: this machine's cores; "
+                        "the results are the same for any N)")
     _add_scenario_args(p, dt=False, duration=False, controller=None)
 
     p = _subcommand(sub, "report", "a saved run's metrics, recomputed from its .rrd", """

@@ -1,18 +1,20 @@
 """Offline runs: the simulator on a scenario (and a profile), timed, summarised, optionally recorded.
 
 ``tdpc-net simulate``, ``paper`` and ``compare`` (offline cells and sweeps) run
-through :func:`run_timed`; :func:`print_metrics` is the human-readable summary.
+through :func:`run_timed` (``paper`` through :func:`run_timed_many`, its runs side by
+side on the machine's cores); :func:`print_metrics` is the human-readable summary.
 """
 
 from __future__ import annotations
 
 import io
 import math
+import os
 import secrets
 import time
 from contextlib import redirect_stdout
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 from tdpc_net import metrics, profiles
 from tdpc_net.predictor import linear_filter
@@ -45,6 +47,42 @@ def run_timed(scenario: Scenario, profile: Profile | None = None, *,
         out["recording"] = str(save)
         out["recording_id"] = rec_id
     return out
+
+
+def available_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the OS says)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def run_timed_many(runs: Sequence[tuple[Scenario, Path | None]], *, jobs: int,
+                   finished: Callable[[int], None] = lambda i: None) -> list[dict[str, Any]]:
+    """:func:`run_timed` of each (scenario, save), on up to ``jobs`` processes; the results in order.
+
+    The runs are independent and deterministic, so the results are those of one run
+    after another; only ``wall_s`` (and the real-time factor) is each process's own.
+    ``finished(i)`` is called as run ``i`` is taken, in order.
+    """
+    if jobs < 1:
+        raise ValueError(f"jobs = {jobs}: must be at least 1")
+    if jobs == 1 or len(runs) <= 1:
+        out = []
+        for i, (scenario, save) in enumerate(runs):
+            out.append(run_timed(scenario, save=save))
+            finished(i)
+        return out
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    # spawned, not forked: a worker starts from a clean interpreter whatever threads this one has
+    with ProcessPoolExecutor(max_workers=min(jobs, len(runs)), mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [pool.submit(run_timed, scenario, save=save) for scenario, save in runs]
+        out = []
+        for i, future in enumerate(futures):
+            out.append(future.result())
+            finished(i)
+        return out
 
 
 def with_profile(scenario: Scenario, name: str | None) -> tuple[Scenario, Profile | None]:
