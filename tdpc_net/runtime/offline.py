@@ -12,9 +12,9 @@ import math
 import os
 import secrets
 import time
-from contextlib import redirect_stdout
+from contextlib import ExitStack, redirect_stdout
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterable, Sequence
 
 from tdpc_net import metrics, profiles
 from tdpc_net.predictor import linear_filter
@@ -67,20 +67,20 @@ def run_timed_many(runs: Sequence[tuple[Scenario, Path | None]], *, jobs: int,
     """
     if jobs < 1:
         raise ValueError(f"jobs = {jobs}: must be at least 1")
-    if jobs == 1 or len(runs) <= 1:
+    with ExitStack() as stack:
+        if jobs == 1 or len(runs) <= 1:
+            results: Iterable[dict[str, Any]] = (run_timed(scenario, save=save) for scenario, save in runs)
+        else:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+            # spawned, not forked: a worker starts from a clean interpreter whatever threads this one has
+            pool = stack.enter_context(ProcessPoolExecutor(max_workers=min(jobs, len(runs)),
+                                                           mp_context=multiprocessing.get_context("spawn")))
+            futures = [pool.submit(run_timed, scenario, save=save) for scenario, save in runs]
+            results = (future.result() for future in futures)
         out = []
-        for i, (scenario, save) in enumerate(runs):
-            out.append(run_timed(scenario, save=save))
-            finished(i)
-        return out
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-    # spawned, not forked: a worker starts from a clean interpreter whatever threads this one has
-    with ProcessPoolExecutor(max_workers=min(jobs, len(runs)), mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = [pool.submit(run_timed, scenario, save=save) for scenario, save in runs]
-        out = []
-        for i, future in enumerate(futures):
-            out.append(future.result())
+        for i, m in enumerate(results):
+            out.append(m)
             finished(i)
         return out
 
