@@ -59,14 +59,14 @@ class AnchoredMaster(PredictiveMaster):
         self._O_hat_J = 0.0
         self._O_offset_J = 0.0         # measured − predicted slave output over the reported slots
         self._v_sd_n = (-1, 0.0)       # (n, the command the slave is expected to apply in slot n)
-        self._reported: tuple[int, float] | None = None   # (j, E_s) of the newest report, until step
+        self._reported: int | None = None   # the newest reported slot j, until step
 
     def receive(self, j: int, pkt: BackwardPacket, E_s_J: float) -> None:
         super().receive(j, pkt, E_s_J)
         error = (self._S_hat[(j - 1) & self._mask] if j >= 1 else 0.0) - E_s_J
         self.observer.W_plus_J += error - self._error_J      # the slots ≤ j−1 as measured
         self._error_J = error
-        self._reported = (j, E_s_J)
+        self._reported = j
 
     @property
     def expected_v_sd_mps(self) -> float:
@@ -88,9 +88,10 @@ class AnchoredMaster(PredictiveMaster):
                     tick.f_pc_N += f_extra
                     tick.alpha_m = tick.f_pc_N / v_m
                     tick.W_plus_J = self.observer.W_plus_J = tick.W_plus_J + dt * f_extra * v_m
-        if self._reported is not None:    # the slave's output E_out = E_s + E_in, slots ≤ j−1, measured
-            j, E_s = self._reported
-            self._O_offset_J = E_s + port.E_in_remote_J - (self._O_hat[(j - 1) & self._mask] if j >= 1 else 0.0)
+        if self._reported is not None:    # the slave's output energy as its ledger counts it:
+            # slots ≤ j−1, or ≤ j−2 where a slot's exact energy is settled a tick late
+            last = self._reported - (2 if port.exact else 1)
+            self._O_offset_J = port.E_out_remote_J - (self._O_hat[last & self._mask] if last >= 0 else 0.0)
             self._reported = None
         # what the slave's guard will make of the command, with f̂_s for its f_s
         f_hat, v_cmd = tick.f_hat_N, v_m - tick.v_pc_mps

@@ -38,8 +38,8 @@ REGISTRY: dict[str, ControllerSpec] = {spec.name: spec for spec in (
     ControllerSpec("ptdpc-anchored", AnchoredMaster, anchored_slave, predicts=True, slave_observer=True,
                    summary="Table I rows 1–6 on an observer re-anchored to the measured energy, "
                            "beside a TDPN split", derived_caps=True, loop_gain_max=LOOP_GAIN_MAX,
-                   port_energy=port_energy.DERIVED, alpha_s_cutoff_hz=ALPHA_S_CUTOFF_HZ),
-    ControllerSpec("tdpn", TdpnMaster, TdpnSlave, slave_observer=True,
+                   port_energy=port_energy.EXACT, alpha_s_cutoff_hz=ALPHA_S_CUTOFF_HZ),
+    ControllerSpec("tdpn", TdpnMaster, TdpnSlave, slave_observer=True, port_energy=port_energy.EXACT,
                    summary="the Time Delay Power Network: an observer and a controller on each side"),
     ControllerSpec("wave", WaveMaster, WaveSlave, summary="wave variables with filtered received waves"),
 )}

@@ -155,8 +155,8 @@ class MasterCore:
         if j > self._tick:                          # a slot the master has not produced yet
             self.n_from_future += 1
             return
-        self.port.receive(self._E_in_s_base_J + pkt.E_in_J)
-        self._E_out_s_last_J = self._E_out_s_base_J + pkt.E_s_J + pkt.E_in_J   # E_s = E_out − E_in
+        self._E_out_s_last_J = self._E_out_s_base_J + pkt.E_out_J
+        self.port.receive(self._E_in_s_base_J + pkt.E_in_J, self._E_out_s_last_J)
         E_s = self._E_s_base_J + pkt.E_s_J
         self.control.receive(j, pkt, E_s)
         self._E_s_last_J = E_s

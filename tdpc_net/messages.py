@@ -32,8 +32,11 @@ class BackwardPacket(NamedTuple):
     slots i ≤ n−1, and ``E_s_cont_J`` its continuous-time port energy so far:
     with them the master's confirmed W_true survives lost messages.
     ``E_in_J`` is the slave-port input energy over slots i ≤ n−1 (TDPN,
-    monotone) and ``prev_v_sqrtW`` the backward wave variable of slot n−1
-    (``wave``).
+    monotone), ``prev_v_sqrtW`` the backward wave variable of slot n−1
+    (``wave``) and ``E_out_J`` the slave-port output energy over the same slots,
+    in the same ledger as ``E_in_J`` (:mod:`tdpc_net.port_energy`): the master's
+    count of what the slaves took out never mixes a sampled ``E_s`` with an
+    exact ``E_in``.
     """
 
     n: int
@@ -45,3 +48,4 @@ class BackwardPacket(NamedTuple):
     E_s_cont_J: float
     E_in_J: float = 0.0
     prev_v_sqrtW: float = 0.0
+    E_out_J: float = 0.0

@@ -8,7 +8,10 @@ definitions are in ``docs/metrics.md``; in short:
   the environment's *true* f_s (the measured one where the sensor is perfect,
   ``[sensor]``) and the v_sd the slave really applied, over the slots a
   slave served (all of them, unless a slave process died);
-* ``E_cont = ∫ f_m v_m dt − ∫ f_s v_sd dt`` at the end of the run;
+* ``E_cont(t) = ∫₀ᵗ f_m v_m dτ − ∫₀ᵗ f_s v_sd dτ``, the physical energy the network
+  has taken in, at every tick t_m = m·ΔT (master tick m and slave tick m: one
+  grid) and at the end of the run; its minimum and when it occurred;
+* ``passive``: both min W_true and min E_cont at or above the bound;
 * ``stable``: bounded and not growing: every signal finite, ``max(|v_m|, |v_s|)
   ≤ stable_v_factor · amplitude + stable_v_floor_mps`` over the run, and the
   level of |v_m|, |v_s| over the last quarter of the run — its 99th percentile,
@@ -157,6 +160,45 @@ def network_energy(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
     return slots, E_m - E_s
 
 
+def continuous_energy(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
+    """(ticks, E_cont) at every tick both sides ran, then the run's end (tick n_ticks).
+
+    Master tick m and slave tick m are the same instant t_m = m·ΔT, and each row
+    holds its port's ∫ up to t_m (``E_m_cont_J``, ``E_s_cont_J``); the end of the
+    run is the plants' final energies.
+    """
+    M, S = result.master, result.slave
+    n = min(len(M["E_m_cont_J"]), len(S["E_s_cont_J"]))
+    ticks = np.arange(n + 1)
+    E = np.append(M["E_m_cont_J"][:n] - S["E_s_cont_J"][:n], result.final_E_m_cont_J - result.final_E_s_cont_J)
+    return ticks, E
+
+
+def lowest(ticks: np.ndarray, E: np.ndarray, dt_s: float) -> tuple[float, float]:
+    """(the minimum of E with the initial 0 included, its time [s]); a NaN in E is the minimum."""
+    i = int(np.argmin(E)) if E.size else 0          # argmin finds the first NaN, if any
+    if not E.size or E[i] >= 0.0:
+        return 0.0, 0.0
+    return float(E[i]), float(ticks[i] * dt_s)
+
+
+def lower(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
+    """Of two (minimum, time) pairs, the lower one; a NaN is lower than any number (it fails the verdict)."""
+    return a if math.isnan(a[0]) or not b[0] < a[0] else b
+
+
+def passivity(*, min_W_true_J: float, min_E_cont_J: float, bound_J: float) -> dict[str, Any]:
+    """The ``passive`` verdict on both energies, each one's part, and whether the two disagree.
+
+    A NaN fails (``≥`` is false).  ``energies_disagree``: the two minima differ by more
+    than the bound's size — the sampled ledger and the physics tell different stories.
+    """
+    sampled_ok, continuous_ok = bool(min_W_true_J >= bound_J), bool(min_E_cont_J >= bound_J)
+    return {"passive": sampled_ok and continuous_ok, "passive_W_true": sampled_ok,
+            "passive_E_cont": continuous_ok,
+            "energies_disagree": not abs(min_W_true_J - min_E_cont_J) <= -bound_J}
+
+
 #: the percentile of |v| that stands for a quarter's level in ``stable``
 LEVEL_PERCENTILE = 99.0
 
@@ -201,6 +243,7 @@ def compute(result: SimResult) -> dict[str, Any]:
     bound = passive_bound_J(E_in_m, floor_J=sc.metrics.passive_floor_J, fraction=sc.metrics.passive_fraction)
     if spec.slave_observer:                          # e.g. the TDPN: an observer on each side
         min_W = min(min_W, _min0(S["W_slave_J"]))
+    min_E_cont, t_min_E_cont = lowest(*continuous_energy(result), sc.timing.dt_s)
     return {
         **run_keys(sc, profile=result.profile, playout_ticks=result.playout_ticks),
         "round_trip_ticks": int(np.median(M["horizon"][len(M["horizon"]) // 2:])),
@@ -210,8 +253,10 @@ def compute(result: SimResult) -> dict[str, Any]:
         "min_W_true_J": _min0(W_true),
         "E_in_m_J": E_in_m,
         "passive_bound_J": bound,
-        "passive": bool(_min0(W_true) >= bound),
+        **passivity(min_W_true_J=_min0(W_true), min_E_cont_J=min_E_cont, bound_J=bound),
         "final_W_true_J": float(W_true[-1]) if W_true.size else 0.0,
+        "min_E_cont_J": min_E_cont,
+        "min_E_cont_t_s": t_min_E_cont,
         "final_E_cont_J": float(result.final_E_m_cont_J - result.final_E_s_cont_J),
         "final_E_m_cont_J": float(result.final_E_m_cont_J),
         "final_E_s_cont_J": float(result.final_E_s_cont_J),

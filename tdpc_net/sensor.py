@@ -72,6 +72,18 @@ class Sensor:
         self._x_prev_m = x
         return x, (x - prev) / self.dt_s
 
+    def impulse_Ns(self, impulse_true_Ns: float, f_prev_N: float, f_N: float) -> float:
+        """The force's integral over the last tick, ``∫ f_s dt``, as the slave knows it.
+
+        A perfect sensor is read by the arm's drive at its own rate, faster than the
+        tick, and gives the integral itself; a sensor of this model (noise, quantum)
+        is read once per tick, and the integral is the trapezoid of its samples
+        ``f_prev_N`` and ``f_N`` at the tick's two ends (docs/design.md §3.14).
+        """
+        if self.perfect:
+            return impulse_true_Ns
+        return 0.5 * self.dt_s * (f_prev_N + f_N)
+
     def measure(self, f_true_N: float, x_true_m: float, v_true_mps: float) -> tuple[float, float, float]:
         """What the slave measures at one tick, ``(f_s, x_s, v_s)``: call once per tick, in tick order."""
         if self.perfect:

@@ -132,7 +132,8 @@ class SlaveCore:
             return None
         f_s, _, v_s = self._meas
         return BackwardPacket(n, f_s, v_s, self.applied_n, self.v_sd_mps,
-                              self.E_s_J, self.plant.E_s_cont_J, self.port.E_in_J, self.control.wave_out_sqrtW)
+                              self.E_s_J, self.plant.E_s_cont_J, self.port.E_in_J, self.control.wave_out_sqrtW,
+                              self.port.E_out_J)
 
     def _sense(self) -> tuple[float, float, float]:
         """The sensors read the plant at the start of a tick, once (:mod:`tdpc_net.sensor`)."""
@@ -170,9 +171,9 @@ class SlaveCore:
         f_s, x_meas, v_meas = self._meas
         v_s, x_s, E_s_cont = p.v_s, p.x_s, p.E_s_cont_J
         f_true, contact, K = self._f_true_N, p.in_contact, p.K
-        if port.exact:                    # the last tick's held command against the force's trapezoid
+        if port.exact:                    # the last tick's held command against the force's integral
             f_prev, v_prev = self._held
-            port.settle(-self.dt_s * v_prev * 0.5 * (f_prev + f_s))
+            port.settle(-v_prev * self.sensor.impulse_Ns(p.impulse_Ns, f_prev, f_s))
         if safe:                          # nothing flows
             self.v_m_mps = self.v_pc_mps = 0.0
             self.control.safe()

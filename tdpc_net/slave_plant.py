@@ -45,6 +45,7 @@ class SlavePlant:
         self.v_s = 0.0
         self.xi = 0.0
         self.E_s_cont_J = 0.0
+        self.impulse_Ns = 0.0           #: ∫ f_s dt over the last tick
 
     def _map(self, K: float) -> tuple:
         """The exact tick map at stiffness K (computed once per K)."""
@@ -80,14 +81,16 @@ class SlavePlant:
     def advance(self, v_sd_mps: float) -> None:
         """Integrate exactly over one tick with ``v_sd`` held.
 
-        Adds the slave-port energy ``∫ f_s v_sd dt`` of the tick to ``E_s_cont_J``.
+        Keeps the tick's impulse ``∫ f_s dt`` in ``impulse_Ns`` and adds the
+        slave-port energy ``v_sd·∫ f_s dt`` of the tick to ``E_s_cont_J``.
         """
         x, v, xi, u = self.x_s, self.v_s, self.xi, v_sd_mps
         (a0, a1, a2, a3), (b0, b1, b2, b3), (c0, c1, c2, c3), (d0, d1, d2, d3) = self._rows
         self.x_s = a0 * x + a1 * v + a2 * xi + a3 * u
         self.v_s = b0 * x + b1 * v + b2 * xi + b3 * u
         self.xi = c0 * x + c1 * v + c2 * xi + c3 * u
-        self.E_s_cont_J += u * (d0 * x + d1 * v + d2 * xi + d3 * u)
+        I = self.impulse_Ns = d0 * x + d1 * v + d2 * xi + d3 * u
+        self.E_s_cont_J += u * I
 
 
 class ContactSlavePlant:
@@ -106,6 +109,7 @@ class ContactSlavePlant:
         self.v_s = 0.0
         self.xi = 0.0
         self.E_s_cont_J = 0.0
+        self.impulse_Ns = 0.0           #: ∫ f_s dt over the last tick
 
     def set_K(self, K: float) -> None:
         if K != self.K:
@@ -141,7 +145,7 @@ class ContactSlavePlant:
                 w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]))
 
     def advance(self, v_sd_mps: float) -> None:
-        """Integrate over one tick with ``v_sd`` held; adds ``v_sd·∫ f_s dt`` to ``E_s_cont_J``.
+        """Integrate over one tick with ``v_sd`` held; ``∫ f_s dt`` in ``impulse_Ns``, ``v_sd·∫ f_s dt`` added to ``E_s_cont_J``.
 
         Each sub-step integrates one smooth law — free space (f = 0) or the
         contact law continued across the surface — chosen by the side it starts
@@ -161,6 +165,7 @@ class ContactSlavePlant:
                 dI += dIa
             x, v, xi, I = x1, v1, xi1, I + dI
         self.x_s, self.v_s, self.xi = x, v, xi
+        self.impulse_Ns = I
         self.E_s_cont_J += u * I
 
 

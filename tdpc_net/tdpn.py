@@ -60,12 +60,15 @@ class TdpnPort:
         self.E_out_J = 0.0         # this port's output energy through the last booked tick
         self.E_diss_J = 0.0        # energy its passivity controller dissipated
         self.E_in_remote_J = 0.0   # the other port's input energy, newest received
+        self.E_out_remote_J = 0.0  # the other port's output energy, where it reports it (the slave does)
         self.W_plus_J = 0.0        # W⁺ of the last booked tick
 
-    def receive(self, E_in_remote_J: float) -> None:
-        """The other side's input energy arrived; it is monotone, so keep the largest."""
+    def receive(self, E_in_remote_J: float, E_out_remote_J: float = 0.0) -> None:
+        """The other side's input (and output) energy arrived; each is monotone, so keep the largest."""
         if E_in_remote_J > self.E_in_remote_J:
             self.E_in_remote_J = E_in_remote_J
+        if E_out_remote_J > self.E_out_remote_J:
+            self.E_out_remote_J = E_out_remote_J
 
     def observe(self, P_W: float) -> float:
         """W(n) for the uncorrected into-network power ``P_W`` of this tick."""

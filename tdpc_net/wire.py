@@ -82,33 +82,37 @@ def _fwd(f: list) -> ForwardPacket:
         return ForwardPacket(*f)
     if len(f) != 5:
         raise InvalidMessage(f"fwd: expected 5 fields, got {len(f)}", "field count")
-    E_in = _float("E_in_J", f[3], E_MAX_J)
-    if E_in < 0.0:
-        raise InvalidMessage(f"E_in_J = {E_in!r} negative (an input energy is monotone from 0)", "out of range")
     return ForwardPacket(_int("n", f[0], 0), _float("v_m_mps", f[1], V_MAX_MPS),
-                         _float("v_pc_mps", f[2], V_MAX_MPS), E_in, _float("u_sqrtW", f[4], W_MAX_SQRTW))
+                         _float("v_pc_mps", f[2], V_MAX_MPS), _monotone("E_in_J", f[3]), _float("u_sqrtW", f[4], W_MAX_SQRTW))
 
 
 def _bwd(f: list) -> BackwardPacket:
-    if (len(f) == 9 and type(f[0]) is int and type(f[3]) is int and 0 <= f[0] <= N_MAX
+    if (len(f) == 10 and type(f[0]) is int and type(f[3]) is int and 0 <= f[0] <= N_MAX
             and -1 <= f[3] <= f[0] and type(f[1]) is float and type(f[2]) is float
             and type(f[4]) is float and type(f[5]) is float and type(f[6]) is float
-            and type(f[7]) is float and type(f[8]) is float
+            and type(f[7]) is float and type(f[8]) is float and type(f[9]) is float
             and -F_MAX_N <= f[1] <= F_MAX_N and -V_MAX_MPS <= f[2] <= V_MAX_MPS
             and -V_MAX_MPS <= f[4] <= V_MAX_MPS and -E_MAX_J <= f[5] <= E_MAX_J
             and -E_MAX_J <= f[6] <= E_MAX_J and 0.0 <= f[7] <= E_MAX_J
-            and -W_MAX_SQRTW <= f[8] <= W_MAX_SQRTW):
+            and -W_MAX_SQRTW <= f[8] <= W_MAX_SQRTW and 0.0 <= f[9] <= E_MAX_J):
         return BackwardPacket(*f)           # as _fwd: the common case in one test
-    if len(f) != 9:
-        raise InvalidMessage(f"bwd: expected 9 fields, got {len(f)}", "field count")
+    if len(f) != 10:
+        raise InvalidMessage(f"bwd: expected 10 fields, got {len(f)}", "field count")
     n = _int("n", f[0], 0)
-    E_in = _float("E_in_J", f[7], E_MAX_J)
-    if E_in < 0.0:
-        raise InvalidMessage(f"E_in_J = {E_in!r} negative (an input energy is monotone from 0)", "out of range")
+    E_in, E_out = _monotone("E_in_J", f[7]), _monotone("E_out_J", f[9])
     return BackwardPacket(n, _float("f_s_N", f[1], F_MAX_N), _float("v_s_mps", f[2], V_MAX_MPS),
                           _int("prev_applied_n", f[3], -1, n), _float("prev_v_sd_mps", f[4], V_MAX_MPS),
                           _float("E_s_J", f[5], E_MAX_J), _float("E_s_cont_J", f[6], E_MAX_J),
-                          E_in, _float("prev_v_sqrtW", f[8], W_MAX_SQRTW))
+                          E_in, _float("prev_v_sqrtW", f[8], W_MAX_SQRTW), E_out)
+
+
+def _monotone(name: str, v: Any) -> float:
+    """A port's input or output energy: a finite number ≥ 0 (it grows from 0)."""
+    e = _float(name, v, E_MAX_J)
+    if e < 0.0:
+        raise InvalidMessage(f"{name} = {e!r} negative (a port's input or output energy is monotone from 0)",
+                             "out of range")
+    return e
 
 
 _START_KEYS = {"t0_ns": (0, 1 << 63), "dt_ns": (10_000, 1_000_000_000),
@@ -130,8 +134,8 @@ def _ctl(f: list) -> dict:
 #: kind → (schema version, field encoder, field decoder)
 SCHEMAS = {
     "fwd": (3, lambda b: [b.n, b.v_m_mps, b.v_pc_mps, b.E_in_J, b.u_sqrtW], _fwd),
-    "bwd": (3, lambda b: [b.n, b.f_s_N, b.v_s_mps, b.prev_applied_n, b.prev_v_sd_mps,
-                          b.E_s_J, b.E_s_cont_J, b.E_in_J, b.prev_v_sqrtW], _bwd),
+    "bwd": (4, lambda b: [b.n, b.f_s_N, b.v_s_mps, b.prev_applied_n, b.prev_v_sd_mps,
+                          b.E_s_J, b.E_s_cont_J, b.E_in_J, b.prev_v_sqrtW, b.E_out_J], _bwd),
     "ctl": (3, lambda b: [b], _ctl),
 }
 

@@ -77,9 +77,14 @@ def test_the_paper_scenario_at_10_ms_against_the_paper_s_controller(profile):
     sc = Scenario().with_overrides({"controller.name": "ptdpc-deriv"})
     p = metrics.compute(simulate(sc, profile=profiles.load(profile) if profile else None))
     assert a["rms_track_mps"] < p["rms_track_mps"] and a["chatter_mps"] < p["chatter_mps"] / 2
-    assert a["passive"] and not p["passive"]
-    # the force shown more faithful too, through the sampler as well (α_s at 3 Hz; docs/comparison.md)
-    assert a["rms_force_transparency_N"] < p["rms_force_transparency_N"]
+    assert a["passive"] and not p["passive"] and not p["passive_E_cont"]
+    # the force: more faithful on constant delays; through the sampler the master's guard, which
+    # counts the device's held force exactly, cancels outputs the paper's controller displays — the
+    # price of the physical energy (docs/design.md §3.14: 0.0140 against 0.0097 N)
+    if profile is None:
+        assert a["rms_force_transparency_N"] < p["rms_force_transparency_N"]
+    else:
+        assert p["min_E_cont_J"] < 20 * p["passive_bound_J"] < a["passive_bound_J"] <= a["min_E_cont_J"]
 
 
 def test_each_guard_cancels_at_most_its_port_s_output():
@@ -104,8 +109,9 @@ def test_the_loop_guard_keeps_the_inner_loop_gain_at_most_a_quarter():
 
 
 def test_alpha_s_filtered_at_3_hz_keeps_a_long_delay_stiff_contact_from_growing(tmp_path):
-    """Constant 1/1 s through the relay's sampler, K = 50, 10 ms: with the paper's 10 Hz filter the
-    device is driven beyond the operator's command and the 20 s run grows (docs/design.md §3.13)."""
+    """Constant 1/1 s through the relay's sampler, K = 50, 10 ms: the paper's 10 Hz filter drives the
+    device further beyond the operator's command than 3 Hz (docs/design.md §3.13).  With sampled
+    ledgers the 20 s run grew past the verdict (1.56); counted exactly it stays below (1.30)."""
     path = tmp_path / "const-1-1.toml"
     path.write_text("[forward]\ndelay_ms = 1000\n[backward]\ndelay_ms = 1000\n", encoding="utf-8")
     prof = profiles.load(str(path))
@@ -113,7 +119,7 @@ def test_alpha_s_filtered_at_3_hz_keeps_a_long_delay_stiff_contact_from_growing(
     assert sc.alpha_s_cutoff_hz == 3.0
     ours = metrics.compute(simulate(sc, profile=prof))
     paper_filter = metrics.compute(simulate(sc.with_overrides({"table1.alpha_s_cutoff_hz": 10.0}), profile=prof))
-    assert ours["stable"] and ours["passive"]
-    assert not paper_filter["stable"] and paper_filter["passive"]
-    assert paper_filter["v_growth_last_vs_second_quarter"] > sc.metrics.stable_growth_max
+    assert ours["stable"] and ours["passive"] and paper_filter["passive"]
+    assert ours["v_growth_last_vs_second_quarter"] < paper_filter["v_growth_last_vs_second_quarter"]
+    assert ours["rms_track_mps"] < paper_filter["rms_track_mps"]
     assert Scenario().with_overrides({"controller.name": "ptdpc-deriv"}).alpha_s_cutoff_hz == 10.0

@@ -83,7 +83,11 @@ def test_a_sweep_draws_where_each_controller_stays_passive(tmp_path):
     doc = json.loads((tmp_path / "comparison.json").read_text())
     assert len(doc["sweeps"]) == 1                     # a round trip replaces the profile: one sweep
     cell = {(c["controller"], c["value"]): c for c in doc["sweeps"][0]["cells"]}
-    assert cell[("none", 0.0)]["passive"] and not cell[("none", 0.5)]["passive"]   # Fig. 3 vs Fig. 4
+    # Fig. 3 vs Fig. 4: without delay the sampled W_true stays ≥ 0 (8 s: 0) and the network is stable,
+    # but the held force at the master generates energy (E_cont −6.6 mJ); with delay it diverges
+    assert cell[("none", 0.0)]["stable"] and cell[("none", 0.0)]["min_W_true_J"] == 0.0
+    assert not cell[("none", 0.0)]["passive"] and cell[("none", 0.0)]["min_E_cont_J"] < -1e-3
+    assert not cell[("none", 0.5)]["passive"] and cell[("none", 0.5)]["min_W_true_J"] < -1e-2
     assert cell[("tdpn", 0.5)]["passive"] and cell[("tdpn", 0.5)]["stable"]
     svg = (tmp_path / "comparison.svg").read_text()
     assert svg.startswith("<svg") and svg.count("<rect x=") == 4 + 3                # 2×2 cells + legend

@@ -65,7 +65,7 @@ def hostile_frames(session: str, rng: np.random.Generator) -> list[tuple[str, st
         ("not a frame", None, frame(["fwd", 3, session])),
         ("unknown kind", None, frame(["xyz", 3, session, 0, 0, now])),
         ("version", "fwd", frame(["fwd", 2, session, 0, 0, now, 1, 0.1, 0.0])),
-        ("version", "bwd", frame(["bwd", 99, session, 0, 0, now, 5, 0.1, 0.0, 4, 0.0, 0.0, 0.0, 0.0, 0.0])),
+        ("version", "bwd", frame(["bwd", 99, session, 0, 0, now, 5, 0.1, 0.0, 4, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])),
         ("session", "fwd", wire.encode("fwd", "another-run", 0, now, fwd)),
         ("session", "bwd", wire.encode("bwd", session + "x", 0, now, bwd)),
         ("not finite", "fwd", wire.encode("fwd", session, 0, now, ForwardPacket(5, math.nan, 0.0))),
@@ -77,7 +77,7 @@ def hostile_frames(session: str, rng: np.random.Generator) -> list[tuple[str, st
         ("out of range", "bwd", wire.encode("bwd", session, 0, now, bwd._replace(f_s_N=1e308))),
         ("out of range", "bwd", wire.encode("bwd", session, 0, now, bwd._replace(prev_applied_n=9))),
         ("type", "fwd", frame(["fwd", 3, session, 0, 0, now, True, 0.1, 0.0, 0.0, 0.0])),
-        ("type", "bwd", frame(["bwd", 3, session, 0, 0, now, "5", 0.1, 0.0, 4, 0.0, 0.0, 0.0, 0.0, 0.0])),
+        ("type", "bwd", frame(["bwd", 4, session, 0, 0, now, "5", 0.1, 0.0, 4, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])),
         ("field count", "fwd", frame(["fwd", 3, session, 0, 0, now, 1, 0.1])),
     ]
     return out

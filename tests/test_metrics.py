@@ -61,6 +61,34 @@ def test_summary_by_hand():
     assert m["stable"] and m["network"] == {"fwd_sent": 3}
 
 
+def test_the_continuous_energy_is_judged_at_every_tick_and_at_the_end():
+    r = synthetic()
+    r.master["E_in_m_J"] = np.array([0.0, 0.06, 0.12])          # the bound: −1.2 mJ; W_true −1 mJ
+    r.master["E_m_cont_J"] = np.array([0.0, 0.002, 0.004])     # ∫ f_m v_m up to t_m
+    r.slave["E_s_cont_J"] = np.array([0.0, 0.0041, 0.004])     # ∫ f_s v_sd up to t_m
+    ticks, E = metrics.continuous_energy(r)
+    np.testing.assert_array_equal(ticks, [0, 1, 2, 3])
+    np.testing.assert_allclose(E, [0.0, -0.0021, 0.0, 0.005])  # the end: 0.02 − 0.015
+    m = metrics.compute(r)
+    assert m["passive_bound_J"] == pytest.approx(-0.0012)
+    assert m["min_E_cont_J"] == pytest.approx(-0.0021) and m["min_E_cont_t_s"] == pytest.approx(0.01)
+    assert m["passive_W_true"] and not m["passive_E_cont"] and not m["passive"]
+    assert not m["energies_disagree"]                           # −1 and −2.1 mJ: within 1.2 mJ
+    r.slave["E_s_cont_J"][1] = 0.0045
+    m = metrics.compute(r)
+    assert m["min_E_cont_J"] == pytest.approx(-0.0025) and m["energies_disagree"]
+    r.slave["E_s_cont_J"][1] = np.nan
+    assert np.isnan(metrics.compute(r)["min_E_cont_J"]) and not metrics.compute(r)["passive"]
+
+
+def test_the_end_of_the_run_counts_and_a_run_that_never_dips_has_its_minimum_at_0():
+    r = synthetic()
+    assert metrics.compute(r)["min_E_cont_J"] == 0.0 and metrics.compute(r)["min_E_cont_t_s"] == 0.0
+    r.final_E_s_cont_J = 0.0215                                  # ends 1.5 mJ below: t = 3 ΔT
+    m = metrics.compute(r)
+    assert m["min_E_cont_J"] == pytest.approx(-0.0015) and m["min_E_cont_t_s"] == pytest.approx(0.03)
+
+
 def test_the_slave_s_own_corrections_count_and_a_tdpn_run_has_two_observers():
     r = synthetic()
     r.slave["v_pc_slave_mps"] = np.array([0.0, 0.0, -0.4])

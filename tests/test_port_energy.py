@@ -1,5 +1,5 @@
 """How the TDPN ledgers count a port's energy: Colgate's condition in closed form, the exact
-ledger equal to the plants' continuous energies, and the stiff cell it makes stable."""
+ledger equal to the plants' continuous energies, and the cells the samples mislead on."""
 
 import numpy as np
 import pytest
@@ -28,10 +28,11 @@ def test_the_scenario_option_is_checked_and_each_controller_has_its_default():
     with pytest.raises(ScenarioError, match=r"controller\.port_energy: unknown 'zoh'"):
         Scenario().with_overrides({"controller.port_energy": "zoh"})
     stiff = Scenario().with_overrides({"environment.K": 100.0})
-    assert not Scenario().exact_port_energy                         # K = 5: the samples suffice
-    assert stiff.exact_port_energy                                  # ptdpc-anchored: derived
-    assert not stiff.with_overrides({"controller.name": "tdpn"}).exact_port_energy       # the TDPN: sampled
-    assert stiff.with_overrides({"controller.name": "tdpn", "controller.port_energy": "exact"}).exact_port_energy
+    assert Scenario().exact_port_energy and stiff.exact_port_energy        # ptdpc-anchored: exact
+    assert Scenario().with_overrides({"controller.name": "tdpn"}).exact_port_energy      # the TDPN: exact
+    assert not Scenario().with_overrides({"controller.name": "ptdpc-deriv"}).exact_port_energy   # the paper's
+    assert not Scenario().with_overrides({"controller.port_energy": "derived"}).exact_port_energy   # K = 5
+    assert stiff.with_overrides({"controller.port_energy": "derived"}).exact_port_energy
     assert not stiff.with_overrides({"controller.port_energy": "sampled"}).exact_port_energy
 
 
@@ -62,14 +63,22 @@ def test_the_master_s_exact_ledger_is_the_device_s_continuous_energy(exact_run):
     assert np.abs(sampled[:-1] - M["E_m_cont_J"][1:]).max() > 1e-3   # the samples miss what the hold does
 
 
-def test_the_slave_s_exact_ledger_is_the_trapezoid_of_the_continuous_energy(exact_run):
-    """Twenty times closer to ∫ f_s v_sd dt than the samples' sum (measured: 35×)."""
+def test_the_slave_s_exact_ledger_is_the_arm_s_continuous_energy(exact_run):
+    """v_sd(n)·∫ f_s dt over the tick, the drive's integral of its force sensor: ∫ f_s v_sd dt."""
     S = exact_run.slave
     net = -(S["E_in_s_J"] - S["E_out_s_J"])            # out of the network, through tick m−1
-    E_cont = S["E_s_cont_J"]                           # ∫ f_s v_sd dt through tick m−1
+    np.testing.assert_allclose(net, S["E_s_cont_J"], rtol=0, atol=1e-12)   # ∫ f_s v_sd dt through tick m−1
     sampled = np.r_[0.0, S["E_s_J"][:-1]]              # ΔT·Σ f_s·v_sd through tick m−1
-    error, error_sampled = np.abs(net - E_cont).max(), np.abs(sampled - E_cont).max()
-    assert error <= 0.05 * error_sampled and error_sampled > 0.01
+    assert np.abs(sampled - S["E_s_cont_J"]).max() > 0.01
+
+
+def test_a_sensor_read_once_a_tick_counts_the_trapezoid_of_its_samples():
+    """With noise or a quantum the force is known at the ticks only: the slave's ledger is their trapezoid."""
+    sc = Scenario().with_overrides({"sensor.force_quantum_N": 1e-6, "timing.duration_s": 5.0})
+    S = simulate(sc, profile=profiles.load("paper")).slave
+    f, v = S["f_s_N"], S["v_sd_mps"]
+    trapezoid = np.r_[0.0, np.cumsum(0.01 * v[:-1] * 0.5 * (f[:-1] + f[1:]))]     # through tick m−1
+    np.testing.assert_allclose(-(S["E_in_s_J"] - S["E_out_s_J"]), trapezoid, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("controller", ["ptdpc-anchored", "tdpn"])
@@ -83,11 +92,23 @@ def test_a_stiff_contact_without_delay_is_stable_counted_exactly_and_diverges_co
     assert not sampled["stable"] and sampled["final_E_cont_J"] < -1.0
 
 
-def test_the_paper_scenario_is_counted_on_samples_bit_for_bit():
+def test_derived_counts_the_paper_scenario_on_samples_bit_for_bit():
     """K = 5 at 10 ms meets Colgate's condition: ``derived`` is ``sampled`` there, to the last bit."""
     sc = Scenario()
-    a = simulate(sc, profile=profiles.load("paper"))
+    a = simulate(sc.with_overrides({"controller.port_energy": "derived"}), profile=profiles.load("paper"))
     b = simulate(sc.with_overrides({"controller.port_energy": "sampled"}), profile=profiles.load("paper"))
     for side in ("master", "slave"):
         for key, col in getattr(a, side).items():
             assert np.array_equal(col, getattr(b, side)[key], equal_nan=True), key
+
+
+@pytest.mark.parametrize("controller", ["ptdpc-anchored", "tdpn"])
+def test_where_the_samples_pass_colgate_s_condition_they_still_drift_and_the_exact_ledgers_do_not(controller):
+    """K = 5 at 10 ms on `jitter`, 60 s: a sampled ledger reads W_true ≥ 0 while the network generates
+    energy; counted exactly, the continuous energy stays above the bound (docs/design.md §3.14)."""
+    sc = Scenario().with_overrides({"controller.name": controller, "timing.duration_s": 60.0})
+    jitter = profiles.load("jitter")
+    sampled = metrics.compute(simulate(sc.with_overrides({"controller.port_energy": "sampled"}), profile=jitter))
+    exact = metrics.compute(simulate(sc, profile=jitter))
+    assert sampled["passive_W_true"] and not sampled["passive_E_cont"] and sampled["energies_disagree"]
+    assert exact["passive"] and exact["min_E_cont_J"] > -1e-4 and not exact["energies_disagree"]

@@ -222,7 +222,8 @@ def test_events_are_the_launcher_s_the_safe_states_and_the_verdict_s_failures():
     S["safe"] = np.array([0, 0, 0, 1, 1, 1, 1, 1, 1, 1], bool)          # never left
     t0 = 1_000_000_000_000
     built = recording.RecordedBuilder()
-    summary = {"stable": True, "passive": False, "network_directions": {"fwd": {"accounted": True}}}
+    summary = {"stable": True, "passive": False, "passive_W_true": True, "passive_E_cont": False,
+               "network_directions": {"fwd": {"accounted": True}}}
     both = RunSummary(sc, playout_ticks=0, out=built, t0_ns=t0, relay=False)    # the safe states
     for role, cols in (("master", M), ("slave", S)):
         table = np.column_stack([np.asarray(cols[f], dtype=np.float64) for f in recording.FIELDS[role]])
@@ -237,7 +238,7 @@ def test_events_are_the_launcher_s_the_safe_states_and_the_verdict_s_failures():
         (30_000_000, t0 + 30_000_000, "WARN", "slave: safe state entered at tick 3"),
         (42_000_000, t0 + 42_000_000, "WARN", "fault: slave lost"),
         (50_000_000, t0 + 50_000_000, "INFO", "master: safe state left at tick 5"),
-        (100_000_000, t0 + 100_000_000, "ERROR", "verdict: not passive"),
+        (100_000_000, t0 + 100_000_000, "ERROR", "verdict: not passive (E_cont below the bound)"),
     ]
-    assert recording.verdict_text(summary) == "not passive"
+    assert recording.verdict_text(summary) == "not passive (E_cont below the bound)"
     assert recording.verdict_text({"error": "no report from slave"}) == "error: no report from slave"

@@ -72,7 +72,10 @@ def test_the_wall_bounces_without_a_controller_and_a_slave_side_observer_keeps_i
     none = metrics_of("wall-contact", **{"controller.name": "none"})
     assert not none["stable"] and none["contact_onsets"] >= 10       # bounces, and grows
     anchored = metrics_of("wall-contact")
-    assert anchored["stable"] and anchored["passive"] and anchored["contact_onsets"] >= 1
+    assert anchored["stable"] and anchored["passive_W_true"] and anchored["contact_onsets"] >= 1
+    # contact begins within a tick, where the held command's energy is not yet known to the guards:
+    # physically active at 10 ms, by a few mJ (docs/scenarios.md)
+    assert -0.01 < anchored["min_E_cont_J"] < anchored["passive_bound_J"]
     tdpn = metrics_of("wall-contact", **{"controller.name": "tdpn"})
     assert tdpn["stable"] and tdpn["contact_onsets"] >= 1             # stable, not passive at 10 ms (docs)
     # the Table I controllers correct the slave from the master, a forward delay late: the wall grows

@@ -38,7 +38,7 @@ def tdpn(**overrides):
 
 
 def test_master_port_dissipates_exactly_the_output_beyond_the_slave_input_energy():
-    sc = tdpn()
+    sc = tdpn(**{"controller.port_energy": "sampled"})       # the ledger books the tick at once
     core = MasterCore(sc)
     dt = sc.timing.dt_s
     core.plant.v_m = 0.2                                  # the operator pushes the device
@@ -56,6 +56,20 @@ def test_master_port_dissipates_exactly_the_output_beyond_the_slave_input_energy
 def run(profile: str, dt: float = 0.01):
     r = simulate(tdpn(**{"timing.dt_s": dt}), profile=profiles.load(profile))
     return r, metrics.compute(r)
+
+
+def settle_error_J(r) -> tuple[float, float]:
+    """(master, slave): the largest gap between a tick's exact energy and the sampled estimate
+    its W⁺ counted it with until it settled (the exact ledgers, docs/design.md §3.14).
+
+    A guard that corrected a tick on its estimate leaves at most that gap as a debt,
+    which the next outputs repay; a tick it cancelled whole exchanged nothing.
+    """
+    dt, M, S = r.scenario.timing.dt_s, r.master, r.slave
+    exact_m = M["f_m_N"][:-1] * np.diff(M["x_m_m"])          # the held force over the device's travel
+    exact_s = np.diff(S["E_s_cont_J"])                         # v_sd·∫ f_s dt, the plant's own
+    return (float(np.max(np.abs(exact_m - dt * M["f_m_N"][:-1] * M["v_m_mps"][:-1]))),
+            float(np.max(np.abs(exact_s - dt * S["f_s_N"][:-1] * S["v_sd_mps"][:-1]))))
 
 
 def guard_debt_J(r) -> tuple[float, float]:
@@ -76,11 +90,13 @@ def guard_debt_J(r) -> tuple[float, float]:
 def test_both_observers_stay_non_negative_on_every_shipped_profile(profile):
     r, m = run(profile)
     debt_m, debt_s = guard_debt_J(r)
-    assert debt_m + debt_s < 1e-3                          # small against the run's ~0.1 J
-    assert r.master["W_plus_J"].min() >= -debt_m - 1e-15
-    assert r.slave["W_slave_J"].min() >= -debt_s - 1e-15
-    assert m["min_W_true_J"] >= -(debt_m + debt_s) - 1e-15   # and so is the network's true energy
-    assert m["stable"]
+    err_m, err_s = settle_error_J(r)
+    assert debt_m + debt_s < 1e-3 and err_m + err_s < 1e-4   # small against the run's ~0.1 J
+    assert r.master["W_plus_J"].min() >= -debt_m - err_m - 1e-15
+    assert r.slave["W_slave_J"].min() >= -debt_s - err_s - 1e-15
+    # the ledgers are exact, so the physical energy of the network is held where they are
+    assert m["min_E_cont_J"] >= -(debt_m + debt_s + err_m + err_s) - 1e-15
+    assert m["passive"] and m["stable"]
     # the slave's correction did work, and what it dissipated is booked
     assert m["pc_activations"] > 0 and r.slave["E_diss_s_J"][-1] > 0.0
 
@@ -111,16 +127,22 @@ def test_a_correction_cancels_at_most_the_output_it_corrects():
         assert at_m.sum() > 0 and at_s.sum() > 0
         assert np.all(M["f_m_N"][at_m] * M["v_m_mps"][at_m] <= 1e-15)      # still an output, or none
         assert np.all(S["f_s_N"][at_s] * S["v_sd_mps"][at_s] >= -1e-15)    # (slave: −f_s v_sd ≤ 0)
-        # and the recorded W⁺ is the port's own account
-        np.testing.assert_allclose(M["W_plus_J"], M["E_in_s_rx_J"] - M["E_out_m_J"], atol=1e-15)
-        np.testing.assert_allclose(S["W_slave_J"], S["E_in_m_rx_J"] - S["E_out_s_J"], atol=1e-15)
+        # and the recorded W⁺ is the port's own account: its settled ledger, and the tick's own
+        # output at its sampled estimate until it settles
+        dt = r.scenario.timing.dt_s
+        np.testing.assert_allclose(M["W_plus_J"], M["E_in_s_rx_J"] - M["E_out_m_J"]
+                                   + np.minimum(dt * M["f_m_N"] * M["v_m_mps"], 0.0), atol=1e-15)
+        np.testing.assert_allclose(S["W_slave_J"], S["E_in_m_rx_J"] - S["E_out_s_J"]
+                                   + np.minimum(-dt * S["f_s_N"] * S["v_sd_mps"], 0.0), atol=1e-15)
 
 
 def test_the_paper_profile_at_1_ms():
     r, m = run("paper", 0.001)
     debt_m, debt_s = guard_debt_J(r)
-    assert r.master["W_plus_J"].min() >= -debt_m - 1e-15 and r.slave["W_slave_J"].min() >= -debt_s - 1e-15
-    assert m["stable"]
+    err_m, err_s = settle_error_J(r)
+    assert r.master["W_plus_J"].min() >= -debt_m - err_m - 1e-15
+    assert r.slave["W_slave_J"].min() >= -debt_s - err_s - 1e-15
+    assert m["min_E_cont_J"] >= -(debt_m + debt_s + err_m + err_s) - 1e-15 and m["stable"]
 
 
 def test_a_restarted_slave_is_budgeted_with_what_the_old_one_left():
@@ -128,8 +150,8 @@ def test_a_restarted_slave_is_budgeted_with_what_the_old_one_left():
     for n in range(4):
         core.step(n)
     core.port.E_in_J = 0.05                            # the master has put 50 mJ in, say
-    # the old slave: E_in,s = 4 mJ, E_s = E_out − E_in = 26 mJ, so it took 30 mJ out
-    core.ingest(BackwardPacket(2, 0.5, 0.0, 1, 0.1, 0.026, 0.0, 0.004, 0.0))
+    # the old slave: E_in,s = 4 mJ, E_out,s = 30 mJ
+    core.ingest(BackwardPacket(2, 0.5, 0.0, 1, 0.1, 0.026, 0.0, 0.004, 0.0, 0.030))
     core.slave_restarted()
     core.ingest(BackwardPacket(3, 0.5, 0.0, -1, 0.0, 0.0, 0.0, 0.001, 0.0))   # the new one counts from 0
     assert core.port.E_in_remote_J == pytest.approx(0.005)                      # 4 + 1 mJ
@@ -143,11 +165,11 @@ def test_while_the_slave_is_gone_the_budget_is_the_one_a_new_process_would_need(
     for n in range(4):
         core.step(n)
     core.port.E_in_J = 0.05
-    core.ingest(BackwardPacket(2, 0.5, 0.0, 1, 0.1, 0.026, 0.0, 0.004, 0.0))     # took 30 mJ out
+    core.ingest(BackwardPacket(2, 0.5, 0.0, 1, 0.1, 0.026, 0.0, 0.004, 0.0, 0.030))   # took 30 mJ out
     assert core._budget_J() == pytest.approx(0.05)        # its own budget: everything the master put in
     core.slave_lost()
     assert core._budget_J() == pytest.approx(0.02)        # a new process may take over: less the 30 mJ
-    core.ingest(BackwardPacket(3, 0.5, 0.0, 2, 0.1, 0.030, 0.0, 0.004, 0.0))     # a report still in flight
+    core.ingest(BackwardPacket(3, 0.5, 0.0, 2, 0.1, 0.030, 0.0, 0.004, 0.0, 0.034))   # a report still in flight
     assert core._budget_J() == pytest.approx(0.016)       # followed as it arrives
     core.slave_back()                                     # it was the same process, frozen
     assert core._budget_J() == pytest.approx(0.05)
@@ -158,7 +180,7 @@ def test_the_old_process_s_last_packets_in_the_restart_batch_count_for_the_old_p
     for n in range(4):
         core.step(n)
     core.port.E_in_J = 0.05
-    old = BackwardPacket(2, 0.5, 0.0, 1, 0.1, 0.026, 0.0, 0.004, 0.0)    # took 30 mJ out, put 4 in
+    old = BackwardPacket(2, 0.5, 0.0, 1, 0.1, 0.026, 0.0, 0.004, 0.0, 0.030)   # took 30 mJ out, put 4 in
     new = BackwardPacket(3, 0.5, 0.0, -1, 0.0, 0.0, 0.0, 0.001, 0.0)     # the new process: 1 mJ in
     pkt, rec = core.step(4, [old, new], restart_at=1)                     # the order they arrived in
     assert rec.E_in_s_rx_J == pytest.approx(0.005) and core.n_slave_restarts == 1

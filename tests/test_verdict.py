@@ -9,6 +9,7 @@ from tdpc_net.analysis.verdict import Bounds, judge, known_limits
 def summary(**over):
     s = {"duration_s": 60.0, "dt_s": 0.01, "stable": True, "peak_v_m_mps": 0.2, "peak_v_s_mps": 0.3,
          "v_growth_last_vs_second_quarter": 1.0, "min_W_true_J": -0.001, "E_in_m_J": 0.2,
+         "min_E_cont_J": -0.0005, "min_E_cont_t_s": 12.5,
          "stopped_early": False,
          "network_directions": {"fwd": {"accounted": True}, "bwd": {"accounted": True}},
          "events": ["started all three, t0 = 1"],
@@ -30,6 +31,23 @@ def test_the_passivity_bound_is_1_mJ_or_1_percent_of_the_operator_s_input():
     assert not judge(summary(min_W_true_J=-0.003, E_in_m_J=0.2))["checks"]["passive"][0]    # bound −2 mJ
     assert judge(summary(min_W_true_J=-0.003, E_in_m_J=0.5))["checks"]["passive"][0]        # bound −5 mJ
     assert judge(summary(E_in_m_J=None))["checks"]["passive"][1].endswith("(bound -0.0010 J)")
+
+
+@pytest.mark.parametrize("over, below", [
+    ({"min_W_true_J": -0.003}, "W_true below"),
+    ({"min_E_cont_J": -0.003}, "E_cont below"),
+    ({"min_W_true_J": -0.003, "min_E_cont_J": -0.004}, "W_true and E_cont below"),
+])
+def test_passive_needs_both_the_sampled_and_the_continuous_energy_above_the_bound(over, below):
+    ok, why = judge(summary(**over))["checks"]["passive"]     # bound −2 mJ
+    assert not ok and why.endswith(below), why
+    assert "min E_cont" in why and "at 12.5 s" in why
+
+
+def test_a_summary_without_the_continuous_minimum_is_no_pass():
+    s = summary()
+    del s["min_E_cont_J"]
+    assert not judge(s)["checks"]["passive"][0]
 
 
 @pytest.mark.parametrize("over, check", [

@@ -54,6 +54,7 @@ _COLUMNS = (
     ("stable", lambda e, m: "yes" if m["stable"] else "NO"),
     ("min W⁺ J", lambda e, m: f"{m['min_W_J']:.4f}"),
     ("min W_true J", lambda e, m: f"{m['min_W_true_J']:.4f}"),
+    ("min E_cont J", lambda e, m: f"{m['min_E_cont_J']:.4f}"),
     ("final E_cont J", lambda e, m: f"{m['final_E_cont_J']:.4f}"),
     ("rms track m/s", lambda e, m: f"{m['rms_track_mps']:.4f}"),
     ("rms f̂ err N (t≥5 s)", lambda e, m: f"{m['rms_f_pred_N']:.4f} ({m['rms_f_pred_settled_N']:.4f})"),

@@ -40,6 +40,7 @@ from .. import controllers
 from ..histogram import LogHistogram
 from ..identification import THETA_FIELDS, has_true_model, rel_error, scenario_theta
 from ..io.recording import LIVE_LAG, THETA_TRUE_FIELDS
+from .. import metrics
 from ..metrics import DRIFT_WINDOW_S, IMPULSE_WINDOW_S, NOT_MOTION, StreamingChatter, passive_bound_J, run_keys
 from ..scenario import Scenario
 from .round_trip import FIELDS as ROUND_TRIP_FIELDS, RoundTrip
@@ -251,6 +252,7 @@ class RunSummary:
         self.f_s_by_slot = Keyed()        # the slave's true f_s by slot, for force transparency
         self.shown = Fifo()               # master rows waiting for the slave's f_s of the slot that made f_md
         self.tick_m, self.tick_s = Keyed(), Keyed()   # by tick, for the continuous net energy and θ_true
+        self.min_E_cont = (0.0, 0.0)      # the lowest continuous net energy and its time [s]
         self.round_trip = RoundTrip(self.dt_ns, self.D) if relay else None
         self.relay_error_us: dict[str, LogHistogram] = {}
         self.last_slot = {"master": -1, "slave": -1}
@@ -359,9 +361,7 @@ class RunSummary:
         self.shown.extend({"made_by": M["W_true_n"] + 1, "f_m_N": M["f_m_N"], "safe": M["safe"], "t_s": M["t_s"]})
         if self.round_trip is not None:
             self.round_trip.master(n, M["horizon"], M["safe"])
-        if self.out is not None:
-            self.tick_m.extend(n, {"E_m_cont_J": M["E_m_cont_J"],
-                                   **{f: M[f] for f in THETA_FIELDS}})
+        self.tick_m.extend(n, {"E_m_cont_J": M["E_m_cont_J"], **{f: M[f] for f in THETA_FIELDS}})
 
     def _slave(self, S: Columns) -> None:
         self.n_rows["slave"] += n_rows(S)
@@ -381,8 +381,7 @@ class RunSummary:
                                                   "x_s_m", "x_s_meas_m")})
         mine = n >= 0
         self.f_s_by_slot.extend(n[mine], {"f_s_true_N": S["f_s_true_N"][mine]})
-        if self.out is not None:
-            self.tick_s.extend(S["m"], {"E_s_cont_J": S["E_s_cont_J"], "K_env_Npm": S["K_env_Npm"]})
+        self.tick_s.extend(S["m"], {"E_s_cont_J": S["E_s_cont_J"], "K_env_Npm": S["K_env_Npm"]})
 
     def _relay(self, direction: str, values: np.ndarray, time_ns: np.ndarray) -> None:
         profile, applied = values[:, 0], values[:, 1]
@@ -396,8 +395,7 @@ class RunSummary:
         self._by_slot(final)
         self._force(final)
         self._round_trip(final)
-        if self.out is not None:
-            self._by_tick(final)
+        self._by_tick(final)
 
     def _by_slot(self, final: bool) -> None:
         if not len(self.slave_rows):
@@ -476,13 +474,21 @@ class RunSummary:
             Sm, Ss = self.tick_m.cols, self.tick_s.cols
             time_ns = tick * self.dt_ns
             net = Sm["E_m_cont_J"][Mi] - Ss["E_s_cont_J"][i[found]]
-            self.out.names("/run/energy/continuous_net", ["E_cont_net_J"])
-            self.out.queue("/run/energy/continuous_net", net[:, None], tick=tick, time_ns=time_ns)
-            if self.linear:
-                self._theta_true(tick, time_ns, np.column_stack([Sm[f][Mi] for f in THETA_FIELDS]),
-                                 Ss["K_env_Npm"][i[found]])
+            lowest = np.minimum.accumulate(np.r_[self.min_E_cont[0], net])[1:]   # the verdict's line
+            self._lowest_E_cont(tick, net)
+            if self.out is not None:
+                self.out.names("/run/energy/continuous_net", ["E_cont_net_J", "lowest_E_cont_J"])
+                self.out.queue("/run/energy/continuous_net", np.column_stack([net, lowest]), tick=tick,
+                               time_ns=time_ns)
+                if self.linear:
+                    self._theta_true(tick, time_ns, np.column_stack([Sm[f][Mi] for f in THETA_FIELDS]),
+                                     Ss["K_env_Npm"][i[found]])
         self.tick_m.drop_below(hi + 1)
         self.tick_s.drop_below(hi + 1)
+
+    def _lowest_E_cont(self, tick: np.ndarray, E: np.ndarray) -> None:
+        """The lowest continuous net energy so far and its time (metrics.lowest; a NaN stays)."""
+        self.min_E_cont = metrics.lower(self.min_E_cont, metrics.lowest(tick, E, self.dt_s))
 
     def _theta_true(self, tick: np.ndarray, time_ns: np.ndarray, theta: np.ndarray, K: np.ndarray) -> None:
         """θ_true and ‖θ − θ_true‖/‖θ_true‖ per tick (identification.rel_error, row by row)."""
@@ -507,6 +513,9 @@ class RunSummary:
         E_in_m = self.last.get("E_in_m_J", 0.0)
         bound = passive_bound_J(E_in_m, floor_J=sc.metrics.passive_floor_J, fraction=sc.metrics.passive_fraction)
         min_W = self.min_W_plus if not self.spec.slave_observer else min(self.min_W_plus, self.min_W_slave)
+        final_E_cont = float(final_E_m_cont_J - final_E_s_cont_J)
+        end = np.array([self.last_slot["master"] + 1]), np.array([final_E_cont])   # the run's end
+        min_E_cont, t_min_E_cont = metrics.lower(self.min_E_cont, metrics.lowest(*end, self.dt_s))
         half = self.n_rows["master"] // 2
         horizon = counted_median(self.horizon.between(half, self.n_rows["master"]))
         return {
@@ -518,9 +527,11 @@ class RunSummary:
             "min_W_true_J": self.min_W_true,
             "E_in_m_J": E_in_m,
             "passive_bound_J": bound,
-            "passive": bool(self.min_W_true >= bound),
+            **metrics.passivity(min_W_true_J=self.min_W_true, min_E_cont_J=min_E_cont, bound_J=bound),
             "final_W_true_J": self.final_W_true,
-            "final_E_cont_J": float(final_E_m_cont_J - final_E_s_cont_J),
+            "min_E_cont_J": min_E_cont,
+            "min_E_cont_t_s": t_min_E_cont,
+            "final_E_cont_J": final_E_cont,
             "final_E_m_cont_J": float(final_E_m_cont_J),
             "final_E_s_cont_J": float(final_E_s_cont_J),
             "rms_track_mps": self.track.rms(),

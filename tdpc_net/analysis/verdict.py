@@ -3,10 +3,11 @@
 A run passes when every check passes:
 
 * ``stable`` — the run's ``stable`` metric (bounded and not growing, docs/metrics.md);
-* ``passive`` — ``min_W_true_J ≥ −max(passive_floor_J, passive_fraction · E_in_m_J)``:
-  the confirmed network energy may dip by at most 1 mJ or 1 % of the energy the
-  operator put into the master port, whichever is larger — the rule of the
-  ``passive`` metric (docs/metrics.md);
+* ``passive`` — ``min_W_true_J`` and ``min_E_cont_J`` both ``≥ −max(passive_floor_J,
+  passive_fraction · E_in_m_J)``: neither the confirmed, sampled network energy nor
+  the physical, continuous-time one may dip by more than 1 mJ or 1 % of the energy
+  the operator put into the master port, whichever is larger — the rule of the
+  ``passive`` metric (docs/metrics.md); the reason says which fell below;
 * ``accounted`` — every message of both directions accounted for
   (sent = delivered + dropped by the profile + duplicates, end to end);
 * ``processes`` — no process died, was killed, lost its liveliness or was
@@ -94,8 +95,12 @@ def judge(summary: dict[str, Any], bounds: Bounds = Bounds(), known: dict[str, s
                         f"peak |v_m| {num('peak_v_m_mps'):.3f}, |v_s| {num('peak_v_s_mps'):.3f} m/s, "
                         f"growth {num('v_growth_last_vs_second_quarter'):.2f}")
     bound = bounds.passive_bound_J(num("E_in_m_J"))
-    checks["passive"] = (num("min_W_true_J") >= bound,          # a missing W_true is no pass
-                         f"min W_true {num('min_W_true_J'):.4f} J (bound {bound:.4f} J)")
+    below = [name for name, key in (("W_true", "min_W_true_J"), ("E_cont", "min_E_cont_J"))
+             if not num(key) >= bound]                  # a missing energy is no pass
+    checks["passive"] = (not below,
+                         f"min W_true {num('min_W_true_J'):.4f} J, min E_cont {num('min_E_cont_J'):.4f} J "
+                         f"at {num('min_E_cont_t_s'):.1f} s (bound {bound:.4f} J)"
+                         + (f": {' and '.join(below)} below" if below else ""))
     dirs = summary.get("network_directions", {})
     checks["accounted"] = (bool(dirs) and all(d["accounted"] for d in dirs.values()),
                            ", ".join(f"{k} {'ok' if d['accounted'] else 'NOT accounted'}" for k, d in dirs.items()))

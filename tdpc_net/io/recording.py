@@ -382,11 +382,19 @@ def verdict_text(summary: dict[str, Any]) -> str:
     """The run's verdict in a few words: stable and passive, or what it was not."""
     if "error" in summary:
         return f"error: {summary['error']}"
-    failed = [what for what, ok in (("not stable", summary.get("stable")), ("not passive", summary.get("passive")))
-              if not ok]
+    failed = [] if summary.get("stable") else ["not stable"]
+    if not summary.get("passive"):
+        failed.append(f"not passive ({passive_failure(summary)})")
     dirs = summary.get("network_directions") or {}
     failed += [f"{d} not accounted" for d, x in dirs.items() if not x.get("accounted", True)]
     return "; ".join(failed) if failed else "stable and passive" + (", every message accounted" if dirs else "")
+
+
+def passive_failure(summary: dict[str, Any]) -> str:
+    """Which energy fell below the bound: the sampled W_true, the continuous E_cont, or both."""
+    failed = [name for name, key in (("W_true", "passive_W_true"), ("E_cont", "passive_E_cont"))
+              if not summary.get(key)]
+    return f"{' and '.join(failed) or 'energy'} below the bound"
 
 
 def name_and_properties(recorder: Any, *, scenario: str, profile: str | None, controller: str,

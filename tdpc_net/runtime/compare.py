@@ -40,6 +40,7 @@ COLUMNS = (
     ("stable", "stable", "yes/no"),
     ("passive", "passive", "yes/no"),
     ("min W_true J", "min_W_true_J", "+.4f"),
+    ("min E_cont J", "min_E_cont_J", "+.4f"),
     ("final E_cont J", "final_E_cont_J", "+.4f"),
     ("rms v_s − v_m m/s", "rms_track_mps", ".4f"),
     ("rms f_m − f_s N", "rms_force_transparency_N", ".4f"),
@@ -126,7 +127,7 @@ def parse_sweep(text: str) -> tuple[str, list[float]]:
 def svg(key: str, values: list[float], controllers: list[str], cells: dict[tuple[str, float], dict],
         *, title: str) -> str:
     """A grid: a row per controller, a column per value; green stable and passive, amber
-    stable but not passive, red unstable; the lowest W_true written in each cell."""
+    stable but not passive, red unstable; the lowest of min W_true and min E_cont written in each cell."""
     cw, ch, left, top = 74, 34, 110, 58
     w, h = left + cw * len(values) + 20, top + ch * len(controllers) + 70
     colour = {"ok": "#4caf50", "active": "#ffb300", "unstable": "#e53935"}
@@ -142,12 +143,13 @@ def svg(key: str, values: list[float], controllers: list[str], cells: dict[tuple
         for i, v in enumerate(values):
             s = cells[(c, v)]
             state = "unstable" if not s["stable"] else "ok" if s["passive"] else "active"
-            w_true = s["min_W_true_J"]
-            label = f"{w_true:+.3f}" if math.isfinite(w_true) and abs(w_true) < 1e3 else "diverged"
+            lowest = min(s["min_W_true_J"], s["min_E_cont_J"])       # a NaN: diverged
+            label = f"{lowest:+.3f}" if math.isfinite(lowest) and abs(lowest) < 1e3 else "diverged"
             x = left + cw * i
             parts.append(f'<rect x="{x + 1}" y="{y + 1}" width="{cw - 2}" height="{ch - 2}" '
                          f'fill="{colour[state]}"><title>{_esc(c)}, {_esc(key)} = {v:g}: {state}, '
-                         f'min W_true {label} J</title></rect>')
+                         f'min W_true {s["min_W_true_J"]:+.4f} J, min E_cont {s["min_E_cont_J"]:+.4f} J'
+                         f'</title></rect>')
             parts.append(f'<text x="{x + cw / 2}" y="{y + ch / 2 + 4}" text-anchor="middle">{label}</text>')
     y = top + ch * len(controllers) + 22
     for i, (state, text) in enumerate((("ok", "stable and passive"), ("active", "stable, not passive"),
@@ -155,7 +157,7 @@ def svg(key: str, values: list[float], controllers: list[str], cells: dict[tuple
         x = left + 150 * i
         parts.append(f'<rect x="{x}" y="{y - 10}" width="12" height="12" fill="{colour[state]}"/>')
         parts.append(f'<text x="{x + 17}" y="{y}">{text}</text>')
-    parts.append(f'<text x="{left}" y="{y + 22}">cell text: min W_true [J]</text>')
+    parts.append(f'<text x="{left}" y="{y + 22}">cell text: the lower of min W_true and min E_cont [J]</text>')
     parts.append("</svg>")
     return "\n".join(parts) + "\n"
 
@@ -176,8 +178,8 @@ def run_sweep(base: Scenario, sweep: tuple[str, list[float]], prof: str, control
         for v in values:
             m = _sweep_cell(base.with_overrides({"controller.name": c}), key, v, prof,
                             out / f"sweep{tag}-{c}-{v:g}.rrd" if save else None)
-            cells[(c, v)] = {k: m[k] for k in ("stable", "passive", "min_W_true_J", "passive_bound_J",
-                                               "final_E_cont_J", "rms_track_mps", "rms_force_transparency_N",
+            cells[(c, v)] = {k: m[k] for k in ("stable", "passive", "min_W_true_J", "min_E_cont_J",
+                                               "passive_bound_J", "final_E_cont_J", "rms_track_mps", "rms_force_transparency_N",
                                                "chatter_mps")}
     where = "constant delays" if key == ROUND_TRIP else f"profile {Path(prof).stem}"
     title = f"where each controller stays stable and passive ({where}, {base.timing.duration_s:g} s)"
@@ -239,7 +241,7 @@ def run(args: argparse.Namespace, scenarios: list[tuple[str, Scenario]]) -> int:
         rows.append(_row(scen_stem, stem, ctrl, summary, save))
         log.info(f"{label} {scen_stem} {stem} {ctrl}: " + ("error: " + summary["error"] if "error" in summary else
               f"stable {summary['stable']}, passive {summary['passive']}, "
-              f"min W_true {summary['min_W_true_J']:+.4f} J"))
+              f"min W_true {summary['min_W_true_J']:+.4f} J, min E_cont {summary['min_E_cont_J']:+.4f} J"))
     text = markdown(rows, mode=mode, duration_s=base.timing.duration_s, dt_s=base.timing.dt_s)
     doc: dict[str, Any] = {"mode": "realtime" if args.realtime else "offline", "duration_s": base.timing.duration_s,
                            "dt_s": base.timing.dt_s, "stopped": stop.is_set(), "runs": rows}

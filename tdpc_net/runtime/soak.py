@@ -127,7 +127,8 @@ def _row(profile: str, controller: str, summary: dict[str, Any], verdict: dict[s
     return {"profile": profile, "controller": controller, "passed": verdict["passed"],
             "as_expected": verdict["as_expected"], "known_failures": verdict["known"],
             "checks": {k: {"ok": ok, "why": why} for k, (ok, why) in verdict["checks"].items()},
-            "min_W_true_J": summary.get("min_W_true_J"), "rms_track_mps": summary.get("rms_track_mps"),
+            "min_W_true_J": summary.get("min_W_true_J"), "min_E_cont_J": summary.get("min_E_cont_J"),
+            "rms_track_mps": summary.get("rms_track_mps"),
             "duration_s": summary.get("duration_s"), "recording": str(save), "summary": summary}
 
 
@@ -139,9 +140,9 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     def num(x: Any, fmt: str) -> str:
         return "—" if x is None else format(x, fmt)
 
-    lines = ["| profile | controller | verdict | min W_true J | rms tracking m/s | messages sent → received "
-             "(fwd; bwd) | missed ticks (m/s) | RSS growth MiB/h (m/s/r/launcher) | failed checks |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| profile | controller | verdict | min W_true J | min E_cont J | rms tracking m/s | messages sent → "
+             "received (fwd; bwd) | missed ticks (m/s) | RSS growth MiB/h (m/s/r/launcher) | failed checks |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         s = r["summary"]
         failed = cell("; ".join(f"{k}: {c['why']}" for k, c in r["checks"].items() if not c["ok"]) or "—")
@@ -153,7 +154,8 @@ def markdown(rows: list[dict[str, Any]]) -> str:
         rss = "/".join(num((mem.get(role) or {}).get("growth_mib_per_h"), "+.0f") for role in ("master", "slave", "relay", "launcher"))
         verdict = "pass" if r["passed"] else "FAIL (known)" if r["as_expected"] else "FAIL"
         lines.append(f"| {r['profile']} | {r['controller']} | {verdict} | "
-                     f"{num(r['min_W_true_J'], '.4f')} | {num(r['rms_track_mps'], '.4f')} | {msgs} | {missed} | "
+                     f"{num(r['min_W_true_J'], '.4f')} | {num(r.get('min_E_cont_J'), '.4f')} | "
+                     f"{num(r['rms_track_mps'], '.4f')} | {msgs} | {missed} | "
                      f"{rss} | {failed} |")
     notes = [f"* {r['profile']} × {r['controller']}, {check} (known): {why}"
              for r in rows for check, why in r.get("known_failures", {}).items()]
