@@ -1,21 +1,27 @@
 """Refactors keep the behaviour bit for bit, against figures recorded before them.
 
-``tests/data/simulate-7b8bf4b.json`` holds ``tdpc-net simulate --json`` of commit
-7b8bf4b for every controller × no profile and the profiles paper, jitter, lossy,
+``tests/data/simulate-120c498.json`` holds ``tdpc-net simulate --json`` of commit
+120c498 for every controller × no profile and the profiles paper, jitter, lossy,
 time-varying and intercontinental, at ΔT = 10 ms over 20 s (``wall_s`` and
 ``real_time_factor`` left out).  Every metric must come out the same: integers,
 booleans and strings exactly, floating values to 1e-12 relative.  A NaN is written
 as the string ``"nan"``.
 
-``tests/data/ticks-7b8bf4b.json`` holds ``tests/tick_script.py`` run on the same
+``tests/data/ticks-120c498.json`` holds ``tests/tick_script.py`` run on the same
 commit: every per-tick field and forward packet through skip, safe, restart and
 missed-tick paths, as hashes of their float64 bytes — bit for bit.
 
-Recorded again at 7b8bf4b, the first commit whose plants are the same bits on
-every machine (docs/design.md §3.2): the figures of 44372c6 before it held on the
-machine they were recorded on, not on one whose BLAS rounds exp(A·ΔT) otherwise.
-The ``ptdpc-anchored`` entries of both files were recorded again at 348e23a, when
-its α_s filter became 3 Hz on purpose (docs/design.md §3.13).
+Recorded again at 120c498, where the continuous energy entered the verdict and
+``ptdpc-anchored`` and ``tdpn`` came to count their ports exactly (docs/design.md
+§3.14).  Against the recording of 7b8bf4b before it (348e23a for ptdpc-anchored),
+every metric of ``none``, ``tdpa``, ``ptdpc``, ``ptdpc-deriv`` and ``wave`` came out
+the same; the new keys (``min_E_cont_J``, ``min_E_cont_t_s``, ``passive_W_true``,
+``passive_E_cont``, ``energies_disagree``) and those added since 7b8bf4b (contact,
+identification) are now recorded too.  Their ticks changed only where a restart
+is budgeted (a forward packet's ``E_in_J``, the slave's ``E_in_m_rx_J`` and
+``W_slave_J``): the slaves' output is the one they report (``E_out_J``) rather than
+``E_s + E_in``, equal to the last bits.  ``ptdpc-anchored`` and ``tdpn`` changed on
+purpose; the note of that change lists their figures before → after.
 """
 
 import json
@@ -27,11 +33,8 @@ import pytest
 from tdpc_net.runtime.offline import run_timed, with_profile
 from tdpc_net.scenario import Scenario
 
-RECORDED = json.loads((Path(__file__).parent / "data" / "simulate-7b8bf4b.json").read_text(encoding="utf-8"))
+RECORDED = json.loads((Path(__file__).parent / "data" / "simulate-120c498.json").read_text(encoding="utf-8"))
 REL = 1e-12
-#: metrics added since the recording (contact and identification, docs/metrics.md): new keys, checked
-#: against closed forms in tests/test_metrics.py; every key recorded must still come out the same
-ADDED_SINCE = {"peak_impulse_N", "drift_m", "theta_rel_error", "contact_fraction", "contact_onsets"}
 
 
 def differences(old, new, where="") -> list[str]:
@@ -65,8 +68,6 @@ def test_every_metric_is_the_one_recorded_before(cell):
     sc, prof = with_profile(sc, None if profile == "constant" else profile)
     m = run_timed(sc, prof)
     m.pop("wall_s"), m.pop("real_time_factor")
-    assert ADDED_SINCE <= set(m) and not ADDED_SINCE & set(RECORDED[cell])
-    m = {k: v for k, v in m.items() if k not in ADDED_SINCE}
     assert not differences(RECORDED[cell], m), differences(RECORDED[cell], m)
 
 
@@ -77,7 +78,7 @@ def test_the_comparison_sees_a_difference():
     assert len(RECORDED) == 42
 
 
-TICKS = json.loads((Path(__file__).parent / "data" / "ticks-7b8bf4b.json").read_text(encoding="utf-8"))
+TICKS = json.loads((Path(__file__).parent / "data" / "ticks-120c498.json").read_text(encoding="utf-8"))
 
 
 @pytest.mark.parametrize("controller", sorted(TICKS))
