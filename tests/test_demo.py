@@ -147,6 +147,45 @@ def test_realtime_agrees_with_the_offline_simulation(demo):
     assert 0 <= rt["round_trip_ticks"] - off["round_trip_ticks"] <= 2
 
 
+@pytest.mark.parametrize("profile, dt", [("paper", 0.01), ("jitter", 0.01), ("paper", 0.001), ("jitter", 0.001)])
+def test_the_physical_energy_of_a_real_time_run_stays_above_the_bound_read_back_from_its_file(
+        demo, tmp_path, profile, dt):
+    """min E_cont of the default controller, from the saved .rrd by Rerun's reader (docs/metrics.md)."""
+    save = tmp_path / "energy.rrd"
+    d = demo("--profile", profile, "--dt", str(dt), "--duration", "8", "--json", "--save", str(save))
+    rc, out = d.finish()
+    assert rc == 0, "\n".join(d.lines) + "\n" + out
+    m = json.loads(out)
+    net = verified(save).series["/run/energy/continuous_net"]
+    E, lowest = np.asarray(net["E_cont_net_J"]), np.asarray(net["lowest_E_cont_J"])
+    assert len(E) >= 0.99 * m["duration_s"] / dt                      # master tick m with slave tick m
+    np.testing.assert_array_equal(lowest, np.minimum.accumulate(np.minimum(E, 0.0)))
+    assert m["min_E_cont_J"] == min(lowest[-1], m["final_E_cont_J"], 0.0)
+    assert m["passive_bound_J"] <= m["min_E_cont_J"] and m["passive"] and m["stable"]
+
+
+def test_real_time_and_offline_agree_on_the_physical_energy_at_the_same_round_trip(demo):
+    """The real round trip is a tick longer than the sampler's (a backward packet due at a tick is read
+    at the next); offline at that round trip, the continuous energies agree within the bound."""
+    from tdpc_net.delay import ConstantDelay
+    from tdpc_net.metrics import compute
+    from tdpc_net.scenario import Scenario
+    from tdpc_net.simulator import simulate
+    d = demo("--duration", "10", "--json")
+    rc, out = d.finish()
+    assert rc == 0, "\n".join(d.lines)
+    rt = json.loads(out)
+    sc = Scenario().with_overrides({"timing.duration_s": 10.0})
+    D, k = rt["playout_ticks"], rt["round_trip_ticks"]
+    off = compute(simulate(sc, forward=ConstantDelay(0.2), backward=ConstantDelay((k - D) * 0.01),
+                           playout_ticks=D))
+    assert off["round_trip_ticks"] == k
+    tolerance = -rt["passive_bound_J"]
+    assert rt["min_E_cont_J"] == pytest.approx(off["min_E_cont_J"], abs=tolerance)
+    assert rt["final_E_cont_J"] == pytest.approx(off["final_E_cont_J"], abs=tolerance)
+    assert rt["passive"] and off["passive"]
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_mid_run_stops_all_three_within_a_second(demo, sig, tmp_path):
     save = tmp_path / "stopped.rrd"
