@@ -387,7 +387,11 @@ def test_a_research_scenario_runs_in_real_time_accounted_and_recorded_with_its_e
     rc, out = d.finish()
     assert rc == 0, "\n".join(d.lines) + "\n" + out
     m = json.loads(out)
-    assert m["stable"] and m["passive"]
+    assert m["stable"] and m["passive_W_true"]
+    if name == "wall-contact":       # met within a tick, the wall is active by a few mJ (docs/design.md §3.14)
+        assert m["passive"] == m["passive_E_cont"] and m["min_E_cont_J"] < 0.0
+    else:
+        assert m["passive"]
     assert all(m["network_directions"][x]["accounted"] for x in ("fwd", "bwd"))
     rec = verified(save)
     S = rec.columns("slave")
