@@ -108,7 +108,6 @@ class MasterCore:
         self._held = (0.0, 0.0)             # (f_m, x_m) of the last tick: its exact energy, a tick late
         self._E_in_s_base_J = 0.0           # input energy of the slave processes before this one
         self._E_out_s_base_J = 0.0          # output energy of the slave processes before this one
-        self._E_out_s_last_J = 0.0          # newest slave-port output energy, all slave processes
         self._slave_unsure = False          # seen gone, not heard from since (``slave_lost``)
         self.plant = master_plant(scenario.operator, scenario.master, self.dt_s, scenario.excitation)
         cap = next_pow2(scenario.predictor.history_ticks)
@@ -155,8 +154,7 @@ class MasterCore:
         if j > self._tick:                          # a slot the master has not produced yet
             self.n_from_future += 1
             return
-        self._E_out_s_last_J = self._E_out_s_base_J + pkt.E_out_J
-        self.port.receive(self._E_in_s_base_J + pkt.E_in_J, self._E_out_s_last_J)
+        self.port.receive(self._E_in_s_base_J + pkt.E_in_J, self._E_out_s_base_J + pkt.E_out_J)
         E_s = self._E_s_base_J + pkt.E_s_J
         self.control.receive(j, pkt, E_s)
         self._E_s_last_J = E_s
@@ -232,7 +230,7 @@ class MasterCore:
 
     def _budget_J(self) -> float:
         """The master's input energy as the current slave's budget (minus what earlier slaves took)."""
-        taken = self._E_out_s_last_J if self._slave_unsure else self._E_out_s_base_J
+        taken = self.port.E_out_remote_J if self._slave_unsure else self._E_out_s_base_J
         return max(self.port.E_in_J - taken, 0.0)
 
     def safe(self, n: int, inbox: Sequence[BackwardPacket] = (), *, restart_at: int | None = None) -> MasterTick:
@@ -279,7 +277,7 @@ class MasterCore:
         """
         self._E_s_base_J = self._E_s_last_J
         self._E_in_s_base_J = self.port.E_in_remote_J
-        self._E_out_s_base_J = self._E_out_s_last_J
+        self._E_out_s_base_J = self.port.E_out_remote_J
         self._slave_unsure = False
         self.n_slave_restarts += 1
 

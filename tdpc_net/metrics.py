@@ -199,6 +199,12 @@ def passivity(*, min_W_true_J: float, min_E_cont_J: float, bound_J: float) -> di
             "energies_disagree": not abs(min_W_true_J - min_E_cont_J) <= -bound_J}
 
 
+def energies_below(summary: dict[str, Any]) -> list[str]:
+    """The energies of a summary's ``passive`` that fell below the bound: ``W_true``, ``E_cont``."""
+    return [name for name, key in (("W_true", "passive_W_true"), ("E_cont", "passive_E_cont"))
+            if not summary.get(key)]
+
+
 #: the percentile of |v| that stands for a quarter's level in ``stable``
 LEVEL_PERCENTILE = 99.0
 

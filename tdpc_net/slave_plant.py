@@ -145,7 +145,7 @@ class ContactSlavePlant:
                 w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]))
 
     def advance(self, v_sd_mps: float) -> None:
-        """Integrate over one tick with ``v_sd`` held; ``∫ f_s dt`` in ``impulse_Ns``, ``v_sd·∫ f_s dt`` added to ``E_s_cont_J``.
+        """Integrate over one tick with ``v_sd`` held; ``∫ f_s dt`` in ``impulse_Ns``, ``v_sd·∫ f_s dt`` to ``E_s_cont_J``.
 
         Each sub-step integrates one smooth law — free space (f = 0) or the
         contact law continued across the surface — chosen by the side it starts

@@ -83,7 +83,8 @@ def _fwd(f: list) -> ForwardPacket:
     if len(f) != 5:
         raise InvalidMessage(f"fwd: expected 5 fields, got {len(f)}", "field count")
     return ForwardPacket(_int("n", f[0], 0), _float("v_m_mps", f[1], V_MAX_MPS),
-                         _float("v_pc_mps", f[2], V_MAX_MPS), _monotone("E_in_J", f[3]), _float("u_sqrtW", f[4], W_MAX_SQRTW))
+                         _float("v_pc_mps", f[2], V_MAX_MPS), _monotone("E_in_J", f[3]),
+                         _float("u_sqrtW", f[4], W_MAX_SQRTW))
 
 
 def _bwd(f: list) -> BackwardPacket:

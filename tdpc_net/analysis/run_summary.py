@@ -36,11 +36,10 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from .. import controllers
+from .. import controllers, metrics
 from ..histogram import LogHistogram
 from ..identification import THETA_FIELDS, has_true_model, rel_error, scenario_theta
 from ..io.recording import LIVE_LAG, THETA_TRUE_FIELDS
-from .. import metrics
 from ..metrics import DRIFT_WINDOW_S, IMPULSE_WINDOW_S, NOT_MOTION, StreamingChatter, passive_bound_J, run_keys
 from ..scenario import Scenario
 from .round_trip import FIELDS as ROUND_TRIP_FIELDS, RoundTrip
@@ -475,7 +474,7 @@ class RunSummary:
             time_ns = tick * self.dt_ns
             net = Sm["E_m_cont_J"][Mi] - Ss["E_s_cont_J"][i[found]]
             lowest = np.minimum.accumulate(np.r_[self.min_E_cont[0], net])[1:]   # the verdict's line
-            self._lowest_E_cont(tick, net)
+            self.min_E_cont = metrics.lower(self.min_E_cont, metrics.lowest(tick, net, self.dt_s))
             if self.out is not None:
                 self.out.names("/run/energy/continuous_net", ["E_cont_net_J", "lowest_E_cont_J"])
                 self.out.queue("/run/energy/continuous_net", np.column_stack([net, lowest]), tick=tick,
@@ -485,10 +484,6 @@ class RunSummary:
                                      Ss["K_env_Npm"][i[found]])
         self.tick_m.drop_below(hi + 1)
         self.tick_s.drop_below(hi + 1)
-
-    def _lowest_E_cont(self, tick: np.ndarray, E: np.ndarray) -> None:
-        """The lowest continuous net energy so far and its time (metrics.lowest; a NaN stays)."""
-        self.min_E_cont = metrics.lower(self.min_E_cont, metrics.lowest(tick, E, self.dt_s))
 
     def _theta_true(self, tick: np.ndarray, time_ns: np.ndarray, theta: np.ndarray, K: np.ndarray) -> None:
         """θ_true and ‖θ − θ_true‖/‖θ_true‖ per tick (identification.rel_error, row by row)."""

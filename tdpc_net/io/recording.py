@@ -33,6 +33,7 @@ import numpy as np
 
 from ..columns import RelayMessage, typed_columns
 from ..master import MASTER_FIELDS
+from ..metrics import energies_below
 from ..slave import SLAVE_FIELDS
 
 APPLICATION_ID = "tdpc-net"
@@ -384,17 +385,10 @@ def verdict_text(summary: dict[str, Any]) -> str:
         return f"error: {summary['error']}"
     failed = [] if summary.get("stable") else ["not stable"]
     if not summary.get("passive"):
-        failed.append(f"not passive ({passive_failure(summary)})")
+        failed.append(f"not passive ({' and '.join(energies_below(summary)) or 'energy'} below the bound)")
     dirs = summary.get("network_directions") or {}
     failed += [f"{d} not accounted" for d, x in dirs.items() if not x.get("accounted", True)]
     return "; ".join(failed) if failed else "stable and passive" + (", every message accounted" if dirs else "")
-
-
-def passive_failure(summary: dict[str, Any]) -> str:
-    """Which energy fell below the bound: the sampled W_true, the continuous E_cont, or both."""
-    failed = [name for name, key in (("W_true", "passive_W_true"), ("E_cont", "passive_E_cont"))
-              if not summary.get(key)]
-    return f"{' and '.join(failed) or 'energy'} below the bound"
 
 
 def name_and_properties(recorder: Any, *, scenario: str, profile: str | None, controller: str,

@@ -179,8 +179,8 @@ def run_sweep(base: Scenario, sweep: tuple[str, list[float]], prof: str, control
             m = _sweep_cell(base.with_overrides({"controller.name": c}), key, v, prof,
                             out / f"sweep{tag}-{c}-{v:g}.rrd" if save else None)
             cells[(c, v)] = {k: m[k] for k in ("stable", "passive", "min_W_true_J", "min_E_cont_J",
-                                               "passive_bound_J", "final_E_cont_J", "rms_track_mps", "rms_force_transparency_N",
-                                               "chatter_mps")}
+                                               "passive_bound_J", "final_E_cont_J", "rms_track_mps",
+                                               "rms_force_transparency_N", "chatter_mps")}
     where = "constant delays" if key == ROUND_TRIP else f"profile {Path(prof).stem}"
     title = f"where each controller stays stable and passive ({where}, {base.timing.duration_s:g} s)"
     picture.write_text(svg(key, values, controllers, cells, title=title), encoding="utf-8")

@@ -351,7 +351,8 @@ def print_summary(m: dict[str, Any]) -> None:
           f"|v_s| {m['peak_v_s_mps']:.3f} m/s)")
     print(f"observer W⁺     min {m['min_W_J']:.5f} J, final {m['final_W_J']:.5f} J")
     print(f"true W          min {m['min_W_true_J']:.5f} J, final {m['final_W_true_J']:.5f} J")
-    print(f"continuous E    min {m['min_E_cont_J']:.5f} J at {m['min_E_cont_t_s']:.2f} s, final {m['final_E_cont_J']:.5f} J")
+    print(f"continuous E    min {m['min_E_cont_J']:.5f} J at {m['min_E_cont_t_s']:.2f} s, "
+          f"final {m['final_E_cont_J']:.5f} J")
     print(passive_line(m))
     pred = f"; prediction rms {m['rms_f_pred_N']:.4f} N" if m["rms_f_pred_N"] == m["rms_f_pred_N"] else ""
     print(f"tracking        rms {m['rms_track_mps']:.4f} m/s; force f_m − f_s rms "

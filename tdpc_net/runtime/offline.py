@@ -104,7 +104,8 @@ def print_metrics(m: dict[str, Any]) -> None:
           f"|v_s| {m['peak_v_s_mps']:.3f}, bound {m['stable_v_bound_mps']:.3f} m/s)")
     print(f"observer W⁺     min {m['min_W_J']:.5f} J, final {m['final_W_J']:.5f} J")
     print(f"true W          min {m['min_W_true_J']:.5f} J, final {m['final_W_true_J']:.5f} J")
-    print(f"continuous E    min {m['min_E_cont_J']:.5f} J at {m['min_E_cont_t_s']:.2f} s, final {m['final_E_cont_J']:.5f} J "
+    print(f"continuous E    min {m['min_E_cont_J']:.5f} J at {m['min_E_cont_t_s']:.2f} s, "
+          f"final {m['final_E_cont_J']:.5f} J "
           f"(master port {m['final_E_m_cont_J']:.4f}, slave port {m['final_E_s_cont_J']:.4f})")
     print(passive_line(m))
     print(f"tracking        rms {m['rms_track_mps']:.4f} m/s "
@@ -128,9 +129,7 @@ def passive_line(m: dict[str, Any]) -> str:
     if m["passive"]:
         text = f"yes  (min W_true and min E_cont above {bound})"
     else:
-        below = " and ".join(name for name, key in (("W_true", "passive_W_true"), ("E_cont", "passive_E_cont"))
-                             if not m[key])
-        text = f"NO  ({below} below {bound})"
+        text = f"NO  ({' and '.join(metrics.energies_below(m))} below {bound})"
     if m["energies_disagree"]:
         text += (f"; the sampled and the continuous energy disagree: their minima "
                  f"{m['min_W_true_J']:.5f} and {m['min_E_cont_J']:.5f} J")
