@@ -92,6 +92,10 @@ def test_a_sweep_draws_where_each_controller_stays_passive(tmp_path):
     svg = (tmp_path / "comparison.svg").read_text()
     assert svg.startswith("<svg") and svg.count("<rect x=") == 4 + 3                # 2×2 cells + legend
     assert "![sweep](comparison.svg)" in out
+    # the Markdown cell gives the verdict and both energies beside the bound, in mJ
+    none_0 = cell[("none", 0.0)]
+    assert f"not passive {none_0['min_E_cont_J'] * 1e3:+.3f} / +0.000 / {none_0['passive_bound_J'] * 1e3:+.3f}" in out
+    assert "| none | not passive" in out and "**unstable**" in out
 
 
 def test_a_sweep_runs_on_every_profile_given(tmp_path):

@@ -187,13 +187,19 @@ def run_sweep(base: Scenario, sweep: tuple[str, list[float]], prof: str, control
     doc = {"key": key, "values": values, "profile": None if key == ROUND_TRIP else prof,
            "cells": [{"controller": c, "value": v, **cells[(c, v)]} for c in controllers for v in values]}
     text = (f"\n### sweep of {key} ({where})\n\n![sweep]({picture.name})\n\n"
+            "each cell: the verdict, then min E_cont / min W_true / the bound, in mJ\n\n"
             "| controller | " + " | ".join(f"{v:g}" for v in values) + " |\n"
             "|---|" + "---|" * len(values) + "\n")
     for c in controllers:
-        text += f"| {c} | " + " | ".join(
-            ("ok" if s["passive"] else "not passive") if s["stable"] else "**unstable**"
-            for s in (cells[(c, v)] for v in values)) + " |\n"
+        text += f"| {c} | " + " | ".join(_sweep_text(cells[(c, v)]) for v in values) + " |\n"
     return doc, text
+
+
+def _sweep_text(cell: dict[str, Any]) -> str:
+    """One sweep cell in the Markdown table: its verdict and its two energies beside the bound [mJ]."""
+    verdict = ("ok" if cell["passive"] else "not passive") if cell["stable"] else "**unstable**"
+    energies = " / ".join(f"{cell[k] * 1e3:+.3f}" for k in ("min_E_cont_J", "min_W_true_J", "passive_bound_J"))
+    return f"{verdict} {energies}"
 
 
 def _row(scenario: str, profile: str, controller: str, summary: dict[str, Any], save: Path) -> dict[str, Any]:
