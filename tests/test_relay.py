@@ -94,3 +94,61 @@ def test_the_relay_looks_for_arrivals_as_often_as_the_least_time_they_had_to_spa
     z, _, _ = relay(profiles.constant(0.0, 0.0))          # no delay: no time to spare
     z.schedule(0, fwd(0, T0))
     assert z.poll_ns() == POLL_MIN_NS
+
+
+class CountingRecorder:
+    """Stands in for the relay's spool writer: blocks queued, written one a pump; rows written counted."""
+
+    def __init__(self):
+        self.pending, self.rows, self.most_pending = [], 0, 0
+
+    def names(self, path, names):
+        pass
+
+    def queue(self, path, values, **timelines):
+        self.pending.append(len(values))
+        self.most_pending = max(self.most_pending, len(self.pending))
+
+    def pump(self) -> bool:
+        if not self.pending:
+            return False
+        self.rows += self.pending.pop(0)
+        return True
+
+
+class MillisecondInbox:
+    """One frame of a direction per millisecond of the scripted clock, as a 1 kHz sender puts them."""
+
+    def __init__(self, clock: ScriptedClock, make):
+        self.clock, self.make, self.next_ms = clock, make, 0
+
+    def drain(self):
+        out = []
+        while T0 + self.next_ms * MS <= self.clock.t_ns:
+            out.append(self.make(self.next_ms, T0 + self.next_ms * MS))
+            self.next_ms += 1
+        return out
+
+
+def test_a_relay_with_no_time_to_spare_still_records_and_keeps_its_log_bounded():
+    # zero delay at 1 kHz: every arrival is due at once and the relay looks again every
+    # POLL_MIN_NS, never idle for a spool write; its log of delivered messages must still
+    # be recorded as it goes, not held (and grown) until the end of the run
+    import threading
+    clock = ScriptedClock(t_ns=T0)
+    pubs = [Pub(clock), Pub(clock)]
+    rec = CountingRecorder()
+    r = Relay(profiles.constant(0.0, 0.0), "s", T0, pubs, offset_ns=0, clock=clock, recorder=rec, block=100)
+    longest = 0
+
+    class Watch(MillisecondInbox):
+        def drain(self):
+            nonlocal longest
+            longest = max(longest, len(r.log["fwd"]["seq"]), len(r.log["bwd"]["seq"]))
+            return super().drain()
+
+    r.run([Watch(clock, fwd), Watch(clock, bwd)], T0 + 5000 * MS, threading.Event())
+    assert len(pubs[0].sent) >= 4990 and len(pubs[1].sent) >= 4990     # every message out, at once
+    assert longest <= 4 * r.block                   # recorded as it went: at most a few blocks held
+    assert rec.most_pending <= 12                   # and written as it went: two passes' blocks at most
+    assert rec.rows >= 2 * 2 * (5000 - 4 * r.block)  # delay and message rows of both directions

@@ -43,6 +43,10 @@ DIRECTIONS = ("fwd", "bwd")
 POLL_MIN_NS, POLL_MAX_NS = 250_000, 5_000_000
 #: arrivals per window of the least time to spare (the last two windows count)
 SLACK_WINDOW = 1024
+#: blocks of delivered messages the relay may hold unrecorded: past this it records even
+#: when it is never idle (a profile with no time to spare, e.g. zero delay at 1 kHz), at the
+#: cost of one block write's delay (10–30 µs) to the message due then
+BEHIND_BLOCKS = 2
 _LOG_FIELDS = ("seq", "stamp_ns", "profile_delay_ns", "applied_delay_ns", "corrupt")
 
 
@@ -83,6 +87,8 @@ class Relay:
         #: least time to spare of the arrivals [ns]: the last window's and this one's
         self._slack_ns: list[int | None] = [None, None]
         self._slack_seen = 0
+        #: writing what :meth:`_behind` queued, a block a pass, idle or not
+        self._catching_up = False
 
     def now_real_ns(self) -> int:
         return self.clock.now_ns() + self.offset_ns
@@ -183,6 +189,10 @@ class Relay:
             self._queue_counts(d, self.now_real_ns() if final else int(stamp[-1] + applied[-1]))
             self._forget(d, end)
 
+    def _behind(self) -> bool:
+        """More delivered messages held unrecorded than :data:`BEHIND_BLOCKS` blocks, in either direction."""
+        return any(len(L["seq"]) >= BEHIND_BLOCKS * self.block for L in self.log.values())
+
     def _forget(self, d: str, end: int) -> None:
         """Drop the first ``end`` logged messages (recorded), keeping their delay error only."""
         L = self.log[d]
@@ -224,10 +234,13 @@ class Relay:
                 return
             due = min(self.heap[0][0] if self.heap else end_real_ns, end_real_ns)
             wake = min(due, now + self.poll_ns())
-            # idle (nothing due soon): record
-            if self.recorder is not None and wake - now > 2 * runfiles.PUMP_MARGIN_NS:
+            # idle (nothing due soon), or too far behind to wait for idle time: record
+            idle = wake - now > 2 * runfiles.PUMP_MARGIN_NS
+            if self.recorder is not None and (idle or self._catching_up or self._behind()):
                 self.queue_log()
-                if self.recorder.pump():
+                more = self.recorder.pump()
+                self._catching_up = more and not idle     # behind: a block a pass until written
+                if more:
                     continue
             if clock.wait_until(wake - offset, stop, spin_ns if wake == due else 0):
                 return
