@@ -33,6 +33,7 @@ def expm_rounded(A: Sequence[Sequence[float]], dt_s: float) -> tuple[tuple[float
         M = [[Decimal(float(A[i][j]) * dt_s) for j in range(n)] for i in range(n)]
         norm = max(sum(abs(x) for x in row) for row in M)
         s = 0
+        norm = Decimal(norm)
         while norm > Decimal("0.5"):
             norm /= 2
             s += 1

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from bisect import bisect_right
 from dataclasses import dataclass, replace
-from typing import Sequence
+from typing import Any, Sequence
 
 
 @dataclass(frozen=True)
@@ -53,6 +53,7 @@ class _Surface:
     """A contact that begins at ``wall_x_m``: no force before it, ``contact_force_N`` beyond it."""
 
     wall_x_m: float
+    K: float
     linear = False
 
     def contact_force_N(self, x_m: float, v_mps: float) -> float:
@@ -65,8 +66,8 @@ class _Surface:
     def in_contact(self, x_m: float) -> bool:
         return x_m > self.wall_x_m
 
-    def with_K(self, K: float):
-        return replace(self, K=K)
+    def with_K(self, K: float) -> Any:
+        return replace(self, K=K)          # type: ignore[type-var]   # a frozen dataclass below
 
 
 @dataclass(frozen=True)
@@ -103,7 +104,7 @@ class HuntCrossley(_Surface):
         return self.K * x_m ** self.exponent * (1.0 + self.damping_s_per_m * v_mps)
 
 
-def from_config(env) -> SpringDamper | Wall | HuntCrossley:
+def from_config(env: Any) -> Any:
     """The model of an ``[environment]`` section (:class:`tdpc_net.scenario.EnvironmentConfig`) at its K."""
     return MODELS[env.model](env)
 

@@ -460,7 +460,7 @@ class Trajectory(Excitation):
     values: tuple[float, ...]
     lines: InitVar[Sequence[int] | None] = None
     _knots: list[float] = field(init=False, repr=False, compare=False)
-    _coef: list[tuple[float, float, float, float]] = field(init=False, repr=False, compare=False)
+    _coef: Sequence[tuple[float, ...]] = field(init=False, repr=False, compare=False)
     _x_end: float = field(init=False, repr=False, compare=False)
     _v_end: float = field(init=False, repr=False, compare=False)
     _peak_mps: float = field(init=False, repr=False, compare=False)
@@ -556,7 +556,7 @@ class Trajectory(Excitation):
         self._store(coef, float(X[-1]), float(v[-1]), float(np.max(np.abs(v))),
                     0.5 * float(np.max(xs) - np.min(xs)))
 
-    def _store(self, coef: list[tuple[float, float, float, float]], x_end: float, v_end: float,
+    def _store(self, coef: Sequence[tuple[float, ...]], x_end: float, v_end: float,
                peak_mps: float, peak_x_m: float) -> None:
         set_ = object.__setattr__
         set_(self, "_coef", coef)

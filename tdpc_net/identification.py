@@ -13,7 +13,7 @@ is the ARX model of eq. (9) with θ = [β1 β2 β3 γ1 γ2 γ3]::
     β1 = −tr Φ,  β2 = Σ principal 2×2 minors of Φ,  β3 = −det Φ     (characteristic polynomial)
     γ1 = h1,  γ2 = h2 + β1 h1,  γ3 = h3 + β1 h2 + β2 h1,  h_k = C Φ^(k−1) Γ   (Markov parameters)
 
-so that ``f_s(n) = ψ(n)ᵀ θ`` with the regressor of :mod:`tdpc_net.estimator`.
+so that ``f_s(n) = ψ(n)ᵀ θ`` with the regressor of :mod:`tdpc_net.controllers.estimator`.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from . import controllers
+from .controllers import catalog
 from .discretise import expm_rounded
 from .environment import from_config as environment_model
 
@@ -58,7 +58,7 @@ def true_theta(*, mass_kg: float, Kp: float, Ki: float, K: float, B: float,
 
 def has_true_model(scenario: "Scenario") -> bool:
     """Whether a run of ``scenario`` has θ_true to judge θ by: a linear environment and an estimator."""
-    return controllers.spec(scenario.controller.name).predicts and environment_model(scenario.environment).linear
+    return catalog.info(scenario.controller.name).predicts and environment_model(scenario.environment).linear
 
 
 def scenario_theta(scenario: "Scenario", K: float) -> tuple[float, ...]:

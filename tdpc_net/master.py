@@ -7,8 +7,8 @@ One call of :meth:`MasterCore.step` is one master tick n (docs/design.md §1.2, 
    ``f_md(n)`` is the newest measured ``f_s``, the confirmed network energy
    ``W_true`` follows each new slot, and the controller sees each new slot's
    report (the predictive TDPC updates its estimator with it, eq. 18);
-3. the controller's correction of tick n (:mod:`tdpc_net.control`; the
-   predictive TDPC of :mod:`tdpc_net.ptdpc` predicts ``f̂_s(n)``, observes
+3. the controller's correction of tick n (:mod:`tdpc_net.controllers.interface`; the
+   predictive TDPC of :mod:`tdpc_net.controllers.ptdpc` predicts ``f̂_s(n)``, observes
    ``W(n)`` with eq. 20 and applies Table I);
 4. display ``f_m = f_md + f_PC`` (eq. 23) and send packet n with ``v_PC(n)``
    (eq. 24);
@@ -27,16 +27,15 @@ No clock and no network: the caller gives ``n`` and the inbox.
 
 from __future__ import annotations
 
-from typing import NamedTuple, Sequence
+from typing import Any, NamedTuple, Sequence
 
-from . import controllers
-from .control import MasterCorrection
+from .controllers.interface import MasterControl, MasterCorrection
 from .history import next_pow2
 from .records import builder
 from .master_plant import master_plant
 from .messages import BackwardPacket, ForwardPacket
+from .port_energy import TdpnPort
 from .scenario import Scenario
-from .tdpn import TdpnPort
 
 
 class MasterTick(NamedTuple):
@@ -98,12 +97,14 @@ class MasterCore:
     Parameters
     ----------
     scenario : the validated scenario (controller, estimator, plants, ΔT).
+    control : the master side of the scenario's controller
+        (:func:`tdpc_net.controllers.registry.master`).
     """
 
-    def __init__(self, scenario: Scenario):
+    def __init__(self, scenario: Scenario, *, control: MasterControl):
         self.scenario = scenario
         self.dt_s = scenario.timing.dt_s
-        self.control = controllers.master(scenario)
+        self.control = control
         self.port = TdpnPort(self.dt_s, exact=scenario.exact_port_energy)   # the master port's TDPN energies
         self._held = (0.0, 0.0)             # (f_m, x_m) of the last tick: its exact energy, a tick late
         self._E_in_s_base_J = 0.0           # input energy of the slave processes before this one
@@ -218,7 +219,7 @@ class MasterCore:
             f_m, x_prev = self._held
             self.port.settle(f_m * (x_m - x_prev))
 
-    def _fill(self, r: MasterTickBuilder, n: int, t_s: float, v_cmd: float, x_m: float, v_m: float,
+    def _fill(self, r: Any, n: int, t_s: float, v_cmd: float, x_m: float, v_m: float,
               f_h: float, v_sd: float, f_m: float, *, skipped: bool, safe: bool) -> None:
         """The record's fields that are the core's (the controller wrote the correction's)."""
         p = self.port

@@ -51,7 +51,7 @@ class MasterPlant:
                 -self.K_h * a / (w * m), self.K_h * a / (w * m), -1.0 / m]
         A[2, 3] = w
         A[3, 2] = -w
-        phi = expm_rounded(A, dt_s)
+        phi = expm_rounded(A.tolist(), dt_s)
         self._row_x, self._row_v = phi[0], phi[1]
         self.x_m = 0.0
         self.v_m = 0.0

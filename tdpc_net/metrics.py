@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from . import controllers
+from .controllers import catalog
 from .identification import THETA_FIELDS, has_true_model, rel_error, scenario_theta
 from .simulator import SimResult
 
@@ -242,7 +242,7 @@ def compute(result: SimResult) -> dict[str, Any]:
     v_s, f_s = S["v_s_mps"][served], S["f_s_true_N"][served]
     v_m_at, f_hat_at = M["v_m_mps"][slots], M["f_hat_N"][slots]
     settled = slots * sc.timing.dt_s >= sc.metrics.settle_s
-    spec = controllers.spec(sc.controller.name)
+    spec = catalog.info(sc.controller.name)
     f_err, f_err_settled = _force_errors(result)
     min_W = _min0(M["W_plus_J"])
     E_in_m = float(M["E_in_m_J"][-1]) if len(M["E_in_m_J"]) else 0.0
@@ -297,7 +297,7 @@ def _force_errors(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
 
 
 #: record fields that may overflow without the run doing so: the raw prediction before its saturation
-#: (a long horizon of a diverged ARX model; the saturation then predicts nothing, :mod:`tdpc_net.predictor`)
+#: (a long horizon of a diverged ARX model; the saturation then predicts nothing, :mod:`tdpc_net.controllers.predictor`)
 NOT_MOTION = frozenset({"f_hat_raw_N"})
 #: how long after a contact onset a force step counts as its impulse [s]
 IMPULSE_WINDOW_S = 0.1

@@ -21,7 +21,7 @@ def builder(record: type, *, defaults: Mapping[str, Any]) -> type:
     returns the ``record`` with every field's current value (a field never set
     raises ``AttributeError``).
     """
-    fields = record._fields
+    fields: tuple[str, ...] = getattr(record, "_fields")       # a NamedTuple's
     unknown = set(defaults) - set(fields)
     if unknown:
         raise ValueError(f"{record.__name__} has no field {sorted(unknown)[0]!r}")

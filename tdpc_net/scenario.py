@@ -24,8 +24,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
-from . import controllers
-from .controllers import NAMES as CONTROLLERS
+from .controllers import catalog
+from .controllers.catalog import NAMES as CONTROLLERS
 from .environment import MODELS as ENVIRONMENT_REGISTRY
 from .environment import StiffnessSchedule
 from .environment import from_config as environment_model
@@ -49,7 +49,7 @@ class ScenarioError(ValueError):
     """A scenario file, key or value is not acceptable."""
 
 
-def _num(default: float, unit: str, *, min: float | None = None,
+def _num(default: float | None, unit: str, *, min: float | None = None,
          max: float | None = None, strict_min: bool = False,
          allow_inf: bool = False, doc: str = "") -> Any:
     return field(default=default, metadata=dict(
@@ -257,7 +257,7 @@ class ControllerConfig(_Section):
     """The controller by name, and the guards and caps its corrections share (docs/design.md §1.4)."""
 
     _section = "controller"
-    name: str = field(default=controllers.DEFAULT, metadata=dict(
+    name: str = field(default=catalog.DEFAULT, metadata=dict(
         unit="-", doc="one of " + ", ".join(CONTROLLERS)))
     eps_v2: float = _num(1e-8, "m²/s²", min=0.0,
                          doc="guard: no master action when v_m² < eps_v2")
@@ -279,9 +279,9 @@ class ControllerConfig(_Section):
                       "controller's default (docs/design.md §3.14)"))
 
     def _validate(self) -> None:
-        if self.name not in controllers.REGISTRY:
+        if self.name not in catalog.CATALOG:
             raise ScenarioError(f"controller.name: unknown controller {self.name!r}; "
-                                f"choose one of {', '.join(controllers.REGISTRY)}")
+                                f"choose one of {', '.join(CONTROLLERS)}")
         if self.port_energy is not None and self.port_energy not in PORT_ENERGY_MODES:
             raise ScenarioError(f"controller.port_energy: unknown {self.port_energy!r}; "
                                 f"choose one of {', '.join(PORT_ENERGY_MODES)}")
@@ -410,7 +410,7 @@ class Scenario:
 
     def _or_default(self, value: Any, name: str) -> Any:
         """A controller option as set, or, unset (``None``), the controller's own default (``ControllerSpec``)."""
-        return getattr(controllers.spec(self.controller.name), name) if value is None else value
+        return getattr(catalog.info(self.controller.name), name) if value is None else value
 
     @cached_property
     def excitation(self) -> Excitation:
@@ -488,7 +488,7 @@ def ceil_ticks(duration_s: float, dt_ns: int) -> int:
     return -(-d_ns // dt_ns)
 
 
-_SECTIONS = {f.name: f.default_factory for f in fields(Scenario)}  # type: ignore[misc]
+_SECTIONS: dict[str, Any] = {f.name: f.default_factory for f in fields(Scenario)}
 
 
 def to_dict(scenario: Scenario) -> dict[str, dict[str, Any]]:
@@ -646,7 +646,7 @@ def describe() -> list[tuple[str, Any, str, str]]:
     rows = []
     for name, cls in _SECTIONS.items():
         for f in fields(cls):
-            default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+            default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[operator]
             rows.append((f"{name}.{f.name}", default, f.metadata.get("unit", ""),
                          f.metadata.get("doc", "")))
     return rows

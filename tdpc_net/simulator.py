@@ -21,6 +21,7 @@ from typing import Callable
 
 import numpy as np
 
+from .controllers import registry
 from . import profiles as _profiles
 from .columns import records_to_columns
 from .delay import ConstantDelay, DelayLine, DelayModel
@@ -70,8 +71,8 @@ def simulate(scenario: Scenario, *, profile: Profile | None = None,
         if playout_ticks is None:
             playout_ticks = _profiles.playout_ticks(profile, scenario.dt_ns)
         check_history(scenario, _profiles.max_round_trip_ticks(profile, scenario.dt_ns))
-    master = MasterCore(scenario)
-    slave = SlaveCore(scenario, playout_ticks)
+    master = MasterCore(scenario, control=registry.master(scenario))
+    slave = SlaveCore(scenario, playout_ticks, control=registry.slave(scenario))
     fwd = DelayLine(forward or ConstantDelay(scenario.delay.tf_s))
     bwd = DelayLine(backward or ConstantDelay(scenario.delay.tb_s))
     dt_ns = scenario.dt_ns

@@ -14,12 +14,12 @@ zero-delay loop is causal:
   arm to rest, and the port does no work.
 
 The controller decides the command applied from the packet
-(:mod:`tdpc_net.control`): the Table I family applies ``v_sd = v_m − v_PC`` as
+(:mod:`tdpc_net.controllers.interface`): the Table I family applies ``v_sd = v_m − v_PC`` as
 computed at the master; ``tdpn`` corrects with the slave's own admittance
 ``v_PC = α_s·f_s`` from the *measured* f_s against the master's input energy
-carried by the packet it applies (:mod:`tdpc_net.tdpn`); ``wave`` commands
+carried by the packet it applies (:mod:`tdpc_net.controllers.tdpn`); ``wave`` commands
 ``v_sd = (√(2b)·u − f_s)/b`` from the packet's wave u and returns the backward
-wave of the slot in the next slot's packet (:mod:`tdpc_net.wave`).
+wave of the slot in the next slot's packet (:mod:`tdpc_net.controllers.wave`).
 
 A missed slot holds the previous packet (its v_m, v_PC, E_in or u).  Every
 controller books the slave port's TDPN energies.
@@ -39,14 +39,13 @@ from __future__ import annotations
 
 from typing import Iterable, NamedTuple
 
-from . import controllers
-from .control import SlaveCommand
+from .controllers.interface import SlaveCommand, SlaveControl
 from .messages import BackwardPacket, ForwardPacket
+from .port_energy import TdpnPort
 from .records import builder
 from .scenario import Scenario
 from .sensor import Sensor
 from .slave_plant import slave_plant
-from .tdpn import TdpnPort
 
 
 class SlaveTick(NamedTuple):
@@ -93,9 +92,11 @@ class SlaveCore:
     ----------
     scenario : the validated scenario (plants, ΔT, playout D).
     playout_ticks : D, overriding the scenario's (e.g. chosen from a delay profile).
+    control : the slave side of the scenario's controller
+        (:func:`tdpc_net.controllers.registry.slave`).
     """
 
-    def __init__(self, scenario: Scenario, playout_ticks: int | None = None):
+    def __init__(self, scenario: Scenario, playout_ticks: int | None = None, *, control: SlaveControl):
         self.dt_s = scenario.timing.dt_s
         self.playout_ticks = scenario.playout_ticks if playout_ticks is None else playout_ticks
         self.plant = slave_plant(scenario.slave, scenario.environment, self.dt_s)
@@ -104,7 +105,7 @@ class SlaveCore:
         self._f_true_N = 0.0             # the plant's force at the start of the coming tick
         self.sensor = Sensor.from_config(scenario.sensor, self.dt_s)
         self._meas = self._sense()        # what the slave measures at the start of the coming tick
-        self.control = controllers.slave(scenario)
+        self.control = control
         self.port = TdpnPort(self.dt_s, exact=scenario.exact_port_energy)   # the slave port's TDPN energies
         self._held = (0.0, 0.0)           # (f_s, v_sd) of the last tick: its exact energy, a tick late
         self._buffer: dict[int, ForwardPacket] = {}
@@ -148,15 +149,15 @@ class SlaveCore:
         """
         n = m - self.playout_ticks
         buf = self._buffer
-        for pkt in inbox:
-            if pkt.n < n:
+        for arrived in inbox:
+            if arrived.n < n:
                 self.n_late += 1
-            elif pkt.n > m:                 # the master cannot have sent it yet
+            elif arrived.n > m:             # the master cannot have sent it yet
                 self.n_from_future += 1
-            elif pkt.n in buf:
+            elif arrived.n in buf:
                 self.n_duplicate += 1
             else:
-                buf[pkt.n] = pkt
+                buf[arrived.n] = arrived
         pkt = buf.pop(n, None)
         missed = False
         port = self.port

@@ -68,10 +68,10 @@ def demo(tmp_path):
     """Start demos; each saves its recording under ``tmp_path`` unless told where."""
     started: list[tuple[Demo, Path]] = []
 
-    def start(*args: str) -> Demo:
+    def start(*args: str, env: dict[str, str | None] | None = None) -> Demo:
         if "--save" not in args:
             args = (*args, "--save", str(tmp_path / f"run{len(started)}.rrd"))
-        d = Demo(*args)
+        d = Demo(*args, env=env)
         started.append((d, Path(args[args.index("--save") + 1])))
         return d
     yield start

@@ -12,18 +12,24 @@ import threading
 import time
 from pathlib import Path
 
-from tdpc_net.io import recording
+from tdpc_net.io import readback
 from tdpc_net.runtime.child import command
 
 
 class Demo:
     """``tdpc-net demo`` as a child process group, with its stderr read line by line."""
 
-    def __init__(self, *args: str):
-        # CI=1: a Rerun viewer started by the demo sends no usage analytics from a test
+    def __init__(self, *args: str, env: dict[str, str | None] | None = None):
+        # CI=1: a Rerun viewer started by the demo sends no usage analytics from a test;
+        # ``env``: variables to set, or (None) to remove
+        environment = {**os.environ, "CI": "1"}
+        for key, value in (env or {}).items():
+            environment.pop(key, None)
+            if value is not None:
+                environment[key] = value
         self.proc = subprocess.Popen(
             [*command(), "demo", *args], stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE, text=True, start_new_session=True, env={**os.environ, "CI": "1"})
+            stderr=subprocess.PIPE, text=True, start_new_session=True, env=environment)
         self.lines: list[str] = []
         self._cond = threading.Condition()
         self._reader = threading.Thread(target=self._read, daemon=True)
@@ -78,8 +84,8 @@ class Demo:
 RERUN = str(Path(sys.executable).parent / "rerun")
 
 
-def verified(path: Path) -> recording.Recorded:
+def verified(path: Path) -> readback.Recorded:
     """``rerun rrd verify`` passes, and the file reads back."""
     p = subprocess.run([RERUN, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
-    return recording.read(path)
+    return readback.read(path)

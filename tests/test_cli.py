@@ -113,7 +113,7 @@ def test_report_of_a_file_that_is_not_a_recording_is_a_clear_error(tmp_path):
 
 
 def test_bench_reports_the_figures():
-    from tdpc_net.io import recording
+    from tdpc_net.io import entities
     p = tdpc("bench", "--repeats", "1", "--duration", "2")
     assert p.returncode == 0, p.stderr
     b = json.loads(p.stdout)
@@ -137,8 +137,8 @@ def test_bench_reports_the_figures():
     rec = b["recording_cost"]
     for role in ("master", "slave"):
         r = rec[role]
-        assert r["samples"] == 2000 and r["entities"] == len(recording.GROUPS[role])
-        assert r["spool_bytes_per_sample"] >= 8 * len(recording.FIELDS[role])     # a float64 per field
+        assert r["samples"] == 2000 and r["entities"] == len(entities.GROUPS[role])
+        assert r["spool_bytes_per_sample"] >= 8 * len(entities.FIELDS[role])     # a float64 per field
         assert r["spool_write_us_per_sample"] > 0 and r["rrd_bytes_per_sample"] > 0
     assert 0 < rec["rerun_send_in_paced_loop_us"]["p50"] <= rec["rerun_send_in_paced_loop_us"]["p99"]
     t = b["targets"]

@@ -11,7 +11,7 @@ import pytest
 
 from tdpc_net.runtime.compare import parse_sweep
 from tdpc_net import metrics, profiles
-from tdpc_net.io import recording
+from tdpc_net.io import readback
 from tdpc_net.scenario import Scenario, ScenarioError
 from tdpc_net.simulator import simulate
 from tests.realrun import verified
@@ -49,7 +49,7 @@ def test_offline_matrix_gives_a_table_a_json_and_a_recording_per_cell(tmp_path):
         assert r["min_W_true_J"] == pytest.approx(direct["min_W_true_J"], abs=1e-12)
         assert r["rms_force_transparency_N"] == pytest.approx(direct["rms_force_transparency_N"])
         rec = verified(r["recording"])
-        again = metrics.compute(recording.load_result(rec))
+        again = metrics.compute(readback.load_result(rec))
         assert again["min_W_true_J"] == pytest.approx(r["min_W_true_J"], abs=1e-9)
         passive = "yes" if r["passive"] else "**no**"
         assert f"| {r['controller']} | yes | {passive} | {r['min_W_true_J']:+.4f} |" in md

@@ -21,7 +21,7 @@ import pytest
 
 from realrun import verified
 from tdpc_net import wire
-from tdpc_net.io import recording
+from tdpc_net.io import readback
 from tdpc_net.runtime.child import command
 
 pytestmark = pytest.mark.realtime      # real processes over real Zenoh (tests/conftest.py)
@@ -336,7 +336,7 @@ def test_the_relay_applies_the_delays_the_offline_sampler_draws(demo, tmp_path):
     d = demo("--profile", "jitter", "--duration", "3", "--json", "--out", str(tmp_path))
     rc, out = d.finish()
     assert rc == 0, "\n".join(d.lines)
-    rec = recording.read(json.loads(out)["recording"])
+    rec = readback.read(json.loads(out)["recording"])
     prof = profiles.load("jitter")
     for direction, name in (("fwd", "forward"), ("bwd", "backward")):
         log = {**rec.series[f"/relay/{direction}/delay"], **rec.series[f"/relay/{direction}/message"]}
@@ -380,6 +380,72 @@ def test_web_serves_the_viewer_on_loopback_until_ctrl_c(demo):
     assert gone(viewer)
 
 
+class StalledViewer:
+    """A TCP server on 127.0.0.1 that accepts every connection and never reads: a viewer that stopped."""
+
+    def __init__(self):
+        import socket
+        self.server = socket.create_server(("127.0.0.1", 0))
+        self.url = f"rerun+http://127.0.0.1:{self.server.getsockname()[1]}/proxy"
+        self.held = []
+        threading.Thread(target=self._accept, daemon=True).start()
+
+    def _accept(self):
+        while True:
+            try:
+                conn, _ = self.server.accept()
+            except OSError:                           # closed
+                return
+            self.held.append(conn)
+
+    def close(self):
+        self.server.close()
+        for conn in self.held:
+            conn.close()
+
+
+def test_a_viewer_that_stops_reading_never_hangs_the_run(demo, tmp_path):
+    from tdpc_net.io.rerun_writer import VIEWER_FLUSH_TIMEOUT_S
+    viewer = StalledViewer()
+    save = tmp_path / "stalled.rrd"
+    try:
+        d = demo("--duration", "4", "--json", "--save", str(save), "--connect-viewer", viewer.url)
+        d.wait_line(r"^running: t0 = ", timeout=60)
+        ran = time.monotonic()
+        rc, out = d.finish(timeout=60)
+        after_s = time.monotonic() - ran - 4.0
+    finally:
+        viewer.close()
+    assert viewer.held, "the demo never connected to the viewer"
+    assert rc == 0, "\n".join(d.lines) + "\n" + out       # the run and its file are whole
+    m = json.loads(out)
+    assert m["stable"] and m["passive"]
+    stalled = [e for e in m["events"] if e.startswith(f"viewer {viewer.url}:") and "left behind" in e]
+    assert stalled, m["events"]
+    assert any("left behind" in line for line in d.lines)   # and said so, not only in the JSON
+    # the launcher waited its bound for the viewer, not much more (the summary, the file's close)
+    assert after_s < VIEWER_FLUSH_TIMEOUT_S + 25.0, after_s
+    rec = verified(save)                                    # the file has its footer and reads back
+    assert rec.json("/run/summary")["min_E_cont_J"] == m["min_E_cont_J"]
+
+
+def test_a_viewer_that_dies_is_reported_with_its_own_last_line_and_the_run_goes_on(demo, tmp_path):
+    # no display: the native viewer starts listening, then exits with winit's error
+    d = demo("--duration", "3", "--json", "--viewer",
+             env={"DISPLAY": None, "WAYLAND_DISPLAY": None, "WAYLAND_SOCKET": None})
+    rc, out = d.finish(timeout=90)
+    lines = "\n".join(d.lines)
+    if rc == 2:                                          # it died before it listened: named at start
+        assert "the Rerun viewer exited at start (status" in lines and "DISPLAY" in lines, lines
+        return
+    assert rc == 0, lines + "\n" + out
+    m = json.loads(out)
+    assert m["stable"] and m["passive"]
+    died = [e for e in m["events"] if re.match(r"native viewer pid \d+ exited \(status [1-9]", e)]
+    assert died and "DISPLAY" in died[0] and "Record headless" in died[0], m["events"]
+    assert any("exited (status" in line and "DISPLAY" in line for line in d.lines)     # said as it happened
+
+
 @pytest.mark.parametrize("name", ["wall-contact", "noisy-sensor"])
 def test_a_research_scenario_runs_in_real_time_accounted_and_recorded_with_its_environment(demo, tmp_path, name):
     save = tmp_path / f"{name}.rrd"
@@ -414,7 +480,7 @@ def test_a_research_scenario_runs_in_real_time_accounted_and_recorded_with_its_e
     assert p.returncode == 0 and "contact " in p.stdout and "peak impulse" in p.stdout, p.stderr
 
 
-#: the colour of the first master series (v_cmd in Fig. 6 a, tdpc_net.io.recording._PALETTES)
+#: the colour of the first master series (v_cmd in Fig. 6 a, tdpc_net.io.entities._PALETTES)
 MASTER_BLUE = np.array((31, 119, 180))
 
 

@@ -1,5 +1,6 @@
 """The receive accounting of master and slave: reasons, duplicates, a restarted sender."""
 
+from tdpc_net.controllers import registry
 from tdpc_net.runtime.endpoint import RxCounter
 from tdpc_net import wire
 from tdpc_net.messages import ForwardPacket
@@ -66,7 +67,8 @@ def test_deadlines_missed_in_the_safe_state_are_safe_ticks():
     rx = SimpleNamespace(resumed=False, mark_lost=lambda wall_ns: None)
     link = SimpleNamespace(received=lambda: ([], None), rx=rx, send=lambda pkt: None, stamp_now_ns=lambda: 0)
     records = []
-    _master_loop(MasterCore(Scenario()), pacer, link, records.append, lambda: None, faults)
+    sc = Scenario()
+    _master_loop(MasterCore(sc, control=registry.master(sc)), pacer, link, records.append, lambda: None, faults)
     assert [r.n for r in records] == list(range(8))
     assert [r.safe for r in records] == [False, False, True, True, True, True, True, False]
     assert [r.skipped for r in records] == [False] * 8      # booked as safe, not as held commands

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from tdpc_net.estimator import RandomWalkKalman
+from tdpc_net.controllers.estimator import RandomWalkKalman
 
 THETA_TRUE = np.array([-2.2, 1.57, -0.36, 0.5, -0.3, 0.1])  # poles 0.9, 0.8, 0.5
 

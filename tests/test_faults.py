@@ -23,7 +23,7 @@ import pytest
 from tdpc_net.runtime.transport import LEASE_MS
 from tdpc_net.analysis.verdict import Bounds
 from realrun import verified
-from tdpc_net.io import recording, spool
+from tdpc_net.io import readback, spool
 from tdpc_net.runtime.child import command
 
 pytestmark = pytest.mark.realtime      # real processes over real Zenoh (tests/conftest.py)
@@ -260,7 +260,7 @@ def test_a_killed_launcher_s_children_end_their_run_and_report_rebuilds_it_from_
     ended = gone_within(list(pids.values()), LEASE_MS / 1e3 + 2.0)
     assert ended is not None, "the children ran on after the launcher was killed"
     d.finish(timeout=10)
-    recording.read(save)                              # the launcher's own file, cut by the kill, still reads
+    readback.read(save)                              # the launcher's own file, cut by the kill, still reads
     save.unlink()                                     # (without its footer, which rerun rrd verify wants)
     out = tmp_path / "out"
     for role in pids:                                # each spool complete, with its report

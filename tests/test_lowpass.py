@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from tdpc_net.lowpass import FirstOrderLowPass
+from tdpc_net.controllers.lowpass import FirstOrderLowPass
 
 
 @pytest.mark.parametrize("fc, dt", [(10.0, 0.01), (10.0, 0.001), (1.0, 0.01)])

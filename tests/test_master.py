@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+from tdpc_net.controllers import registry
 from tdpc_net.messages import BackwardPacket
 from tdpc_net.master import MasterCore
 from tdpc_net.scenario import Scenario
@@ -15,7 +16,8 @@ def bp(n, f=0.1, v_prev=0.0, E_s=0.0):
 
 
 def test_zero_delay_prediction_is_the_measurement_and_W_stays_zero():
-    m = MasterCore(PAPER.with_overrides({"delay.tf_s": 0.0, "delay.tb_s": 0.0}))
+    sc = PAPER.with_overrides({"delay.tf_s": 0.0, "delay.tb_s": 0.0})
+    m = MasterCore(sc, control=registry.master(sc))
     v_prev = 0.0
     for n in range(5):
         pkt, rec = m.step(n, [bp(n, f=0.1 * n, v_prev=v_prev)])
@@ -25,7 +27,7 @@ def test_zero_delay_prediction_is_the_measurement_and_W_stays_zero():
 
 
 def test_horizon_follows_the_newest_measured_slot():
-    m = MasterCore(PAPER)
+    m = MasterCore(PAPER, control=registry.master(PAPER))
     assert m.step(0)[1].horizon == 1       # nothing yet: slot −1, the plant at rest
     for n in range(1, 30):
         m.step(n)
@@ -37,7 +39,7 @@ def test_horizon_follows_the_newest_measured_slot():
 
 
 def test_estimator_skips_regressors_with_a_lost_slot():
-    m = MasterCore(PAPER)
+    m = MasterCore(PAPER, control=registry.master(PAPER))
     for n in range(20):
         m.step(n)
     for j in range(5):
@@ -52,7 +54,7 @@ def test_estimator_skips_regressors_with_a_lost_slot():
 
 
 def test_W_true_uses_the_slave_energy_it_reports():
-    m = MasterCore(PAPER)
+    m = MasterCore(PAPER, control=registry.master(PAPER))
     for n in range(10):
         m.step(n)
     m.ingest(bp(5, E_s=0.25))
@@ -91,7 +93,7 @@ def test_observe_only_controller_never_acts():
 
 def test_a_skipped_tick_books_the_held_commands_and_no_correction():
     sc = PAPER
-    m = MasterCore(sc)
+    m = MasterCore(sc, control=registry.master(sc))
     for n in range(60):
         m.step(n, [bp(n - 50, f=0.2, v_prev=0.05)] if n >= 50 else [])
     _, last = m.step(60, [bp(10, f=0.2, v_prev=0.05)])
@@ -109,7 +111,7 @@ def test_a_skipped_tick_books_the_held_commands_and_no_correction():
 
 def test_a_held_slot_is_rebooked_with_what_the_slave_applied():
     sc = PAPER
-    m = MasterCore(sc)
+    m = MasterCore(sc, control=registry.master(sc))
     recs = [m.step(n)[1] for n in range(10)]
     W_before = m.control.observer.W_plus_J
     # slot 4 reported applied with another command than the one booked (a held value)
@@ -123,7 +125,7 @@ def test_a_held_slot_is_rebooked_with_what_the_slave_applied():
 
 def test_a_packet_older_than_the_history_is_dropped_and_counted():
     sc = PAPER.with_overrides({"predictor.history_ticks": 64})
-    m = MasterCore(sc)
+    m = MasterCore(sc, control=registry.master(sc))
     for n in range(200):
         m.step(n)
     m.step(200, [bp(100)])
@@ -155,7 +157,7 @@ def test_forward_loss_is_held_at_the_slave_and_rebooked_at_the_master():
 
 
 def test_a_backward_packet_from_the_future_cannot_blind_the_master():
-    m = MasterCore(PAPER)
+    m = MasterCore(PAPER, control=registry.master(PAPER))
     for n in range(20):
         m.step(n)
     m.ingest(bp(10**9))                   # forged: a slot far beyond the current tick
@@ -165,7 +167,7 @@ def test_a_backward_packet_from_the_future_cannot_blind_the_master():
 
 
 def test_the_safe_state_displays_no_force_sends_nothing_and_books_no_energy():
-    m = MasterCore(PAPER)
+    m = MasterCore(PAPER, control=registry.master(PAPER))
     for n in range(200):                               # the operator moves, corrections act
         m.step(n, [bp(n - 50, f=0.5, v_prev=0.01)] if n >= 50 else [])
     W_plus, E_m = m.control.observer.W_plus_J, m.E_m_J
@@ -179,7 +181,7 @@ def test_the_safe_state_displays_no_force_sends_nothing_and_books_no_energy():
 
 
 def test_a_restarted_slave_continues_the_energy_account():
-    m = MasterCore(PAPER)
+    m = MasterCore(PAPER, control=registry.master(PAPER))
     for n in range(10):
         m.step(n)
     m.ingest(bp(5, E_s=0.25))

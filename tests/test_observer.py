@@ -1,6 +1,6 @@
 import pytest
 
-from tdpc_net.observer import PassivityObserver
+from tdpc_net.controllers.observer import PassivityObserver
 
 
 def test_equation_20_by_hand():

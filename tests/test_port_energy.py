@@ -8,7 +8,7 @@ from tdpc_net import metrics, profiles
 from tdpc_net.port_energy import counts_exactly, sampled_hold_passive
 from tdpc_net.scenario import Scenario, ScenarioError
 from tdpc_net.simulator import simulate
-from tdpc_net.tdpn import TdpnPort
+from tdpc_net.port_energy import TdpnPort
 
 
 @pytest.mark.parametrize("K, dt, passive", [

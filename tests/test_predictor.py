@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from tdpc_net.history import SlotHistory
-from tdpc_net.predictor import ArxPredictor, predict_plain
+from tdpc_net.controllers.predictor import ArxPredictor, predict_plain
 
 THETA = (-2.2, 1.57, -0.36, 0.5, -0.3, 0.1)
 
@@ -57,13 +57,13 @@ def test_the_filter_is_scipy_s_own_and_loads_without_all_of_scipy_signal():
     import subprocess
     import sys
     # in a fresh interpreter: loading the filter leaves scipy.signal unimported (1.5 s of a start-up)
-    code = ("import sys; from tdpc_net.predictor import linear_filter; f = linear_filter(); "
+    code = ("import sys; from tdpc_net.controllers.predictor import linear_filter; f = linear_filter(); "
             "print(f.__name__, 'scipy.signal' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
     assert out.stdout.split() == ["_linear_filter", "False"]
     from scipy.signal import lfilter
 
-    from tdpc_net.predictor import linear_filter
+    from tdpc_net.controllers.predictor import linear_filter
     rng = np.random.default_rng(3)
     b, a, x, zi = rng.normal(size=4), np.array([1.0, *THETA[:3]]), rng.normal(size=500), rng.normal(size=3)
     y, zf = linear_filter()(b, a, x, -1, zi)

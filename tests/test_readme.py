@@ -23,3 +23,34 @@ def test_the_exit_status_table_is_the_codes_one():
     section = readme.split("## Exit status", 1)[1].split("\n## ", 1)[0]
     rows = [int(m.group(1)) for m in re.finditer(r"^\| (\d+) \|", section, flags=re.M)]
     assert rows == [code for code, _ in exit_status.TABLE]
+
+
+def _layout() -> str:
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    return readme.split("## Layout", 1)[1].split("\n## ", 1)[0]
+
+
+def test_the_layout_names_every_module_of_the_tree_and_nothing_else():
+    import re
+    named = set(re.findall(r"\b([a-z_0-9]+\.py)\b", _layout()))
+    tree = {p.name for p in (ROOT / "tdpc_net").rglob("*.py") if p.name != "__init__.py"}
+    scripts = {p.name for p in (ROOT / "processes").glob("*.py")} | {p.name for p in (ROOT / "tests").glob("*.py")}
+    assert tree <= named, f"modules the README's Layout does not name: {sorted(tree - named)}"
+    assert named <= tree | scripts, f"the Layout names files that do not exist: {sorted(named - tree - scripts)}"
+
+
+def test_every_module_of_the_cores_has_its_test_module():
+    cores = [p.stem for p in (ROOT / "tdpc_net").glob("*.py") if p.name not in ("__init__.py", "__main__.py")]
+    missing = [m for m in cores if not (ROOT / "tests" / f"test_{m}.py").is_file()]
+    assert not missing, missing
+
+
+def test_the_performance_targets_are_the_benchs():
+    import re
+
+    from tdpc_net.runtime.bench import TARGETS
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = readme.split("## Performance", 1)[1].split("\n## ", 1)[0]
+    targets = [float(m.group(1)) for m in re.finditer(r"\| [≤≥] (\d+) ?(?:µs|× real time) \|", section)]
+    assert targets == [TARGETS["master_step_median_us_max"], TARGETS["master_step_median_us_max"],
+                       TARGETS["rtf_10ms_min"], TARGETS["rtf_1ms_min"]]

@@ -10,9 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tdpc_net.controllers import registry
 from tdpc_net import metrics, profiles
 
-from tdpc_net.io import offline_run, recording
+from tdpc_net.analysis import offline_run
+from tdpc_net.io import entities, readback, rerun_writer
+from tdpc_net.analysis import verdict
 
 from tdpc_net.analysis import report
 from tdpc_net.master import MASTER_FIELDS
@@ -35,14 +38,14 @@ def offline(tmp_path_factory):
     path = tmp_path_factory.mktemp("rec") / "lossy.rrd"
     summary = metrics.compute(result)
     offline_run.save_result(result, path, recording_id="test-offline", summary=summary)
-    return result, path, recording.read(path), summary
+    return result, path, readback.read(path), summary
 
 
 def test_every_record_field_is_logged_exactly_once():
     for role, fields in (("master", MASTER_FIELDS), ("slave", SLAVE_FIELDS)):
-        logged = [f for g in recording.GROUPS[role] for f in g.fields] + [recording.TICK_FIELD[role]]
+        logged = [f for g in entities.GROUPS[role] for f in g.fields] + [entities.TICK_FIELD[role]]
         assert sorted(logged) == sorted(fields)
-        paths = [g.path for g in recording.GROUPS[role]]
+        paths = [g.path for g in entities.GROUPS[role]]
         assert len(set(paths)) == len(paths) and all(p.startswith(f"/{role}/") for p in paths)
 
 
@@ -61,11 +64,11 @@ def test_an_offline_run_reads_back_bit_for_bit(offline):
 def test_entity_paths_and_row_counts_match_the_ticks(offline):
     result, _, rec, _ = offline
     n = result.scenario.n_ticks
-    expected = {g.path for gs in recording.GROUPS.values() for g in gs}
+    expected = {g.path for gs in entities.GROUPS.values() for g in gs}
     expected |= {"/run/energy/W_true", "/run/energy/continuous_net", "/run/environment/position",
                  "/run/estimator/theta_true", "/run/estimator/theta_error"}
     assert set(rec.series) == expected
-    for gs in recording.GROUPS.values():
+    for gs in entities.GROUPS.values():
         for g in gs:
             s = rec.series[g.path]
             assert len(s["@tick"]) == n and list(s["@tick"]) == list(range(n))
@@ -95,17 +98,17 @@ def test_report_of_an_offline_recording_is_the_runs_metrics(offline):
 
 
 def test_tick_table_queues_blocks_and_the_rest_at_flush(tmp_path):
-    stream = recording.open_stream("test-blocks", save=tmp_path / "b.rrd")
-    rec = recording.Recorder(stream)
-    table = recording.TickTable(rec, "slave", 1_000_000, 100, t0_ns=1_700_000_000_000_000_000)
+    stream = rerun_writer.open_stream("test-blocks", save=tmp_path / "b.rrd")
+    rec = rerun_writer.RerunRecorder(stream)
+    table = rerun_writer.TickTable(rec, "slave", 1_000_000, 100, t0_ns=1_700_000_000_000_000_000)
     sc = Scenario()
     from tdpc_net.slave import SlaveCore
-    core = SlaveCore(sc, 3)
+    core = SlaveCore(sc, 3, control=registry.slave(sc))
     for m in range(250):
         core.measure(m)
         table.append(core.actuate(m, []))
         table.poll()
-    groups = len(recording.SLAVE_GROUPS)
+    groups = len(entities.SLAVE_GROUPS)
     assert len(rec.pending) == 2 * groups and table.held == 50   # two full blocks, the rest held
     table.flush()
     assert len(rec.pending) == 3 * groups
@@ -114,7 +117,7 @@ def test_tick_table_queues_blocks_and_the_rest_at_flush(tmp_path):
     assert not rec.pump() and rec.n_rows == 250 * groups
     stream.flush()
     stream.disconnect()
-    back = recording.read(tmp_path / "b.rrd")
+    back = readback.read(tmp_path / "b.rrd")
     s = back.series["/slave/playout/slot"]
     assert list(s["@tick"]) == list(range(250))
     np.testing.assert_array_equal(s["@wall_ns"], 1_700_000_000_000_000_000 + s["@tick"] * 1_000_000)
@@ -125,13 +128,15 @@ def test_a_killed_writer_keeps_what_it_flushed_and_rerun_recovers_the_file(tmp_p
     path = tmp_path / "killed.rrd"
     code = textwrap.dedent(f"""
         import os, signal, sys
-        from tdpc_net.io import recording
+        from tdpc_net.controllers import registry
+        from tdpc_net.io import rerun_writer
         from tdpc_net.scenario import Scenario
         from tdpc_net.slave import SlaveCore
-        stream = recording.open_stream("test-killed", save={str(path)!r})
-        rec = recording.Recorder(stream)
-        table = recording.TickTable(rec, "slave", 10_000_000, 10)
-        core = SlaveCore(Scenario(), 2)
+        stream = rerun_writer.open_stream("test-killed", save={str(path)!r})
+        rec = rerun_writer.RerunRecorder(stream)
+        table = rerun_writer.TickTable(rec, "slave", 10_000_000, 10)
+        sc = Scenario()
+        core = SlaveCore(sc, 2, control=registry.slave(sc))
         for m in range(55):
             core.measure(m)
             table.append(core.actuate(m, []))
@@ -143,7 +148,7 @@ def test_a_killed_writer_keeps_what_it_flushed_and_rerun_recovers_the_file(tmp_p
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert p.returncode == -9, p.stderr
     assert verify(path).returncode != 0                       # no footer: not a closed file
-    back = recording.read(path)                                # but every flushed block is there
+    back = readback.read(path)                                # but every flushed block is there
     assert list(back.series["/slave/velocity"]["@tick"]) == list(range(50))
     fixed = tmp_path / "fixed.rrd"
     m = subprocess.run([RERUN, "rrd", "merge", "--continue-on-error", str(path), "-o", str(fixed)],
@@ -156,14 +161,14 @@ def test_bad_files_are_clear_errors(tmp_path, offline):
     junk = tmp_path / "junk.rrd"
     junk.write_text("not a recording")
     with pytest.raises(ValueError, match=r"junk\.rrd: not a readable Rerun recording"):
-        recording.read(junk)
+        readback.read(junk)
     with pytest.raises(FileNotFoundError, match=r"nothing\.rrd: no such recording"):
-        recording.read(tmp_path / "nothing.rrd")
+        readback.read(tmp_path / "nothing.rrd")
     cut = tmp_path / "cut.rrd"
     cut.write_bytes(path.read_bytes()[:3000])
     with pytest.raises(ValueError, match=r"cut\.rrd: not a readable Rerun recording"):
-        recording.read(cut)
-    bare = recording.Recorded({}, {})
+        readback.read(cut)
+    bare = readback.Recorded({}, {})
     with pytest.raises(ValueError, match=r"x\.rrd: no /run/info document"):
         report.summarize(bare, source="x.rrd")
     with pytest.raises(ValueError, match=r"recording has no /master/velocity"):
@@ -177,7 +182,7 @@ def test_theta_true_is_recorded_per_tick_and_its_error_ends_at_the_summary_s(off
     true = rec.series["/run/estimator/theta_true"]
     expected = true_theta(mass_kg=sc.slave.mass_kg, Kp=sc.slave.Kp, Ki=sc.slave.Ki, K=sc.environment.K,
                           B=sc.environment.B, dt_s=sc.timing.dt_s)
-    for name, value in zip(recording.THETA_TRUE_FIELDS, expected):
+    for name, value in zip(entities.THETA_TRUE_FIELDS, expected):
         assert np.all(true[name] == value), name
     err = rec.series["/run/estimator/theta_error"]["theta_rel_error"]
     assert len(err) == sc.n_ticks and err[-1] == pytest.approx(summary["theta_rel_error"], rel=1e-12)
@@ -185,8 +190,8 @@ def test_theta_true_is_recorded_per_tick_and_its_error_ends_at_the_summary_s(off
 
 def test_a_recording_made_before_the_environment_entities_reads_as_a_perfect_sensor_in_contact(offline):
     _, _, rec, _ = offline
-    older = recording.Recorded({p: s for p, s in rec.series.items()
-                                if p not in recording.FILLED}, rec.documents, rec.recording_id)
+    older = readback.Recorded({p: s for p, s in rec.series.items()
+                                if p not in entities.FILLED}, rec.documents, rec.recording_id)
     cols = older.columns("slave")
     np.testing.assert_array_equal(cols["f_s_true_N"], cols["f_s_N"])
     np.testing.assert_array_equal(cols["v_s_meas_mps"], cols["v_s_mps"])
@@ -195,7 +200,7 @@ def test_a_recording_made_before_the_environment_entities_reads_as_a_perfect_sen
 
 def test_the_blueprint_has_an_environment_tab_showing_every_environment_entity(offline):
     _, _, rec, _ = offline
-    tabs = {t.name: t for t in recording.blueprint().root_container.contents}
+    tabs = {t.name: t for t in rerun_writer.blueprint().root_container.contents}
     assert list(tabs)[:4] == ["Fig. 6", "network", "controller", "environment"]
     shown = {path for view in tabs["environment"].contents for path in view.contents}
     env = {p for p in rec.series if p.startswith(("/slave/environment/", "/run/environment/", "/run/estimator/"))}
@@ -221,16 +226,16 @@ def test_events_are_the_launcher_s_the_safe_states_and_the_verdict_s_failures():
     M["safe"] = np.array([0, 0, 1, 1, 1, 0, 0, 0, 0, 0], bool)
     S["safe"] = np.array([0, 0, 0, 1, 1, 1, 1, 1, 1, 1], bool)          # never left
     t0 = 1_000_000_000_000
-    built = recording.RecordedBuilder()
+    built = readback.RecordedBuilder()
     summary = {"stable": True, "passive": False, "passive_W_true": True, "passive_E_cont": False,
                "network_directions": {"fwd": {"accounted": True}}}
     both = RunSummary(sc, playout_ticks=0, out=built, t0_ns=t0, relay=False)    # the safe states
     for role, cols in (("master", M), ("slave", S)):
-        table = np.column_stack([np.asarray(cols[f], dtype=np.float64) for f in recording.FIELDS[role]])
-        recording.TickTable(both, role, sc.dt_ns, 4).queue_table(table)
+        table = np.column_stack([np.asarray(cols[f], dtype=np.float64) for f in entities.FIELDS[role]])
+        rerun_writer.TickTable(both, role, sc.dt_ns, 4).queue_table(table)
     both.finish()
-    recording.queue_run_events(built, summary, end_ns=sc.n_ticks * sc.dt_ns, t0_ns=t0,
-                               launcher_events=[(t0 - 5, "started all three"), (t0 + 42_000_000, "fault: slave lost")])
+    rerun_writer.queue_run_events(built, verdict.verdict_text(summary), end_ns=sc.n_ticks * sc.dt_ns, t0_ns=t0,
+                                  launcher_events=[(t0 - 5, "started all three"), (t0 + 42_000_000, "fault: slave lost")])
     ev = [(e["time_ns"], e["wall_ns"], e["level"], e["text"]) for e in built.build().events]
     assert ev == [
         (0, t0 - 5, "INFO", "started all three"),                         # before the grid: at its start
@@ -240,5 +245,5 @@ def test_events_are_the_launcher_s_the_safe_states_and_the_verdict_s_failures():
         (50_000_000, t0 + 50_000_000, "INFO", "master: safe state left at tick 5"),
         (100_000_000, t0 + 100_000_000, "ERROR", "verdict: not passive (E_cont below the bound)"),
     ]
-    assert recording.verdict_text(summary) == "not passive (E_cont below the bound)"
-    assert recording.verdict_text({"error": "no report from slave"}) == "error: no report from slave"
+    assert verdict.verdict_text(summary) == "not passive (E_cont below the bound)"
+    assert verdict.verdict_text({"error": "no report from slave"}) == "error: no report from slave"

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from tdpc_net.io import recording
+from tdpc_net.io import readback
 
 from tdpc_net.analysis import round_trip
 
@@ -62,7 +62,7 @@ def test_a_real_run_records_an_estimate_that_follows_the_profile_s_delay_step(de
     # missed 0.67 % of its deadlines, either controller; 0.992–1.0 on quieter days)
     assert rt_summary["within_one_tick"] >= 0.9
     assert 0.0 <= rt_summary["lag_ticks_p50"] <= 1.0
-    rec = recording.read(summary["recording"])
+    rec = readback.read(summary["recording"])
     s = rec.series["/run/network/round_trip"]
     t = s["@time_ns"] * 1e-9
     lag = (s["estimate_s"] - s["expected_s"]) / 0.01

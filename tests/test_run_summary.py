@@ -13,7 +13,8 @@ from tdpc_net.analysis.rows import TickRows
 from tdpc_net.analysis.run_summary import RunSummary, SeqSum
 from tdpc_net.analysis.segments import Segments, count_segments, counted_median, planned_edges
 from tdpc_net.histogram import LogHistogram, SignedLogHistogram
-from tdpc_net.io.recording import FIELDS, GROUPS, RecordedBuilder
+from tdpc_net.io.entities import FIELDS, GROUPS
+from tdpc_net.io.readback import RecordedBuilder
 from tdpc_net.scenario import Scenario, load
 from tdpc_net.simulator import simulate
 

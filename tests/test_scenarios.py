@@ -126,7 +126,7 @@ def test_the_scenarios_command_lists_every_shipped_scenario():
 
 def test_a_trajectory_run_s_recording_reports_without_its_trajectory_file(tmp_path):
     from tdpc_net.analysis import report
-    from tdpc_net.io import recording
+    from tdpc_net.io import readback
     from tdpc_net.runtime.offline import run_timed
     csv = tmp_path / "reach.csv"
     csv.write_text((sc.scenario_path("paper").parent / "trajectory-example.csv").read_text(encoding="utf-8"),
@@ -135,6 +135,6 @@ def test_a_trajectory_run_s_recording_reports_without_its_trajectory_file(tmp_pa
                                    "timing.duration_s": 3.0})
     m = run_timed(s, save=tmp_path / "reach.rrd")
     csv.unlink()                                   # the recording travels; its trajectory file does not
-    again = report.summarize(recording.read(tmp_path / "reach.rrd"))
+    again = report.summarize(readback.read(tmp_path / "reach.rrd"))
     for key in ("stable", "stable_v_bound_mps", "min_W_true_J", "rms_track_mps", "drift_m"):
         assert again[key] == m[key], key

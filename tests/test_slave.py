@@ -1,5 +1,6 @@
 import pytest
 
+from tdpc_net.controllers import registry
 from tdpc_net.messages import ForwardPacket
 from tdpc_net.scenario import Scenario
 from tdpc_net.slave import SlaveCore
@@ -9,7 +10,8 @@ PAPER = Scenario().with_overrides({"controller.name": "ptdpc-deriv"})
 
 
 def core(D=2):
-    return SlaveCore(PAPER.with_overrides({"delay.tf_s": 0.01 * D, "delay.playout_ticks": D}))
+    sc = PAPER.with_overrides({"delay.tf_s": 0.01 * D, "delay.playout_ticks": D})
+    return SlaveCore(sc, control=registry.slave(sc))
 
 
 def test_playout_applies_packet_n_at_tick_n_plus_D():

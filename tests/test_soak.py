@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from tdpc_net.io import recording
+from tdpc_net.io import readback
 from tdpc_net.runtime.child import command
 
 #: real processes over real Zenoh (tests/conftest.py); the offline tests here are fast
@@ -31,7 +31,7 @@ def test_a_short_soak_passes_and_reports_every_run(tmp_path):
         assert r["passed"] and all(c["ok"] for c in r["checks"].values()), r["checks"]
         v = subprocess.run([RERUN, "rrd", "verify", r["recording"]], capture_output=True, text=True, timeout=120)
         assert v.returncode == 0, v.stderr
-        rec = recording.read(r["recording"])                  # Rerun's own reader
+        rec = readback.read(r["recording"])                  # Rerun's own reader
         assert rec.json("/run/summary")["profile"] == r["profile"]
         # the viewer tells the soak's recordings apart by name, and shows what each is
         assert rec.name == f"{r['profile']} · ptdpc-anchored · 10 ms"

@@ -7,7 +7,7 @@ import re
 import numpy as np
 import pytest
 
-from tdpc_net.io import recording, spool
+from tdpc_net.io import readback, rerun_writer, spool
 
 
 def _write(path, blocks=3, rows=4):
@@ -28,7 +28,7 @@ def test_frames_round_trip_and_blocks_of_an_entity_are_joined(tmp_path):
     assert w.n_blocks == 3 and w.n_rows == 12
     frames = spool.SpoolReader(w.path).read_new()
     assert [f["k"] for f in frames] == ["names", "doc", "block", "block", "block"]
-    built = recording.RecordedBuilder("r")
+    built = readback.RecordedBuilder("r")
     spool.replay(frames, built)
     rec = built.build()
     a = rec.series["/a"]
@@ -100,11 +100,11 @@ def test_a_spool_becomes_a_verified_rrd(tmp_path):
     w = _write(tmp_path / "s.spool")
     w.close()
     rrd = tmp_path / "s.rrd"
-    recording.spool_to_rrd(w.path, rrd, recording_id="spool-test")
+    rerun_writer.spool_to_rrd(w.path, rrd, recording_id="spool-test")
     p = subprocess.run([str(Path(sys.executable).parent / "rerun"), "rrd", "verify", str(rrd)],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 0, p.stderr
-    back = recording.read(rrd)
+    back = readback.read(rrd)
     assert back.recording_id == "spool-test"
     np.testing.assert_array_equal(back.series["/a"]["flag"], np.arange(12) % 2)
 

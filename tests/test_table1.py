@@ -4,11 +4,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tdpc_net.table1 import NO_CASE, OBSERVE_ONLY, PRINTED, RYU, UNMATCHED, WITH_DERIVATIVE, alphas, table1
+from tdpc_net.controllers.table1 import NO_CASE, OBSERVE_ONLY, PRINTED, RYU, UNMATCHED, WITH_DERIVATIVE, alphas, table1
 
 DT = 0.01
 VARIANTS = ("tdpa", "ptdpc", "ptdpc-deriv")
-#: the rows each controller of the Table I family uses (tdpc_net/controllers.py)
+#: the rows each controller of the Table I family uses (tdpc_net/controllers/registry.py)
 ROWS = {"tdpa": RYU, "ptdpc": PRINTED, "ptdpc-deriv": WITH_DERIVATIVE, "none": OBSERVE_ONLY}
 
 

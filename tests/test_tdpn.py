@@ -6,12 +6,13 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
+from tdpc_net.controllers import registry
 from tdpc_net import metrics, profiles
 from tdpc_net.master import MasterCore
 from tdpc_net.messages import BackwardPacket
 from tdpc_net.scenario import Scenario
 from tdpc_net.simulator import simulate
-from tdpc_net.tdpn import TdpnPort
+from tdpc_net.port_energy import TdpnPort
 
 
 def test_port_splits_its_power_into_monotone_input_and_output_energies():
@@ -39,7 +40,7 @@ def tdpn(**overrides):
 
 def test_master_port_dissipates_exactly_the_output_beyond_the_slave_input_energy():
     sc = tdpn(**{"controller.port_energy": "sampled"})       # the ledger books the tick at once
-    core = MasterCore(sc)
+    core = MasterCore(sc, control=registry.master(sc))
     dt = sc.timing.dt_s
     core.plant.v_m = 0.2                                  # the operator pushes the device
     core.ingest(BackwardPacket(0, -1.5, 0.0, -1, 0.0, 0.0, 0.0, 1e-3, 0.0))   # f_s = −1.5 N, E_in,s = 1 mJ
@@ -146,7 +147,7 @@ def test_the_paper_profile_at_1_ms():
 
 
 def test_a_restarted_slave_is_budgeted_with_what_the_old_one_left():
-    core = MasterCore(tdpn())
+    core = MasterCore(tdpn(), control=registry.master(tdpn()))
     for n in range(4):
         core.step(n)
     core.port.E_in_J = 0.05                            # the master has put 50 mJ in, say
@@ -161,7 +162,7 @@ def test_a_restarted_slave_is_budgeted_with_what_the_old_one_left():
 
 
 def test_while_the_slave_is_gone_the_budget_is_the_one_a_new_process_would_need():
-    core = MasterCore(tdpn())
+    core = MasterCore(tdpn(), control=registry.master(tdpn()))
     for n in range(4):
         core.step(n)
     core.port.E_in_J = 0.05
@@ -176,7 +177,7 @@ def test_while_the_slave_is_gone_the_budget_is_the_one_a_new_process_would_need(
 
 
 def test_the_old_process_s_last_packets_in_the_restart_batch_count_for_the_old_process():
-    core = MasterCore(tdpn())
+    core = MasterCore(tdpn(), control=registry.master(tdpn()))
     for n in range(4):
         core.step(n)
     core.port.E_in_J = 0.05

@@ -6,7 +6,9 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-from tdpc_net import metrics, wave
+from tdpc_net.controllers import registry
+from tdpc_net import metrics
+from tdpc_net.controllers import wave
 from tdpc_net.scenario import Scenario
 from tdpc_net.simulator import simulate
 
@@ -81,14 +83,14 @@ def test_no_wave_survives_the_safe_state():
 
     sc = Scenario().with_overrides({"controller.name": "wave", "delay.playout_ticks": 0,
                                     "delay.tf_s": 0.0, "delay.tb_s": 0.0})
-    s = SlaveCore(sc)
+    s = SlaveCore(sc, control=registry.slave(sc))
     for m in range(20):
         s.actuate(m, [ForwardPacket(m, 0.0, 0.0, 0.0, 0.5)])
     assert s.actuate(20, [], safe=True).v_sd_mps == 0.0
     rec = s.actuate(21, [])                               # a missed slot right after the fault
     assert rec.missed and rec.u_sqrtW == 0.0
     assert rec.v_sd_mps == pytest.approx(-rec.f_s_N / sc.wave.b_Nspm)
-    mc = MasterCore(sc)
+    mc = MasterCore(sc, control=registry.master(sc))
     mc.plant.v_m = 0.1
     for n in range(5):
         mc.step(n, [BackwardPacket(n, 0.2, 0.0, n - 1, 0.0, 0.0, 0.0, 0.0, 0.8)])

@@ -18,6 +18,7 @@ import json
 
 import numpy as np
 
+from tdpc_net.controllers import registry
 from tdpc_net import profiles
 from tdpc_net.delay import DelayLine
 from tdpc_net.master import MasterCore
@@ -36,7 +37,7 @@ def run(controller: str) -> dict[str, dict[str, str]]:
     sc = Scenario().with_overrides({"controller.name": controller})
     prof = profiles.load("jitter")
     D = profiles.playout_ticks(prof, sc.dt_ns)
-    master, slave = MasterCore(sc), SlaveCore(sc, D)
+    master, slave = MasterCore(sc, control=registry.master(sc)), SlaveCore(sc, D, control=registry.slave(sc))
     fwd, bwd = DelayLine(prof.sampler("forward")), DelayLine(prof.sampler("backward"))
     new_packets: set[int] = set()           # ids of the new slave process's backward packets
     restarted = False
@@ -45,7 +46,7 @@ def run(controller: str) -> dict[str, dict[str, str]]:
         now = m * sc.dt_ns
         alive = not (SLAVE_LOST <= m < SLAVE_NEW)
         if m == SLAVE_NEW:
-            slave = SlaveCore(sc, D)
+            slave = SlaveCore(sc, D, control=registry.slave(sc))
         if alive and m not in SLAVE_SKIPS:
             back = slave.measure(m)
             if back is not None:

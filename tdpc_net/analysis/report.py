@@ -1,4 +1,4 @@
-"""The summary of a run, computed from its recording (:mod:`tdpc_net.io.recording`).
+"""The summary of a run, computed from its recording (:mod:`tdpc_net.io.readback`).
 
 ``tdpc-net demo`` prints it for the run it just made and ``tdpc-net report
 RUN.rrd`` prints it again from the saved file: both feed what was recorded, in
@@ -15,12 +15,13 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterable
 
 import numpy as np
 
 from .. import metrics
-from ..io.recording import Recorded, load_result, read, replay_file
+from ..io.readback import Recorded, load_result, read, replay_file
+from ..io.recorder import NullRecorder
 from ..scenario import from_dict
 from .run_summary import Incarnations, RunSummary
 
@@ -51,8 +52,7 @@ def network_directions(reports: dict[str, dict[str, Any]],
         }
         relay_ok = (x["relay_received"] - x["dropped_by_profile"] + x["duplicated"]
                     == x["delivered"] + x["in_flight_at_end"])
-        restarted = processes is not None and any(len(processes.seen[role]) > 1 for role in ("master", "slave"))
-        if restarted:
+        if processes is not None and any(len(processes.seen[role]) > 1 for role in ("master", "slave")):
             x.update(per_incarnation(d, x, reports, processes))
             x["accounted"] = bool(relay_ok and x["accounted"])
         else:
@@ -85,7 +85,8 @@ def per_incarnation(d: str, x: dict[str, Any], reports: dict[str, dict[str, Any]
     sender, receiver = ("master", "slave") if d == "fwd" else ("slave", "master")
     by_src = (reports["relay"].get("received_by_src") or {}).get(d, {})
     dt_s = reports[receiver]["dt_ns"] / 1e9
-    rows, died = [], {}
+    rows: list[dict[str, Any]] = []
+    died: dict[str, dict[str, int]] = {}
 
     def counted(role: str, k: int, c: dict[str, int]) -> tuple[dict[str, int], bool]:
         rep = reports[role]
@@ -106,8 +107,7 @@ def per_incarnation(d: str, x: dict[str, Any], reports: dict[str, dict[str, Any]
             died.setdefault(f"{sender}.{k}", {})["sent_never_at_relay"] = lost
         rows.append({"process": f"{sender}.{k}", "sends": True, "sent": n["sent"], "relay_received": seen,
                      "counted_by": "its report" if reported else "its last record"})
-    received = duplicates = invalid = 0
-    window = 0
+    received = duplicates = invalid = window = 0
     incs = sorted(processes.seen[receiver].items())
     for i, (k, c) in enumerate(incs):
         n, reported = counted(receiver, k, c)
@@ -154,7 +154,7 @@ def reports_of(documents: dict[str, str]) -> dict[str, dict[str, Any] | None]:
 
 
 def summarize(recorded: Recorded, *, source: str = "recording") -> dict[str, Any]:
-    """The run's summary from a recording read into memory (:func:`tdpc_net.io.recording.read`).
+    """The run's summary from a recording read into memory (:func:`tdpc_net.io.readback.read`).
 
     An offline run's: :func:`tdpc_net.metrics.compute` on its columns.  A real-time
     run's: the same as :func:`summarize_file` of its file (its series fed, entity by
@@ -178,8 +178,8 @@ def summarize(recorded: Recorded, *, source: str = "recording") -> dict[str, Any
                      source=source)
 
 
-class Static:
-    """A recording's static parts (:func:`tdpc_net.io.recording.replay_file` with ``static_only``,
+class Static(NullRecorder):
+    """A recording's static parts (:func:`tdpc_net.io.readback.replay_file` with ``static_only``,
     or a spool's frames, :func:`tdpc_net.io.spool.replay`): its documents, and the entities that
     name their series."""
 
@@ -187,20 +187,11 @@ class Static:
         self.documents: dict[str, str] = {}
         self.entities: set[str] = set()
 
-    def names(self, path: str, names: Any) -> None:
+    def names(self, path: str, names: Iterable[str]) -> None:
         self.entities.add(path)
 
-    def document(self, path: str, text: str) -> None:
+    def document(self, path: str, text: str, *, markdown: bool = False) -> None:
         self.documents[path] = text
-
-    def name(self, text: str) -> None:
-        pass
-
-    def properties(self, name: str, values: dict[str, Any]) -> None:
-        pass
-
-    def queue(self, path: str, values: Any, **lines: Any) -> None:
-        pass
 
 
 def summarize_file(path: str | Path) -> dict[str, Any]:
@@ -248,6 +239,8 @@ def _streamed(documents: dict[str, str], present: set[str], feed: Callable[[RunS
     if "/run/scenario" not in documents:
         raise ValueError(f"{source}: no /run/scenario document: not a tdpc-net run recording")
     info = run_info(documents)
+    if info is None:
+        raise ValueError(f"{source}: no /run/info document and no process's report: not a run recording")
     sc = from_dict(json.loads(documents["/run/scenario"]), source=f"{source}: /run/scenario")
     rs = RunSummary(sc, playout_ticks=int(info["playout_ticks"]), present=present, t0_ns=info.get("t0_ns"))
     feed(rs)
@@ -264,10 +257,11 @@ def realtime_summary(documents: dict[str, str], rs: RunSummary, *, recording_id:
     """
     info = run_info(documents) or {}
     events = info.get("events", [])
-    reports = reports_of(documents)
-    missing = [r for r, rep in reports.items() if not rep or "core" not in rep and r != "relay"]
-    if missing or "counts" not in reports["relay"]:
+    found = reports_of(documents)
+    missing = [r for r, rep in found.items() if not rep or "core" not in rep and r != "relay"]
+    if missing or "counts" not in (found["relay"] or {}):
         return {"error": f"no report from {', '.join(missing) or 'the relay'}", "events": events}
+    reports = {r: rep for r, rep in found.items() if rep is not None}      # every process reported
     dirs = network_directions(reports, rs.processes)
     counts = realtime_counts(dirs, reports)
     if rs.n_rows["master"] == 0 or rs.n_rows["slave"] == 0:

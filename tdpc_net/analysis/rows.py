@@ -2,7 +2,7 @@
 index until the other side's rows that need them have come.
 
 A recording holds each side's per-tick record as a dozen entities (groups of
-fields, :data:`tdpc_net.io.recording.GROUPS`), sent block by block: the launcher
+fields, :data:`tdpc_net.io.entities.GROUPS`), sent block by block: the launcher
 takes them from the spools as the children write them, ``tdpc-net report`` from
 the file's chunks.  Blocks of one entity come in tick order; blocks of different
 entities come interleaved and cut differently.  :class:`TickRows` gives the
@@ -18,7 +18,7 @@ from typing import Iterable
 import numpy as np
 
 from ..columns import typed_columns
-from ..io.recording import FIELDS, FILLED, GROUPS, TICK_FIELD
+from ..io.entities import FIELDS, FILLED, GROUPS, TICK_FIELD
 
 Columns = dict[str, np.ndarray]
 

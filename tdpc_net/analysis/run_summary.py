@@ -11,7 +11,7 @@ each sketch's error).  Every figure is independent of how the stream was cut
 into blocks, so the launcher's summary and ``report``'s of its file are equal.
 
 It is a recorder (``names``, ``document``, ``queue``, ``pump``, ``drain``, the
-interface of :mod:`tdpc_net.io.recording`), and it writes what needs both sides
+interface of :mod:`tdpc_net.io.recorder`), and it writes what needs both sides
 to ``out`` as it goes: ``/run/energy/W_true``, ``/run/energy/continuous_net``,
 ``/run/environment/position``, ``/run/estimator/theta_true`` and ``…/theta_error``,
 ``/run/network/round_trip``, and each side's safe-state entries and exits on
@@ -36,10 +36,12 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from .. import controllers, metrics
+from .. import metrics
+from ..controllers import catalog
 from ..histogram import LogHistogram
 from ..identification import THETA_FIELDS, has_true_model, rel_error, scenario_theta
-from ..io.recording import LIVE_LAG, THETA_TRUE_FIELDS
+from ..io.entities import LIVE_LAG, THETA_TRUE_FIELDS
+from ..io.recorder import NullRecorder, RunRecorder
 from ..metrics import DRIFT_WINDOW_S, IMPULSE_WINDOW_S, NOT_MOTION, StreamingChatter, passive_bound_J, run_keys
 from ..scenario import Scenario
 from .round_trip import FIELDS as ROUND_TRIP_FIELDS, RoundTrip
@@ -81,7 +83,7 @@ def _min0(prev: float, x: np.ndarray) -> float:
 class SafeEvents:
     """A side's safe-state entries and exits, as they come."""
 
-    def __init__(self, role: str, out: Any, dt_ns: int, t0_ns: int | None):
+    def __init__(self, role: str, out: RunRecorder | None, dt_ns: int, t0_ns: int | None):
         self.role, self.out, self.dt_ns, self.t0_ns = role, out, dt_ns, t0_ns
         self.safe = False
 
@@ -201,7 +203,7 @@ class Incarnations:
         return int(have[lo:hi].sum())
 
 
-class RunSummary:
+class RunSummary(NullRecorder):
     """The recorder that computes a run's summary (see the module docstring).
 
     Parameters
@@ -209,7 +211,7 @@ class RunSummary:
     scenario : the run's.
     playout_ticks : D, the slave's playout delay.
     present : the entities of the recording (``tdpc-net report``: an older file may lack some,
-        :data:`tdpc_net.io.recording.FILLED`); None: every one.
+        :data:`tdpc_net.io.entities.FILLED`); None: every one.
     out : where the streams that need both sides and the safe-state events go, or None.
     t0_ns : the grid start on the realtime clock, for the events' ``wall`` timeline.
     relay : the run has a relay (a real-time run) whose delays the round trip is checked against
@@ -219,10 +221,10 @@ class RunSummary:
     pending = False
 
     def __init__(self, scenario: Scenario, *, playout_ticks: int, present: set[str] | None = None,
-                 out: Any = None, t0_ns: int | None = None, relay: bool = True):
+                 out: RunRecorder | None = None, t0_ns: int | None = None, relay: bool = True):
         sc = self.sc = scenario
         self.dt_s, self.dt_ns, self.D = sc.timing.dt_s, sc.dt_ns, int(playout_ticks)
-        self.spec = controllers.spec(sc.controller.name)
+        self.spec = catalog.info(sc.controller.name)
         self.settle_s = sc.metrics.settle_s
         self.rows = {role: TickRows(role, present) for role in ("master", "slave")}
         self.out = out
@@ -282,15 +284,6 @@ class RunSummary:
     def document(self, path: str, text: str, *, markdown: bool = False) -> None:
         self.documents[path] = text
 
-    def name(self, text: str) -> None:
-        pass
-
-    def properties(self, name: str, values: dict[str, Any]) -> None:
-        pass
-
-    def event(self, text: str, **_: Any) -> None:
-        pass
-
     def queue(self, path: str, values: np.ndarray, *, tick: np.ndarray | None = None,
               slot: np.ndarray | None = None, time_ns: np.ndarray | None = None,
               wall_ns: np.ndarray | None = None) -> None:
@@ -299,6 +292,8 @@ class RunSummary:
         values = np.asarray(values, dtype=np.float64)
         for role, rows in self.rows.items():
             if rows.owns(path):
+                if tick is None:
+                    raise ValueError(f"{path}: a block of {role} records without its tick timeline")
                 rows.add(path, values, tick)
                 self._advance()
                 return
@@ -312,12 +307,6 @@ class RunSummary:
         elif path == LIVE_LAG:
             self.lag["newest"].add(np.maximum(values[:, 0], 0.0))
             self.lag["oldest"].add(np.maximum(values[:, 1], 0.0))
-
-    def pump(self) -> bool:
-        return False
-
-    def drain(self) -> None:
-        pass
 
     # -- rows as they complete ---------------------------------------------------------------
     def _advance(self, *, final: bool = False) -> None:
@@ -344,8 +333,8 @@ class RunSummary:
         case = M["case"]
         self.cases += np.bincount(np.clip(case, -1, 6) + 1, minlength=8)[:8]
         for c in np.unique(case[case >= 1]).tolist():
-            lowest = np.min(M["W_table_J"][case == c])
-            self.case_min[c] = float(lowest if self.case_min[c] is None else np.minimum(self.case_min[c], lowest))
+            lowest, before = np.min(M["W_table_J"][case == c]), self.case_min[c]
+            self.case_min[c] = float(lowest if before is None else np.minimum(before, lowest))
         self.clipped += int(np.sum(M["clipped"]))
         self.guarded += int(np.sum(M["guarded"]))
         self.min_W_plus = _min0(self.min_W_plus, M["W_plus_J"])
@@ -480,21 +469,22 @@ class RunSummary:
                 self.out.queue("/run/energy/continuous_net", np.column_stack([net, lowest]), tick=tick,
                                time_ns=time_ns)
                 if self.linear:
-                    self._theta_true(tick, time_ns, np.column_stack([Sm[f][Mi] for f in THETA_FIELDS]),
+                    self._theta_true(self.out, tick, time_ns, np.column_stack([Sm[f][Mi] for f in THETA_FIELDS]),
                                      Ss["K_env_Npm"][i[found]])
         self.tick_m.drop_below(hi + 1)
         self.tick_s.drop_below(hi + 1)
 
-    def _theta_true(self, tick: np.ndarray, time_ns: np.ndarray, theta: np.ndarray, K: np.ndarray) -> None:
+    def _theta_true(self, out: RunRecorder, tick: np.ndarray, time_ns: np.ndarray, theta: np.ndarray,
+                    K: np.ndarray) -> None:
         """θ_true and ‖θ − θ_true‖/‖θ_true‖ per tick (identification.rel_error, row by row)."""
         true = np.empty((len(tick), 6))
         for k in np.unique(K):
             true[K == k] = scenario_theta(self.sc, float(k))
         err = np.linalg.norm(theta - true, axis=1) / np.linalg.norm(true, axis=1)
-        self.out.names("/run/estimator/theta_true", THETA_TRUE_FIELDS)
-        self.out.queue("/run/estimator/theta_true", true, tick=tick, time_ns=time_ns)
-        self.out.names("/run/estimator/theta_error", ["theta_rel_error"])
-        self.out.queue("/run/estimator/theta_error", err[:, None], tick=tick, time_ns=time_ns)
+        out.names("/run/estimator/theta_true", THETA_TRUE_FIELDS)
+        out.queue("/run/estimator/theta_true", true, tick=tick, time_ns=time_ns)
+        out.names("/run/estimator/theta_error", ["theta_rel_error"])
+        out.queue("/run/estimator/theta_error", err[:, None], tick=tick, time_ns=time_ns)
 
     # -- the end ---------------------------------------------------------------------------
     def finish(self) -> None:

@@ -96,7 +96,7 @@ def count_segments(n_planned: int) -> Segments[Counter]:
 
 def counted_median(counters: list[Counter]) -> float:
     """``np.median`` of the integers the counters counted; NaN when they counted none."""
-    total = Counter()
+    total: Counter[int] = Counter()
     for c in counters:
         total.update(c)
     n = sum(total.values())

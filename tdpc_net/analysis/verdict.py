@@ -28,12 +28,12 @@ A run passes when every check passes:
 * ``timing`` — every process missed at most ``missed_fraction_max`` of its
   deadlines and its p99 period error is at most ``period_error_p99_max_dt``·ΔT
   (a p99 wake-up later than a whole period: the process was not keeping time;
-  ΔT/2 was tried and failed on this machine's noisy minutes with 0 missed
-  deadlines, p99 5 ms at ΔT = 10 ms).
+  ΔT/2 was tried and failed in a shared machine's noisy minutes with no missed
+  deadline, docs/runtime.md "Soak").
 
 The bounds are deliberately looser than the pacing targets of
-``tdpc-net bench --realtime``: a soak judges the emulator, and this machine's own floor (an empty loop
-misses 0.1–0.4 % of 1 ms deadlines, docs/runtime.md) is not the emulator's fault.
+``tdpc-net bench --realtime``: a soak judges the emulator, and the machine's own floor (what an empty
+loop misses, ``bench --realtime``'s ``bare_loop_1ms``; docs/runtime.md) is not the emulator's fault.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from ..metrics import passive_bound_J
+from ..metrics import energies_below, passive_bound_J
 
 #: (profile, controller, check) → why that check may legitimately fail there.  Each entry is
 #: measured and reproduced offline (``tests/test_soak.py``); the soak report marks such a
@@ -131,3 +131,15 @@ def judge(summary: dict[str, Any], bounds: Bounds = Bounds(), known: dict[str, s
     failed_known = {k: why for k, why in (known or {}).items() if k in checks and not checks[k][0]}
     return {"passed": all(c[0] for c in checks.values()), "checks": checks, "known": failed_known,
             "as_expected": all(ok or k in failed_known for k, (ok, _) in checks.items())}
+
+
+def verdict_text(summary: dict[str, Any]) -> str:
+    """The run's verdict in a few words: stable and passive, or what it was not."""
+    if "error" in summary:
+        return f"error: {summary['error']}"
+    failed = [] if summary.get("stable") else ["not stable"]
+    if not summary.get("passive"):
+        failed.append(f"not passive ({' and '.join(energies_below(summary)) or 'energy'} below the bound)")
+    dirs = summary.get("network_directions") or {}
+    failed += [f"{d} not accounted" for d, x in dirs.items() if not x.get("accounted", True)]
+    return "; ".join(failed) if failed else "stable and passive" + (", every message accounted" if dirs else "")

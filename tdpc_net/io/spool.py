@@ -1,10 +1,12 @@
 """Append-only spool of recording blocks: what a real-time loop writes instead of calling Rerun.
 
-A ``send_columns`` of the Rerun SDK costs 150 µs at the median and over 1 ms
-at the 99th percentile in a 1 kHz loop on this machine (cold caches after every
-sleep, Python-side archetype building), which cost a 1 kHz process its
-deadlines.  So the processes write blocks here — one ``msgpack`` frame per
-block of raw float64 columns, flushed to the OS at once, ~10–30 µs — and a
+A ``send_columns`` of the Rerun SDK from a paced 1 kHz loop costs a large part
+of a tick, and at the 99th percentile more than one (cold caches after every
+sleep, Python-side archetype building; ``tdpc-net bench`` measures it,
+``recording_cost.rerun_send_in_paced_loop_us``, docs/runtime.md "Performance"),
+which cost a 1 kHz process its deadlines.  So the processes write blocks here —
+one ``msgpack`` frame per block of raw float64 columns, flushed to the OS at
+once (``spool_write_us_per_sample`` of the same bench) — and a
 process that is not paced (the launcher, or the process itself after its run)
 turns the spool into the Rerun recording (:func:`replay`).
 
@@ -24,10 +26,13 @@ from __future__ import annotations
 
 from collections import deque
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import TYPE_CHECKING, Any, Iterable, Iterator
 
 import msgpack
 import numpy as np
+
+if TYPE_CHECKING:
+    from .recorder import Recorder
 
 MAGIC = b"TDPCSPL1"
 _TIMELINES = ("tick", "slot", "time_ns", "wall_ns")
@@ -38,7 +43,7 @@ def _i64(a: np.ndarray | None) -> bytes | None:
 
 
 class SpoolWriter:
-    """The :class:`tdpc_net.io.recording.Recorder` interface, onto a spool file.
+    """A :class:`tdpc_net.io.recorder.Recorder` onto a spool file.
 
     Blocks are queued and written one per :meth:`pump` (the caller's idle time);
     names and documents are written at once.
@@ -65,8 +70,8 @@ class SpoolWriter:
             self._write({"k": "names", "path": path, "names": list(names)})
             self._named.add(path)
 
-    def document(self, path: str, text: str) -> None:
-        self._write({"k": "doc", "path": path, "text": text})
+    def document(self, path: str, text: str, *, markdown: bool = False) -> None:
+        self._write({"k": "doc", "path": path, "text": text})       # a spool's documents are JSON
 
     def queue(self, path: str, values: np.ndarray, *, tick: np.ndarray | None = None,
               slot: np.ndarray | None = None, time_ns: np.ndarray | None = None,
@@ -157,7 +162,7 @@ class SpoolReader:
                           "(the writer stopped mid-frame, or a length is corrupt)")
 
 
-_KEYS = {"names": {"path": str, "names": list}, "doc": {"path": str, "text": str},
+_KEYS: dict[str, dict[str, type]] = {"names": {"path": str, "names": list}, "doc": {"path": str, "text": str},
          "block": {"path": str, "rows": int, "cols": int, "v": bytes}}
 
 
@@ -197,8 +202,8 @@ def blocks(frames: Iterable[dict[str, Any]]) -> Iterator[tuple[str, Any]]:
             raise ValueError(f"spool frame of unknown kind {k!r}")
 
 
-def replay(frames: Iterable[dict[str, Any]], recorder: Any) -> None:
-    """Re-issue spool frames on a recorder (e.g. :class:`tdpc_net.io.recording.Recorder`).
+def replay(frames: Iterable[dict[str, Any]], recorder: Recorder) -> None:
+    """Re-issue spool frames on a recorder (e.g. :class:`tdpc_net.io.rerun_writer.RerunRecorder`).
 
     The blocks of one entity are joined into one (in order), so that a batch of
     frames costs the recorder one block per entity.
@@ -222,5 +227,5 @@ def replay(frames: Iterable[dict[str, Any]], recorder: Any) -> None:
         _queue(recorder, path, vals, tl)
 
 
-def _queue(recorder: Any, path: str, vals: list[np.ndarray], tl: dict[str, list[np.ndarray]]) -> None:
+def _queue(recorder: Recorder, path: str, vals: list[np.ndarray], tl: dict[str, list[np.ndarray]]) -> None:
     recorder.queue(path, np.concatenate(vals), **{k: np.concatenate(v) for k, v in tl.items()})

@@ -1,4 +1,4 @@
-"""``tdpc-net bench``: the figures of the README's "Performance" section, measured, as one JSON object.
+"""``tdpc-net bench``: the figures whose targets the README names ("Performance"), measured, as one JSON object.
 
 * master step time, median and p99, at k = 50 (ΔT = 10 ms) and k = 500
   (ΔT = 1 ms, the same 0.5 s round trip): every ``MasterCore.step`` of a full
@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from tdpc_net.controllers import registry
 from tdpc_net.scenario import Scenario
 from tdpc_net.simulator import simulate
 
@@ -42,6 +43,8 @@ TARGETS = {"master_step_median_us_max": 30.0, "rtf_10ms_min": 300.0, "rtf_1ms_mi
 def _step_stats(dt_s: float, duration_s: float) -> dict[str, Any]:
     sc = Scenario().with_overrides({"timing.dt_s": dt_s, "timing.duration_s": duration_s})
     res = simulate(sc, clock_ns=time.perf_counter_ns)
+    if res.master_step_ns is None:        # timed: simulate was given a clock
+        raise RuntimeError("simulate kept no step times")
     us = res.master_step_ns[sc.round_trip_ticks:] / 1e3  # steady state: full horizon
     return {"k": sc.round_trip_ticks, "dt_s": dt_s, "steps": int(us.size),
             "median_us": float(np.median(us)), "p99_us": float(np.percentile(us, 99)),
@@ -55,7 +58,7 @@ def _slave_step_stats(scenario: str, dt_s: float, duration_s: float) -> dict[str
     from tdpc_net.slave import SlaveCore
 
     sc = load(scenario).with_overrides({"timing.dt_s": dt_s, "timing.duration_s": duration_s})
-    slave = SlaveCore(sc, 0)
+    slave = SlaveCore(sc, 0, control=registry.slave(sc))
     a, w = sc.operator.amplitude_mps, 2 * np.pi * sc.operator.frequency_hz
     ns = []
     for m in range(sc.n_ticks):
@@ -82,16 +85,16 @@ def _rtf(dt_s: float, duration_s: float, repeats: int) -> dict[str, Any]:
 
 def _recording_cost(duration_s: float, tmp: Path) -> dict[str, Any]:
     """Per-sample cost of the recording path, on a 1 ms run's real records."""
-    from tdpc_net.io import recording, spool
+    from tdpc_net.io import entities, rerun_writer, spool
 
     sc = Scenario().with_overrides({"timing.dt_s": 0.001, "timing.duration_s": duration_s})
     res = simulate(sc)
     out: dict[str, Any] = {}
     for role in ("master", "slave"):
         cols = getattr(res, role)
-        rows = list(zip(*(cols[f].tolist() for f in recording.FIELDS[role])))
+        rows = list(zip(*(cols[f].tolist() for f in entities.FIELDS[role])))
         writer = spool.SpoolWriter(tmp / f"{role}.spool")
-        table = recording.TickTable(writer, role, sc.dt_ns, 100, t0_ns=0)
+        table = rerun_writer.TickTable(writer, role, sc.dt_ns, 100, t0_ns=0)
         t0 = time.perf_counter_ns()
         for r in rows:                         # what the loop does per tick (append, then pump)
             table.append(r)
@@ -100,15 +103,15 @@ def _recording_cost(duration_s: float, tmp: Path) -> dict[str, Any]:
         table.flush()
         writer.close()
         spool_ns = time.perf_counter_ns() - t0
-        stream = recording.open_stream(f"bench-{role}", save=tmp / f"{role}.rrd")
-        rec = recording.Recorder(stream)
+        stream = rerun_writer.open_stream(f"bench-{role}", save=tmp / f"{role}.rrd")
+        rec = rerun_writer.RerunRecorder(stream)
         t0 = time.perf_counter_ns()
         spool.replay(spool.SpoolReader(writer.path).read_new(), rec)
         rec.drain()
         stream.flush()
         stream.disconnect()
         rerun_ns = time.perf_counter_ns() - t0
-        out[role] = {"samples": len(rows), "entities": len(recording.GROUPS[role]),
+        out[role] = {"samples": len(rows), "entities": len(entities.GROUPS[role]),
                      "spool_write_us_per_sample": spool_ns / len(rows) / 1e3,
                      "spool_to_rerun_us_per_sample": rerun_ns / len(rows) / 1e3,
                      "spool_bytes_per_sample": writer.path.stat().st_size / len(rows),
@@ -119,10 +122,10 @@ def _recording_cost(duration_s: float, tmp: Path) -> dict[str, Any]:
 
 def _paced_send_cost(path: Path, ticks: int = 3000) -> dict[str, float]:
     """``send_columns`` of a 100-row block, once per tick of a 1 kHz loop that sleeps between ticks."""
-    from tdpc_net.io import recording
+    from tdpc_net.io import rerun_writer
 
-    stream = recording.open_stream("bench-paced", save=path)
-    rec = recording.Recorder(stream)
+    stream = rerun_writer.open_stream("bench-paced", save=path)
+    rec = rerun_writer.RerunRecorder(stream)
     block = np.random.default_rng(0).random((100, 3))
     tick = np.arange(100)
     cost = []

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 import textwrap
 from pathlib import Path
@@ -19,7 +20,7 @@ from typing import Any, Sequence
 
 import tdpc_net
 from tdpc_net import profiles
-from tdpc_net.controllers import DEFAULT as DEFAULT_CONTROLLER
+from tdpc_net.controllers.catalog import DEFAULT as DEFAULT_CONTROLLER
 from tdpc_net.profiles import ProfileError
 from tdpc_net.scenario import CONTROLLERS, Scenario, ScenarioError, load, parse_override
 
@@ -69,7 +70,7 @@ def _one_scenario(args: argparse.Namespace, name: str | None) -> Scenario:
 
 # -- the commands ------------------------------------------------------------------------
 
-def cmd_simulate(args: argparse.Namespace, scenario: Scenario | None) -> int:
+def cmd_simulate(args: argparse.Namespace, scenario: Scenario) -> int:     # has scenario flags
     from .offline import print_metrics, run_timed, with_profile
     scenario, prof = with_profile(scenario, args.profile)
     channel = (f"profile {prof.name}" if prof else
@@ -85,7 +86,7 @@ def cmd_simulate(args: argparse.Namespace, scenario: Scenario | None) -> int:
     return exit_status.OK
 
 
-def cmd_paper(args: argparse.Namespace, scenario: Scenario | None) -> int:
+def cmd_paper(args: argparse.Namespace, scenario: Scenario) -> int:     # has scenario flags
     from tdpc_net.analysis import paper
     from .offline import available_cores, run_timed_many
     jobs = available_cores() if args.jobs is None else args.jobs
@@ -163,7 +164,7 @@ def cmd_scenarios(args: argparse.Namespace, scenario: Scenario | None) -> int:
     return exit_status.OK
 
 
-def cmd_endpoint(args: argparse.Namespace, scenario: Scenario | None) -> int:
+def cmd_endpoint(args: argparse.Namespace, scenario: Scenario) -> int:     # has scenario flags
     from . import endpoint
     return endpoint.run(args.command, scenario, args)
 
@@ -173,7 +174,7 @@ def cmd_relay(args: argparse.Namespace, scenario: Scenario | None) -> int:
     return relay.run(args)
 
 
-def cmd_demo(args: argparse.Namespace, scenario: Scenario | None) -> int:
+def cmd_demo(args: argparse.Namespace, scenario: Scenario) -> int:     # has scenario flags
     from . import demo
     if args.zenoh_config is not None and not args.zenoh_config.is_file():
         raise FileNotFoundError(f"--zenoh-config {args.zenoh_config}: no such file")
@@ -188,7 +189,13 @@ def cmd_demo(args: argparse.Namespace, scenario: Scenario | None) -> int:
                             "or --certs DIR (README, TLS)")
     profiles.load(args.profile)          # validate before anything starts
     args.rt = scenario.timing.realtime_scheduling       # the relay, which reads no scenario, is told
-    return demo.run(args, scenario)
+    status = demo.run(args, scenario)
+    from tdpc_net.io import rerun_writer
+    if rerun_writer.left_behind():       # a stalled viewer's stream: Rerun would wait for it at exit
+        sys.stdout.flush()
+        logging.shutdown()
+        os._exit(status)                 # the run is over, its files closed, its summary out
+    return status
 
 
 def cmd_certs(args: argparse.Namespace, scenario: Scenario | None) -> int:
@@ -201,12 +208,12 @@ def cmd_certs(args: argparse.Namespace, scenario: Scenario | None) -> int:
     return exit_status.OK
 
 
-def cmd_start(args: argparse.Namespace, scenario: Scenario | None) -> int:
+def cmd_start(args: argparse.Namespace, scenario: Scenario) -> int:     # has scenario flags
     from . import conductor
     return conductor.run(args, scenario)
 
 
-def cmd_soak(args: argparse.Namespace, scenario: Scenario | None) -> int:
+def cmd_soak(args: argparse.Namespace, scenario: Scenario) -> int:     # has scenario flags
     from . import soak
     return soak.run(args, scenario)
 
@@ -261,7 +268,7 @@ class _Help(argparse.RawDescriptionHelpFormatter):
 SCENARIO_DEFAULT = "default: the scenario's {key}, {value} in the paper scenario"
 
 
-def _mirror(p: argparse.ArgumentParser, *flags: str, attr: str, key: str, help: str, **kw: Any) -> None:
+def _mirror(p: argparse.ArgumentParser | argparse._ArgumentGroup, *flags: str, attr: str, key: str, help: str, **kw: Any) -> None:
     """A flag that mirrors a scenario key: None unless given, so the scenario decides."""
     section, name = key.split(".")
     value = getattr(getattr(Scenario(), section), name)
@@ -357,6 +364,10 @@ def build_parser() -> argparse.ArgumentParser:
     live.add_argument("--viewer", action="store_true", help="show the run live in the native Rerun viewer")
     live.add_argument("--web", action="store_true",
                       help="serve the web viewer on 127.0.0.1 and print its URL (serves until Ctrl-C)")
+    live.add_argument("--connect-viewer", metavar="URL",
+                      help="show the run live in a Rerun viewer already running at URL "
+                           "(rerun+http://HOST:PORT/proxy); one that stops taking data is left behind "
+                           "when the run ends, the file written regardless (docs/recording.md)")
     p.add_argument("--start-timeout", type=float, default=20.0, metavar="S",
                    help="how long the processes may take to come up")
     p.add_argument("--protocol", choices=["tcp", "tls"], default="tcp",

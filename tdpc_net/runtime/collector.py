@@ -4,23 +4,23 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 import numpy as np
 
 from tdpc_net.analysis.report import realtime_summary
 from tdpc_net.analysis.run_summary import RunSummary
-from tdpc_net.io import recording, spool
+from tdpc_net.analysis.verdict import verdict_text
+from tdpc_net.io import entities, rerun_writer, spool
+from tdpc_net.io.recorder import NullRecorder
 from tdpc_net.scenario import Scenario, from_dict
 
 from . import runfiles, transport
 
 
-class LiveFigures:
+class LiveFigures(NullRecorder):
     """A recorder that keeps only what a progress line shows: run time and the lowest W_true
     so far, as the master knows it (the confirmed energy of ``/master/energy/observer``)."""
-
-    pending = False
 
     def __init__(self) -> None:
         self.t_s = 0.0
@@ -29,18 +29,17 @@ class LiveFigures:
         self.oldest_s: float | None = None
         self._col: int | None = None
 
-    def names(self, path: str, names: Any) -> None:
+    def names(self, path: str, names: Iterable[str]) -> None:
         if path == "/master/energy/observer":
             self._col = list(names).index("W_true_J")
 
-    def document(self, path: str, text: str) -> None:
-        pass
-
-    def queue(self, path: str, values: np.ndarray, **lines: Any) -> None:
-        if path == "/master/energy/observer" and self._col is not None and len(values):
+    def queue(self, path: str, values: np.ndarray, *, tick: np.ndarray | None = None,
+              slot: np.ndarray | None = None, time_ns: np.ndarray | None = None,
+              wall_ns: np.ndarray | None = None) -> None:
+        if path == "/master/energy/observer" and self._col is not None and len(values) and time_ns is not None:
             self.min_W_true_J = min(self.min_W_true_J, float(values[:, self._col].min()))
-            self.t_s = float(lines["time_ns"][-1]) / 1e9
-            first = float(lines["time_ns"][0]) / 1e9
+            self.t_s = float(time_ns[-1]) / 1e9
+            first = float(time_ns[0]) / 1e9
             self.oldest_s = first if self.oldest_s is None else min(self.oldest_s, first)
 
     def since(self) -> tuple[float, float] | None:
@@ -50,15 +49,13 @@ class LiveFigures:
         out, self.oldest_s = (self.oldest_s, self.t_s), None
         return out
 
-    def pump(self) -> bool:
-        return False
-
 
 class RunRecording:
     """A real-time run's one Rerun recording, written as its records come, and its summary.
 
-    Every block goes to the Rerun stream (``save``, and a live viewer at
-    ``viewer_url`` if any) and into a :class:`RunSummary`, which computes the
+    Every block goes to the file's Rerun stream (``save``), to a live viewer's at
+    ``viewer_url`` if any (a stream of its own, so that a viewer that stalls never
+    holds the file back) and into a :class:`RunSummary`, which computes the
     summary as the records come — the same data ``tdpc-net report`` reads back from
     the file — and sends the streams that need both sides; nothing is kept per tick
     (docs/runtime.md, "Memory").  :meth:`finish` adds the run's documents, summary,
@@ -69,15 +66,25 @@ class RunRecording:
                  playout_ticks: int, profile: str | None, present: set[str] | None = None):
         save.parent.mkdir(parents=True, exist_ok=True)
         self.save, self.recording_id = save, recording_id
-        self.stream = recording.open_stream(recording_id, save=save, grpc_url=viewer_url)
-        self.stream.send_blueprint(recording.blueprint())
-        self.rerun = recording.Recorder(self.stream)
+        #: (stream, the sink's name, how long closing it may wait)
+        self.streams = [(rerun_writer.open_stream(recording_id, save=save), str(save),
+                         rerun_writer.FILE_FLUSH_TIMEOUT_S)]
+        if viewer_url is not None:
+            self.streams.append((rerun_writer.open_stream(recording_id, grpc_url=viewer_url),
+                                 f"viewer {viewer_url}", rerun_writer.VIEWER_FLUSH_TIMEOUT_S))
+        for stream, _, _ in self.streams:
+            stream.send_blueprint(rerun_writer.blueprint())
+        recorders = [rerun_writer.RerunRecorder(stream) for stream, _, _ in self.streams]
+        #: the file's and the viewer's recorders as one
+        self.rerun = recorders[0] if len(recorders) == 1 else rerun_writer.Tee(*recorders)
         # named from the start, so that a live viewer shows it
-        self.rerun.name(recording.run_name(profile=profile, controller=scenario.controller.name,
-                                           dt_s=scenario.timing.dt_s))
+        self.rerun.name(rerun_writer.run_name(profile=profile, controller=scenario.controller.name,
+                                              dt_s=scenario.timing.dt_s))
         self.summary = RunSummary(scenario, playout_ticks=playout_ticks, out=self.rerun, present=present)
-        self.tee = recording.Tee(self.rerun, self.summary)
+        self.tee = rerun_writer.Tee(self.rerun, self.summary)
         self.t0_ns: int | None = None
+        #: what went wrong closing a sink (:meth:`finish`), a line each
+        self.close_errors: list[str] = []
 
     def started(self, t0_ns: int) -> None:
         """The grid start on the realtime clock: the ``wall`` timeline of what is derived here."""
@@ -91,14 +98,14 @@ class RunRecording:
                                 recording_id=self.recording_id)
 
     def finish(self, documents: dict[str, str], summary: dict[str, Any], *,
-               events: list[tuple[int, str]] = (), scenario_name: str = "paper",
+               events: Iterable[tuple[int, str]] = (), scenario_name: str = "paper",
                summary_md: str | None = None) -> dict[str, Any]:
         """Run documents, the summary, the run's name, properties and events (``events``: the
         launcher's, stamped on the realtime clock); close the file.
 
         Returns the summary as the command prints it: with ``recording``, and with what went
         wrong closing a sink among its events (the file is written regardless; e.g. a live
-        viewer closed mid-run).
+        viewer closed mid-run, or one that stopped reading: each sink's close is bounded).
         """
         try:
             for key, text in documents.items():
@@ -107,17 +114,18 @@ class RunRecording:
             if summary_md is not None:
                 self.rerun.document("/run/summary.md", summary_md, markdown=True)
             sc = from_dict(json.loads(documents["/run/scenario"]))
-            recording.name_and_properties(self.rerun, scenario=scenario_name,
-                                          profile=json.loads(documents["/run/info"])["profile"],
-                                          controller=sc.controller.name, dt_s=sc.timing.dt_s,
-                                          duration_s=sc.timing.duration_s, summary=summary)
-            recording.queue_run_events(self.rerun, summary, end_ns=sc.n_ticks * sc.dt_ns, launcher_events=events,
-                                       t0_ns=self.t0_ns)
+            verdict = verdict_text(summary)
+            rerun_writer.name_and_properties(self.rerun, scenario=scenario_name,
+                                             profile=json.loads(documents["/run/info"])["profile"],
+                                             controller=sc.controller.name, dt_s=sc.timing.dt_s,
+                                             duration_s=sc.timing.duration_s, verdict=verdict)
+            rerun_writer.queue_run_events(self.rerun, verdict, end_ns=sc.n_ticks * sc.dt_ns,
+                                          launcher_events=events, t0_ns=self.t0_ns)
             self.rerun.drain()
         finally:
-            failed = runfiles.close_recording(self.stream, self.rerun)
-        if failed:
-            summary.setdefault("events", []).append(failed)
+            self.close_errors = runfiles.close_recording(self.rerun, self.streams)
+        if self.close_errors:
+            summary.setdefault("events", []).extend(self.close_errors)
         summary["recording"] = str(self.save)
         return summary
 
@@ -136,7 +144,7 @@ class Collector(RunRecording):
         #: per role, the spools of its processes in order (a restarted one writes <role>.K.spool)
         self.readers = {role: [spool.SpoolReader(out / f"{role}.spool")] for role in transport.ROLES}
         self.live = LiveFigures()
-        self.tee = recording.Tee(self.rerun, self.summary, self.live)
+        self.tee = rerun_writer.Tee(self.rerun, self.summary, self.live)
 
     def add_incarnation(self, role: str, k: int) -> None:
         self.readers[role].append(spool.SpoolReader(self.out / f"{role}.{k}.spool"))
@@ -173,9 +181,9 @@ class Collector(RunRecording):
         if span is None or self.t0_ns is None:
             return
         oldest, newest = span
-        self.tee.names(recording.LIVE_LAG, ["newest_lag_s", "oldest_lag_s"])
+        self.tee.names(entities.LIVE_LAG, ["newest_lag_s", "oldest_lag_s"])
         lags = np.array([[run_ns / 1e9 - newest, run_ns / 1e9 - oldest]])
-        self.tee.queue(recording.LIVE_LAG, lags, time_ns=np.array([run_ns]), wall_ns=np.array([self.t0_ns + run_ns]))
+        self.tee.queue(entities.LIVE_LAG, lags, time_ns=np.array([run_ns]), wall_ns=np.array([self.t0_ns + run_ns]))
         self.rerun.drain()
 
     @property

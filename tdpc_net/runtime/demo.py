@@ -60,16 +60,16 @@ from .offline import as_markdown, contact_line, passive_line
 from .outputs import output_file, output_folder
 from .scheduling import yield_to_children
 from .supervisor import Supervisor, stop_children
-from .viewer import start_viewer
+from .viewer import Viewer
 
 log = logging.getLogger("tdpc_net.demo")
 
 START_MARGIN_S = 0.5
 WATCHDOG_S = 15.0
 #: how often the launcher takes the children's spools into the recording.  Rerun's cost is
-#: per send far more than per row: polling every 0.25–0.5 s raised the 1 kHz loops' p99
-#: period error by ~150 µs and the relay's p99 delay error by ~200 µs on this 2-core
-#: machine; every 5 s it is back to the unrecorded figures.  A live viewer polls often.
+#: per send far more than per row, and polling often raised the 1 kHz loops' p99 period
+#: error and the relay's delay error; every 5 s they are back to the unrecorded figures
+#: (docs/recording.md, "How the streams meet").  A live viewer polls often.
 COLLECT_PERIOD_S = 5.0
 COLLECT_PERIOD_LIVE_S = 0.25
 
@@ -129,7 +129,7 @@ class Launcher:
                           for role, port in zip(transport.ROLES, transport.free_ports(3))}
         self.events = EventLog()
         self.children: dict[str, subprocess.Popen] = {}
-        self.viewers: list[subprocess.Popen] = []
+        self.viewer: Viewer | None = None
         self.viewer_url: str | None = None
         self.web_url: str | None = None
         self.collector: Collector | None = None
@@ -174,13 +174,18 @@ class Launcher:
     # -- the phases --------------------------------------------------------------------
     def open_viewer(self) -> None:
         """The live viewer, if asked for (the web server lives as long as the launcher)."""
+        if self.args.connect_viewer:
+            self.viewer_url = self.args.connect_viewer
+            self.events.append(f"viewer at {self.viewer_url}")
+            return
         if not (self.args.viewer or self.args.web):
             return
-        viewer, self.viewer_url, self.web_url = start_viewer("web" if self.args.web else "native", self.events)
-        if self.args.web:
-            self.viewers.append(viewer)
+        kind = "web" if self.args.web else "native"
+        self.viewer = Viewer(kind, self.out / "viewer.log")
+        self.events.append(f"{kind} viewer pid {self.viewer.proc.pid}")
+        self.viewer_url, self.web_url = self.viewer.url, self.viewer.web_url
         if self.web_url:
-            log.info(f"web viewer: {self.web_url} (pid {viewer.pid})")
+            log.info(f"web viewer: {self.web_url} (pid {self.viewer.proc.pid})")
 
     def info(self, wall_s: float | None) -> dict[str, Any]:
         """``/run/info``: what the run was, its events so far."""
@@ -247,12 +252,13 @@ class Launcher:
 
     def start(self, starter: start_message.StartService) -> None:
         """Publish the grid start ``t0`` a moment ahead, ΔT, the tick count and the playout delay."""
-        if self.stop.is_set():
+        collector = self.collector
+        if self.stop.is_set() or collector is None:     # no collector: stopped while starting up
             return
         sc = self.scenario
         self.t0 = starter.start(dt_ns=sc.dt_ns, n_ticks=sc.n_ticks, playout_ticks=self.playout,
                                 margin_s=START_MARGIN_S)
-        self.collector.started(self.t0)
+        collector.started(self.t0)
         self.events.append(f"started all three, t0 = {self.t0}")
         self.run_documents(wall_s=None)                  # with t0, should the launcher be killed
         log.info(f"running: t0 = {self.t0} ns (realtime), {sc.n_ticks} ticks")
@@ -260,12 +266,14 @@ class Launcher:
     def supervise(self, watch: PeerWatch) -> None:
         """Until the children finish or a stop: record, sample memory, handle faults; a watchdog."""
         sc, args, collector = self.scenario, self.args, self.collector
+        self.memory = Memory()
+        if collector is None:                 # stopped before the children came up: nothing to watch
+            return
         watchdog = time.monotonic() + START_MARGIN_S + sc.timing.duration_s + WATCHDOG_S
         supervisor = Supervisor(args, self.session, self.endpoints, self.out, self.children, collector,
                                 self.events, self.stop, self.t0,
                                 self.t0 + sc.n_ticks * sc.dt_ns if self.t0 else 0)
         next_poll = 0.0
-        self.memory = Memory()
         idle = not self.stop.is_set() and yield_to_children(True, live=self.viewer_url is not None)
         try:
             while not self.stop.is_set() and any(p.poll() is None for p in self.children.values()):
@@ -275,6 +283,9 @@ class Launcher:
                     collector.note_lag(time.time_ns() - self.t0)
                     self.run_documents(wall_s=None)      # the events so far, should the launcher be killed
                     next_poll = time.monotonic() + (COLLECT_PERIOD_LIVE_S if self.viewer_url else COLLECT_PERIOD_S)
+                    if self.viewer is not None and (gone := self.viewer.exited()):
+                        self.events.append(gone)            # the run goes on, recorded to its file
+                        log.warning(gone)
                     if args.status:
                         runfiles.write_json(Path(args.status), {
                             "t_s": collector.live.t_s, "duration_s": sc.timing.duration_s,
@@ -308,9 +319,12 @@ class Launcher:
             summary["usage"]["launcher"] = runfiles.cpu_usage()
         if self.memory is not None and "error" not in summary:
             summary["memory"] = self.memory.summary(sc.timing.duration_s)
-        return collector.finish(documents, summary, events=self.events.timed(),
-                                scenario_name=self.args.scenario or "paper",
-                                summary_md=as_markdown(print_summary, summary))
+        closed = collector.finish(documents, summary, events=self.events.timed(),
+                                  scenario_name=self.args.scenario or "paper",
+                                  summary_md=as_markdown(print_summary, summary))
+        for failed in collector.close_errors:           # a sink that went or stalled: the run is whole
+            log.warning(failed)
+        return closed
 
     def report(self, summary: dict[str, Any]) -> int:
         """Print the summary (one JSON object with ``--json``); the exit status."""
@@ -330,13 +344,16 @@ class Launcher:
         return exit_status.OK if ok else exit_status.FAILED
 
     def close_viewers(self) -> None:
-        for v in self.viewers:
-            v.terminate()
-            try:
-                v.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                v.kill()
-                v.wait()
+        """Stop the web viewer's server (the native viewer outlives the run)."""
+        if self.viewer is None or self.viewer.kind != "web":
+            return
+        v = self.viewer.proc
+        v.terminate()
+        try:
+            v.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            v.kill()
+            v.wait()
 
 
 def print_summary(m: dict[str, Any]) -> None:

@@ -12,7 +12,7 @@ Both run the same loop around their core (``tdpc_net.master`` /
    arrived (an invalid frame is dropped and counted), step the core, publish;
 4. write every tick's record, in blocks of 0.1 s, to the spool
    ``<out>/<role>.spool`` (:mod:`tdpc_net.io.spool`; layout
-   :mod:`tdpc_net.io.recording`), in the idle time after a tick's work, never
+   :mod:`tdpc_net.io.entities`), in the idle time after a tick's work, never
    close to the next deadline — the launcher tails the spool into the run's
    Rerun recording while the run goes on;
 5. at the end, or on SIGINT/SIGTERM, add the process's report (timing,
@@ -31,9 +31,10 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
+from tdpc_net.controllers import registry
 from tdpc_net import wire
 
-from tdpc_net.io import recording
+from tdpc_net.io import rerun_writer
 from tdpc_net.gc_pause import paused_gc
 from tdpc_net.master import MasterCore
 from tdpc_net.scenario import Scenario, to_dict
@@ -348,7 +349,7 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
          stop: threading.Event, rec: SpoolWriter, report: dict[str, Any]) -> int:
     rx_key, tx_key, kind_in, kind_out = link_keys
     # built before the token: its first build loads scipy's filter, which would make it late for the grid
-    core: Any = MasterCore(scenario) if role == "master" else None
+    core: Any = MasterCore(scenario, control=registry.master(scenario)) if role == "master" else None
     inbox = transport.ChannelInbox(session, rx_key)
     ctl_sub = session.declare_subscriber(keys.ctl_start, ctl.callback)
     pub = transport.publisher(session, tx_key)
@@ -358,18 +359,19 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     peer = "slave" if role == "master" else "master"
     watch = liveliness.PeerWatch(session, keys, ("relay", peer))
     status, start, first, offset = _join(role, scenario, args, session, keys, ctl, stop, watch, report)
-    if status is not None:
+    if status is not None or start is None:      # no start without an exit status
         if start is None:
             token.undeclare()
-        return status
+        return exit_status.FAILED if status is None else status
     dt_ns, t0_real = int(start["dt_ns"]), int(start["t0_ns"])
     rx = RxCounter(not_before_ns=t0_real - transport.STAMP_SLACK_NS, losses=lambda: watch.losses[peer])
     pacer = pacing.Pacer(t0_real - offset, dt_ns, int(start["n_ticks"]), stop=stop, first_tick=first)
     link = _Link(pub, rx, inbox, args.session, kind_in, kind_out, offset, secrets.randbits(32))
-    core = core or SlaveCore(scenario, int(start["playout_ticks"]))     # the master's was built above
+    # the master's was built above
+    core = core or SlaveCore(scenario, int(start["playout_ticks"]), control=registry.slave(scenario))
     loop = _master_loop if role == "master" else _slave_loop
     block = pacing.block_ticks(dt_ns)
-    table = recording.TickTable(rec, role, dt_ns, block, t0_ns=t0_real)
+    table = rerun_writer.TickTable(rec, role, dt_ns, block, t0_ns=t0_real)
     faults = FaultWatch(watch, report, dt_ns)
     timing = runfiles.TimingLog(rec, role, pacer, t0_real, block)
     counts = runfiles.CountsLog(rec, role, link, pacer, t0_real, block, args.incarnation)

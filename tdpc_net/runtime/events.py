@@ -3,7 +3,7 @@
 A demo's faults, restarts and stops are written as text (``fault: slave exited
 with signal 9 at t = 4.00 s``) into the summary's ``events``; the stamps put
 the same events on the recording's ``time`` and ``wall`` timelines
-(:func:`tdpc_net.io.recording.queue_run_events`).
+(:func:`tdpc_net.io.rerun_writer.queue_run_events`).
 """
 
 from __future__ import annotations
@@ -25,11 +25,11 @@ class EventLog(list):
         self._clock_ns = clock_ns
         self.stamps_ns: list[int] = []
 
-    def append(self, text: str) -> None:      # type: ignore[override]
+    def append(self, text: str) -> None:
         super().append(text)
         self.stamps_ns.append(self._clock_ns())
 
-    def extend(self, texts: Iterable[str]) -> None:    # type: ignore[override]
+    def extend(self, texts: Iterable[str]) -> None:
         for text in texts:
             self.append(text)
 

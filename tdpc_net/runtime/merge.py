@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from tdpc_net.analysis import report
-from tdpc_net.io import recording
+from tdpc_net.io import readback
 from tdpc_net.scenario import from_dict
 
 from .collector import RunRecording
@@ -36,7 +36,7 @@ def _time_ns(chunk: Any) -> int:
 def interleaved(paths: list[Path]) -> Iterator[Any]:
     """The chunks of several files, the next one always the earliest of each file's next
     (each file's own order kept)."""
-    streams = [recording.chunks(p)[1] for p in paths]
+    streams = [readback.chunks(p)[1] for p in paths]
     heap = []
     for i, s in enumerate(streams):
         if (c := next(s, None)) is not None:
@@ -52,7 +52,7 @@ def interleaved(paths: list[Path]) -> Iterator[Any]:
 def merge(paths: list[Path], save: Path) -> dict[str, Any]:
     """Merge a run's per-process recordings into ``save``; the run's summary (``recording`` added)."""
     static = report.Static()
-    ids = {p: recording.replay_file(p, static, static_only=True) for p in paths}
+    ids = {p: readback.replay_file(p, static, static_only=True) for p in paths}
     if len(set(ids.values())) > 1:
         raise ValueError("merge: the files are of different runs (recording ids "
                          + ", ".join(f"{p}: {i}" for p, i in ids.items()) + ")")
@@ -68,7 +68,7 @@ def merge(paths: list[Path], save: Path) -> dict[str, Any]:
     if info.get("t0_ns"):
         out.started(int(info["t0_ns"]))
     for chunk in interleaved(paths):
-        recording.replay_chunk(chunk, out.tee)
+        readback.replay_chunk(chunk, out.tee)
         out.rerun.drain()
     out.summary.finish()
     return out.finish({k: v for k, v in documents.items() if k.startswith("/run/")}, out.summarize(documents))

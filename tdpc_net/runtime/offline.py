@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 from tdpc_net import metrics, profiles
-from tdpc_net.predictor import linear_filter
+from tdpc_net.controllers.predictor import linear_filter
 from tdpc_net.profiles import Profile
 from tdpc_net.scenario import Scenario
 from tdpc_net.simulator import simulate
@@ -28,7 +28,7 @@ def run_timed(scenario: Scenario, profile: Profile | None = None, *,
     """Simulate and summarise; ``wall_s`` is the simulation's own wall time.
 
     With ``save``, the run is also written as a Rerun recording (the layout of
-    a real-time run's, :mod:`tdpc_net.io.recording`), named by its profile,
+    a real-time run's, :mod:`tdpc_net.io.entities`), named by its profile,
     controller and ΔT, ``scenario_name`` among its properties.
     """
     linear_filter()                   # scipy's one-time import is not the simulation's time
@@ -39,7 +39,7 @@ def run_timed(scenario: Scenario, profile: Profile | None = None, *,
     out["wall_s"] = wall
     out["real_time_factor"] = out["duration_s"] / wall if wall > 0 else math.inf
     if save is not None:
-        from tdpc_net.io import offline_run
+        from tdpc_net.analysis import offline_run
         save.parent.mkdir(parents=True, exist_ok=True)
         rec_id = f"sim-{save.stem}-{secrets.token_hex(3)}"
         offline_run.save_result(result, save, recording_id=rec_id, summary=out,

@@ -60,8 +60,11 @@ def probe(*, n: int = 2000, dt_s: float = 0.001, payload_bytes: int = 90) -> dic
     key = f"tdpc-bench/{port}"
     child = subprocess.Popen([sys.executable, "-P", "-m", "tdpc_net.runtime.pingpong", str(port), key,
                               str(n * dt_s + 10)], stdout=subprocess.PIPE, text=True)
+    out = child.stdout
+    if out is None:                       # asked for with stdout=PIPE
+        raise RuntimeError("the ping-pong echo has no stdout")
     try:
-        if child.stdout.readline().strip() != "ready":
+        if out.readline().strip() != "ready":
             raise RuntimeError("the ping-pong echo did not start")
         with _session(transport.DEFAULT_LISTEN, [f"tcp/127.0.0.1:{port}"]) as s:
             pub = transport.publisher(s, f"{key}/ping")
@@ -139,18 +142,21 @@ def exchange(*, n: int = 10_000, dt_s: float = 0.001, payload_bytes: int = 90) -
     child = subprocess.Popen([sys.executable, "-P", "-m", "tdpc_net.runtime.pingpong", "exchange", str(port),
                               key, str(n), str(dt_ns), str(payload_bytes)],
                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    out, into = child.stdout, child.stdin
+    if out is None or into is None:       # asked for with PIPE
+        raise RuntimeError("the exchange's other side has no stdin or stdout")
     try:
         with _session(transport.DEFAULT_LISTEN, [f"tcp/127.0.0.1:{port}"]) as s:
             pub = transport.publisher(s, f"{key}/a")
             inbox = transport.ChannelInbox(s, f"{key}/b")
-            if child.stdout.readline().strip() != "ready":
+            if out.readline().strip() != "ready":
                 raise RuntimeError("the exchange's other side did not start")
             _await_match(pub)
             t0 = time.monotonic_ns() + 200_000_000      # one monotonic clock: the same host
-            child.stdin.write(f"{t0}\n")
-            child.stdin.flush()
+            into.write(f"{t0}\n")
+            into.flush()
             here = _exchange_loop(pub, inbox, t0, dt_ns, n, payload_bytes)
-            there = json.loads(child.stdout.readline())
+            there = json.loads(out.readline())
             inbox.undeclare()
     finally:
         child.kill()

@@ -8,7 +8,7 @@ reads only the envelope (kind, session, sequence number, stamp), never the
 control data.  Per message it records the delay the profile asked for and the
 delay it really applied (publication time − stamp) and streams both, in
 blocks, into its recording spool ``<out>/relay.spool`` (``/relay/<dir>/delay``, ``…/message``,
-cumulative counters ``/relay/<dir>/counts``; :mod:`tdpc_net.io.recording`).  At the
+cumulative counters ``/relay/<dir>/counts``; :mod:`tdpc_net.io.entities`).  At the
 end it adds its report (counts, delay-error percentiles) as ``/relay/report``
 and writes it to ``<out>/relay.json``.
 """
@@ -28,7 +28,8 @@ import numpy as np
 
 from tdpc_net import profiles, wire
 
-from tdpc_net.io import recording
+from tdpc_net.io import entities
+from tdpc_net.io.recorder import Recorder
 from tdpc_net.histogram import LogHistogram
 from tdpc_net.gc_pause import paused_gc
 
@@ -54,7 +55,7 @@ class Relay:
     """Scheduling and accounting of both directions; Zenoh (``pubs``) and the clock are given."""
 
     def __init__(self, profile: profiles.Profile, session: str, t0_ns: int, pubs: list, offset_ns: int,
-                 recorder: Any = None, block: int = 100, clock: pacing.MonotonicClock | None = None):
+                 recorder: Recorder | None = None, block: int = 100, clock: pacing.MonotonicClock | None = None):
         self.session, self.t0_ns, self.pubs, self.offset_ns = session, t0_ns, pubs, offset_ns
         if clock is None:                  # the real clock: this thread paces the releases
             clock = pacing.MonotonicClock()
@@ -63,9 +64,9 @@ class Relay:
         self.recorder, self.block = recorder, block
         if recorder is not None:
             for d in DIRECTIONS:
-                recorder.names(f"/relay/{d}/delay", recording.RELAY_DELAY_FIELDS)
-                recorder.names(f"/relay/{d}/message", recording.RELAY_MESSAGE_FIELDS)
-                recorder.names(f"/relay/{d}/counts", recording.RELAY_COUNT_FIELDS)
+                recorder.names(f"/relay/{d}/delay", entities.RELAY_DELAY_FIELDS)
+                recorder.names(f"/relay/{d}/message", entities.RELAY_MESSAGE_FIELDS)
+                recorder.names(f"/relay/{d}/counts", entities.RELAY_COUNT_FIELDS)
         self.samplers = [profile.sampler("forward"), profile.sampler("backward")]
         self.counts = {d: dict(received=0, invalid=0, dropped=0, duplicated=0, reordered=0,
                                out_of_order=0, corrupted=0, delivered=0, in_flight_at_end=0)
@@ -168,25 +169,26 @@ class Relay:
 
     def queue_log(self, final: bool = False) -> None:
         """Queue the delivered messages' delays (and the counters) on the recorder, in blocks."""
-        if self.recorder is None:
+        recorder = self.recorder
+        if recorder is None:
             return
         for d in DIRECTIONS:
             L = self.log[d]
             end = len(L["seq"])
             if end < (1 if final else self.block):
                 if final:                # the last counters, also when nothing was delivered since
-                    self._queue_counts(d, self.now_real_ns())
+                    self._queue_counts(recorder, d, self.now_real_ns())
                 continue
             stamp = np.array(L["stamp_ns"], dtype=np.int64)
             applied = np.array(L["applied_delay_ns"], dtype=np.int64)
             lines = {"time_ns": stamp - self.t0_ns, "wall_ns": stamp + applied}
             delays = np.column_stack([np.array(L["profile_delay_ns"], dtype=np.float64) / 1e9,
                                       applied / 1e9])
-            self.recorder.queue(f"/relay/{d}/delay", delays, **lines)
+            recorder.queue(f"/relay/{d}/delay", delays, **lines)
             ids = np.column_stack([np.array(L["seq"], dtype=np.float64),
                                    np.array(L["corrupt"], dtype=np.float64)])
-            self.recorder.queue(f"/relay/{d}/message", ids, **lines)
-            self._queue_counts(d, self.now_real_ns() if final else int(stamp[-1] + applied[-1]))
+            recorder.queue(f"/relay/{d}/message", ids, **lines)
+            self._queue_counts(recorder, d, self.now_real_ns() if final else int(stamp[-1] + applied[-1]))
             self._forget(d, end)
 
     def _behind(self) -> bool:
@@ -201,12 +203,12 @@ class Relay:
         for k in _LOG_FIELDS:
             del L[k][:end]
 
-    def _queue_counts(self, d: str, now_real_ns: int) -> None:
+    def _queue_counts(self, recorder: Recorder, d: str, now_real_ns: int) -> None:
         """One row of the cumulative counters, at ``now`` (``time`` = now − t0)."""
         c = self.counts[d]
-        self.recorder.queue(f"/relay/{d}/counts",
-                            np.array([[c[k] for k in recording.RELAY_COUNT_FIELDS]], dtype=np.float64),
-                            time_ns=np.array([now_real_ns - self.t0_ns]), wall_ns=np.array([now_real_ns]))
+        recorder.queue(f"/relay/{d}/counts",
+                       np.array([[c[k] for k in entities.RELAY_COUNT_FIELDS]], dtype=np.float64),
+                       time_ns=np.array([now_real_ns - self.t0_ns]), wall_ns=np.array([now_real_ns]))
 
     def poll_ns(self) -> int:
         """How long until the next look for arrivals (:data:`POLL_MIN_NS` … :data:`POLL_MAX_NS`)."""
@@ -261,9 +263,9 @@ class Relay:
             time.sleep(transport.ChannelInbox.POLL_S)
         self.queue_log(final=True)
         delay_error = {}
-        for d in DIRECTIONS:
-            self._forget(d, len(self.log[d]["seq"]))          # without a recorder, nothing was yet
-            delay_error[d] = self.delay_error_hist[d].summary(1e-3)
+        for name in DIRECTIONS:
+            self._forget(name, len(self.log[name]["seq"]))    # without a recorder, nothing was yet
+            delay_error[name] = self.delay_error_hist[name].summary(1e-3)
         return {"counts": self.counts, "invalid_reasons": self.invalid_reasons, "delay_error_us": delay_error,
                 "cpu_share": pacing.cpu_share(self.cpu_start)}
 
@@ -286,7 +288,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         with zenoh.open(transport.zenoh_config(args)) as session:
             inboxes = [transport.ChannelInbox(session, keys.fwd_tx), transport.ChannelInbox(session, keys.bwd_tx)]
-            subs = [*inboxes, session.declare_subscriber(keys.ctl_start, ctl.callback)]
+            subs: list[Any] = [*inboxes, session.declare_subscriber(keys.ctl_start, ctl.callback)]
             pubs = [transport.publisher(session, keys.fwd_rx), transport.publisher(session, keys.bwd_rx)]
             token = session.liveliness().declare_token(keys.alive("relay"))
             launcher = (liveliness.LauncherWatch(session, keys, stop, report, me="relay")

@@ -13,14 +13,18 @@ import os
 import time
 from array import array
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from tdpc_net.histogram import LogHistogram
+from tdpc_net.io.recorder import Recorder
 from tdpc_net.io.json_text import dumps
 
 from .pacing import Pacer
+
+if TYPE_CHECKING:
+    from tdpc_net.io.spool import SpoolWriter
 
 log = logging.getLogger("tdpc_net.runtime")
 
@@ -63,37 +67,40 @@ def open_spool(out: Path, stem: str) -> Any:
 
 def close_spool(spool: Any, args: argparse.Namespace, role: str, out: Path) -> None:
     """Close the spool; unless ``--no-rrd``, turn it into ``<out>/<stem>.rrd`` (or ``--rrd``)."""
-    from tdpc_net.io import recording
+    from tdpc_net.io import rerun_writer
     spool.close()
     if not args.no_rrd:
-        error = recording.spool_to_rrd(spool.path, args.rrd or out / f"{file_stem(role, args)}.rrd",
+        error = rerun_writer.spool_to_rrd(spool.path, args.rrd or out / f"{file_stem(role, args)}.rrd",
                                        recording_id=args.recording_id or args.session)
         if error:
             log.error(f"{role}: {error}")
 
 
-def close_recording(stream: Any, recorder: Any) -> str | None:
-    """Send what is queued, flush the file (footer included) and close it.
+def close_recording(recorder: Recorder, streams: list[tuple[Any, str, float]]) -> list[str]:
+    """Send what ``recorder`` has queued, then flush and close each of ``streams`` (stream, the
+    sink's name, its bound [s]) within its bound (:func:`tdpc_net.io.rerun_writer.close_stream`).
 
-    A sink that has gone (a live viewer closed mid-run: "gRPC connection
-    severed") does not stop the others: the error is returned, not raised.
+    A sink that has gone or stalled (a live viewer closed mid-run: "gRPC connection
+    severed"; one that stopped reading) does not stop the others, nor the run: what
+    went wrong is returned, a line per sink, not raised.
     """
-    error = None
+    from tdpc_net.io.rerun_writer import close_stream
+    errors = []
     try:
         recorder.drain()
-        stream.flush()
     except RuntimeError as exc:
-        error = f"recording: {exc}"
-    finally:
-        stream.disconnect()
-    return error
+        errors.append(f"recording: {exc}")
+    for stream, sink, timeout_s in streams:
+        if (failed := close_stream(stream, sink=sink, timeout_s=timeout_s)) is not None:
+            errors.append(failed)
+    return errors
 
 
 #: a spool block write may start only this long before the next deadline (one costs 10–30 µs)
 PUMP_MARGIN_NS = 300_000
 
 
-def pump_until(recorder: Any, deadline_ns: int, margin_ns: int = PUMP_MARGIN_NS) -> None:
+def pump_until(recorder: SpoolWriter, deadline_ns: int, margin_ns: int = PUMP_MARGIN_NS) -> None:
     """Write queued recording blocks while the next deadline is more than ``margin_ns`` away."""
     while recorder.pending and time.monotonic_ns() < deadline_ns - margin_ns:
         recorder.pump()
@@ -107,8 +114,8 @@ class TimingLog:
     tick's work; the loop calls :meth:`recorded` with it.
     """
 
-    def __init__(self, recorder: Any, role: str, pacer: "Pacer", t0_real_ns: int, block_ticks: int):
-        from tdpc_net.io.recording import TIMING_FIELDS
+    def __init__(self, recorder: Recorder, role: str, pacer: "Pacer", t0_real_ns: int, block_ticks: int):
+        from tdpc_net.io.entities import TIMING_FIELDS
         self.recorder, self.pacer, self.t0_real_ns, self.block = recorder, pacer, t0_real_ns, block_ticks
         self.path = f"/timing/{role}"
         self.record_ns = array("q")       #: per tick not yet recorded
@@ -152,9 +159,9 @@ class CountsLog:
     last block, for the accounting per incarnation (docs/faults.md, "Accounting across a restart").
     """
 
-    def __init__(self, recorder: Any, role: str, link: Any, pacer: "Pacer", t0_real_ns: int, block_ticks: int,
+    def __init__(self, recorder: Recorder, role: str, link: Any, pacer: "Pacer", t0_real_ns: int, block_ticks: int,
                  incarnation: int):
-        from tdpc_net.io.recording import COUNT_FIELDS
+        from tdpc_net.io.entities import COUNT_FIELDS
         self.recorder, self.link, self.pacer, self.t0_real_ns = recorder, link, pacer, t0_real_ns
         self.block, self.incarnation = block_ticks, incarnation
         self.path = f"/{role}/network/counts"

@@ -1,7 +1,7 @@
 """Linux scheduling: the launcher's threads yield to the paced children while a run goes on, a paced
 process's other threads never break into its ticks, the relay's releases preempt the endpoints'
-ticks, and ``--rt`` puts the paced threads under real-time scheduling (docs/runtime.md, "Pacing on
-this machine")."""
+ticks, and ``--rt`` puts the paced threads under real-time scheduling (docs/runtime.md, "Pacing on the
+test machine")."""
 
 from __future__ import annotations
 
@@ -83,9 +83,9 @@ def short_slice(slice_ns: int = RELAY_SLICE_NS) -> bool:
     Linux's fair scheduler (EEVDF, 6.6 on; a thread's own slice since 6.12) gives a
     thread that asks for a shorter slice an earlier deadline: when it wakes it preempts
     a thread that asked for the default (1.4 ms here) instead of waiting for it.  The
-    relay's releases fall due while master and slave run their ticks on this machine's
-    two cores; with its slice at 100 µs its backward releases went from 140–155 to
-    30 µs late (p50) at 1 kHz (docs/runtime.md, "Where a tick's time goes").  Per
+    relay's releases fall due while master and slave run their ticks on the same
+    cores; with its slice at 100 µs they fall due on time far more often
+    (docs/runtime.md, "Where a tick's time goes", has the figures).  Per
     thread: the relay's pacing thread calls it.  Returns whether Linux took the request
     (an older kernel takes it and ignores it).
     """

@@ -53,7 +53,7 @@ def wait_for_start(inbox: Inbox, session: str, stop: threading.Event, timeout_s:
     next_ask = time.monotonic()
     while not stop.is_set() and time.monotonic() < deadline:
         if zsession is not None and time.monotonic() >= next_ask:
-            zsession.get(key, handler=lambda reply: reply.ok is not None and inbox.put(reply.ok.payload.to_bytes()),
+            zsession.get(key, handler=lambda reply: inbox.put(reply.ok.payload.to_bytes()) if reply.ok is not None else None,
                          timeout=1.0)
             next_ask = time.monotonic() + 0.25
         frame = inbox.get(0.05)

@@ -76,6 +76,6 @@ def start_zenoh_log() -> None:
     results = os.dup(1)
     os.dup2(2, 1)
     sys.stdout = io.TextIOWrapper(io.FileIO(results, "w"), encoding=sys.stdout.encoding,
-                                  errors=sys.stdout.errors, line_buffering=sys.stdout.line_buffering)
+                                  errors=sys.stdout.errors, line_buffering=bool(sys.stdout.line_buffering))
     zenoh.init_log_from_env_or(ZENOH_DEFAULT_LOG)
     _zenoh_log_started = True

@@ -22,7 +22,7 @@ from typing import Callable
 
 import numpy as np
 
-from .history import SlotHistory
+from ..history import SlotHistory
 
 
 @cache
@@ -60,7 +60,10 @@ def _sigtools() -> ModuleType:
             path = Path(folder) / "signal" / f"_sigtools{suffix}"
             if path.is_file():
                 loader = importlib.machinery.ExtensionFileLoader(name, str(path))
-                module = importlib.util.module_from_spec(importlib.util.spec_from_loader(name, loader))
+                spec = importlib.util.spec_from_loader(name, loader)
+                if spec is None:
+                    continue
+                module = importlib.util.module_from_spec(spec)
                 loader.exec_module(module)
                 return module
     raise ImportError(f"{name}: no extension file under scipy/signal")

@@ -32,13 +32,13 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Any
 
-from .control import MasterControl, SlaveCommand, SlaveControl
+from .interface import MasterControl, SlaveCommand, SlaveControl
 from .lowpass import FirstOrderLowPass
 
 if TYPE_CHECKING:
-    from .messages import BackwardPacket, ForwardPacket
-    from .scenario import Scenario
-    from .tdpn import TdpnPort
+    from ..messages import BackwardPacket, ForwardPacket
+    from ..scenario import Scenario
+    from ..port_energy import TdpnPort
 
 
 def master(b_Nspm: float, v_m_mps: float, v_sqrtW: float) -> tuple[float, float]:

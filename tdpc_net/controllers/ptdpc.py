@@ -1,7 +1,7 @@
 """The predictive TDPC of the paper: estimator, k-step prediction, observer and Table I.
 
 :class:`PredictiveMaster` is the master side of ``none``, ``tdpa``, ``ptdpc`` and
-``ptdpc-deriv`` (they differ only in which Table I rows act, :class:`tdpc_net.table1.Rows`);
+``ptdpc-deriv`` (they differ only in which Table I rows act, :class:`tdpc_net.controllers.table1.Rows`);
 :class:`CommandSlave` their slave side, which applies ``v_sd = v_m − v_PC`` as the
 master computed it.  One master tick (docs/design.md §1.2–1.4):
 
@@ -20,18 +20,18 @@ from __future__ import annotations
 from math import inf
 from typing import TYPE_CHECKING, Any
 
-from .control import MasterControl, SlaveControl
+from .interface import MasterControl, SlaveControl
 from .estimator import RandomWalkKalman
-from .history import SlotHistory, next_pow2
+from ..history import SlotHistory, next_pow2
 from .lowpass import FirstOrderLowPass
 from .observer import PassivityObserver
 from .predictor import ArxPredictor
 from .table1 import Rows, alphas, table1
 
 if TYPE_CHECKING:
-    from .messages import BackwardPacket
-    from .scenario import Scenario
-    from .tdpn import TdpnPort
+    from ..messages import BackwardPacket
+    from ..scenario import Scenario
+    from ..port_energy import TdpnPort
 
 
 class PredictiveMaster(MasterControl):

@@ -33,72 +33,11 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from .control import MasterControl, SlaveCommand, SlaveControl
+from .interface import MasterControl, SlaveCommand, SlaveControl
 
 if TYPE_CHECKING:
-    from .scenario import Scenario
-
-
-class TdpnPort:
-    """The energies of one port and its observer; ``observe`` then ``book`` once per tick.
-
-    Parameters
-    ----------
-    dt_s : the sample time ΔT.
-    exact : count each tick with the energy its held command exchanged
-        (:mod:`tdpc_net.port_energy`), known a tick late: ``book`` then only
-        holds the tick's sampled power as an estimate, and the core calls
-        ``settle`` with the exact energy at the start of the next tick, before
-        ``observe``.  ``E_in``, ``E_out`` (and the ``E_in`` sent) are then
-        exact through the last settled tick, and monotone as before.
-    """
-
-    def __init__(self, dt_s: float, *, exact: bool = False):
-        self.dt_s = dt_s
-        self.exact = exact
-        self.E_in_J = 0.0          # this port's input energy through the last booked tick
-        self.E_out_J = 0.0         # this port's output energy through the last booked tick
-        self.E_diss_J = 0.0        # energy its passivity controller dissipated
-        self.E_in_remote_J = 0.0   # the other port's input energy, newest received
-        self.E_out_remote_J = 0.0  # the other port's output energy, where it reports it (the slave does)
-        self.W_plus_J = 0.0        # W⁺ of the last booked tick
-
-    def receive(self, E_in_remote_J: float, E_out_remote_J: float = 0.0) -> None:
-        """The other side's input (and output) energy arrived; each is monotone, so keep the largest."""
-        if E_in_remote_J > self.E_in_remote_J:
-            self.E_in_remote_J = E_in_remote_J
-        if E_out_remote_J > self.E_out_remote_J:
-            self.E_out_remote_J = E_out_remote_J
-
-    def observe(self, P_W: float) -> float:
-        """W(n) for the uncorrected into-network power ``P_W`` of this tick."""
-        return self.E_in_remote_J - self.E_out_J - (self.dt_s * -P_W if P_W < 0.0 else 0.0)
-
-    def settle(self, e_J: float) -> None:
-        """Exact ledger: the last booked tick exchanged ``e_J`` (into the network), as measured now."""
-        if e_J >= 0.0:
-            self.E_in_J += e_J
-        else:
-            self.E_out_J -= e_J
-
-    def book(self, P_W: float, dissipated_J: float) -> float:
-        """Book tick n with its applied power ``P_W`` and the dissipation; return W⁺(n).
-
-        An exact ledger books the energy at ``settle``; W⁺(n) counts the tick's
-        output with its sampled estimate until then.
-        """
-        e = self.dt_s * P_W
-        if self.exact:
-            self.E_diss_J += dissipated_J
-            self.W_plus_J = self.E_in_remote_J - self.E_out_J + (e if e < 0.0 else 0.0)
-            return self.W_plus_J
-        if e >= 0.0:
-            self.E_in_J += e
-        else:
-            self.E_out_J -= e
-        self.E_diss_J += dissipated_J
-        self.W_plus_J = self.E_in_remote_J - self.E_out_J
-        return self.W_plus_J
+    from ..port_energy import TdpnPort
+    from ..scenario import Scenario
 
 
 def output_correction(W: float, P: float, y: float, eps2: float, cap: float,
@@ -157,7 +96,7 @@ class TdpnSlave(SlaveControl):
     """The slave port of the TDPN: admittance correction on the *measured* f_s (nothing predicted).
 
     It corrects the command as sent, ``v_m − v_PC`` (``v_PC = 0`` from the TDPN's own
-    master; the predictive one of ``ptdpc-anchored`` from :mod:`tdpc_net.anchored`).
+    master; the predictive one of ``ptdpc-anchored`` from :mod:`tdpc_net.controllers.ptdpc_anchored`).
     ``v_pc_max_mps`` overrides the scenario's cap.
     """
 

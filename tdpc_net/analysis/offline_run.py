@@ -1,5 +1,5 @@
 """An offline run (:class:`tdpc_net.simulator.SimResult`) saved as one ``.rrd``, laid out as a
-real-time run's recording (:mod:`tdpc_net.io.recording`), the streams that need both sides
+real-time run's recording (:mod:`tdpc_net.io.entities`), the streams that need both sides
 computed by the same :class:`tdpc_net.analysis.run_summary.RunSummary`."""
 
 from __future__ import annotations
@@ -9,11 +9,13 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis.run_summary import RunSummary
+from ..io.json_text import dumps
+from ..io.entities import FIELDS
+from ..io.rerun_writer import (FILE_FLUSH_TIMEOUT_S, RerunRecorder, Tee, TickTable, blueprint, close_stream,
+                               name_and_properties, open_stream, queue_run_events)
 from ..scenario import to_dict
-from .json_text import dumps
-from .recording import (FIELDS, Recorder, Tee, TickTable, blueprint, name_and_properties, open_stream,
-                        queue_run_events)
+from .run_summary import RunSummary
+from .verdict import verdict_text
 
 
 def run_info(result: Any) -> dict[str, Any]:
@@ -33,15 +35,16 @@ def save_result(result: Any, path: str | Path, *, recording_id: str,
     stream = open_stream(recording_id, save=path)
     try:
         stream.send_blueprint(blueprint())
-        rec = Recorder(stream)
+        rec = RerunRecorder(stream)
         rec.document("/run/scenario", dumps(to_dict(result.scenario)))
         rec.document("/run/info", dumps({"kind": "offline", **run_info(result)}))
         sc = result.scenario
         if summary is not None:
             rec.document("/run/summary", dumps(summary))
+            verdict = verdict_text(summary)
             name_and_properties(rec, scenario=scenario_name, profile=result.profile, controller=sc.controller.name,
-                                dt_s=sc.timing.dt_s, duration_s=sc.n_ticks * sc.timing.dt_s, summary=summary)
-            queue_run_events(rec, summary, end_ns=sc.n_ticks * sc.dt_ns)
+                                dt_s=sc.timing.dt_s, duration_s=sc.n_ticks * sc.timing.dt_s, verdict=verdict)
+            queue_run_events(rec, verdict, end_ns=sc.n_ticks * sc.dt_ns)
         if summary_md is not None:
             rec.document("/run/summary.md", summary_md, markdown=True)
         # what needs both sides, and the safe-state events
@@ -51,6 +54,7 @@ def save_result(result: Any, path: str | Path, *, recording_id: str,
             TickTable(Tee(rec, both), role, sc.dt_ns, max(len(table), 1)).queue_table(table)
         both.finish()
         rec.drain()
-        stream.flush()
     finally:
-        stream.disconnect()
+        failed = close_stream(stream, sink=str(path), timeout_s=FILE_FLUSH_TIMEOUT_S)
+    if failed:
+        raise OSError(failed)

@@ -6,6 +6,7 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
+from tdpc_net.controllers import registry
 from tdpc_net import metrics, profiles
 from tdpc_net.delay import DelayLine
 from tdpc_net.master import MasterCore
@@ -29,7 +30,7 @@ def test_the_observer_counts_every_reported_slot_as_measured_and_the_rest_as_pre
     and v̂_sd the command the slave is expected to apply (its guard included); the cores stepped directly."""
     prof = profiles.load("jitter")
     sc = Scenario().with_overrides({"timing.duration_s": 6.0})
-    master, slave = MasterCore(sc), SlaveCore(sc, profiles.playout_ticks(prof, sc.dt_ns))
+    master, slave = MasterCore(sc, control=registry.master(sc)), SlaveCore(sc, profiles.playout_ticks(prof, sc.dt_ns), control=registry.slave(sc))
     fwd, bwd = DelayLine(prof.sampler("forward")), DelayLine(prof.sampler("backward"))
     recs, expected_v_sd = [], []
     for m in range(sc.n_ticks):

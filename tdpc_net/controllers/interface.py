@@ -1,11 +1,12 @@
 """The controller interface: one object per side behind it (docs/design.md §3.12).
 
 A controller is a pair of classes, a :class:`MasterControl` and a
-:class:`SlaveControl`, registered under its name in :mod:`tdpc_net.controllers`.
-The cores (:class:`tdpc_net.master.MasterCore`, :class:`tdpc_net.slave.SlaveCore`)
+:class:`SlaveControl`, registered under its name in :mod:`tdpc_net.controllers.registry`.
+The cores (:class:`tdpc_net.master.MasterCore`, :class:`tdpc_net.slave.SlaveCore`,
+each handed its side by whoever builds it)
 own what every controller shares — the plants, the index alignment, the playout
 buffer, the packet-indexed energies, the TDPN energy ledger of each port
-(:class:`tdpc_net.tdpn.TdpnPort`), restarts and the safe state — and ask the
+(:class:`tdpc_net.port_energy.TdpnPort`), restarts and the safe state — and ask the
 controller only for what differs:
 
 master, once per tick
@@ -25,15 +26,12 @@ state, and a core holds no state of a controller that is not running.
 
 from __future__ import annotations
 
-import math
-from typing import TYPE_CHECKING, Any, Callable, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
-from .messages import BackwardPacket, ForwardPacket
-from .port_energy import SAMPLED
+from ..messages import BackwardPacket, ForwardPacket
 
-if TYPE_CHECKING:                      # annotations only: the scenario imports the registry
-    from .scenario import Scenario
-    from .tdpn import TdpnPort
+if TYPE_CHECKING:
+    from ..port_energy import TdpnPort
 
 
 class MasterCorrection(NamedTuple):
@@ -153,24 +151,3 @@ class SlaveControl:
     def wave_out_sqrtW(self) -> float:
         """The backward wave of the last slot, sent in the next backward packet (wave variables)."""
         return 0.0
-
-
-class ControllerSpec(NamedTuple):
-    """One registry entry: a controller's name, its two sides, and what the metrics may ask of it."""
-
-    name: str
-    master: Callable[["Scenario"], MasterControl]
-    slave: Callable[["Scenario"], SlaveControl]
-    #: it predicts the slave force (the prediction error is a metric)
-    predicts: bool = False
-    #: the slave has an observer of its own (its W⁺ counts in ``min_W_J``)
-    slave_observer: bool = False
-    summary: str = ""
-    #: ``controller.derived_caps`` when the scenario leaves it unset
-    derived_caps: bool = False
-    #: ``controller.loop_gain_max`` when the scenario leaves it unset (inf: no guard)
-    loop_gain_max: float = math.inf
-    #: ``controller.port_energy`` when the scenario leaves it unset (:mod:`tdpc_net.port_energy`)
-    port_energy: str = SAMPLED
-    #: ``table1.alpha_s_cutoff_hz`` when the scenario leaves it unset (the Table I controllers)
-    alpha_s_cutoff_hz: float = 10.0

@@ -17,7 +17,7 @@ Two parts, each doing one job:
   the derived limits (:mod:`tdpc_net.limits`) are on.
 * **The guarantee — a TDPN two-port split on the measured energies.**  After
   Table I, each port's output is limited by the input energy the other port
-  has reported (:mod:`tdpc_net.tdpn`): the master's ``f_m·v_m < 0`` by the
+  has reported (:mod:`tdpc_net.controllers.tdpn`): the master's ``f_m·v_m < 0`` by the
   slave's input energy received, the slave's ``f_s·v_sd > 0`` — of the command
   as the master corrected it — by the master's.  Each guard cancels at most its
   port's output, so it needs no cap of its own.
@@ -41,9 +41,9 @@ from .table1 import WITH_DERIVATIVE
 from .tdpn import TdpnSlave, output_correction
 
 if TYPE_CHECKING:
-    from .messages import BackwardPacket
-    from .scenario import Scenario
-    from .tdpn import TdpnPort
+    from ..messages import BackwardPacket
+    from ..scenario import Scenario
+    from ..port_energy import TdpnPort
 
 
 class AnchoredMaster(PredictiveMaster):

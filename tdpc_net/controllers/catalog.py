@@ -1,0 +1,67 @@
+"""What the scenario and the metrics know of each controller, without importing one: its name and its defaults.
+
+A controller's entry names it, says in a line what it is, and gives the
+defaults a scenario takes when it leaves a key unset and the facts the metrics
+ask (does it predict, does its slave observe).  The classes that run it are
+in :mod:`tdpc_net.controllers.registry`, which holds one entry for each name
+here (docs/design.md §3.12).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..port_energy import EXACT, SAMPLED
+
+#: ``ptdpc-anchored``'s loop guard (docs/design.md §3.13)
+LOOP_GAIN_MAX = 0.25
+#: ``ptdpc-anchored``'s low-pass on α_s [Hz] (docs/design.md §3.13; the paper's controllers: 10 Hz)
+ALPHA_S_CUTOFF_HZ = 3.0
+
+
+@dataclass(frozen=True)
+class ControllerInfo:
+    """One controller's name, its one-line summary, its scenario defaults and what the metrics may ask."""
+
+    name: str
+    summary: str
+    #: it predicts the slave force (the prediction error is a metric)
+    predicts: bool = False
+    #: the slave has an observer of its own (its W⁺ counts in ``min_W_J``)
+    slave_observer: bool = False
+    #: ``controller.derived_caps`` when the scenario leaves it unset
+    derived_caps: bool = False
+    #: ``controller.loop_gain_max`` when the scenario leaves it unset (inf: no guard)
+    loop_gain_max: float = math.inf
+    #: ``controller.port_energy`` when the scenario leaves it unset (:mod:`tdpc_net.port_energy`)
+    port_energy: str = SAMPLED
+    #: ``table1.alpha_s_cutoff_hz`` when the scenario leaves it unset (the Table I controllers)
+    alpha_s_cutoff_hz: float = 10.0
+
+
+CATALOG: dict[str, ControllerInfo] = {info.name: info for info in (
+    ControllerInfo("none", "the predictive observer only, no correction", predicts=True),
+    ControllerInfo("tdpa", "Table I rows 1–5 with Ryu's rows 4/5 (the paper's baseline [5])", predicts=True),
+    ControllerInfo("ptdpc", "Table I rows 1–5 as printed (Fig. 5)", predicts=True),
+    ControllerInfo("ptdpc-deriv", "Table I rows 1–6, the energy-derivative case (Fig. 6)", predicts=True),
+    ControllerInfo("ptdpc-anchored", "Table I rows 1–6 on an observer re-anchored to the measured energy, "
+                   "beside a TDPN split", predicts=True, slave_observer=True, derived_caps=True,
+                   loop_gain_max=LOOP_GAIN_MAX, port_energy=EXACT, alpha_s_cutoff_hz=ALPHA_S_CUTOFF_HZ),
+    ControllerInfo("tdpn", "the Time Delay Power Network: an observer and a controller on each side",
+                   slave_observer=True, port_energy=EXACT),
+    ControllerInfo("wave", "wave variables with filtered received waves"),
+)}
+
+#: the controllers' names, in the catalog's order
+NAMES = tuple(CATALOG)
+#: the scenario's default controller (docs/design.md §3.13)
+DEFAULT = "ptdpc-anchored"
+
+
+def info(name: str) -> ControllerInfo:
+    """The catalog entry of ``name`` (a validated scenario's ``controller.name``)."""
+    try:
+        return CATALOG[name]
+    except KeyError:
+        raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(NAMES)}") from None

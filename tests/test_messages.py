@@ -1,0 +1,23 @@
+"""The two packets: their fields in wire order, SI units in the names, defaults for what older peers lack."""
+
+from tdpc_net.messages import BackwardPacket, ForwardPacket
+
+
+def test_the_fields_are_those_of_docs_design_in_wire_order():
+    assert ForwardPacket._fields == ("n", "v_m_mps", "v_pc_mps", "E_in_J", "u_sqrtW")
+    assert BackwardPacket._fields == ("n", "f_s_N", "v_s_mps", "prev_applied_n", "prev_v_sd_mps", "E_s_J",
+                                      "E_s_cont_J", "E_in_J", "prev_v_sqrtW", "E_out_J")
+
+
+def test_every_physical_field_says_its_unit():
+    units = ("_mps", "_N", "_J", "_sqrtW")
+    for packet in (ForwardPacket, BackwardPacket):
+        for name in packet._fields:
+            assert name in ("n", "prev_applied_n") or name.endswith(units), (packet.__name__, name)
+
+
+def test_the_energies_and_waves_default_to_zero_for_controllers_that_send_none():
+    f = ForwardPacket(3, 0.1, 0.02)
+    assert (f.E_in_J, f.u_sqrtW) == (0.0, 0.0)
+    b = BackwardPacket(3, 0.5, 0.1, 2, 0.09, 1e-3, 2e-3)
+    assert (b.E_in_J, b.prev_v_sqrtW, b.E_out_J) == (0.0, 0.0, 0.0)
