@@ -223,6 +223,11 @@ def cmd_compare(args: argparse.Namespace, scenario: Scenario | None) -> int:
     return compare.run(args, scenarios_from_args(args))
 
 
+def cmd_map(args: argparse.Namespace, scenario: Scenario) -> int:     # has scenario flags
+    from . import map_command
+    return map_command.run(args, scenario)
+
+
 def cmd_bench(args: argparse.Namespace, scenario: Scenario | None) -> int:
     from . import bench
     if args.repeats < 1:
@@ -519,6 +524,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--report", type=Path, metavar="PATH.md",
                    help="the Markdown table (and PATH.json, PATH.svg) (default: <out>/comparison.md)")
     _add_scenario_args(p, controller=None, many=True)
+
+    p = _subcommand(sub, "map", "a stability map: two axes × controllers × profiles, offline, cached", """
+        Runs every cell of two axes — each a scenario key (environment.K, operator.B_h, …) or a delay
+        (round_trip_s, tf_s, tb_s), as KEY=V1,V2,… or KEY=START:STOP:COUNT[:log] — for each controller,
+        profile and seed, through the simulator, judged by the run's verdict (stable, passive on both
+        energies).  The cells run side by side (--jobs) and are cached in --out as they finish: a stopped
+        map resumes, a finished one runs nothing.  Writes every cell's metrics to <out>/cells.csv and
+        <out>/cells.parquet (the command and scenario in its metadata) and <out>/summary.md.""",
+                    common_flags, cmd_map)
+    p.add_argument("x", metavar="X", help="the first axis, e.g. round_trip_s=0:2:50")
+    p.add_argument("y", metavar="Y", help="the second axis, e.g. environment.K=1:200:50:log")
+    _add_profiles(p, "the scenario's constant delays")
+    _add_controllers(p, [DEFAULT_CONTROLLER])
+    p.add_argument("--seeds", type=int, default=1, metavar="N",
+                   help="each cell of a profile over N seeds 0…N−1 (default: 1, the profile's own seed)")
+    p.add_argument("--jobs", "-j", type=int, metavar="N",
+                   help="cells side by side, each in its own process (default: this machine's cores)")
+    p.add_argument("--out", type=Path, metavar="DIR", help="the map's folder (default: maps/<time>/)")
+    _add_scenario_args(p, controller=None)
 
     p = _subcommand(sub, "bench", "timing figures as one JSON object", """
         Times the master step (k = 50 and 500), the offline simulator at 10 and 1 ms and the recording's

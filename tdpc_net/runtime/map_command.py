@@ -1,0 +1,106 @@
+"""``tdpc-net map X Y``: a stability map — every cell of two axes × controllers × profiles × seeds, offline.
+
+Each cell is :func:`tdpc_net.maps.cell.run_cell` (the simulator, judged by the run's
+verdict); the cells run side by side on this machine's cores (``--jobs``) and are
+cached in ``--out`` as they finish, so a stopped map resumes where it stopped.  The
+table of every cell (``cells.csv``, ``cells.parquet`` with the command and the
+scenario in its metadata) and a Markdown summary (``summary.md``) go into ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from tdpc_net.maps import table
+from tdpc_net.maps.axes import Axis, parse_axis
+from tdpc_net.maps.cache import CellCache
+from tdpc_net.maps.cell import CellSpec
+from tdpc_net.maps.executor import run_cells
+from tdpc_net.scenario import Scenario, ScenarioError, to_dict
+
+from . import exit_status
+from .offline import available_cores
+from .outputs import output_folder
+from .progress import ProgressLine
+
+log = logging.getLogger("tdpc_net.map")
+
+
+def plan(args: argparse.Namespace, base: Scenario) -> tuple[Axis, Axis, list[dict[str, Any]], list[CellSpec]]:
+    """The axes, and every cell as (its row's identity, its spec), in table order."""
+    x, y = parse_axis(args.x, base=base), parse_axis(args.y, base=base)
+    if x.key == y.key:
+        raise ScenarioError(f"map: both axes sweep {x.key}")
+    if args.seeds < 1:
+        raise ScenarioError(f"map: --seeds {args.seeds}: need at least 1")
+    delays = x.sets_delays or y.sets_delays
+    if delays and args.profile:
+        raise ScenarioError(f"map: an axis of {x.key if x.sets_delays else y.key} sets constant delays; "
+                            "leave out --profile")
+    profile_list: list[str | None] = [None] if delays or not args.profile else list(args.profile)
+    seeds: list[int | None] = [None] if args.seeds == 1 else list(range(args.seeds))
+    ids, specs = [], []
+    for controller in args.controller:
+        for prof in profile_list:
+            for seed in seeds if prof is not None else [None]:
+                for yv in y.values:
+                    for xv in x.values:
+                        sc = base.with_overrides({"controller.name": controller, **x.overrides(xv), **y.overrides(yv)})
+                        ids.append({"controller": controller, "profile": "constant" if prof is None else Path(prof).stem,
+                                    "seed": seed, x.key: xv, y.key: yv})
+                        specs.append(CellSpec(sc, prof, seed))
+    return x, y, ids, specs
+
+
+def summary_markdown(x: Axis, y: Axis, rows: list[dict[str, Any]]) -> str:
+    """Per controller and profile: how many cells were stable and passive, stable only, unstable."""
+    lines = [f"# map: {x.key} ({len(x.values)} values) × {y.key} ({len(y.values)} values)", "",
+             "| controller | profile | cells | stable and passive | stable, not passive | unstable |",
+             "|---|---|---|---|---|---|"]
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((r["controller"], r["profile"]), []).append(r)
+    for (c, p), cells in groups.items():
+        ok = sum(1 for r in cells if r["stable"] and r["passive"])
+        stable = sum(1 for r in cells if r["stable"])
+        lines.append(f"| {c} | {p} | {len(cells)} | {ok} | {stable - ok} | {len(cells) - stable} |")
+    return "\n".join(lines) + "\n"
+
+
+def run(args: argparse.Namespace, base: Scenario) -> int:
+    x, y, ids, specs = plan(args, base)
+    jobs = available_cores() if args.jobs is None else args.jobs
+    if jobs < 1:
+        raise ScenarioError(f"map: --jobs {jobs}: need at least 1 process")
+    out = output_folder(args.out or Path("maps") / time.strftime("%Y%m%d-%H%M%S"), "--out")
+    cache = CellCache(out)
+    progress = ProgressLine(enabled=args.log_level <= logging.INFO)
+    t0, counts = time.monotonic(), {"done": 0, "cached": 0}
+
+    def done(i: int, cached: bool) -> None:
+        counts["done"] += 1
+        counts["cached"] += cached
+        run_s = time.monotonic() - t0
+        ran = counts["done"] - counts["cached"]
+        left = (len(specs) - counts["done"]) * run_s / ran if ran else float("nan")
+        progress.show(f"map: {counts['done']}/{len(specs)} cells ({counts['cached']} from the cache), "
+                      f"{ran / run_s if run_s > 0 else 0:.1f} cells/s, ~{left:.0f} s left")
+
+    log.info(f"map: {len(specs)} cells on {jobs} processes into {out}")
+    results = run_cells(specs, cache=cache, jobs=jobs, done=done)
+    progress.clear()
+    rows = [{**i, **{k: v for k, v in m.items() if k not in i}} for i, m in zip(ids, results)]   # its identity first
+    command = shlex.join(["tdpc-net", *sys.argv[1:]])
+    csv_path, parquet_path = table.write(rows, out, command=command, scenario=to_dict(base))
+    text = summary_markdown(x, y, rows)
+    (out / "summary.md").write_text(text + f"\nmade by `{command}`\n", encoding="utf-8")
+    print(text, end="")
+    log.info(f"map: {len(specs)} cells in {time.monotonic() - t0:.1f} s ({counts['cached']} from the cache); "
+             f"table {csv_path} and {parquet_path}")
+    return exit_status.OK

@@ -1,0 +1,142 @@
+"""Stability maps: axes, cells and their keys, the cache, the executor, the table and the command."""
+
+import json
+import subprocess
+
+import pytest
+
+from tdpc_net.maps import table
+from tdpc_net.maps.axes import Axis, parse_axis
+from tdpc_net.maps.cache import CellCache
+from tdpc_net.maps.cell import CellSpec, run_cell
+from tdpc_net.maps.executor import run_cells
+from tdpc_net.runtime.child import command
+from tdpc_net.scenario import Scenario, ScenarioError
+
+SHORT = Scenario().with_overrides({"timing.duration_s": 2.0})
+
+
+def same(a, b) -> bool:
+    """Equal to the bit, NaN included (a controller that predicts nothing has NaN errors)."""
+    return json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+
+
+def test_an_axis_is_a_list_or_a_range_with_its_ends_as_written():
+    assert parse_axis("environment.K=5,20,50") == Axis("environment.K", (5.0, 20.0, 50.0))
+    lin = parse_axis("round_trip_s=0:2:5")
+    assert lin.values == (0.0, 0.5, 1.0, 1.5, 2.0) and lin.sets_delays
+    log = parse_axis("environment.K=1:100:3:log")
+    assert log.log and log.values[0] == 1.0 and log.values[-1] == 100.0
+    assert log.values[1] == pytest.approx(10.0, rel=1e-12)
+    assert parse_axis("round_trip_s=0.4,1").overrides(0.4) == {"delay.tf_s": 0.2, "delay.tb_s": 0.2}
+    assert parse_axis("tb_s=0.1,0.3").overrides(0.3) == {"delay.tb_s": 0.3}
+
+
+@pytest.mark.parametrize("text, match", [
+    ("environment.K", "expected KEY=V1,V2"),
+    ("environment.nope=1,2", "nope"),
+    ("environment.K=5", "at least two values"),
+    ("environment.K=1:2:1", "COUNT must be at least 2"),
+    ("environment.K=1:2:x", "COUNT 'x' is not a whole number"),
+    ("environment.K=0:200:5:log", "a log range needs START and STOP above 0"),
+    ("round_trip_s=-1,1", "a delay cannot be negative"),
+    ("environment.K=1,inf", "'inf' is not finite"),
+    ("environment.K=1:2:3:4", "a range is START:STOP:COUNT"),
+])
+def test_a_bad_axis_is_named(text, match):
+    with pytest.raises(ScenarioError, match=match):
+        parse_axis(text)
+
+
+def test_a_cells_key_is_what_its_result_depends_on(tmp_path):
+    a = CellSpec(SHORT, "jitter", 3)
+    assert a.key() == CellSpec(SHORT, "jitter", 3).key()
+    assert a.key() != CellSpec(SHORT, "jitter", 4).key()
+    assert a.key() != CellSpec(SHORT.with_overrides({"environment.K": 6.0}), "jitter", 3).key()
+    prof = tmp_path / "p.toml"
+    prof.write_text("[forward]\ndelay_ms = 100\n[backward]\ndelay_ms = 100\n", encoding="utf-8")
+    before = CellSpec(SHORT, str(prof)).key()
+    prof.write_text("[forward]\ndelay_ms = 150\n[backward]\ndelay_ms = 100\n", encoding="utf-8")
+    assert CellSpec(SHORT, str(prof)).key() != before               # the file's bytes count
+
+
+def test_a_seed_replaces_the_profiles_own():
+    one, other = run_cell(CellSpec(SHORT, "jitter", 1)), run_cell(CellSpec(SHORT, "jitter", 2))
+    assert one["rms_track_mps"] != other["rms_track_mps"]
+    assert same(run_cell(CellSpec(SHORT, "jitter", 1)), one)            # and the cell is a pure function
+
+
+def test_side_by_side_gives_the_cells_of_one_by_one_and_the_cache_runs_nothing_twice(tmp_path):
+    specs = [CellSpec(SHORT.with_overrides({"environment.K": k}), "paper") for k in (5.0, 20.0, 50.0)]
+    specs.append(specs[0])                                               # the same cell twice: run once
+    alone = run_cells(specs, cache=CellCache(tmp_path / "one"), jobs=1)
+    seen: list[tuple[int, bool]] = []
+    together = run_cells(specs, cache=CellCache(tmp_path / "two"), jobs=2, done=lambda i, c: seen.append((i, c)))
+    assert same(together, alone) and same(alone[0], alone[3])
+    assert sorted(i for i, _ in seen) == [0, 1, 2, 3] and not any(c for _, c in seen)
+    again: list[bool] = []
+    assert same(run_cells(specs, cache=CellCache(tmp_path / "two"), jobs=2, done=lambda i, c: again.append(c)), alone)
+    assert again == [True] * 4
+    assert len(list((tmp_path / "two" / "cells").glob("*.json"))) == 3
+
+
+def test_a_cache_file_that_is_not_a_cell_is_run_again(tmp_path):
+    cache = CellCache(tmp_path)
+    spec = CellSpec(SHORT)
+    (cache.folder / f"{spec.key()}.json").write_text("{ cut mid-", encoding="utf-8")
+    assert cache.get(spec.key()) is None
+    [m] = run_cells([spec], cache=cache, jobs=1)
+    assert same(cache.get(spec.key()), m)
+
+
+def _map(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([*command(), "map", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_the_map_command_tables_every_cell_and_resumes_from_its_cache(tmp_path):
+    out = tmp_path / "m"
+    first = _map("round_trip_s=0,0.5", "environment.K=5,50", "--duration", "2", "--out", str(out))
+    assert first.returncode == 0, first.stderr
+    assert "| ptdpc-anchored | constant | 4 |" in first.stdout
+    csv_text = (out / "cells.csv").read_text(encoding="utf-8").splitlines()
+    assert csv_text[0].startswith("controller,profile,seed,round_trip_s,environment.K,")
+    assert len(csv_text) == 1 + 4
+    meta = table.read_metadata(out / "cells.parquet")
+    assert meta["command"].startswith("tdpc-net map round_trip_s=0,0.5 environment.K=5,50")
+    assert meta["scenario"]["timing"]["duration_s"] == 2.0
+    # a bigger map over the same folder runs only the cells it lacks
+    second = _map("round_trip_s=0,0.5", "environment.K=5,20,50", "--duration", "2", "--out", str(out))
+    assert second.returncode == 0, second.stderr
+    assert "6 cells in" in second.stderr and "(4 from the cache)" in second.stderr
+    import csv
+
+    import pyarrow.parquet as pq
+    before = {(float(r["round_trip_s"]), float(r["environment.K"])): float(r["min_E_cont_J"])
+              for r in csv.DictReader(csv_text)}
+    after = {(r["round_trip_s"], r["environment.K"]): r["min_E_cont_J"]
+             for r in pq.read_table(out / "cells.parquet").to_pylist()}
+    assert len(after) == 6 and all(after[k] == v for k, v in before.items())      # the cached cells, to the bit
+
+
+@pytest.mark.parametrize("args, match", [
+    (("environment.K=5,50", "environment.K=1,2"), "both axes sweep environment.K"),
+    (("round_trip_s=0,1", "environment.K=5,50", "--profile", "jitter"), "sets constant delays; leave out --profile"),
+    (("environment.K=5,50", "operator.B_h=0.6,1", "--seeds", "0"), "--seeds 0: need at least 1"),
+])
+def test_a_bad_map_is_named_before_it_runs(tmp_path, args, match):
+    p = _map(*args, "--out", str(tmp_path / "bad"))
+    assert p.returncode == 2 and match in p.stderr, p.stderr
+    assert not (tmp_path / "bad" / "cells.csv").exists()
+
+
+def test_seeds_repeat_each_cell_of_a_profile(tmp_path):
+    import csv
+    out = tmp_path / "s"
+    p = _map("environment.K=5,50", "operator.B_h=0.6,1.2", "--profile", "jitter", "--seeds", "2",
+             "--duration", "2", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    rows = list(csv.DictReader((out / "cells.csv").read_text(encoding="utf-8").splitlines()))
+    assert len(rows) == 2 * 2 * 2 and {r["seed"] for r in rows} == {"0", "1"}
+    assert {r["profile"] for r in rows} == {"jitter"}
+    by_seed = {r["seed"]: r["rms_track_mps"] for r in rows if r["environment.K"] == "5.0" and r["operator.B_h"] == "0.6"}
+    assert by_seed["0"] != by_seed["1"]                 # the seeds draw different jitter
