@@ -122,6 +122,10 @@ def test_the_map_command_tables_every_cell_and_resumes_from_its_cache(tmp_path):
     (("environment.K=5,50", "environment.K=1,2"), "both axes sweep environment.K"),
     (("round_trip_s=0,1", "environment.K=5,50", "--profile", "jitter"), "sets constant delays; leave out --profile"),
     (("environment.K=5,50", "operator.B_h=0.6,1", "--seeds", "0"), "--seeds 0: need at least 1"),
+    (("environment.K=5,50", "operator.B_h=0.6,1", "--profile", "no-such-profile"), "no-such-profile"),
+    (("round_trip_s=0,5", "environment.K=5,50", "--dt", "0.001"), "predictor.history_ticks = 4096 is too short"),
+    (("environment.K=5,50", "timing.dt_s=0.01,0.0001", "--profile", "intercontinental"),
+     "predictor.history_ticks = 4096 is too short"),
 ])
 def test_a_bad_map_is_named_before_it_runs(tmp_path, args, match):
     p = _map(*args, "--out", str(tmp_path / "bad"))
@@ -138,5 +142,6 @@ def test_seeds_repeat_each_cell_of_a_profile(tmp_path):
     rows = list(csv.DictReader((out / "cells.csv").read_text(encoding="utf-8").splitlines()))
     assert len(rows) == 2 * 2 * 2 and {r["seed"] for r in rows} == {"0", "1"}
     assert {r["profile"] for r in rows} == {"jitter"}
-    by_seed = {r["seed"]: r["rms_track_mps"] for r in rows if r["environment.K"] == "5.0" and r["operator.B_h"] == "0.6"}
+    by_seed = {r["seed"]: r["rms_track_mps"] for r in rows
+               if r["environment.K"] == "5.0" and r["operator.B_h"] == "0.6"}
     assert by_seed["0"] != by_seed["1"]                 # the seeds draw different jitter

@@ -17,12 +17,13 @@ import time
 from pathlib import Path
 from typing import Any
 
+from tdpc_net import profiles
 from tdpc_net.maps import table
 from tdpc_net.maps.axes import Axis, parse_axis
 from tdpc_net.maps.cache import CellCache
 from tdpc_net.maps.cell import CellSpec
 from tdpc_net.maps.executor import run_cells
-from tdpc_net.scenario import Scenario, ScenarioError, to_dict
+from tdpc_net.scenario import Scenario, ScenarioError, check_history, to_dict
 
 from . import exit_status
 from .offline import available_cores
@@ -44,6 +45,7 @@ def plan(args: argparse.Namespace, base: Scenario) -> tuple[Axis, Axis, list[dic
         raise ScenarioError(f"map: an axis of {x.key if x.sets_delays else y.key} sets constant delays; "
                             "leave out --profile")
     profile_list: list[str | None] = [None] if delays or not args.profile else list(args.profile)
+    loaded = {prof: profiles.load(prof) for prof in profile_list if prof is not None}   # a bad one stops it here
     seeds: list[int | None] = [None] if args.seeds == 1 else list(range(args.seeds))
     ids, specs = [], []
     for controller in args.controller:
@@ -52,8 +54,10 @@ def plan(args: argparse.Namespace, base: Scenario) -> tuple[Axis, Axis, list[dic
                 for yv in y.values:
                     for xv in x.values:
                         sc = base.with_overrides({"controller.name": controller, **x.overrides(xv), **y.overrides(yv)})
-                        ids.append({"controller": controller, "profile": "constant" if prof is None else Path(prof).stem,
-                                    "seed": seed, x.key: xv, y.key: yv})
+                        if prof is not None:         # the history holds the profile's longest round trip
+                            check_history(sc, profiles.max_round_trip_ticks(loaded[prof], sc.dt_ns))
+                        name = "constant" if prof is None else Path(prof).stem
+                        ids.append({"controller": controller, "profile": name, "seed": seed, x.key: xv, y.key: yv})
                         specs.append(CellSpec(sc, prof, seed))
     return x, y, ids, specs
 
