@@ -24,11 +24,13 @@ def run_cells(specs: Sequence[CellSpec], *, cache: CellCache, jobs: int,
     for k in keys:
         if k not in results and (hit := cache.get(k)) is not None:
             results[k] = hit
-    todo = {k: s for k, s in zip(keys, specs) if k not in results}
+    waiting: dict[str, list[int]] = {}              # a missing cell → the specs that are it
     for i, k in enumerate(keys):
         if k in results:
             done(i, True)
-    waiting = {k: [i for i, kk in enumerate(keys) if kk == k] for k in todo}
+        else:
+            waiting.setdefault(k, []).append(i)
+    todo = {k: specs[where[0]] for k, where in waiting.items()}
     if jobs == 1 or len(todo) <= 1:
         for k, s in todo.items():
             results[k] = run_cell(s)
