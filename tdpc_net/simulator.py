@@ -47,6 +47,12 @@ class SimResult:
     master_step_ns: np.ndarray | None = None
 
 
+def with_profile_delays(scenario: Scenario, profile: Profile) -> Scenario:
+    """The scenario with the profile's initial base delays as its Tf, Tb (what the summary reports)."""
+    return scenario.with_overrides({"delay.tf_s": profile.forward.base_delay_ms(0.0) / 1e3,
+                                    "delay.tb_s": profile.backward.base_delay_ms(0.0) / 1e3})
+
+
 def simulate(scenario: Scenario, *, profile: Profile | None = None,
              forward: DelayModel | None = None, backward: DelayModel | None = None,
              playout_ticks: int | None = None,

@@ -224,7 +224,7 @@ class RunSummary(NullRecorder):
                  out: RunRecorder | None = None, t0_ns: int | None = None, relay: bool = True):
         sc = self.sc = scenario
         self.dt_s, self.dt_ns, self.D = sc.timing.dt_s, sc.dt_ns, int(playout_ticks)
-        self.spec = catalog.info(sc.controller.name)
+        self.controller = catalog.info(sc.controller.name)
         self.settle_s = sc.metrics.settle_s
         self.rows = {role: TickRows(role, present) for role in ("master", "slave")}
         self.out = out
@@ -359,7 +359,7 @@ class RunSummary(NullRecorder):
         self.slave_pc_ticks += int(np.sum(S["v_pc_slave_mps"] != 0.0))
         self.levels["slave"].add(S["v_s_mps"])
         self.chatter.add(S["v_s_mps"])
-        if self.spec.slave_observer:
+        if self.controller.slave_observer:
             self.min_W_slave = _min0(self.min_W_slave, S["W_slave_J"])
         self.K_last = float(S["K_env_Npm"][-1])
         self.safe["slave"].add(S["m"], S["safe"])
@@ -410,7 +410,7 @@ class RunSummary(NullRecorder):
         e = S["v_s_mps"] - M["v_m_mps"]
         self.track.add(e * e)
         self.track_settled.add((e * e)[settled])
-        if self.spec.predicts:
+        if self.controller.predicts:
             e = M["f_hat_N"] - S["f_s_true_N"]
             self.pred.add(e * e)
             self.pred_settled.add((e * e)[settled])
@@ -497,7 +497,7 @@ class RunSummary(NullRecorder):
         sc, p = self.sc, self.peak
         E_in_m = self.last.get("E_in_m_J", 0.0)
         bound = passive_bound_J(E_in_m, floor_J=sc.metrics.passive_floor_J, fraction=sc.metrics.passive_fraction)
-        min_W = self.min_W_plus if not self.spec.slave_observer else min(self.min_W_plus, self.min_W_slave)
+        min_W = self.min_W_plus if not self.controller.slave_observer else min(self.min_W_plus, self.min_W_slave)
         final_E_cont = float(final_E_m_cont_J - final_E_s_cont_J)
         end = np.array([self.last_slot["master"] + 1]), np.array([final_E_cont])   # the run's end
         min_E_cont, t_min_E_cont = metrics.lower(self.min_E_cont, metrics.lowest(*end, self.dt_s))
@@ -521,8 +521,8 @@ class RunSummary(NullRecorder):
             "final_E_s_cont_J": float(final_E_s_cont_J),
             "rms_track_mps": self.track.rms(),
             "rms_track_settled_mps": self.track_settled.rms(),
-            "rms_f_pred_N": self.pred.rms() if self.spec.predicts else math.nan,
-            "rms_f_pred_settled_N": self.pred_settled.rms() if self.spec.predicts else math.nan,
+            "rms_f_pred_N": self.pred.rms() if self.controller.predicts else math.nan,
+            "rms_f_pred_settled_N": self.pred_settled.rms() if self.controller.predicts else math.nan,
             "rms_force_transparency_N": self.force.rms(),
             "rms_force_transparency_settled_N": self.force_settled.rms(),
             "chatter_mps": self.chatter.value(),

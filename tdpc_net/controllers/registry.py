@@ -14,7 +14,7 @@ from __future__ import annotations
 from functools import partial
 from typing import TYPE_CHECKING, Callable, NamedTuple
 
-from . import table1
+from . import catalog, table1
 from .catalog import NAMES
 from .interface import MasterControl, SlaveControl
 from .ptdpc import CommandSlave, PredictiveMaster
@@ -48,10 +48,8 @@ if tuple(REGISTRY) != NAMES:           # one entry for each name of the catalog,
 
 def spec(name: str) -> ControllerSpec:
     """The registry entry of ``name`` (a validated scenario's ``controller.name``)."""
-    try:
-        return REGISTRY[name]
-    except KeyError:
-        raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(NAMES)}") from None
+    catalog.info(name)                    # an unknown name is named there
+    return REGISTRY[name]
 
 
 def master(scenario: Scenario) -> MasterControl:

@@ -21,7 +21,7 @@ import tdpc_net
 
 from .. import metrics, profiles
 from ..scenario import Scenario, to_dict
-from ..simulator import simulate
+from ..simulator import simulate, with_profile_delays
 
 #: what a cell keeps of a run's metrics: every scalar of :func:`tdpc_net.metrics.compute`
 SCALARS = (bool, int, float, str, type(None))
@@ -52,8 +52,7 @@ def run_cell(spec: CellSpec) -> dict[str, Any]:
         prof = profiles.load(spec.profile)
         if spec.seed is not None:
             prof = dataclasses.replace(prof, seed=spec.seed)
-        sc = sc.with_overrides({"delay.tf_s": prof.forward.base_delay_ms(0.0) / 1e3,
-                                "delay.tb_s": prof.backward.base_delay_ms(0.0) / 1e3})
+        sc = with_profile_delays(sc, prof)
     m = metrics.compute(simulate(sc, profile=prof))
     return {k: v for k, v in m.items() if isinstance(v, SCALARS)}
 

@@ -20,7 +20,7 @@ from tdpc_net import metrics, profiles
 from tdpc_net.controllers.predictor import linear_filter
 from tdpc_net.profiles import Profile
 from tdpc_net.scenario import Scenario
-from tdpc_net.simulator import simulate
+from tdpc_net.simulator import simulate, with_profile_delays
 
 
 def run_timed(scenario: Scenario, profile: Profile | None = None, *,
@@ -90,9 +90,7 @@ def with_profile(scenario: Scenario, name: str | None) -> tuple[Scenario, Profil
     if name is None:
         return scenario, None
     prof = profiles.load(name)
-    return scenario.with_overrides({
-        "delay.tf_s": prof.forward.base_delay_ms(0.0) / 1e3,
-        "delay.tb_s": prof.backward.base_delay_ms(0.0) / 1e3}), prof
+    return with_profile_delays(scenario, prof), prof
 
 
 def print_metrics(m: dict[str, Any]) -> None:

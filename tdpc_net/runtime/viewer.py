@@ -24,8 +24,7 @@ def rerun_binary() -> str:
 
 #: what to try when the viewer exits at once, by what its last line says
 HINTS = (("R32Float", "its GPU adapter cannot draw here (Mesa's llvmpipe?): try WGPU_BACKEND=vulkan "
-                      "(Mesa's lavapipe, Debian's mesa-vulkan-drivers)"),
-         ("display", "no display here? Record headless and open the .rrd later"))
+                      "(Mesa's lavapipe, Debian's mesa-vulkan-drivers)"),)
 DEFAULT_HINT = "no display here? Record headless and open the .rrd later, or try --web"
 
 
