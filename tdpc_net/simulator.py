@@ -71,47 +71,85 @@ def simulate(scenario: Scenario, *, profile: Profile | None = None,
     clock_ns : optional clock (e.g. ``time.perf_counter_ns``) given by a benchmark
         to time each master step; the simulation itself never reads a clock.
     """
-    if profile is not None:
-        forward = forward or profile.sampler("forward")
-        backward = backward or profile.sampler("backward")
-        if playout_ticks is None:
-            playout_ticks = _profiles.playout_ticks(profile, scenario.dt_ns)
-        check_history(scenario, _profiles.max_round_trip_ticks(profile, scenario.dt_ns))
-    master = MasterCore(scenario, control=registry.master(scenario))
-    slave = SlaveCore(scenario, playout_ticks, control=registry.slave(scenario))
-    fwd = DelayLine(forward or ConstantDelay(scenario.delay.tf_s))
-    bwd = DelayLine(backward or ConstantDelay(scenario.delay.tb_s))
-    dt_ns = scenario.dt_ns
-    m_rows: list[tuple] = []
-    s_rows: list[tuple] = []
-    step_ns: list[int] = []
-    m_append, s_append = m_rows.append, s_rows.append
-    measure, actuate, step = slave.measure, slave.actuate, master.step
-    with paused_gc():
-        for m in range(scenario.n_ticks):
-            now = m * dt_ns
-            back = measure(m)
-            if back is not None:
-                bwd.send(back, now)
-            inbox = bwd.deliver(now)
-            if clock_ns is None:
-                pkt, rec = step(m, inbox)
-            else:
-                t0 = clock_ns()
-                pkt, rec = step(m, inbox)
-                step_ns.append(clock_ns() - t0)
-            m_append(rec)
-            fwd.send(pkt, now)
-            s_append(actuate(m, fwd.deliver(now)))
-        # still paused: turn the records into columns and free them by reference
-        # counting, so that the re-enabled collector never scans 2 × n_ticks tuples
-        m_cols = records_to_columns(m_rows, MASTER_FIELDS)
-        s_cols = records_to_columns(s_rows, SLAVE_FIELDS)
-        del m_rows, s_rows, m_append, s_append, rec
-    return SimResult(scenario, m_cols, s_cols,
-                     master.plant.E_m_cont_J, slave.plant.E_s_cont_J, _counts(master, slave, fwd, bwd),
-                     slave.playout_ticks, profile.name if profile else None,
-                     np.array(step_ns, dtype=np.int64) if clock_ns is not None else None)
+    with paused_gc():       # the records are freed by reference counting, never scanned (gc_pause)
+        sim = Simulation(scenario, profile=profile, forward=forward, backward=backward,
+                         playout_ticks=playout_ticks, clock_ns=clock_ns)
+        sim.advance(scenario.n_ticks)
+        result = sim.result()
+        del sim
+    return result
+
+
+class Simulation:
+    """The simulator's run, advanced a stretch at a time: :func:`simulate` in steps.
+
+    ``advance(m)`` runs up to tick ``m``; ``result()`` is the run so far, as
+    :func:`simulate` of a scenario that long would return it, to the bit (a core
+    never looks at the run's length).  A stability map uses it to stop a cell
+    that is already unstable, and to judge a boundary cell on a longer run
+    without running its first part again (docs/maps.md).  The parameters are
+    :func:`simulate`'s.
+    """
+
+    def __init__(self, scenario: Scenario, *, profile: Profile | None = None,
+                 forward: DelayModel | None = None, backward: DelayModel | None = None,
+                 playout_ticks: int | None = None,
+                 clock_ns: Callable[[], int] | None = None):
+        if profile is not None:
+            forward = forward or profile.sampler("forward")
+            backward = backward or profile.sampler("backward")
+            if playout_ticks is None:
+                playout_ticks = _profiles.playout_ticks(profile, scenario.dt_ns)
+            check_history(scenario, _profiles.max_round_trip_ticks(profile, scenario.dt_ns))
+        self.scenario, self.profile, self.clock_ns = scenario, profile, clock_ns
+        self.master = MasterCore(scenario, control=registry.master(scenario))
+        self.slave = SlaveCore(scenario, playout_ticks, control=registry.slave(scenario))
+        self.fwd = DelayLine(forward or ConstantDelay(scenario.delay.tf_s))
+        self.bwd = DelayLine(backward or ConstantDelay(scenario.delay.tb_s))
+        #: the next tick to run
+        self.tick = 0
+        self.master_rows: list[tuple] = []
+        self.slave_rows: list[tuple] = []
+        self._step_ns: list[int] = []
+
+    def advance(self, until: int) -> None:
+        """Run ticks ``self.tick … until − 1``."""
+        dt_ns, clock_ns = self.scenario.dt_ns, self.clock_ns
+        fwd, bwd, step_ns = self.fwd, self.bwd, self._step_ns
+        m_append, s_append = self.master_rows.append, self.slave_rows.append
+        measure, actuate, step = self.slave.measure, self.slave.actuate, self.master.step
+        with paused_gc():
+            for m in range(self.tick, until):
+                now = m * dt_ns
+                back = measure(m)
+                if back is not None:
+                    bwd.send(back, now)
+                inbox = bwd.deliver(now)
+                if clock_ns is None:
+                    pkt, rec = step(m, inbox)
+                else:
+                    t0 = clock_ns()
+                    pkt, rec = step(m, inbox)
+                    step_ns.append(clock_ns() - t0)
+                m_append(rec)
+                fwd.send(pkt, now)
+                s_append(actuate(m, fwd.deliver(now)))
+        self.tick = max(self.tick, until)
+
+    def result(self) -> SimResult:
+        """The run so far, as columns (its scenario's duration the ticks run)."""
+        sc = self.scenario
+        if self.tick != sc.n_ticks:
+            sc = sc.with_overrides({"timing.duration_s": self.tick * sc.timing.dt_s})
+        if sc.n_ticks != self.tick:
+            raise ValueError(f"{self.tick} ticks of {sc.timing.dt_s} s are no whole duration the scenario can hold")
+        master, slave = self.master, self.slave
+        return SimResult(sc, records_to_columns(self.master_rows, MASTER_FIELDS),
+                         records_to_columns(self.slave_rows, SLAVE_FIELDS),
+                         master.plant.E_m_cont_J, slave.plant.E_s_cont_J,
+                         _counts(master, slave, self.fwd, self.bwd), slave.playout_ticks,
+                         self.profile.name if self.profile else None,
+                         np.array(self._step_ns, dtype=np.int64) if self.clock_ns is not None else None)
 
 
 def _counts(master: MasterCore, slave: SlaveCore, fwd: DelayLine, bwd: DelayLine) -> dict[str, int]:

@@ -5,9 +5,9 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-from tdpc_net import metrics
-from tdpc_net.scenario import Scenario
-from tdpc_net.simulator import simulate
+from tdpc_net import metrics, profiles
+from tdpc_net.scenario import Scenario, to_dict
+from tdpc_net.simulator import Simulation, simulate, with_profile_delays
 
 DTS = [0.01, 0.001]
 NO_GUARDS = (("controller.eps_v2", 0.0), ("controller.eps_f2", 0.0),
@@ -127,3 +127,27 @@ def test_the_prediction_horizon_is_the_measured_round_trip_and_follows_a_delay_s
     first_after = 800 + int(np.flatnonzero(h[800:] == after)[0])   # (start-up counts up through it)
     assert 825 <= first_after <= 829 + 3                     # within a few ticks of its arrival
     assert np.all(h[first_after:] == after)
+
+
+@pytest.mark.parametrize("controller, profile", [("ptdpc-anchored", None), ("tdpn", "jitter"),
+                                                 ("wave", "lossy"), ("ptdpc-deriv", "time-varying")])
+def test_a_run_advanced_in_stretches_is_the_run_of_that_length_to_the_bit(controller, profile):
+    sc = Scenario().with_overrides({"controller.name": controller, "timing.duration_s": 3.0})
+    prof = profiles.load(profile) if profile else None
+    if prof is not None:
+        sc = with_profile_delays(sc, prof)
+    whole = simulate(sc, profile=prof)
+    sim = Simulation(sc.with_overrides({"timing.duration_s": 7.0}), profile=prof)
+    for until in (1, 137, 137, 300, 100):             # a stretch back in time runs nothing
+        sim.advance(until)
+    part = sim.result()
+    assert sim.tick == 300 and part.scenario.n_ticks == 300 and to_dict(part.scenario) == to_dict(sc)
+    for side in ("master", "slave"):
+        a, b = getattr(whole, side), getattr(part, side)
+        assert a.keys() == b.keys()
+        for k in a:
+            assert np.array_equal(a[k], b[k], equal_nan=True), (side, k)
+    assert (part.final_E_m_cont_J, part.final_E_s_cont_J, part.counts) == \
+        (whole.final_E_m_cont_J, whole.final_E_s_cont_J, whole.counts)
+    sim.advance(700)                                   # and it runs on
+    assert sim.result().scenario.n_ticks == 700

@@ -529,7 +529,8 @@ def build_parser() -> argparse.ArgumentParser:
         Runs every cell of two axes — each a scenario key (environment.K, operator.B_h, …) or a delay
         (round_trip_s, tf_s, tb_s), as KEY=V1,V2,… or KEY=START:STOP:COUNT[:log] — for each controller,
         profile and seed, through the simulator, judged by the run's verdict (stable, passive on both
-        energies).  The cells run side by side (--jobs) and are cached in --out as they finish: a stopped
+        energies; a cell stops once it is unstable, and one whose growth its duration cannot decide is
+        judged on --verdict-window).  The cells run side by side (--jobs) and are cached in --out as they finish: a stopped
         map resumes, a finished one runs nothing.  Writes every cell's metrics to <out>/cells.csv and
         <out>/cells.parquet (the command and scenario in its metadata) and <out>/summary.md.""",
                     common_flags, cmd_map)
@@ -542,6 +543,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", "-j", type=int, metavar="N",
                    help="cells side by side, each in its own process (default: this machine's cores)")
     p.add_argument("--out", type=Path, metavar="DIR", help="the map's folder (default: maps/<time>/)")
+    p.add_argument("--verdict-window", type=float, metavar="S",
+                   help="a cell whose growth its own duration cannot decide is run on to S seconds and "
+                        "judged there; 0: off (default: 120 s; docs/maps.md)")
     _add_scenario_args(p, controller=None)
 
     p = _subcommand(sub, "bench", "timing figures as one JSON object", """

@@ -23,6 +23,7 @@ from tdpc_net.maps.axes import Axis, parse_axis
 from tdpc_net.maps.cache import CellCache
 from tdpc_net.maps.cell import CellSpec
 from tdpc_net.maps.executor import run_cells
+from tdpc_net.maps.verdict import WINDOW_S, VerdictWindow
 from tdpc_net.scenario import Scenario, ScenarioError, check_history, to_dict
 
 from . import exit_status
@@ -47,6 +48,11 @@ def plan(args: argparse.Namespace, base: Scenario) -> tuple[Axis, Axis, list[dic
     profile_list: list[str | None] = [None] if delays or not args.profile else list(args.profile)
     loaded = {prof: profiles.load(prof) for prof in profile_list if prof is not None}   # a bad one stops it here
     seeds: list[int | None] = [None] if args.seeds == 1 else list(range(args.seeds))
+    window_s = WINDOW_S if args.verdict_window is None else args.verdict_window
+    try:
+        VerdictWindow(window_s)
+    except ValueError as exc:
+        raise ScenarioError(f"map: --verdict-window {window_s}: {exc}") from None
     ids, specs = [], []
     for controller in args.controller:
         for prof in profile_list:
@@ -58,7 +64,7 @@ def plan(args: argparse.Namespace, base: Scenario) -> tuple[Axis, Axis, list[dic
                             check_history(sc, profiles.max_round_trip_ticks(loaded[prof], sc.dt_ns))
                         name = "constant" if prof is None else Path(prof).stem
                         ids.append({"controller": controller, "profile": name, "seed": seed, x.key: xv, y.key: yv})
-                        specs.append(CellSpec(sc, prof, seed))
+                        specs.append(CellSpec(sc, prof, seed, window_s))
     return x, y, ids, specs
 
 
