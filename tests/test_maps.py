@@ -145,3 +145,49 @@ def test_seeds_repeat_each_cell_of_a_profile(tmp_path):
     by_seed = {r["seed"]: r["rms_track_mps"] for r in rows
                if r["environment.K"] == "5.0" and r["operator.B_h"] == "0.6"}
     assert by_seed["0"] != by_seed["1"]                 # the seeds draw different jitter
+
+
+def test_the_summary_gives_a_point_its_worst_seed_and_the_runs_that_pass():
+    from tdpc_net.maps.summary import summary_markdown, worst_over_seeds
+
+    def row(seed, stable, passive, K=5.0):
+        return {"controller": "c", "profile": "jitter", "seed": seed, "x": 0.1, "environment.K": K,
+                "stable": stable, "passive": passive, "duration_s": 2.0, "verdict_s": 2.0, "stopped_s": None}
+    rows = [row(0, True, True), row(1, True, False), row(2, True, True),
+            row(0, True, True, K=50.0), row(1, False, False, K=50.0), row(2, True, False, K=50.0)]
+    points = worst_over_seeds(rows, "x", "environment.K")
+    assert [(p["class"], p["seed"], p["seeds"]) for p in points] == [(1, 1, 3), (2, 1, 3)]
+    assert [p["pass_fraction"] for p in points] == [2 / 3, 1 / 3]
+    text = summary_markdown("x", 1, "environment.K", 2, rows)
+    assert "| c | jitter | 2 | 3 | 0 | 1 | 1 | 3/6 (50 %) | 0 | 0 |" in text
+
+
+def test_a_map_interrupted_halfway_resumes_with_only_the_missing_cells_and_the_same_table(tmp_path):
+    import os
+    import signal
+    import time
+
+    args = ["round_trip_s=0:1:6", "environment.K=1:100:4:log", "--duration", "10", "--jobs", "2"]
+    whole = _map(*args, "--out", str(tmp_path / "whole"))
+    assert whole.returncode == 0, whole.stderr
+    out = tmp_path / "cut"
+    p = subprocess.Popen([*command(), "map", *args, "--out", str(out)], start_new_session=True,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while len(list((out / "cells").glob("*.json"))) < 12 and time.monotonic() < deadline and p.poll() is None:
+            time.sleep(0.02)                              # polling the cache, the condition waited on
+        os.killpg(p.pid, signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    assert p.returncode == 130 and "interrupted" in err, err
+    kept = {f.name: f.stat().st_mtime_ns for f in (out / "cells").glob("*.json")}
+    assert 12 <= len(kept) < 24 and not (out / "cells.csv").exists()
+    again = _map(*args, "--out", str(out))
+    assert again.returncode == 0, again.stderr
+    assert f"24 cells in" in again.stderr and f"({len(kept)} from the cache)" in again.stderr
+    assert all((out / "cells" / name).stat().st_mtime_ns == t for name, t in kept.items())   # not run again
+    assert (out / "cells.csv").read_bytes() == (tmp_path / "whole" / "cells.csv").read_bytes()

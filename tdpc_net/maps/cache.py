@@ -35,5 +35,6 @@ class CellCache:
     def put(self, key: str, metrics: dict[str, Any]) -> None:
         path = self._path(key)
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(metrics, sort_keys=True), encoding="utf-8")
+        # in the metrics' own order: a table of cached cells has the columns of one run afresh
+        tmp.write_text(json.dumps(metrics), encoding="utf-8")
         os.replace(tmp, path)

@@ -23,6 +23,7 @@ from tdpc_net.maps.axes import Axis, parse_axis
 from tdpc_net.maps.cache import CellCache
 from tdpc_net.maps.cell import CellSpec
 from tdpc_net.maps.executor import run_cells
+from tdpc_net.maps.summary import summary_markdown, verdict_class
 from tdpc_net.maps.verdict import WINDOW_S, VerdictWindow
 from tdpc_net.scenario import Scenario, ScenarioError, check_history, to_dict
 
@@ -68,21 +69,6 @@ def plan(args: argparse.Namespace, base: Scenario) -> tuple[Axis, Axis, list[dic
     return x, y, ids, specs
 
 
-def summary_markdown(x: Axis, y: Axis, rows: list[dict[str, Any]]) -> str:
-    """Per controller and profile: how many cells were stable and passive, stable only, unstable."""
-    lines = [f"# map: {x.key} ({len(x.values)} values) × {y.key} ({len(y.values)} values)", "",
-             "| controller | profile | cells | stable and passive | stable, not passive | unstable |",
-             "|---|---|---|---|---|---|"]
-    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
-    for r in rows:
-        groups.setdefault((r["controller"], r["profile"]), []).append(r)
-    for (c, p), cells in groups.items():
-        ok = sum(1 for r in cells if r["stable"] and r["passive"])
-        stable = sum(1 for r in cells if r["stable"])
-        lines.append(f"| {c} | {p} | {len(cells)} | {ok} | {stable - ok} | {len(cells) - stable} |")
-    return "\n".join(lines) + "\n"
-
-
 def run(args: argparse.Namespace, base: Scenario) -> int:
     x, y, ids, specs = plan(args, base)
     jobs = available_cores() if args.jobs is None else args.jobs
@@ -108,7 +94,7 @@ def run(args: argparse.Namespace, base: Scenario) -> int:
     rows = [{**i, **{k: v for k, v in m.items() if k not in i}} for i, m in zip(ids, results)]   # its identity first
     command = shlex.join(["tdpc-net", *sys.argv[1:]])
     csv_path, parquet_path = table.write(rows, out, command=command, scenario=to_dict(base))
-    text = summary_markdown(x, y, rows)
+    text = summary_markdown(x.key, len(x.values), y.key, len(y.values), rows)
     (out / "summary.md").write_text(text + f"\nmade by `{command}`\n", encoding="utf-8")
     print(text, end="")
     log.info(f"map: {len(specs)} cells in {time.monotonic() - t0:.1f} s ({counts['cached']} from the cache); "
