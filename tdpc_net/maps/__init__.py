@@ -5,6 +5,7 @@ list or a range), ``cell`` is one map cell — a pure function of (scenario, pro
 seed) to its metrics, keyed by a hash of those and the package's version — ``cache``
 keeps each finished cell in the output folder so that an interrupted map resumes,
 ``executor`` runs the missing cells side by side, ``table`` writes every cell's
-metrics as CSV and Parquet with the command that made them.  ``tdpc-net map``
+metrics as CSV and Parquet with the command that made them, ``picture`` draws them
+(with matplotlib, an optional extra).  ``tdpc-net map``
 (:mod:`tdpc_net.runtime.map_command`) is the command.
 """

@@ -21,6 +21,7 @@ from typing import Any, Sequence
 import tdpc_net
 from tdpc_net import profiles
 from tdpc_net.controllers.catalog import DEFAULT as DEFAULT_CONTROLLER
+from tdpc_net.maps.picture import LAYERS
 from tdpc_net.profiles import ProfileError
 from tdpc_net.scenario import CONTROLLERS, Scenario, ScenarioError, load, parse_override
 
@@ -531,7 +532,9 @@ def build_parser() -> argparse.ArgumentParser:
         profile and seed, through the simulator, judged by the run's verdict (stable, passive on both
         energies).  The cells run side by side (--jobs) and are cached in --out as they finish: a stopped
         map resumes, a finished one runs nothing.  Writes every cell's metrics to <out>/cells.csv and
-        <out>/cells.parquet (the command and scenario in its metadata) and <out>/summary.md.""",
+        <out>/cells.parquet (the command and scenario in its metadata) and <out>/summary.md, and draws
+        each controller and profile as <out>/maps/<controller>-<profile>.png and .svg (with matplotlib:
+        pip install 'tdpc-net[plot]'); the same command again redraws them and runs nothing.""",
                     common_flags, cmd_map)
     p.add_argument("x", metavar="X", help="the first axis, e.g. round_trip_s=0:2:50")
     p.add_argument("y", metavar="Y", help="the second axis, e.g. environment.K=1:200:50:log")
@@ -542,6 +545,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", "-j", type=int, metavar="N",
                    help="cells side by side, each in its own process (default: this machine's cores)")
     p.add_argument("--out", type=Path, metavar="DIR", help="the map's folder (default: maps/<time>/)")
+    p.add_argument("--layer", choices=list(LAYERS), default="tracking",
+                   help="the pictures' second panel: the tracking error, or the lowest continuous energy "
+                        "relative to the operator's input (default: tracking)")
+    p.add_argument("--no-pictures", dest="pictures", action="store_false",
+                   help="no <out>/maps/<controller>-<profile>.png/.svg (drawn when matplotlib is installed)")
     _add_scenario_args(p, controller=None)
 
     p = _subcommand(sub, "bench", "timing figures as one JSON object", """

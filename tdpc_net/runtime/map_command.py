@@ -4,7 +4,9 @@ Each cell is :func:`tdpc_net.maps.cell.run_cell` (the simulator, judged by the r
 verdict); the cells run side by side on this machine's cores (``--jobs``) and are
 cached in ``--out`` as they finish, so a stopped map resumes where it stopped.  The
 table of every cell (``cells.csv``, ``cells.parquet`` with the command and the
-scenario in its metadata) and a Markdown summary (``summary.md``) go into ``--out``.
+scenario in its metadata) and a Markdown summary (``summary.md``) go into ``--out``, and,
+where matplotlib is installed, a picture per controller and profile (``maps/``,
+:mod:`tdpc_net.maps.picture`).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from tdpc_net import profiles
-from tdpc_net.maps import table
+from tdpc_net.maps import picture, table
 from tdpc_net.maps.axes import Axis, parse_axis
 from tdpc_net.maps.cache import CellCache
 from tdpc_net.maps.cell import CellSpec
@@ -107,4 +109,10 @@ def run(args: argparse.Namespace, base: Scenario) -> int:
     print(text, end="")
     log.info(f"map: {len(specs)} cells in {time.monotonic() - t0:.1f} s ({counts['cached']} from the cache); "
              f"table {csv_path} and {parquet_path}")
+    if args.pictures:
+        try:
+            pictures = picture.draw_maps(rows, x=x, y=y, out=out, layer=args.layer)
+            log.info(f"map: {len(pictures) // 2} pictures in {out / 'maps'} (PNG and SVG)")
+        except picture.MissingExtra as exc:
+            log.warning(f"map: no pictures: {exc}")
     return exit_status.OK
