@@ -188,6 +188,6 @@ def test_a_map_interrupted_halfway_resumes_with_only_the_missing_cells_and_the_s
     assert 12 <= len(kept) < 24 and not (out / "cells.csv").exists()
     again = _map(*args, "--out", str(out))
     assert again.returncode == 0, again.stderr
-    assert f"24 cells in" in again.stderr and f"({len(kept)} from the cache)" in again.stderr
+    assert "24 cells in" in again.stderr and f"({len(kept)} from the cache)" in again.stderr
     assert all((out / "cells" / name).stat().st_mtime_ns == t for name, t in kept.items())   # not run again
     assert (out / "cells.csv").read_bytes() == (tmp_path / "whole" / "cells.csv").read_bytes()

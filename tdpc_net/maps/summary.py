@@ -12,11 +12,14 @@ from typing import Any, Iterable
 
 #: a cell's class, best first; its index is :func:`verdict_class`
 CLASSES = ("stable and passive", "stable, not passive", "unstable")
+GOOD, NOT_PASSIVE, UNSTABLE = 0, 1, 2
 
 
 def verdict_class(row: dict[str, Any]) -> int:
-    """0: stable and passive, 1: stable, not passive, 2: unstable."""
-    return 0 if row["stable"] and row["passive"] else 1 if row["stable"] else 2
+    """:data:`GOOD` (stable and passive), :data:`NOT_PASSIVE` (stable, not passive) or :data:`UNSTABLE`."""
+    if not row["stable"]:
+        return UNSTABLE
+    return GOOD if row["passive"] else NOT_PASSIVE
 
 
 def worst_over_seeds(rows: Iterable[dict[str, Any]], x_key: str, y_key: str) -> list[dict[str, Any]]:
@@ -32,7 +35,7 @@ def worst_over_seeds(rows: Iterable[dict[str, Any]], x_key: str, y_key: str) -> 
         classes = [verdict_class(r) for r in cells]
         worst = max(range(len(cells)), key=lambda i: classes[i])       # the first of the worst
         out.append({**cells[worst], "class": classes[worst], "seeds": len(cells),
-                    "pass_fraction": classes.count(0) / len(cells)})
+                    "pass_fraction": classes.count(GOOD) / len(cells)})
     return out
 
 
@@ -48,7 +51,7 @@ def summary_markdown(x_key: str, x_count: int, y_key: str, y_count: int, rows: l
         groups.setdefault((p["controller"], p["profile"]), []).append(p)
     for (c, prof), group in groups.items():
         runs = [r for r in rows if r["controller"] == c and r["profile"] == prof]
-        passing = sum(1 for r in runs if verdict_class(r) == 0)
+        passing = sum(1 for r in runs if verdict_class(r) == GOOD)
         counts = [sum(1 for p in group if p["class"] == k) for k in range(len(CLASSES))]
         stopped = sum(1 for r in runs if r.get("stopped_s") is not None)
         extended = sum(1 for r in runs if r.get("verdict_s", 0.0) > r["duration_s"])

@@ -21,6 +21,7 @@ from typing import Any, Sequence
 import tdpc_net
 from tdpc_net import profiles
 from tdpc_net.controllers.catalog import DEFAULT as DEFAULT_CONTROLLER
+from tdpc_net.maps.picture import LAYERS
 from tdpc_net.profiles import ProfileError
 from tdpc_net.scenario import CONTROLLERS, Scenario, ScenarioError, load, parse_override
 
@@ -530,9 +531,11 @@ def build_parser() -> argparse.ArgumentParser:
         (round_trip_s, tf_s, tb_s), as KEY=V1,V2,… or KEY=START:STOP:COUNT[:log] — for each controller,
         profile and seed, through the simulator, judged by the run's verdict (stable, passive on both
         energies; a cell stops once it is unstable, and one whose growth its duration cannot decide is
-        judged on --verdict-window).  The cells run side by side (--jobs) and are cached in --out as they finish: a stopped
-        map resumes, a finished one runs nothing.  Writes every cell's metrics to <out>/cells.csv and
-        <out>/cells.parquet (the command and scenario in its metadata) and <out>/summary.md.""",
+        judged on --verdict-window).  The cells run side by side (--jobs) and are cached in --out as they
+        finish: a stopped map resumes, a finished one runs nothing.  Writes every cell's metrics to <out>/cells.csv and
+        <out>/cells.parquet (the command and scenario in its metadata) and <out>/summary.md, and draws
+        each controller and profile as <out>/maps/<controller>-<profile>.png and .svg (with matplotlib:
+        pip install 'tdpc-net[plot]'); the same command again redraws them and runs nothing.""",
                     common_flags, cmd_map)
     p.add_argument("x", metavar="X", help="the first axis, e.g. round_trip_s=0:2:50")
     p.add_argument("y", metavar="Y", help="the second axis, e.g. environment.K=1:200:50:log")
@@ -546,6 +549,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--verdict-window", type=float, metavar="S",
                    help="a cell whose growth its own duration cannot decide is run on to S seconds and "
                         "judged there; 0: off (default: 120 s; docs/maps.md)")
+    p.add_argument("--layer", choices=list(LAYERS), default="tracking",
+                   help="the pictures' second panel: the tracking error, or the lowest continuous energy "
+                        "relative to the operator's input (default: tracking)")
+    p.add_argument("--no-pictures", dest="pictures", action="store_false",
+                   help="no <out>/maps/<controller>-<profile>.png/.svg (drawn when matplotlib is installed)")
     _add_scenario_args(p, controller=None)
 
     p = _subcommand(sub, "bench", "timing figures as one JSON object", """
