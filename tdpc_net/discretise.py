@@ -5,12 +5,15 @@ whose kernels the CPU chooses: two machines round the last bit of Φ
 differently, and a run's every figure moves by ~1e-10.  Here Φ is computed in
 decimal arithmetic (scaling and squaring of the Taylor series, 50 digits),
 then rounded once to the nearest float64 — correctly rounded, so identical
-wherever Python runs.  The plants are built once per run; this costs ~3 ms.
+wherever Python runs.  This costs ~3 ms a plant; a process keeps the maps it has
+computed (a pure function of ``A`` and ``ΔT``), so the cells of a stability map that
+share a plant's parameters compute it once.
 """
 
 from __future__ import annotations
 
 from decimal import Decimal, localcontext
+from functools import lru_cache
 from typing import Sequence
 
 #: decimal digits carried; Φ is then exact far below float64's last bit
@@ -27,6 +30,11 @@ def expm_rounded(A: Sequence[Sequence[float]], dt_s: float) -> tuple[tuple[float
 
     ``A·ΔT`` is formed in float64 (as a numpy product would), then exponentiated exactly.
     """
+    return _expm_rounded(tuple(tuple(float(a) for a in row) for row in A), float(dt_s))
+
+
+@lru_cache(maxsize=1024)
+def _expm_rounded(A: tuple[tuple[float, ...], ...], dt_s: float) -> tuple[tuple[float, ...], ...]:
     n = len(A)
     with localcontext() as ctx:
         ctx.prec = DIGITS

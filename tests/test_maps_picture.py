@@ -117,6 +117,8 @@ def test_the_labels_carry_the_units_and_the_title_the_run():
     assert fig.get_suptitle() == "ptdpc-anchored, profile jitter, ΔT = 10 ms, 5 s, worst of 2 seeds"
     [grid] = picture.grids(rows(), x=X, y=Y, layer=picture.LAYERS["tracking"])
     assert picture.title_of(grid, rows(), "K sweep") == "ptdpc-anchored, constant delays, ΔT = 10 ms, 5 s — K sweep"
+    stopped = [{**r, "duration_s": 2.0, "stopped_s": 2.0} if r["stable"] is False else r for r in rows()]
+    assert picture.title_of(grid, stopped) == "ptdpc-anchored, constant delays, ΔT = 10 ms, 5 s"  # its own duration
     assert [picture.axis_label(k) for k in ("tb_s", "timing.dt_s", "slave.mass_kg", "operator.B_h",
                                              "controller.loop_gain_max", "no.such")] == [
         "backward delay T_b [s]", "dt [s]", "slave mass [kg]", "B_h [N·s/m]", "loop_gain_max", "no.such"]

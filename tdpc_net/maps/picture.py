@@ -244,7 +244,8 @@ def title_of(grid: Grid, rows: Sequence[dict[str, Any]], extra: str = "") -> str
     delays = "constant delays" if grid.profile == "constant" else f"profile {grid.profile}"   # the table's name
     parts = [f"{grid.controller}, {delays}"]
     for key, text in (("dt_s", "ΔT = {:g} ms"), ("duration_s", "{:g} s")):
-        seen = {r.get(key) for r in rows if r["controller"] == grid.controller and r["profile"] == grid.profile}
+        seen = {r.get(key) for r in rows if r["controller"] == grid.controller and r["profile"] == grid.profile
+                and r.get("stopped_s") is None}                # a cell stopped early ran less than its duration
         if len(seen) == 1 and isinstance(v := seen.pop(), (int, float)):
             parts.append(text.format(v * 1e3 if key == "dt_s" else v))
     if grid.seeds > 1:
