@@ -9,7 +9,7 @@ from tdpc_net.maps import table
 from tdpc_net.maps.axes import Axis, parse_axis
 from tdpc_net.maps.cache import CellCache
 from tdpc_net.maps.cell import CellSpec, run_cell
-from tdpc_net.maps.executor import run_cells
+from tdpc_net.maps.executor import ProcessExecutor, run_cells
 from tdpc_net.runtime.child import command
 from tdpc_net.scenario import Scenario, ScenarioError
 
@@ -69,13 +69,15 @@ def test_a_seed_replaces_the_profiles_own():
 def test_side_by_side_gives_the_cells_of_one_by_one_and_the_cache_runs_nothing_twice(tmp_path):
     specs = [CellSpec(SHORT.with_overrides({"environment.K": k}), "paper") for k in (5.0, 20.0, 50.0)]
     specs.append(specs[0])                                               # the same cell twice: run once
-    alone = run_cells(specs, cache=CellCache(tmp_path / "one"), jobs=1)
+    alone = run_cells(specs, cache=CellCache(tmp_path / "one"), executor=ProcessExecutor(1))
     seen: list[tuple[int, bool]] = []
-    together = run_cells(specs, cache=CellCache(tmp_path / "two"), jobs=2, done=lambda i, c: seen.append((i, c)))
+    together = run_cells(specs, cache=CellCache(tmp_path / "two"), executor=ProcessExecutor(2),
+                         done=lambda i, c: seen.append((i, c)))
     assert same(together, alone) and same(alone[0], alone[3])
     assert sorted(i for i, _ in seen) == [0, 1, 2, 3] and not any(c for _, c in seen)
     again: list[bool] = []
-    assert same(run_cells(specs, cache=CellCache(tmp_path / "two"), jobs=2, done=lambda i, c: again.append(c)), alone)
+    assert same(run_cells(specs, cache=CellCache(tmp_path / "two"), executor=ProcessExecutor(2),
+                          done=lambda i, c: again.append(c)), alone)
     assert again == [True] * 4
     assert len(list((tmp_path / "two" / "cells").glob("*.json"))) == 3
 
@@ -85,7 +87,7 @@ def test_a_cache_file_that_is_not_a_cell_is_run_again(tmp_path):
     spec = CellSpec(SHORT)
     (cache.folder / f"{spec.key()}.json").write_text("{ cut mid-", encoding="utf-8")
     assert cache.get(spec.key()) is None
-    [m] = run_cells([spec], cache=cache, jobs=1)
+    [m] = run_cells([spec], cache=cache, executor=ProcessExecutor(1))
     assert same(cache.get(spec.key()), m)
 
 

@@ -1,24 +1,99 @@
-"""Running a map's missing cells side by side on this machine's cores; the finished ones from the cache."""
+"""Running a map's missing cells: the finished ones from the cache, the others on an executor.
+
+:func:`run_cells` is the one place of the bookkeeping — the cache read first, identical
+specs run once, each result cached as it arrives, ``done`` per cell — whatever runs
+the cells: a :class:`CellExecutor` only runs the cells it is given and yields each
+result as it comes.  :class:`ProcessExecutor` runs them side by side on this machine's
+cores; :class:`tdpc_net.maps.dask_executor.DaskExecutor` on a Dask cluster.
+"""
 
 from __future__ import annotations
 
 import multiprocessing
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from typing import Any, Callable, Sequence
+from contextlib import closing
+from typing import Any, Callable, Generator, Mapping, Protocol, Sequence
 
 from .cache import CellCache
 from .cell import CellSpec, run_cell
 
 
-def run_cells(specs: Sequence[CellSpec], *, cache: CellCache, jobs: int,
-              done: Callable[[int, bool], None] = lambda i, cached: None) -> list[dict[str, Any]]:
-    """Every cell's metrics, in the order of ``specs``: from ``cache`` where finished, else run
-    on up to ``jobs`` processes (each result cached as it comes); ``done(i, cached)`` per cell.
+#: what :meth:`CellExecutor.map_unordered` yields: (a cell's key, its metrics) as each cell finishes
+Arriving = Generator[tuple[str, dict[str, Any]], None, None]
 
-    Identical specs run once.
+
+class ExecutorError(RuntimeError):
+    """The cells could not all run (a cluster lost, unreachable): the cache keeps those that finished."""
+
+
+class CellExecutor(Protocol):
+    """What runs a map's missing cells."""
+
+    #: where the cells run, for the log ("2 processes", "the Dask cluster at tcp://…")
+    where: str
+
+    def map_unordered(self, todo: Mapping[str, CellSpec]) -> Arriving:
+        """Run every cell of ``todo`` (its key → its spec) once; yield (key, metrics) as each finishes."""
+        ...
+
+    def close(self) -> None:
+        """Release what the executor holds (processes, a cluster's connection)."""
+        ...
+
+
+class ProcessExecutor:
+    """The cells side by side on this machine, one process each, up to ``jobs`` at once.
+
+    Parameters
+    ----------
+    jobs
+        How many cells run at once; 1 runs them one by one in this process.
     """
-    if jobs < 1:
-        raise ValueError(f"jobs = {jobs}: must be at least 1")
+
+    def __init__(self, jobs: int):
+        if jobs < 1:
+            raise ValueError(f"jobs = {jobs}: must be at least 1")
+        self.jobs = jobs
+        self.where = f"{jobs} process{'es' if jobs > 1 else ''}"
+
+    def map_unordered(self, todo: Mapping[str, CellSpec]) -> Arriving:
+        if self.jobs == 1 or len(todo) <= 1:
+            for k, s in todo.items():
+                yield k, run_cell(s)
+            return
+        # spawned, not forked: a worker starts from a clean interpreter whatever threads this one has
+        with ProcessPoolExecutor(max_workers=min(self.jobs, len(todo)),
+                                 mp_context=multiprocessing.get_context("spawn")) as pool:
+            running: dict[Future, str] = {pool.submit(run_cell, s): k for k, s in todo.items()}
+            while running:
+                finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    yield running.pop(f), f.result()
+
+    def close(self) -> None:
+        """Nothing to release: each :meth:`map_unordered` has its own pool."""
+
+
+def run_cells(specs: Sequence[CellSpec], *, cache: CellCache, executor: CellExecutor,
+              done: Callable[[int, bool], None] = lambda i, cached: None) -> list[dict[str, Any]]:
+    """Every cell's metrics, in the order of ``specs``.
+
+    Parameters
+    ----------
+    specs
+        The cells, in table order; identical specs run once.
+    cache
+        Where finished cells are: read first, and each result written to it as it arrives.
+    executor
+        What runs the cells the cache lacks.
+    done
+        Called as ``done(i, cached)`` once per spec ``i``: at once for a cached one, else as it finishes.
+
+    Returns
+    -------
+    list of dict
+        The metrics of each spec, in the order of ``specs``.
+    """
     keys = [s.key() for s in specs]
     results: dict[str, dict[str, Any]] = {}
     for k in keys:
@@ -31,23 +106,11 @@ def run_cells(specs: Sequence[CellSpec], *, cache: CellCache, jobs: int,
         else:
             waiting.setdefault(k, []).append(i)
     todo = {k: specs[where[0]] for k, where in waiting.items()}
-    if jobs == 1 or len(todo) <= 1:
-        for k, s in todo.items():
-            results[k] = run_cell(s)
-            cache.put(k, results[k])
-            for i in waiting[k]:
-                done(i, False)
-    else:
-        # spawned, not forked: a worker starts from a clean interpreter whatever threads this one has
-        with ProcessPoolExecutor(max_workers=min(jobs, len(todo)),
-                                 mp_context=multiprocessing.get_context("spawn")) as pool:
-            running: dict[Future, str] = {pool.submit(run_cell, s): k for k, s in todo.items()}
-            while running:
-                finished, _ = wait(running, return_when=FIRST_COMPLETED)
-                for f in finished:
-                    k = running.pop(f)
-                    results[k] = f.result()
-                    cache.put(k, results[k])
-                    for i in waiting[k]:
-                        done(i, False)
+    if todo:
+        with closing(executor.map_unordered(todo)) as arriving:
+            for k, metrics in arriving:
+                results[k] = metrics
+                cache.put(k, metrics)
+                for i in waiting[k]:
+                    done(i, False)
     return [results[k] for k in keys]

@@ -15,11 +15,14 @@
   ``send_columns`` per block made from a 1 kHz paced loop.
 
 ``--realtime``: relay accuracy and pacing of real demos, recording on.
+``--dask``: one map's cells on a local Dask cluster of 1 worker, then of 2, and on
+this machine's processes (1, then 2), each into a fresh cache: wall times and speed-ups.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import platform
 import statistics
@@ -32,10 +35,14 @@ from typing import Any
 import numpy as np
 
 from tdpc_net.controllers import registry
+from tdpc_net.maps.cache import CellCache
+from tdpc_net.maps.cell import CellSpec
+from tdpc_net.maps.executor import CellExecutor, ProcessExecutor, run_cells
 from tdpc_net.scenario import Scenario
 from tdpc_net.simulator import simulate
 
 from .child import command
+from .offline import available_cores
 
 TARGETS = {"master_step_median_us_max": 30.0, "rtf_10ms_min": 300.0, "rtf_1ms_min": 30.0}
 
@@ -167,6 +174,45 @@ def run(*, repeats: int = 5, duration_s: float = 20.0) -> dict[str, Any]:
         "machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
                     "numpy": np.__version__, "platform": platform.platform()},
     }
+
+
+def _map_wall(specs: list[CellSpec], executor: CellExecutor, tmp: Path) -> dict[str, Any]:
+    """One map of ``specs`` on ``executor`` into a fresh cache: its wall time (the executor already up)."""
+    t0 = time.perf_counter()
+    run_cells(specs, cache=CellCache(Path(tempfile.mkdtemp(dir=tmp))), executor=executor)
+    wall = time.perf_counter() - t0
+    return {"map_s": wall, "cells_per_s": len(specs) / wall}
+
+
+def run_dask(*, cells: int = 40, duration_s: float = 20.0) -> dict[str, Any]:
+    """The same map of ``cells`` paper-scenario cells (``environment.K`` from 1 to 200, log) on a
+    ``LocalCluster`` of 1 worker and of 2 (one thread each, 127.0.0.1), then on 1 and 2 local processes.
+
+    Each run is timed from the first cell submitted to the last one cached, into a fresh
+    cache; a cluster's start is timed apart (``start_s``).  Needs the ``dask`` extra.
+    """
+    from tdpc_net.maps.dask_executor import DaskExecutor
+
+    sc = Scenario().with_overrides({"timing.duration_s": duration_s})
+    ks = [math.exp(math.log(200.0) * i / (cells - 1)) for i in range(cells)]
+    specs = [CellSpec(sc.with_overrides({"environment.K": k})) for k in ks]
+    out: dict[str, Any] = {"cells": cells, "scenario": "paper", "duration_s": duration_s, "dt_s": sc.timing.dt_s}
+    load0 = os.getloadavg()[0]                  # a shared machine's other work, beside the figures
+    with tempfile.TemporaryDirectory(prefix="tdpc-bench-") as tmp:
+        for workers in (1, 2):
+            t0 = time.perf_counter()
+            with DaskExecutor("local", workers=workers) as ex:
+                ex.connect().wait_for_workers(workers)
+                start = time.perf_counter() - t0
+                out[f"dask_{workers}_workers"] = {"start_s": start, **_map_wall(specs, ex, Path(tmp))}
+        for jobs in (1, 2):
+            out[f"processes_{jobs}"] = _map_wall(specs, ProcessExecutor(jobs), Path(tmp))
+    out["dask_speedup_2_vs_1"] = out["dask_1_workers"]["map_s"] / out["dask_2_workers"]["map_s"]
+    out["processes_speedup_2_vs_1"] = out["processes_1"]["map_s"] / out["processes_2"]["map_s"]
+    out["machine"] = {"python": platform.python_version(), "cpus": os.cpu_count(),
+                      "cores_available": available_cores(),
+                      "load_average_1min": {"before": load0, "after": os.getloadavg()[0]}}
+    return out
 
 
 REALTIME_TARGETS = {"relay_delay_error_p99_us_max": 1000.0, "period_error_p99_us_max_1ms": 500.0,

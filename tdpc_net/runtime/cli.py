@@ -234,6 +234,11 @@ def cmd_bench(args: argparse.Namespace, scenario: Scenario | None) -> int:
         raise ScenarioError(f"bench: --repeats {args.repeats}: need at least 1 run")
     if args.duration < 1.0:
         raise ScenarioError(f"bench: --duration {args.duration:g}: need at least 1 s (the round trip is 0.5 s)")
+    if args.dask:
+        if args.dask_cells < 2:
+            raise ScenarioError(f"bench: --dask-cells {args.dask_cells}: need at least 2 cells")
+        print(runfiles.dumps(bench.run_dask(cells=args.dask_cells, duration_s=args.duration)))
+        return exit_status.OK
     if args.realtime:
         print(runfiles.dumps(bench.run_realtime(duration_1ms_s=args.duration_1ms, duration_10ms_s=args.duration_10ms)))
         return exit_status.OK
@@ -529,7 +534,7 @@ def build_parser() -> argparse.ArgumentParser:
         Runs every cell of two axes — each a scenario key (environment.K, operator.B_h, …) or a delay
         (round_trip_s, tf_s, tb_s), as KEY=V1,V2,… or KEY=START:STOP:COUNT[:log] — for each controller,
         profile and seed, through the simulator, judged by the run's verdict (stable, passive on both
-        energies).  The cells run side by side (--jobs) and are cached in --out as they finish: a stopped
+        energies).  The cells run side by side (--jobs), or on a Dask cluster (--dask), and are cached in --out as they finish: a stopped
         map resumes, a finished one runs nothing.  Writes every cell's metrics to <out>/cells.csv and
         <out>/cells.parquet (the command and scenario in its metadata) and <out>/summary.md.""",
                     common_flags, cmd_map)
@@ -540,7 +545,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=int, default=1, metavar="N",
                    help="each cell of a profile over N seeds 0…N−1 (default: 1, the profile's own seed)")
     p.add_argument("--jobs", "-j", type=int, metavar="N",
-                   help="cells side by side, each in its own process (default: this machine's cores)")
+                   help="cells side by side, each in its own process; with --dask local, its workers "
+                        "(default: this machine's cores)")
+    p.add_argument("--dask", metavar="ADDRESS|local",
+                   help="run the cells on a Dask cluster: a scheduler's address (tcp://127.0.0.1:8786), or local "
+                        "for a cluster of --jobs worker processes on 127.0.0.1 (needs the dask extra; "
+                        "default: --jobs processes, no Dask)")
     p.add_argument("--out", type=Path, metavar="DIR", help="the map's folder (default: maps/<time>/)")
     _add_scenario_args(p, controller=None)
 
@@ -552,6 +562,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=20.0, metavar="S", help="simulated seconds per run")
     p.add_argument("--realtime", action="store_true",
                    help="instead: relay accuracy and pacing of real demos at 1 ms and 10 ms")
+    p.add_argument("--dask", action="store_true",
+                   help="instead: one map on a local Dask cluster of 1 worker, then 2, and on 1 and 2 local "
+                        "processes (--duration s cells; needs the dask extra)")
+    p.add_argument("--dask-cells", type=int, default=40, metavar="N", help="the --dask map's cells")
     p.add_argument("--duration-1ms", type=float, default=20.0, metavar="S", help="1 kHz demo length")
     p.add_argument("--duration-10ms", type=float, default=60.0, metavar="S", help="100 Hz demo length")
     return parser

@@ -2,8 +2,9 @@
 
 #: the command did what it was asked (``soak``: every run passed; ``compare``: every cell ran)
 OK = 0
-#: a run ran and failed: a soak run judged failed, a compare cell that could not run, a demo
-#: that lost a process, was stopped early, or could not account for every message
+#: a run ran and failed: a soak run judged failed, a compare cell that could not run, a map whose
+#: Dask scheduler was lost or unreachable, a demo that lost a process, was stopped early, or could
+#: not account for every message
 FAILED = 1
 #: bad input, nothing ran: command line, scenario, profile, output path, recording, Zenoh config
 BAD_INPUT = 2
@@ -18,8 +19,9 @@ INTERRUPTED = 130
 
 TABLE = (
     (OK, "done: the command did what it was asked (soak: every run passed; compare: every cell ran)"),
-    (FAILED, "a run failed: a soak run judged failed, a compare cell that could not run, or a demo "
-             "that lost a process, was stopped early or could not account for every message"),
+    (FAILED, "a run failed: a soak run judged failed, a compare cell that could not run, a map whose "
+             "Dask scheduler was lost or unreachable (run it again: it resumes), or a demo that lost a "
+             "process, was stopped early or could not account for every message"),
     (BAD_INPUT, "bad input, nothing ran: command line, scenario, profile, output path, "
                 "recording file, Zenoh configuration"),
     (NO_PEERS, "the run's other processes or its start message did not come within --start-timeout"),

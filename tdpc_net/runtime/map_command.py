@@ -1,10 +1,11 @@
 """``tdpc-net map X Y``: a stability map — every cell of two axes × controllers × profiles × seeds, offline.
 
 Each cell is :func:`tdpc_net.maps.cell.run_cell` (the simulator, judged by the run's
-verdict); the cells run side by side on this machine's cores (``--jobs``) and are
-cached in ``--out`` as they finish, so a stopped map resumes where it stopped.  The
-table of every cell (``cells.csv``, ``cells.parquet`` with the command and the
-scenario in its metadata) and a Markdown summary (``summary.md``) go into ``--out``.
+verdict); the cells run side by side on this machine's cores (``--jobs``), or on a Dask
+cluster (``--dask``, :mod:`tdpc_net.maps.dask_executor`), and are cached in ``--out``
+as they finish, so a stopped map resumes where it stopped.  The table of every cell
+(``cells.csv``, ``cells.parquet`` with the command and the scenario in its metadata)
+and a Markdown summary (``summary.md``) go into ``--out``.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from tdpc_net.maps import table
 from tdpc_net.maps.axes import Axis, parse_axis
 from tdpc_net.maps.cache import CellCache
 from tdpc_net.maps.cell import CellSpec
-from tdpc_net.maps.executor import run_cells
+from tdpc_net.maps.executor import CellExecutor, ExecutorError, ProcessExecutor, run_cells
 from tdpc_net.scenario import Scenario, ScenarioError, check_history, to_dict
 
 from . import exit_status
@@ -77,6 +78,14 @@ def summary_markdown(x: Axis, y: Axis, rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def cell_executor(dask: str | None, jobs: int) -> CellExecutor:
+    """``--dask ADDRESS|local`` → a Dask executor (``local``: ``jobs`` workers); none → ``jobs`` processes here."""
+    if dask is None:
+        return ProcessExecutor(jobs)
+    from tdpc_net.maps.dask_executor import DaskExecutor
+    return DaskExecutor(dask, workers=jobs)
+
+
 def run(args: argparse.Namespace, base: Scenario) -> int:
     x, y, ids, specs = plan(args, base)
     jobs = available_cores() if args.jobs is None else args.jobs
@@ -96,8 +105,16 @@ def run(args: argparse.Namespace, base: Scenario) -> int:
         progress.show(f"map: {counts['done']}/{len(specs)} cells ({counts['cached']} from the cache), "
                       f"{ran / run_s if run_s > 0 else 0:.1f} cells/s, ~{left:.0f} s left")
 
-    log.info(f"map: {len(specs)} cells on {jobs} processes into {out}")
-    results = run_cells(specs, cache=cache, jobs=jobs, done=done)
+    executor = cell_executor(args.dask, jobs)
+    log.info(f"map: {len(specs)} cells on {executor.where} into {out}")
+    try:
+        results = run_cells(specs, cache=cache, executor=executor, done=done)
+    except ExecutorError as exc:
+        progress.clear()
+        log.error(f"map: {exc}")
+        return exit_status.FAILED
+    finally:
+        executor.close()
     progress.clear()
     rows = [{**i, **{k: v for k, v in m.items() if k not in i}} for i, m in zip(ids, results)]   # its identity first
     command = shlex.join(["tdpc-net", *sys.argv[1:]])
