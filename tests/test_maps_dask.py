@@ -29,8 +29,8 @@ from tdpc_net.maps.dask_executor import DaskExecutor, task_key  # noqa: E402  (n
 GRID = [{"environment.K": k, "operator.B_h": b} for b in (0.6, 1.0, 1.4) for k in (5.0, 20.0, 50.0)]
 AXES = ("environment.K=5,20,50", "operator.B_h=0.6,1,1.4")
 SHORT = Scenario().with_overrides({"timing.duration_s": 2.0})
-#: cells long enough (≈ 0.4 s each) that a worker is busy with one when it is killed
-LONG = Scenario().with_overrides({"timing.duration_s": 10.0, "timing.dt_s": 0.001})
+#: cells long enough (≈ 0.2 s each) that a worker is busy with one when it is killed
+LONG = Scenario().with_overrides({"timing.duration_s": 5.0, "timing.dt_s": 0.001})
 
 
 def specs(base: Scenario) -> list[CellSpec]:
@@ -183,7 +183,7 @@ def test_the_map_command_runs_on_a_scheduler_by_its_address(tmp_path, scheduler,
 def test_a_lost_scheduler_stops_the_map_which_resumes_from_its_cache(tmp_path, scheduler):
     address, scheduler_proc = scheduler
     out = tmp_path / "m"
-    args = (*AXES, "--duration", "10", "--dt", "0.001", "--out", str(out))
+    args = (*AXES, "--duration", "10", "--dt", "0.001", "--out", str(out))      # ≈ 0.4 s a cell: time to kill
     proc = subprocess.Popen([*command(), "map", *args, "--dask", address], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
@@ -200,7 +200,8 @@ def test_a_lost_scheduler_stops_the_map_which_resumes_from_its_cache(tmp_path, s
     rc, _, err = tdpc_map(*args, "--jobs", "2")
     assert rc == 0, err
     assert f"({finished} from the cache)" in err
-    reference = run_cells(specs(LONG), cache=CellCache(out), executor=ProcessExecutor(1))   # all cached now
+    long = specs(LONG.with_overrides({"timing.duration_s": 10.0}))
+    reference = run_cells(long, cache=CellCache(out), executor=ProcessExecutor(1))          # all cached now
     import csv
     rows = list(csv.DictReader((out / "cells.csv").read_text(encoding="utf-8").splitlines()))
     assert [float(r["min_E_cont_J"]) for r in rows] == [m["min_E_cont_J"] for m in reference]
@@ -230,6 +231,7 @@ def test_the_dask_bench_times_one_map_on_1_and_2_workers_and_processes():
     assert (b["cells"], b["duration_s"], b["dt_s"]) == (4, 2.0, 0.01)
     runs = ("dask_1_workers", "dask_2_workers", "processes_1", "processes_2")
     assert all(b[r]["map_s"] > 0 and b[r]["cells_per_s"] == pytest.approx(4 / b[r]["map_s"]) for r in runs)
-    assert b["dask_1_workers"]["start_s"] > 0 and b["dask_2_workers"]["start_s"] > 0
+    assert all(b[r]["start_s"] > 0 and b[r]["warm_s"] > 0 for r in runs[:2])
     assert b["dask_speedup_2_vs_1"] == b["dask_1_workers"]["map_s"] / b["dask_2_workers"]["map_s"]
     assert b["processes_speedup_2_vs_1"] == b["processes_1"]["map_s"] / b["processes_2"]["map_s"]
+    assert 0 < b["floor"]["speedup_2_vs_1"] == 2 * b["floor"]["one_process_s"] / b["floor"]["two_processes_s"]

@@ -109,23 +109,28 @@ class DaskExecutor:
         if not todo:
             return
         from distributed import as_completed
+        from distributed.comm.core import CommClosedError
         from distributed.scheduler import KilledWorker
 
         client = self.connect()
         cell_of = {task_key(k): k for k in todo}
         futures = [client.submit(run_cell, s, key=task_key(k), pure=True, retries=self.retries)
                    for k, s in todo.items()]
-        for f in as_completed(futures):       # the futures not taken are released when the client closes
+        # this client's loop, not the process's default client's (a test's, say): the futures are its
+        for f in as_completed(futures, loop=client.loop):    # those not taken are released as it closes
             try:
                 metrics = f.result()
-            except CancelledError:                        # the client lost its scheduler
-                self._lost = True
-                raise ExecutorError(f"lost the Dask scheduler at {self.address}; {RESUME_HINT}") from None
             except KilledWorker as exc:                   # the cell took down worker after worker
                 n = exc.allowed_failures + 1
                 raise ExecutorError(f"cell {cell_of[f.key]}: {n} worker{'s' if n > 1 else ''} died running it "
                                     f"(the last {exc.last_worker.address}; out of memory?); the cells that "
                                     "finished are in the map's cache") from None
+            except Exception as exc:
+                # lost: the futures cancelled, a result cut mid-fetch, or the client no longer running
+                if not isinstance(exc, (CancelledError, CommClosedError)) and client.status == "running":
+                    raise                                 # the cell's own error, as on this machine
+                self._lost = True
+                raise ExecutorError(f"lost the Dask scheduler at {self.address}; {RESUME_HINT}") from None
             yield cell_of[f.key], metrics
 
     def close(self) -> None:

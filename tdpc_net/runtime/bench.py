@@ -16,7 +16,8 @@
 
 ``--realtime``: relay accuracy and pacing of real demos, recording on.
 ``--dask``: one map's cells on a local Dask cluster of 1 worker, then of 2, and on
-this machine's processes (1, then 2), each into a fresh cache: wall times and speed-ups.
+this machine's processes (1, then 2), each into a fresh cache: wall times and speed-ups,
+beside the machine's own floor (two busy processes beside one).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import os
 import platform
 import statistics
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -36,7 +38,7 @@ import numpy as np
 
 from tdpc_net.controllers import registry
 from tdpc_net.maps.cache import CellCache
-from tdpc_net.maps.cell import CellSpec
+from tdpc_net.maps.cell import CellSpec, run_cell
 from tdpc_net.maps.executor import CellExecutor, ProcessExecutor, run_cells
 from tdpc_net.scenario import Scenario
 from tdpc_net.simulator import simulate
@@ -184,27 +186,51 @@ def _map_wall(specs: list[CellSpec], executor: CellExecutor, tmp: Path) -> dict[
     return {"map_s": wall, "cells_per_s": len(specs) / wall}
 
 
+def _parallel_floor(n: int = 30_000_000) -> dict[str, Any]:
+    """What two processes get here beside one: a pure-Python loop alone, then two at once (a shared
+    machine's other work shows as a speed-up below 2)."""
+    loop = [sys.executable, "-c", f"sum(range({n}))"]
+    t0 = time.perf_counter()
+    subprocess.run(loop, check=True)
+    one = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    pair = [subprocess.Popen(loop) for _ in range(2)]
+    if any(p.wait() for p in pair):
+        raise RuntimeError("the parallel floor's loop failed")
+    two = time.perf_counter() - t0
+    return {"one_process_s": one, "two_processes_s": two, "speedup_2_vs_1": 2 * one / two}
+
+
 def run_dask(*, cells: int = 40, duration_s: float = 20.0) -> dict[str, Any]:
     """The same map of ``cells`` paper-scenario cells (``environment.K`` from 1 to 200, log) on a
     ``LocalCluster`` of 1 worker and of 2 (one thread each, 127.0.0.1), then on 1 and 2 local processes.
 
     Each run is timed from the first cell submitted to the last one cached, into a fresh
-    cache; a cluster's start is timed apart (``start_s``).  Needs the ``dask`` extra.
+    cache; a cluster's start (``start_s``) and its workers' first, short cell (``warm_s``:
+    the imports) apart.  A pool of processes is started by its map: its ``map_s`` has
+    their start.  Needs the ``dask`` extra.
     """
     from tdpc_net.maps.dask_executor import DaskExecutor
 
     sc = Scenario().with_overrides({"timing.duration_s": duration_s})
     ks = [math.exp(math.log(200.0) * i / (cells - 1)) for i in range(cells)]
     specs = [CellSpec(sc.with_overrides({"environment.K": k})) for k in ks]
+    warm = CellSpec(sc.with_overrides({"timing.duration_s": 1.0}))
     out: dict[str, Any] = {"cells": cells, "scenario": "paper", "duration_s": duration_s, "dt_s": sc.timing.dt_s}
     load0 = os.getloadavg()[0]                  # a shared machine's other work, beside the figures
+    out["floor"] = _parallel_floor()
     with tempfile.TemporaryDirectory(prefix="tdpc-bench-") as tmp:
         for workers in (1, 2):
             t0 = time.perf_counter()
             with DaskExecutor("local", workers=workers) as ex:
-                ex.connect().wait_for_workers(workers)
+                client = ex.connect()
+                client.wait_for_workers(workers)
                 start = time.perf_counter() - t0
-                out[f"dask_{workers}_workers"] = {"start_s": start, **_map_wall(specs, ex, Path(tmp))}
+                client.run(run_cell, warm)          # each worker's one-time imports, not its cells' time
+                warm_s = time.perf_counter() - t0 - start
+                out[f"dask_{workers}_workers"] = {"start_s": start, "warm_s": warm_s,
+                                                  **_map_wall(specs, ex, Path(tmp))}
+        run_cell(warm)                              # this process too (--jobs 1 runs here); --jobs 2's spawn counts
         for jobs in (1, 2):
             out[f"processes_{jobs}"] = _map_wall(specs, ProcessExecutor(jobs), Path(tmp))
     out["dask_speedup_2_vs_1"] = out["dask_1_workers"]["map_s"] / out["dask_2_workers"]["map_s"]
