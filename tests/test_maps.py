@@ -193,3 +193,58 @@ def test_a_map_interrupted_halfway_resumes_with_only_the_missing_cells_and_the_s
     assert "24 cells in" in again.stderr and f"({len(kept)} from the cache)" in again.stderr
     assert all((out / "cells" / name).stat().st_mtime_ns == t for name, t in kept.items())   # not run again
     assert (out / "cells.csv").read_bytes() == (tmp_path / "whole" / "cells.csv").read_bytes()
+
+
+def test_the_map_bench_times_the_map_beside_its_cells_one_by_one():
+    p = subprocess.run([*command(), "bench", "--map", "--map-side", "2", "--duration", "2"],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    b = json.loads(p.stdout)
+    assert b["cells"] == 4 and b["axes"] == ["round_trip_s=0:2:2", "environment.K=1:200:2:log"]
+    assert b["map_s"] > 0 and b["one_by_one_simulate_s"] > 0 and b["one_by_one_command"]["cells_timed"] == 4
+    where = b["one_by_one_where"]
+    assert sum(where[k] for k in ("build_s", "ticks_s", "columns_s", "metrics_s")) <= b["one_by_one_simulate_s"]
+    assert b["simulated_s"] >= 4 * 2.0 and "meets_target" not in b      # the target is the 50 × 50 map's
+
+
+def test_a_local_process_that_dies_mid_map_ends_it_with_the_resume_message(tmp_path):
+    import os
+    import signal
+    import time
+
+    out = tmp_path / "m"
+    p = subprocess.Popen([*command(), "map", "round_trip_s=0:1:6", "environment.K=1:100:4:log", "--duration", "10",
+                          "--jobs", "2", "--out", str(out)], start_new_session=True,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while len(list((out / "cells").glob("*.json"))) < 2 and time.monotonic() < deadline and p.poll() is None:
+            time.sleep(0.02)
+        me = os.getpgid(p.pid)
+        workers = [int(d) for d in os.listdir("/proc") if d.isdigit() and int(d) != p.pid
+                   and _pgid(int(d)) == me and b"spawn_main" in _cmdline(int(d))]     # not the resource tracker
+        assert workers, "no worker process of the map's group"
+        os.kill(workers[0], signal.SIGKILL)
+        _, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    assert p.returncode == 1 and "a process running the map's cells died" in err and "run the same command again" in err
+    assert "Traceback" not in err
+
+
+def _cmdline(pid: int) -> bytes:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            return f.read()
+    except OSError:
+        return b""
+
+
+def _pgid(pid: int) -> int | None:
+    import os
+    try:
+        return os.getpgid(pid)
+    except ProcessLookupError:
+        return None

@@ -51,6 +51,6 @@ def test_the_performance_targets_are_the_benchs():
     from tdpc_net.runtime.bench import TARGETS
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     section = readme.split("## Performance", 1)[1].split("\n## ", 1)[0]
-    targets = [float(m.group(1)) for m in re.finditer(r"\| [≤≥] (\d+) ?(?:µs|× real time) \|", section)]
+    targets = [float(m.group(1)) for m in re.finditer(r"\| [≤≥] (\d+) ?(?:µs|× real time|s) \|", section)]
     assert targets == [TARGETS["master_step_median_us_max"], TARGETS["master_step_median_us_max"],
-                       TARGETS["rtf_10ms_min"], TARGETS["rtf_1ms_min"]]
+                       TARGETS["rtf_10ms_min"], TARGETS["rtf_1ms_min"], TARGETS["map_50x50_10ms_s_max"]]

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 from ..scenario import ScenarioError
 from .cell import CellSpec, run_cell
-from .executor import Arriving, ExecutorError
+from .executor import RESUME_HINT, Arriving, ExecutorError
 
 if TYPE_CHECKING:
     from distributed import Client, LocalCluster
@@ -30,7 +30,6 @@ LOCAL = "local"
 #: what a user without the extra is told
 INSTALL_HINT = "pip install 'tdpc-net[dask]'"
 #: what a lost map is told
-RESUME_HINT = "the cells that finished are in the map's cache: run the same command again to resume"
 
 
 def require_distributed() -> None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import multiprocessing
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import closing
 from typing import Any, Callable, Generator, Mapping, Protocol, Sequence
 
@@ -23,7 +24,11 @@ Arriving = Generator[tuple[str, dict[str, Any]], None, None]
 
 
 class ExecutorError(RuntimeError):
-    """The cells could not all run (a cluster lost, unreachable): the cache keeps those that finished."""
+    """The cells could not all run (a cluster lost or unreachable, a process dead): the cache keeps those that finished."""
+
+
+#: what an :class:`ExecutorError` tells the user to do
+RESUME_HINT = "the cells that finished are in the map's cache: run the same command again to resume"
 
 
 class CellExecutor(Protocol):
@@ -68,7 +73,12 @@ class ProcessExecutor:
             while running:
                 finished, _ = wait(running, return_when=FIRST_COMPLETED)
                 for f in finished:
-                    yield running.pop(f), f.result()
+                    k = running.pop(f)
+                    try:
+                        metrics = f.result()
+                    except BrokenProcessPool:       # a worker died (killed, out of memory): the pool is gone
+                        raise ExecutorError(f"a process running the map's cells died; {RESUME_HINT}") from None
+                    yield k, metrics
 
     def close(self) -> None:
         """Nothing to release: each :meth:`map_unordered` has its own pool."""

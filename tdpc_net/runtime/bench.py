@@ -15,6 +15,8 @@
   ``send_columns`` per block made from a 1 kHz paced loop.
 
 ``--realtime``: relay accuracy and pacing of real demos, recording on.
+``--map``: ``tdpc-net map`` of round trip 0–2 s × K 1–200 N/m (log), ptdpc-anchored,
+beside the same cells one by one through ``simulate`` (docs/maps.md, "Speed").
 ``--dask``: one map's cells on a local Dask cluster of 1 worker, then of 2, and on
 this machine's processes (1, then 2), each into a fresh cache: wall times and speed-ups,
 beside the machine's own floor (two busy processes beside one).
@@ -22,6 +24,7 @@ beside the machine's own floor (two busy processes beside one).
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import os
@@ -46,7 +49,8 @@ from tdpc_net.simulator import simulate
 from .child import command
 from .offline import available_cores
 
-TARGETS = {"master_step_median_us_max": 30.0, "rtf_10ms_min": 300.0, "rtf_1ms_min": 30.0}
+TARGETS = {"master_step_median_us_max": 30.0, "rtf_10ms_min": 300.0, "rtf_1ms_min": 30.0,
+           "map_50x50_10ms_s_max": 60.0}
 
 
 def _step_stats(dt_s: float, duration_s: float) -> dict[str, Any]:
@@ -238,6 +242,82 @@ def run_dask(*, cells: int = 40, duration_s: float = 20.0) -> dict[str, Any]:
     out["machine"] = {"python": platform.python_version(), "cpus": os.cpu_count(),
                       "cores_available": available_cores(),
                       "load_average_1min": {"before": load0, "after": os.getloadavg()[0]}}
+    return out
+
+
+#: the map of the README's speed figure: round trip 0–2 s × K 1–200 N/m (log), ptdpc-anchored, 20 s cells
+MAP_AXES = ("round_trip_s=0:2:{n}", "environment.K=1:200:{n}:log")
+
+
+def run_map(*, side: int = 50, dt_s: float = 0.01, duration_s: float = 20.0, sample: int = 20,
+            jobs: int | None = None) -> dict[str, Any]:
+    """``tdpc-net map`` of ``side × side`` cells, timed from its command line to its exit, into a fresh folder;
+    beside it the same cells one by one through :func:`~tdpc_net.simulator.simulate` and the metrics in this
+    process (what a loop around ``simulate`` costs), and ``sample`` of them through ``tdpc-net simulate``
+    (a process each), scaled to the map.
+    """
+    from tdpc_net import metrics
+    from tdpc_net.maps.axes import parse_axis
+    from tdpc_net.simulator import Simulation
+
+    axes = [a.format(n=side) for a in MAP_AXES]
+    flags = ["--controller", "ptdpc-anchored", "--dt", repr(dt_s), "--duration", repr(duration_s)]
+    out: dict[str, Any] = {"cells": side * side, "axes": axes, "controller": "ptdpc-anchored", "dt_s": dt_s,
+                           "duration_s": duration_s, "load_before": os.getloadavg()[0]}
+    with tempfile.TemporaryDirectory(prefix="tdpc-bench-map-") as tmp:
+        argv = [*command(), "map", *axes, *flags, "-q", "--no-pictures", "--out", tmp]
+        if jobs is not None:
+            argv += ["--jobs", str(jobs)]
+        t0 = time.perf_counter()
+        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL)
+        out["map_s"] = time.perf_counter() - t0
+        with open(Path(tmp) / "cells.csv", encoding="utf-8") as f:
+            rows = list(csv.DictReader(f))
+    out["cells_per_s"] = out["cells"] / out["map_s"]
+    out["stopped_early"] = sum(1 for r in rows if r["stopped_s"] != "")
+    out["judged_on_window"] = sum(1 for r in rows if float(r["verdict_s"]) > float(r["duration_s"]))
+    out["simulated_s"] = sum(float(r["verdict_s"]) if float(r["verdict_s"]) > float(r["duration_s"])
+                             else float(r["duration_s"]) for r in rows)
+    base = Scenario().with_overrides({"controller.name": "ptdpc-anchored", "timing.dt_s": dt_s,
+                                      "timing.duration_s": duration_s})
+    x, y = parse_axis(axes[0], base=base), parse_axis(axes[1], base=base)
+    scenarios = [base.with_overrides({**x.overrides(xv), **y.overrides(yv)}) for yv in y.values for xv in x.values]
+    metrics.compute(simulate(base.with_overrides({"timing.duration_s": 1.0})))   # the one-time imports
+    phases = dict.fromkeys(("build_s", "ticks_s", "columns_s", "metrics_s"), 0.0)
+    t0 = time.perf_counter()
+    for sc in scenarios:                        # simulate(sc), metrics.compute: what a loop around them costs
+        a = time.perf_counter()
+        sim = Simulation(sc)
+        b = time.perf_counter()
+        sim.advance(sc.n_ticks)
+        c = time.perf_counter()
+        result = sim.result()
+        d = time.perf_counter()
+        metrics.compute(result)
+        e = time.perf_counter()
+        for k, v in zip(phases, (b - a, c - b, d - c, e - d)):
+            phases[k] += v
+    out["one_by_one_simulate_s"] = time.perf_counter() - t0
+    out["one_by_one_where"] = {**phases, "ticks_us_per_tick": 1e6 * phases["ticks_s"] / sum(
+        sc.n_ticks for sc in scenarios)}
+    out["map_speedup_vs_one_by_one"] = out["one_by_one_simulate_s"] / out["map_s"]
+    step = max(1, len(scenarios) // sample)
+    picked = scenarios[::step][:sample]
+    t0 = time.perf_counter()
+    for sc in picked:
+        subprocess.run([*command(), "simulate", "--controller", "ptdpc-anchored", "--dt", repr(dt_s),
+                        "--duration", repr(duration_s), "--tf", repr(sc.delay.tf_s), "--tb", repr(sc.delay.tb_s),
+                        "--set", f"environment.K={sc.environment.K!r}", "--json", "-q"],
+                       check=True, stdout=subprocess.DEVNULL)
+    per = (time.perf_counter() - t0) / len(picked)
+    out["one_by_one_command"] = {"cells_timed": len(picked), "per_cell_s": per,
+                                 "map_estimate_s": per * len(scenarios),
+                                 "map_speedup_vs_one_by_one": per * len(scenarios) / out["map_s"]}
+    out["load_after"] = os.getloadavg()[0]
+    out["machine"] = {"python": platform.python_version(), "cpus": os.cpu_count()}
+    if (side, dt_s, duration_s) == (50, 0.01, 20.0):
+        out["target_map_s"] = TARGETS["map_50x50_10ms_s_max"]
+        out["meets_target"] = out["map_s"] <= TARGETS["map_50x50_10ms_s_max"]
     return out
 
 

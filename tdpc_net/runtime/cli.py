@@ -240,6 +240,11 @@ def cmd_bench(args: argparse.Namespace, scenario: Scenario | None) -> int:
             raise ScenarioError(f"bench: --dask-cells {args.dask_cells}: need at least 2 cells")
         print(runfiles.dumps(bench.run_dask(cells=args.dask_cells, duration_s=args.duration)))
         return exit_status.OK
+    if args.map:
+        if args.map_side < 2:
+            raise ScenarioError(f"bench: --map-side {args.map_side}: need at least 2 values an axis")
+        print(runfiles.dumps(bench.run_map(side=args.map_side, dt_s=args.map_dt, duration_s=args.duration)))
+        return exit_status.OK
     if args.realtime:
         print(runfiles.dumps(bench.run_realtime(duration_1ms_s=args.duration_1ms, duration_10ms_s=args.duration_10ms)))
         return exit_status.OK
@@ -579,6 +584,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="instead: one map on a local Dask cluster of 1 worker, then 2, and on 1 and 2 local "
                         "processes (--duration s cells; needs the dask extra)")
     p.add_argument("--dask-cells", type=int, default=40, metavar="N", help="the --dask map's cells")
+    p.add_argument("--map", action="store_true",
+                   help="time tdpc-net map of round trip 0–2 s × K 1–200 N/m (log), ptdpc-anchored, beside the "
+                        "same cells one by one through simulate (docs/maps.md, \"Speed\")")
+    p.add_argument("--map-side", type=int, default=50, metavar="N", help="the --map map's values an axis")
+    p.add_argument("--map-dt", type=float, default=0.01, metavar="S", help="the --map map's ΔT")
     p.add_argument("--duration-1ms", type=float, default=20.0, metavar="S", help="1 kHz demo length")
     p.add_argument("--duration-10ms", type=float, default=60.0, metavar="S", help="100 Hz demo length")
     return parser

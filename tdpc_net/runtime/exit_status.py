@@ -3,7 +3,7 @@
 #: the command did what it was asked (``soak``: every run passed; ``compare``: every cell ran)
 OK = 0
 #: a run ran and failed: a soak run judged failed, a compare cell that could not run, a map whose
-#: Dask scheduler was lost or unreachable, a demo that lost a process, was stopped early, or could
+#: Dask scheduler was lost or unreachable or one of whose processes died, a demo that lost a process, was stopped early, or could
 #: not account for every message
 FAILED = 1
 #: bad input, nothing ran: command line, scenario, profile, output path, recording, Zenoh config
@@ -20,7 +20,8 @@ INTERRUPTED = 130
 TABLE = (
     (OK, "done: the command did what it was asked (soak: every run passed; compare: every cell ran)"),
     (FAILED, "a run failed: a soak run judged failed, a compare cell that could not run, a map whose "
-             "Dask scheduler was lost or unreachable (run it again: it resumes), or a demo that lost a "
+             "Dask scheduler was lost or unreachable or one of whose processes died (run it again: it "
+             "resumes), or a demo that lost a "
              "process, was stopped early or could not account for every message"),
     (BAD_INPUT, "bad input, nothing ran: command line, scenario, profile, output path, "
                 "recording file, Zenoh configuration"),
