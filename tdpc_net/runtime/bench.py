@@ -218,8 +218,10 @@ def run_dask(*, cells: int = 40, duration_s: float = 20.0) -> dict[str, Any]:
 
     sc = Scenario().with_overrides({"timing.duration_s": duration_s})
     ks = [math.exp(math.log(200.0) * i / (cells - 1)) for i in range(cells)]
-    specs = [CellSpec(sc.with_overrides({"environment.K": k})) for k in ks]
-    warm = CellSpec(sc.with_overrides({"timing.duration_s": 1.0}))
+    # every cell its own 20 s, none run on to the verdict's window: cells of one cost, the executors' scaling
+    # alone (a map's window cells make a tail: the last long cell runs with one worker busy)
+    specs = [CellSpec(sc.with_overrides({"environment.K": k}), verdict_window_s=0.0) for k in ks]
+    warm = CellSpec(sc.with_overrides({"timing.duration_s": 1.0}), verdict_window_s=0.0)
     out: dict[str, Any] = {"cells": cells, "scenario": "paper", "duration_s": duration_s, "dt_s": sc.timing.dt_s}
     load0 = os.getloadavg()[0]                  # a shared machine's other work, beside the figures
     out["floor"] = _parallel_floor()
@@ -256,50 +258,17 @@ def run_map(*, side: int = 50, dt_s: float = 0.01, duration_s: float = 20.0, sam
     process (what a loop around ``simulate`` costs), and ``sample`` of them through ``tdpc-net simulate``
     (a process each), scaled to the map.
     """
-    from tdpc_net import metrics
     from tdpc_net.maps.axes import parse_axis
-    from tdpc_net.simulator import Simulation
 
     axes = [a.format(n=side) for a in MAP_AXES]
-    flags = ["--controller", "ptdpc-anchored", "--dt", repr(dt_s), "--duration", repr(duration_s)]
     out: dict[str, Any] = {"cells": side * side, "axes": axes, "controller": "ptdpc-anchored", "dt_s": dt_s,
-                           "duration_s": duration_s, "load_before": os.getloadavg()[0]}
-    with tempfile.TemporaryDirectory(prefix="tdpc-bench-map-") as tmp:
-        argv = [*command(), "map", *axes, *flags, "-q", "--no-pictures", "--out", tmp]
-        if jobs is not None:
-            argv += ["--jobs", str(jobs)]
-        t0 = time.perf_counter()
-        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL)
-        out["map_s"] = time.perf_counter() - t0
-        with open(Path(tmp) / "cells.csv", encoding="utf-8") as f:
-            rows = list(csv.DictReader(f))
-    out["cells_per_s"] = out["cells"] / out["map_s"]
-    out["stopped_early"] = sum(1 for r in rows if r["stopped_s"] != "")
-    out["judged_on_window"] = sum(1 for r in rows if float(r["verdict_s"]) > float(r["duration_s"]))
-    out["simulated_s"] = sum(float(r["verdict_s"]) if float(r["verdict_s"]) > float(r["duration_s"])
-                             else float(r["duration_s"]) for r in rows)
+                           "duration_s": duration_s, "load_before": os.getloadavg()[0],
+                           **_map_command_wall(axes, dt_s=dt_s, duration_s=duration_s, jobs=jobs)}
     base = Scenario().with_overrides({"controller.name": "ptdpc-anchored", "timing.dt_s": dt_s,
                                       "timing.duration_s": duration_s})
     x, y = parse_axis(axes[0], base=base), parse_axis(axes[1], base=base)
     scenarios = [base.with_overrides({**x.overrides(xv), **y.overrides(yv)}) for yv in y.values for xv in x.values]
-    metrics.compute(simulate(base.with_overrides({"timing.duration_s": 1.0})))   # the one-time imports
-    phases = dict.fromkeys(("build_s", "ticks_s", "columns_s", "metrics_s"), 0.0)
-    t0 = time.perf_counter()
-    for sc in scenarios:                        # simulate(sc), metrics.compute: what a loop around them costs
-        a = time.perf_counter()
-        sim = Simulation(sc)
-        b = time.perf_counter()
-        sim.advance(sc.n_ticks)
-        c = time.perf_counter()
-        result = sim.result()
-        d = time.perf_counter()
-        metrics.compute(result)
-        e = time.perf_counter()
-        for k, v in zip(phases, (b - a, c - b, d - c, e - d)):
-            phases[k] += v
-    out["one_by_one_simulate_s"] = time.perf_counter() - t0
-    out["one_by_one_where"] = {**phases, "ticks_us_per_tick": 1e6 * phases["ticks_s"] / sum(
-        sc.n_ticks for sc in scenarios)}
+    out.update(_one_by_one(scenarios))
     out["map_speedup_vs_one_by_one"] = out["one_by_one_simulate_s"] / out["map_s"]
     step = max(1, len(scenarios) // sample)
     picked = scenarios[::step][:sample]
@@ -319,6 +288,50 @@ def run_map(*, side: int = 50, dt_s: float = 0.01, duration_s: float = 20.0, sam
         out["target_map_s"] = TARGETS["map_50x50_10ms_s_max"]
         out["meets_target"] = out["map_s"] <= TARGETS["map_50x50_10ms_s_max"]
     return out
+
+
+def _map_command_wall(axes: list[str], *, dt_s: float, duration_s: float, jobs: int | None) -> dict[str, Any]:
+    """``tdpc-net map`` of the axes into a fresh folder: its wall time, and what its table says it ran."""
+    with tempfile.TemporaryDirectory(prefix="tdpc-bench-map-") as tmp:
+        argv = [*command(), "map", *axes, "--controller", "ptdpc-anchored", "--dt", repr(dt_s),
+                "--duration", repr(duration_s), "-q", "--no-pictures", "--out", tmp]
+        if jobs is not None:
+            argv += ["--jobs", str(jobs)]
+        t0 = time.perf_counter()
+        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL)
+        wall = time.perf_counter() - t0
+        with open(Path(tmp) / "cells.csv", encoding="utf-8") as f:
+            rows = list(csv.DictReader(f))
+    windowed = [r for r in rows if float(r["verdict_s"]) > float(r["duration_s"])]
+    return {"map_s": wall, "cells_per_s": len(rows) / wall,
+            "stopped_early": sum(1 for r in rows if r["stopped_s"] != ""), "judged_on_window": len(windowed),
+            "simulated_s": sum(float(r["duration_s"]) for r in rows)
+            + sum(float(r["verdict_s"]) - float(r["duration_s"]) for r in windowed)}
+
+
+def _one_by_one(scenarios: list[Scenario]) -> dict[str, Any]:
+    """Each scenario through ``simulate`` and the metrics, one after the other here; the time of each phase."""
+    from tdpc_net import metrics
+    from tdpc_net.simulator import Simulation
+
+    metrics.compute(simulate(scenarios[0].with_overrides({"timing.duration_s": 1.0})))   # the one-time imports
+    phases = dict.fromkeys(("build_s", "ticks_s", "columns_s", "metrics_s"), 0.0)
+    t0 = time.perf_counter()
+    for sc in scenarios:                        # simulate(sc), metrics.compute: what a loop around them costs
+        a = time.perf_counter()
+        sim = Simulation(sc)
+        b = time.perf_counter()
+        sim.advance(sc.n_ticks)
+        c = time.perf_counter()
+        result = sim.result()
+        d = time.perf_counter()
+        metrics.compute(result)
+        e = time.perf_counter()
+        for k, v in zip(phases, (b - a, c - b, d - c, e - d)):
+            phases[k] += v
+    ticks = sum(sc.n_ticks for sc in scenarios)
+    return {"one_by_one_simulate_s": time.perf_counter() - t0,
+            "one_by_one_where": {**phases, "ticks_us_per_tick": 1e6 * phases["ticks_s"] / ticks}}
 
 
 REALTIME_TARGETS = {"relay_delay_error_p99_us_max": 1000.0, "period_error_p99_us_max_1ms": 500.0,
