@@ -76,6 +76,8 @@ def main() -> int:
         for k, pub in pubs.items():
             pub.put(frame)
             sent[k] += 1
+        if first_ns is None:               # the test starts the run once every intruder is putting
+            print("putting", file=sys.stderr, flush=True)
         first_ns = first_ns or now
         last_ns = now
         seq += 1

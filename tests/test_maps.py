@@ -169,7 +169,8 @@ def test_a_map_interrupted_halfway_resumes_with_only_the_missing_cells_and_the_s
     import signal
     import time
 
-    args = ["round_trip_s=0:1:6", "environment.K=1:100:4:log", "--duration", "10", "--jobs", "2"]
+    args = ["round_trip_s=0:1:6", "environment.K=1:100:4:log", "--duration", "10", "--jobs", "2",
+            "--verdict-window", "0"]
     whole = _map(*args, "--out", str(tmp_path / "whole"))
     assert whole.returncode == 0, whole.stderr
     out = tmp_path / "cut"

@@ -183,7 +183,8 @@ def test_the_map_command_runs_on_a_scheduler_by_its_address(tmp_path, scheduler,
 def test_a_lost_scheduler_stops_the_map_which_resumes_from_its_cache(tmp_path, scheduler):
     address, scheduler_proc = scheduler
     out = tmp_path / "m"
-    args = (*AXES, "--duration", "10", "--dt", "0.001", "--out", str(out))      # ≈ 0.4 s a cell: time to kill
+    args = (*AXES, "--duration", "10", "--dt", "0.001", "--verdict-window", "0",   # ≈ 0.4 s a cell: time to kill
+            "--out", str(out))
     proc = subprocess.Popen([*command(), "map", *args, "--dask", address], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
@@ -200,7 +201,7 @@ def test_a_lost_scheduler_stops_the_map_which_resumes_from_its_cache(tmp_path, s
     rc, _, err = tdpc_map(*args, "--jobs", "2")
     assert rc == 0, err
     assert f"({finished} from the cache)" in err
-    long = specs(LONG.with_overrides({"timing.duration_s": 10.0}))
+    long = [CellSpec(s.scenario, verdict_window_s=0.0) for s in specs(LONG.with_overrides({"timing.duration_s": 10.0}))]
     reference = run_cells(long, cache=CellCache(out), executor=ProcessExecutor(1))          # all cached now
     import csv
     rows = list(csv.DictReader((out / "cells.csv").read_text(encoding="utf-8").splitlines()))

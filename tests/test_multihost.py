@@ -13,9 +13,11 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
+import selectors
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -69,6 +71,20 @@ def hosts():
             ip("netns", "del", name)
 
 
+def _wait_for_line(p: subprocess.Popen, line: str, *, timeout_s: float) -> None:
+    """Read ``p``'s stderr until ``line`` (what it wrote before is dropped) or its end; fail after ``timeout_s``."""
+    deadline, fd, seen = time.monotonic() + timeout_s, p.stderr.fileno(), b""
+    with selectors.DefaultSelector() as sel:
+        sel.register(fd, selectors.EVENT_READ)
+        while time.monotonic() < deadline:
+            if sel.select(timeout=max(deadline - time.monotonic(), 0.0)):
+                got = os.read(fd, 4096)                  # the raw pipe: no buffer to hide a line in
+                seen += got
+                if not got or f"{line}\n".encode() in seen:   # its end (it could not connect), or ready
+                    return
+    raise AssertionError(f"{p.args}: no {line!r} within {timeout_s} s")
+
+
 def run_on_three_hosts(ns, tmp_path, session: str, endpoints: dict[str, str], *, configs=None, duration_s=6,
                        beside=()) -> tuple[dict[str, dict], list[dict]]:
     """Relay (a router on ``endpoints["relay_m"]`` and ``["relay_s"]``), master and slave (its clients)
@@ -93,6 +109,8 @@ def run_on_three_hosts(ns, tmp_path, session: str, endpoints: dict[str, str], *,
         for host, argv in beside:
             others.append(subprocess.Popen(["ip", "netns", "exec", ns[host], *argv], stdout=subprocess.PIPE,
                                            stderr=subprocess.PIPE, text=True, start_new_session=True))
+        for p in others:                  # each is putting, or has given up, before the run begins
+            _wait_for_line(p, "putting", timeout_s=60)
         start = subprocess.run(["ip", "netns", "exec", ns["relay"], *CLI, "start", "--session", session,
                                 "--connect", endpoints["relay_m"], "--duration", str(duration_s), "--profile", "paper",
                                 *conf("launcher")], capture_output=True, text=True, timeout=120)
