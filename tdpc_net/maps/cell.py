@@ -48,8 +48,7 @@ class CellSpec:
 
     def key(self) -> str:
         """The hash of everything the cell's result depends on."""
-        ident = {"scenario": to_dict(self.scenario), "profile": _profile_identity(self.profile),
-                 "seed": self.seed,
+        ident = {"scenario": to_dict(self.scenario), "profile": _profile_identity(self.profile), "seed": self.seed,
                  "verdict_window_s": self.verdict_window_s, "version": tdpc_net.__version__}
         return hashlib.sha256(json.dumps(ident, sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:24]
 
