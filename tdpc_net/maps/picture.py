@@ -28,7 +28,7 @@ import numpy as np
 
 from ..scenario import describe
 from .axes import BACKWARD, FORWARD, ROUND_TRIP, Axis
-from .summary import CLASSES, GOOD, UNSTABLE, verdict_class
+from .summary import CLASSES, GOOD, UNSTABLE, points, seeds_verdict
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -136,20 +136,17 @@ def grids(rows: Sequence[dict[str, Any]], *, x: Axis, y: Axis, layer: Layer) -> 
     xs, ys = sorted(set(x.values)), sorted(set(y.values))
     xi, yi = {v: i for i, v in enumerate(xs)}, {v: j for j, v in enumerate(ys)}
     cells: dict[tuple[str, str], dict[tuple[int, int], list[dict[str, Any]]]] = {}
-    for r in rows:
+    for (controller, profile, xv, yv), seeds in points(rows, x.key, y.key).items():
         try:
-            at = (yi[float(r[y.key])], xi[float(r[x.key])])
+            at = (yi[float(yv)], xi[float(xv)])
         except KeyError:
-            raise ValueError(f"map picture: a row at {x.key} = {r.get(x.key)}, {y.key} = {r.get(y.key)} "
-                             "is not on the axes") from None
-        cells.setdefault((r["controller"], r["profile"]), {}).setdefault(at, []).append(r)
+            raise ValueError(f"map picture: a row at {x.key} = {xv}, {y.key} = {yv} is not on the axes") from None
+        cells.setdefault((controller, profile), {})[at] = seeds
     out = []
     for (controller, profile), by_cell in cells.items():
         classes, fraction, values = (np.full((len(ys), len(xs)), np.nan) for _ in range(3))
         for at, seeds in by_cell.items():
-            codes = [verdict_class(r) for r in seeds]
-            classes[at] = max(codes)
-            fraction[at] = codes.count(GOOD) / len(codes)
+            classes[at], fraction[at] = seeds_verdict(seeds)
             values[at] = layer.worst([layer.value(r) for r in seeds])
         seeds_n = max(len(s) for s in by_cell.values())
         out.append(Grid(controller, profile, tuple(xs), tuple(ys), classes, fraction, values, seeds_n))

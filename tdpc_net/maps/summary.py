@@ -22,20 +22,30 @@ def verdict_class(row: dict[str, Any]) -> int:
     return GOOD if row["passive"] else NOT_PASSIVE
 
 
+def points(rows: Iterable[dict[str, Any]], x_key: str, y_key: str) -> dict[tuple[Any, ...], list[dict[str, Any]]]:
+    """The rows by (controller, profile, x, y): each point of a map with its seeds' rows, in first-seen order."""
+    out: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
+    for r in rows:
+        out.setdefault((r["controller"], r["profile"], r[x_key], r[y_key]), []).append(r)
+    return out
+
+
+def seeds_verdict(cells: list[dict[str, Any]]) -> tuple[int, float]:
+    """A point's class, its worst seed's, and the fraction of its seeds stable and passive."""
+    classes = [verdict_class(r) for r in cells]
+    return max(classes), classes.count(GOOD) / len(classes)
+
+
 def worst_over_seeds(rows: Iterable[dict[str, Any]], x_key: str, y_key: str) -> list[dict[str, Any]]:
     """One row per (controller, profile, x, y): its worst seed's row, with ``class``, ``seeds``, ``pass_fraction``.
 
     In the order the points first appear.
     """
-    points: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
-    for r in rows:
-        points.setdefault((r["controller"], r["profile"], r[x_key], r[y_key]), []).append(r)
     out = []
-    for cells in points.values():
-        classes = [verdict_class(r) for r in cells]
-        worst = max(range(len(cells)), key=lambda i: classes[i])       # the first of the worst
-        out.append({**cells[worst], "class": classes[worst], "seeds": len(cells),
-                    "pass_fraction": classes.count(GOOD) / len(cells)})
+    for cells in points(rows, x_key, y_key).values():
+        worst, fraction = seeds_verdict(cells)
+        first_worst = next(r for r in cells if verdict_class(r) == worst)
+        out.append({**first_worst, "class": worst, "seeds": len(cells), "pass_fraction": fraction})
     return out
 
 
