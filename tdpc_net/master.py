@@ -32,7 +32,8 @@ from typing import Any, NamedTuple, Sequence
 from .controllers.interface import MasterControl, MasterCorrection
 from .history import next_pow2
 from .records import builder
-from .master_plant import master_plant
+from .device import ExternalDevice
+from .master_plant import HeldCommandMasterPlant, MasterPlant, master_plant
 from .messages import BackwardPacket, ForwardPacket
 from .port_energy import TdpnPort
 from .scenario import Scenario
@@ -99,9 +100,13 @@ class MasterCore:
     scenario : the validated scenario (controller, estimator, plants, ΔT).
     control : the master side of the scenario's controller
         (:func:`tdpc_net.controllers.registry.master`).
+    plant : the operator and device; default the scenario's model
+        (:func:`tdpc_net.master_plant.master_plant`), an
+        :class:`~tdpc_net.device.ExternalDevice` for a device process.
     """
 
-    def __init__(self, scenario: Scenario, *, control: MasterControl):
+    def __init__(self, scenario: Scenario, *, control: MasterControl,
+                 plant: MasterPlant | HeldCommandMasterPlant | ExternalDevice | None = None):
         self.scenario = scenario
         self.dt_s = scenario.timing.dt_s
         self.control = control
@@ -110,7 +115,7 @@ class MasterCore:
         self._E_in_s_base_J = 0.0           # input energy of the slave processes before this one
         self._E_out_s_base_J = 0.0          # output energy of the slave processes before this one
         self._slave_unsure = False          # seen gone, not heard from since (``slave_lost``)
-        self.plant = master_plant(scenario.operator, scenario.master, self.dt_s, scenario.excitation)
+        self.plant = plant or master_plant(scenario.operator, scenario.master, self.dt_s, scenario.excitation)
         cap = next_pow2(scenario.predictor.history_ticks)
         self._E_m_ring = [0.0] * cap        # master-port energy through slot j (no windows needed)
         self._mask = cap - 1
@@ -214,10 +219,11 @@ class MasterCore:
         return ForwardPacket(n, v_m, r.v_pc_mps, self._budget_J(), r.u_sqrtW), r.freeze()
 
     def _settle(self, x_m: float) -> None:
-        """An exact ledger books the last tick's held force over the travel since: f_m·Δx_m."""
+        """An exact ledger books the last tick's held force over the travel since: f_m·Δx_m, as the
+        plant knows it (a device process: the forces it reports it displayed, docs/devices.md)."""
         if self.port.exact:
             f_m, x_prev = self._held
-            self.port.settle(f_m * (x_m - x_prev))
+            self.port.settle(self.plant.held_work_J(f_m, x_prev, x_m))
 
     def _fill(self, r: Any, n: int, t_s: float, v_cmd: float, x_m: float, v_m: float,
               f_h: float, v_sd: float, f_m: float, *, skipped: bool, safe: bool) -> None:

@@ -79,6 +79,10 @@ class MasterPlant:
         self.E_m_cont_J += f_m_N * (x1 - x)
         self.x_m, self.v_m = x1, v1
 
+    def held_work_J(self, f_m_N: float, x_prev_m: float, x_m: float) -> float:
+        """The work of the force held over the last tick: ``f_m·Δx_m`` (the port's exact ledger)."""
+        return f_m_N * (x_m - x_prev_m)
+
 
 class HeldCommandMasterPlant:
     """Operator + master device for any command: ``v_cmd`` and ``x_cmd`` linear over each tick.
@@ -122,6 +126,10 @@ class HeldCommandMasterPlant:
         v1 = rv[0] * x + rv[1] * v + rv[2] * vc + rv[3] * dvc + rv[4] * xc + rv[5] * dxc + rv[6] * f_m_N
         self.E_m_cont_J += f_m_N * (x1 - x)
         self.x_m, self.v_m = x1, v1
+
+    def held_work_J(self, f_m_N: float, x_prev_m: float, x_m: float) -> float:
+        """The work of the force held over the last tick: ``f_m·Δx_m`` (the port's exact ledger)."""
+        return f_m_N * (x_m - x_prev_m)
 
 
 def master_plant(operator: OperatorConfig, master: MasterConfig, dt_s: float,

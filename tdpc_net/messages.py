@@ -49,3 +49,31 @@ class BackwardPacket(NamedTuple):
     E_in_J: float = 0.0
     prev_v_sqrtW: float = 0.0
     E_out_J: float = 0.0
+
+
+class DeviceState(NamedTuple):
+    """Device → master: the handle as the device read it (docs/devices.md).
+
+    ``applied_n`` is the tick ``n`` of the force frame the device displayed over
+    the interval that ended at this reading (−1: none yet, no force), so that the
+    master books the port's energy ``f_m(applied_n)·Δx_m`` exactly under the
+    device's zero-order hold.  ``f_h_N`` is the measured hand force, NaN when
+    the device does not measure it.
+    """
+
+    x_m_m: float
+    v_m_mps: float
+    f_h_N: float
+    applied_n: int
+
+
+class DeviceForce(NamedTuple):
+    """Master → device: the force to display from master tick ``n`` on (docs/devices.md).
+
+    ``safe``: the master is in its safe state (a peer or the device gone); the
+    force is 0 and the device may do what its own safety asks.
+    """
+
+    n: int
+    f_m_N: float
+    safe: bool = False

@@ -296,9 +296,10 @@ def _force_errors(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
     return f_err[known], f_err[known & (M["t_s"][shown] >= sc.metrics.settle_s)]
 
 
-#: record fields that may overflow without the run doing so: the raw prediction before its saturation
-#: (a long horizon of a diverged ARX model; the saturation then predicts nothing, :mod:`tdpc_net.controllers.predictor`)
-NOT_MOTION = frozenset({"f_hat_raw_N"})
+#: record fields that may be non-finite without the run diverging: the raw prediction before its saturation
+#: (a long horizon of a diverged ARX model; the saturation then predicts nothing, :mod:`tdpc_net.controllers.predictor`),
+#: and the hand force, NaN where an external device does not measure it (docs/devices.md)
+NOT_MOTION = frozenset({"f_hat_raw_N", "f_h_N"})
 #: how long after a contact onset a force step counts as its impulse [s]
 IMPULSE_WINDOW_S = 0.1
 #: the window of ``drift_m``, at the end of the run [s]

@@ -41,6 +41,9 @@ from .tomlfile import read_toml
 #: ``environment.model`` (:mod:`tdpc_net.environment`)
 ENVIRONMENT_MODELS = tuple(ENVIRONMENT_REGISTRY)
 
+#: ``master.device``: the scenario's own operator and device model, or a device process (docs/devices.md)
+DEVICES = ("model", "external")
+
 #: the records of a run live in memory (~300 B per tick): a bound that fails early
 MAX_TICKS = 20_000_000
 
@@ -174,6 +177,15 @@ class MasterConfig(_Section):
 
     _section = "master"
     mass_kg: float = _num(0.2, "kg", min=0.0, strict_min=True, doc="device mass m_m")
+    device: str = field(default="model", metadata=dict(
+        unit="-", doc="model (the operator and device of this scenario, inside the master) | external "
+                      "(a device process over the device contract, docs/devices.md)"))
+    device_timeout_s: float = _num(0.05, "s", min=0.0, strict_min=True,
+                                   doc="external device: no state for this long → the master's safe state")
+
+    def _validate(self) -> None:
+        if self.device not in DEVICES:
+            raise ScenarioError(f"master.device: unknown {self.device!r}; choose one of {', '.join(DEVICES)}")
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ from .delay import ConstantDelay, DelayLine, DelayModel
 from .gc_pause import paused_gc
 from .master import MASTER_FIELDS, MasterCore
 from .profiles import Profile
-from .scenario import Scenario, check_history
+from .scenario import Scenario, ScenarioError, check_history
 from .slave import SLAVE_FIELDS, SlaveCore
 
 @dataclass
@@ -95,6 +95,9 @@ class Simulation:
                  forward: DelayModel | None = None, backward: DelayModel | None = None,
                  playout_ticks: int | None = None,
                  clock_ns: Callable[[], int] | None = None):
+        if scenario.master.device != "model":
+            raise ScenarioError(f"master.device = {scenario.master.device!r}: the device is a process of its own "
+                                "and the offline simulator has none; run it with `tdpc-net demo` (docs/devices.md)")
         if profile is not None:
             forward = forward or profile.sampler("forward")
             backward = backward or profile.sampler("backward")

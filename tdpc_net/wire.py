@@ -19,13 +19,14 @@ from typing import Any, NamedTuple
 
 import msgpack
 
-from .messages import BackwardPacket, ForwardPacket
+from .messages import BackwardPacket, DeviceForce, DeviceState, ForwardPacket
 
 #: physical sanity bounds of the validated fields (far above the scenario's range)
 V_MAX_MPS = 1e3
 F_MAX_N = 1e6
 E_MAX_J = 1e12
 W_MAX_SQRTW = 1e6     #: wave variables, √W
+X_MAX_M = 1e3         #: a device's position
 N_MAX = 1 << 53
 
 
@@ -116,6 +117,22 @@ def _monotone(name: str, v: Any) -> float:
     return e
 
 
+def _dst(f: list) -> DeviceState:
+    if len(f) != 4:
+        raise InvalidMessage(f"dst: expected 4 fields, got {len(f)}", "field count")
+    f_h = math.nan if f[2] is None else _float("f_h_N", f[2], F_MAX_N)     # nil: not measured
+    return DeviceState(_float("x_m_m", f[0], X_MAX_M), _float("v_m_mps", f[1], V_MAX_MPS), f_h,
+                       _int("applied_n", f[3], -1))
+
+
+def _dfc(f: list) -> DeviceForce:
+    if len(f) != 3:
+        raise InvalidMessage(f"dfc: expected 3 fields, got {len(f)}", "field count")
+    if type(f[2]) is not bool:
+        raise InvalidMessage(f"safe: expected true or false, got {type(f[2]).__name__}", "type")
+    return DeviceForce(_int("n", f[0], 0), _float("f_m_N", f[1], F_MAX_N), f[2])
+
+
 _START_KEYS = {"t0_ns": (0, 1 << 63), "dt_ns": (10_000, 1_000_000_000),
                "n_ticks": (1, 20_000_000), "playout_ticks": (0, 10_000_000)}
 
@@ -138,6 +155,9 @@ SCHEMAS = {
     "bwd": (4, lambda b: [b.n, b.f_s_N, b.v_s_mps, b.prev_applied_n, b.prev_v_sd_mps,
                           b.E_s_J, b.E_s_cont_J, b.E_in_J, b.prev_v_sqrtW, b.E_out_J], _bwd),
     "ctl": (3, lambda b: [b], _ctl),
+    # the device contract (docs/devices.md): its state in, the force to display out
+    "dst": (1, lambda b: [b.x_m_m, b.v_m_mps, None if b.f_h_N != b.f_h_N else b.f_h_N, b.applied_n], _dst),
+    "dfc": (1, lambda b: [b.n, b.f_m_N, b.safe], _dfc),
 }
 
 

@@ -277,6 +277,9 @@ def realtime_summary(documents: dict[str, str], rs: RunSummary, *, recording_id:
         usage={role: reports[role].get("usage") for role in ROLES},
         relay_delay_error_us=rs.relay_delay_error_us(), network_directions=dirs, events=events,
         recording_id=recording_id)
+    if "device" in reports["master"]:          # master.device = "external": the device contract's counts
+        summary["device"] = {"master": reports["master"]["device"],
+                             "events": reports["master"].get("device_events", [])}
     rt = rs.round_trip_summary()
     if rt is not None:
         summary["round_trip"] = rt

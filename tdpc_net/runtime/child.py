@@ -31,6 +31,8 @@ def role_zenoh_config(args: argparse.Namespace, role: str) -> Path | None:
 def process_command(role: str, args: argparse.Namespace, session: str, endpoints: dict[str, str],
                   out: Path, incarnation: int = 0) -> list[str]:
     """A process of a demo: its role, session, endpoints, run folder and incarnation (a restart)."""
+    if role == "device":
+        return _device_command(args, session, endpoints, out, incarnation)
     cmd = [*command(), role, "--session", session,
            "--listen", endpoints[role], "--out", str(out), "--start-timeout", str(args.start_timeout),
            "--recording-id", session, "--no-rrd", "--incarnation", str(incarnation), "--supervised",
@@ -53,4 +55,22 @@ def process_command(role: str, args: argparse.Namespace, session: str, endpoints
             cmd += ["--controller", args.controller]
         if args.dt is not None:
             cmd += ["--dt", repr(args.dt)]
+    return cmd
+
+
+def _device_command(args: argparse.Namespace, session: str, endpoints: dict[str, str], out: Path,
+                    incarnation: int) -> list[str]:
+    """The emulated device of a demo (``tdpc-net device``): connected to the master, whose host it is on."""
+    cmd = [*command(), "device", "--session", session, "--listen", endpoints["device"],
+           "--connect", endpoints["master"], "--out", str(out), "--start-timeout", str(args.start_timeout),
+           "--incarnation", str(incarnation), "--supervised", *verbosity_argv(args.log_level)]
+    conf = role_zenoh_config(args, "device")
+    if conf is not None:
+        cmd += ["--zenoh-config", str(conf)]
+    if args.scenario:
+        cmd += ["--scenario", str(args.scenario)]
+    for s in args.set:
+        cmd += ["--set", s]
+    if args.dt is not None:
+        cmd += ["--dt", repr(args.dt)]
     return cmd

@@ -170,6 +170,11 @@ def cmd_endpoint(args: argparse.Namespace, scenario: Scenario) -> int:     # has
     return endpoint.run(args.command, scenario, args)
 
 
+def cmd_device(args: argparse.Namespace, scenario: Scenario) -> int:     # has scenario flags
+    from . import emulated_device
+    return emulated_device.run(scenario, args)
+
+
 def cmd_relay(args: argparse.Namespace, scenario: Scenario | None) -> int:
     from . import relay
     return relay.run(args)
@@ -185,6 +190,9 @@ def cmd_demo(args: argparse.Namespace, scenario: Scenario) -> int:     # has sce
                                 "leave out --zenoh-config")
         from .certs import role_configs
         role_configs(args.certs)
+        if scenario.master.device == "external":
+            raise ScenarioError("demo --certs with master.device = external: the certificates have no device "
+                                "role yet (docs/devices.md, \"Not yet\"); run the device over TCP or TLS")
     elif args.protocol == "tls" and args.zenoh_config is None:
         raise ScenarioError("demo --protocol tls: give --zenoh-config FILE with the TLS certificates, "
                             "or --certs DIR (README, TLS)")
@@ -397,6 +405,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="keep FILE.json up to date with the run's progress (time, lowest W_true so far)")
     p.add_argument("--no-restart", action="store_true",
                    help="end the run when the slave or the relay dies, instead of restarting it into the run")
+    p.add_argument("--device", choices=["emulated", "none"], default="emulated",
+                   help="with master.device = external: start the emulated device (`tdpc-net device`) as a "
+                        "fourth process, or none — a device of your own joins the session (docs/devices.md)")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")
     _add_scenario_args(p)
 
@@ -468,6 +479,25 @@ def build_parser() -> argparse.ArgumentParser:
             into --out.""", common_flags, cmd_endpoint)
         _add_process_args(p, drain_s=0.2, start_timeout_s=30.0)
         _add_scenario_args(p, duration=False)
+
+    p = _subcommand(sub, "device", "run an emulated master device (the device contract's other end)", """
+        The scenario's operator and master device as a process of their own, behind the device contract
+        of docs/devices.md: it publishes the handle's state and displays the force the master sends, on a
+        grid of its own, half a period after the master's.  `tdpc-net demo --set master.device=external`
+        starts it; on another host start it by hand beside a master run with master.device = "external".
+        The template of a real device's node.""", common_flags, cmd_device)
+    p.add_argument("--out", default=Path("."), type=Path, metavar="DIR",
+                   help="where to write this process's report: device.json")
+    p.add_argument("--start-timeout", type=float, default=30.0, metavar="S",
+                   help="give up (exit 3) when no start message comes within S seconds")
+    p.add_argument("--period", type=float, metavar="S",
+                   help="the device's own period (default: the scenario's ΔT)")
+    p.add_argument("--incarnation", type=int, default=0, metavar="K",
+                   help="a device restarted into a running run: its report is <out>/device.K.json")
+    p.add_argument("--supervised", action="store_true",
+                   help="end cleanly once the launcher that started this process is gone")
+    transport.add_zenoh_args(p, session_required=True)
+    _add_scenario_args(p, duration=False, controller=None)
 
     p = _subcommand(sub, "relay", "run the delay relay (the network between master and slave)", """
         Subscribes to both directions and republishes every message at its due time according to a delay

@@ -1,4 +1,4 @@
-"""``tdpc-net demo``: master, slave and relay as three child processes, one run.
+"""``tdpc-net demo``: master, slave and relay as three child processes, one run (four with a device).
 
 Topology: every process is a Zenoh peer listening on its own free port of
 127.0.0.1.  Master and slave connect to the relay — the only process they
@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import logging
 import os
 import secrets
@@ -74,6 +75,11 @@ COLLECT_PERIOD_S = 5.0
 COLLECT_PERIOD_LIVE_S = 0.25
 
 
+def emulated_device(scenario: Scenario, args: argparse.Namespace) -> bool:
+    """Whether the demo starts ``tdpc-net device`` as a fourth process (docs/devices.md)."""
+    return scenario.master.device == "external" and args.device == "emulated"
+
+
 def default_save_path(session: str) -> Path:
     return Path("recordings") / f"{session}-{time.strftime('%Y%m%d-%H%M%S')}.rrd"
 
@@ -87,7 +93,7 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
     save = output_file(args.save or default_save_path(session), "--save")
     if args.out:
         out = output_folder(args.out, "--out")
-        for role in (*transport.ROLES, "launcher"):   # never report an earlier run's files
+        for role in (*transport.ROLES, "device", "launcher"):   # never report an earlier run's files
             for suffix in (".json", ".spool", ".rrd"):
                 (out / f"{role}{suffix}").unlink(missing_ok=True)
     else:
@@ -125,8 +131,10 @@ class Launcher:
         # TLS names the host it verifies: the certificate is for "localhost"
         self.protocol = "tls" if args.certs is not None else args.protocol
         host = "localhost" if self.protocol == "tls" else "127.0.0.1"
+        #: the processes it starts: an emulated device too when the master's device is external
+        self.roles = transport.ROLES + (("device",) if emulated_device(scenario, args) else ())
         self.endpoints = {role: f"{self.protocol}/{host}:{port}"
-                          for role, port in zip(transport.ROLES, transport.free_ports(3))}
+                          for role, port in zip(self.roles, transport.free_ports(len(self.roles)))}
         self.events = EventLog()
         self.children: dict[str, subprocess.Popen] = {}
         self.viewer: Viewer | None = None
@@ -145,7 +153,7 @@ class Launcher:
         t_start = time.monotonic()
         try:
             with zenoh.open(conf) as z:
-                watch = PeerWatch(z, self.keys, transport.ROLES)
+                watch = PeerWatch(z, self.keys, self.roles)
                 starter = start_message.StartService(z, self.keys)
                 # the children end their run when it is gone (docs/faults.md, "A launcher that dies")
                 token = z.liveliness().declare_token(self.keys.alive("launcher"))
@@ -224,7 +232,7 @@ class Launcher:
         the run folder (``run folder …``: what ``tdpc-net report --spools`` rebuilds the run from, should
         the launcher be killed)."""
         log.info(f"run folder {self.out}")
-        for role in transport.ROLES:
+        for role in self.roles:
             if self.stop.is_set():
                 break
             cmd = process_command(role, self.args, self.session, self.endpoints, self.out)
@@ -315,6 +323,8 @@ class Launcher:
         documents = self.run_documents(wall_s=wall_s)
         self.documents_spool.close()                     # the run ended: the recording has them now
         summary = collector.summarize(documents)
+        if "device" in summary and (self.out / "device.json").exists():     # the emulated device's own report
+            summary["device"]["process"] = json.loads((self.out / "device.json").read_text(encoding="utf-8"))
         if "usage" in summary:
             summary["usage"]["launcher"] = runfiles.cpu_usage()
         if self.memory is not None and "error" not in summary:

@@ -24,6 +24,7 @@ Both run the same loop around their core (``tdpc_net.master`` /
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import secrets
 import threading
@@ -35,12 +36,14 @@ from tdpc_net.controllers import registry
 from tdpc_net import wire
 
 from tdpc_net.io import rerun_writer
+from tdpc_net.device import ExternalDevice
 from tdpc_net.gc_pause import paused_gc
 from tdpc_net.master import MasterCore
 from tdpc_net.scenario import Scenario, to_dict
 from tdpc_net.slave import SlaveCore
 from tdpc_net.io.spool import SpoolWriter
 
+from .device_link import DeviceLink
 from . import exit_status, liveliness, pacing, runfiles, scheduling, signals, start_message, transport
 
 
@@ -201,7 +204,7 @@ class FaultWatch:
 
 
 def _master_loop(core: MasterCore, pacer: pacing.Pacer, link: _Link, record: Callable, idle: Callable,
-                 faults: FaultWatch) -> None:
+                 faults: FaultWatch, device: DeviceLink | None = None) -> None:
     safe = False
     while (tick := pacer.next()) is not None:
         n, skipped = tick
@@ -209,6 +212,8 @@ def _master_loop(core: MasterCore, pacer: pacing.Pacer, link: _Link, record: Cal
         for i in skipped:                 # missed deadlines: no packet, nothing charged
             record(core.safe(i) if as_safe else core.skip(i))
         safe = faults.check(n)
+        if device is not None:            # a silent device: the safe state too (docs/devices.md)
+            safe = device.before(n) or safe
         if "slave" in faults.lost:        # it may come back as a new process: budget it as one
             # on the clock of the stamps, a tick on: a dead process's frames are older
             link.rx.mark_lost(link.stamp_now_ns() + faults.dt_ns)
@@ -218,11 +223,13 @@ def _master_loop(core: MasterCore, pacer: pacing.Pacer, link: _Link, record: Cal
             link.rx.resumed = False
             core.slave_back()
         if safe:
-            record(core.safe(n, received, restart_at=restart_at))
+            rec = core.safe(n, received, restart_at=restart_at)
         else:
             pkt, rec = core.step(n, received, restart_at=restart_at)
             link.send(pkt)
-            record(rec)
+        if device is not None:
+            device.after(n, rec.f_m_N, safe)
+        record(rec)
         idle()
     for i in pacer.trailing_skipped:
         record(core.skip(i))
@@ -300,6 +307,13 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
         runfiles.close_spool(rec, args, role, out)
 
 
+def _device_plant(scenario: Scenario) -> ExternalDevice | None:
+    """The master's plant when its device is a process of its own (``master.device = "external"``)."""
+    if scenario.master.device != "external":
+        return None
+    return ExternalDevice(scenario.excitation, scenario.timing.dt_s, scenario.master.device_timeout_s)
+
+
 def _join(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, keys: transport.Keys,
           ctl: transport.Inbox, stop: threading.Event, watch: liveliness.PeerWatch,
           report: dict[str, Any]) -> tuple[int | None, dict[str, Any] | None, int, int]:
@@ -349,7 +363,8 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
          stop: threading.Event, rec: SpoolWriter, report: dict[str, Any]) -> int:
     rx_key, tx_key, kind_in, kind_out = link_keys
     # built before the token: its first build loads scipy's filter, which would make it late for the grid
-    core: Any = MasterCore(scenario, control=registry.master(scenario)) if role == "master" else None
+    core: Any = MasterCore(scenario, control=registry.master(scenario), plant=_device_plant(scenario)) \
+        if role == "master" else None
     inbox = transport.ChannelInbox(session, rx_key)
     ctl_sub = session.declare_subscriber(keys.ctl_start, ctl.callback)
     pub = transport.publisher(session, tx_key)
@@ -369,7 +384,10 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     link = _Link(pub, rx, inbox, args.session, kind_in, kind_out, offset, secrets.randbits(32))
     # the master's was built above
     core = core or SlaveCore(scenario, int(start["playout_ticks"]), control=registry.slave(scenario))
-    loop = _master_loop if role == "master" else _slave_loop
+    device = (DeviceLink(session, keys, core.plant, report, stamp_ns=link.stamp_now_ns, src=link.src,
+                         rx_counter=lambda losses: RxCounter(not_before_ns=rx.not_before_ns, losses=losses))
+              if isinstance(core, MasterCore) and isinstance(core.plant, ExternalDevice) else None)
+    loop = functools.partial(_master_loop, device=device) if role == "master" else _slave_loop
     block = pacing.block_ticks(dt_ns)
     table = rerun_writer.TickTable(rec, role, dt_ns, block, t0_ns=t0_real)
     faults = FaultWatch(watch, report, dt_ns)
@@ -398,6 +416,9 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
         _drain(args, rec, inbox, rx, kind_in)
         counts.queue(final=True)
         report.update(_final_report(core, link, pacer, timing, rec, start), stopped_early=stop.is_set())
+        if device is not None:
+            report["device"] = device.summary()
+            device.undeclare()
     for declared in (token, inbox, ctl_sub):
         declared.undeclare()
     watch.close()

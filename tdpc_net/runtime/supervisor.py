@@ -12,7 +12,6 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from . import transport
 from .child import process_command
 from .liveliness import PeerWatch
 
@@ -57,7 +56,7 @@ class Supervisor:
         self.args, self.session, self.endpoints, self.out = args, session, endpoints, out
         self.children, self.collector, self.events, self.stop = children, collector, events, stop
         self.t0, self.end = t0_real_ns, end_real_ns
-        self.restarts = {role: 0 for role in transport.ROLES}
+        self.restarts = {role: 0 for role in children}
         self.ending_at: float | None = None
 
     def _t(self) -> str:

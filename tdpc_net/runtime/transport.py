@@ -38,6 +38,8 @@ class Keys:
         self.alive_prefix = f"{base}/alive"
         self.ctl_start, self.ctl_stop = f"{base}/ctl/start", f"{base}/ctl/stop"
         self.ctl_done = f"{base}/ctl/done"
+        #: the device contract (docs/devices.md): the device's state in, the force to display out
+        self.device_state, self.device_force = f"{base}/device/state", f"{base}/device/force"
 
     def alive(self, role: str) -> str:
         return f"{self.alive_prefix}/{role}"
