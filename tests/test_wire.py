@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tdpc_net import wire
-from tdpc_net.messages import BackwardPacket, ForwardPacket
+from tdpc_net.messages import BackwardPacket, DeviceForce, DeviceState, ForwardPacket
 from tdpc_net.wire import InvalidMessage
 
 FWD = ForwardPacket(12, 0.125, -0.02, 0.5, -0.3)
@@ -14,7 +14,8 @@ BWD = BackwardPacket(7, 0.3, -0.1, 6, 0.11, 0.02, 0.021, 0.04, 0.2)
 
 
 def test_round_trip_of_every_kind():
-    for kind, body in (("fwd", FWD), ("bwd", BWD), ("ctl", {"cmd": "start", "t0_ns": 5, "dt_ns": 10_000_000, "n_ticks": 100, "playout_ticks": 20})):
+    for kind, body in (("fwd", FWD), ("bwd", BWD), ("ctl", {"cmd": "start", "t0_ns": 5, "dt_ns": 10_000_000, "n_ticks": 100, "playout_ticks": 20}),
+                       ("dst", DeviceState(0.01, -0.2, 0.5, 41)), ("dfc", DeviceForce(42, -0.3, False))):
         env = wire.decode(wire.encode(kind, "s1", 3, 99, body, src=77), session="s1", kind=kind)
         assert (env.kind, env.session, env.src, env.seq, env.stamp_ns, env.body) == (kind, "s1", 77, 3, 99, body)
 
@@ -54,6 +55,15 @@ def frame_of(items):
      "version"),
     (["bwd", 4, "s", 0, 0, 0, 4, 0.1, 0.0, 3, 0.0, 0.0, 0.0, 0.0, 0.0], r"bwd: expected 10 fields, got 9", "field count"),
     ({"a": 1}, r"not a tdpc-net frame", "not a frame"),
+    (["dst", 1, "s", 0, 0, 0, 0.0, 0.0, None], r"dst: expected 4 fields, got 3", "field count"),
+    (["dst", 1, "s", 0, 0, 0, 2e3, 0.0, None, -1], r"x_m_m = 2000.0 beyond ±1000", "out of range"),
+    (["dst", 1, "s", 0, 0, 0, 0.0, math.nan, None, -1], r"v_m_mps = nan not finite", "not finite"),
+    (["dst", 1, "s", 0, 0, 0, 0.0, 0.0, "1", -1], r"f_h_N: expected a number, got str", "type"),
+    (["dst", 1, "s", 0, 0, 0, 0.0, 0.0, None, -2], r"applied_n = -2 out of range", "out of range"),
+    (["dst", 2, "s", 0, 0, 0, 0.0, 0.0, None, -1], r"dst schema version 2, this build speaks 1", "version"),
+    (["dfc", 1, "s", 0, 0, 0, 3, 0.1, 1], r"safe: expected true or false, got int", "type"),
+    (["dfc", 1, "s", 0, 0, 0, 3, math.inf, False], r"f_m_N = inf not finite", "not finite"),
+    (["dfc", 1, "s", 0, 0, 0, -3, 0.1, False], r"n = -3 out of range", "out of range"),
     (["fwd", 3, "s", 0, 0, 0, True, 0.0, 0.0, 0.0, 0.0], r"n: expected an integer, got bool", "type"),
 ])
 def test_invalid_content_is_named(items, match, reason):
@@ -97,7 +107,8 @@ nested = st.recursive(scalars, lambda c: st.lists(c, max_size=4) | st.dictionari
 
 
 @settings(max_examples=800, deadline=None)
-@given(kind=st.one_of(st.sampled_from(["fwd", "bwd", "ctl"]), nested), version=st.one_of(st.just(3), nested),
+@given(kind=st.one_of(st.sampled_from(["fwd", "bwd", "ctl", "dst", "dfc"]), nested),
+       version=st.one_of(st.just(3), st.just(1), nested),
        rest=st.lists(nested, max_size=9))
 def test_crc_valid_frames_with_anything_in_any_field_never_crash(kind, version, rest):
     try:
@@ -116,3 +127,9 @@ def test_crc_valid_frames_with_anything_in_any_field_never_crash(kind, version, 
 def test_a_start_message_is_validated(body, match):
     with pytest.raises(InvalidMessage, match=match):
         wire.decode(wire.encode("ctl", "s", 0, 0, body))
+
+
+def test_a_device_without_a_hand_force_sends_nil_and_it_reads_nan():
+    frame = wire.encode("dst", "s", 0, 0, DeviceState(0.0, 0.1, math.nan, -1))
+    assert msgpack.unpackb(frame[:-4])[8] is None
+    assert math.isnan(wire.decode(frame, session="s", kind="dst").body.f_h_N)

@@ -147,7 +147,9 @@ class Collector(RunRecording):
         self.tee = rerun_writer.Tee(self.rerun, self.summary, self.live)
 
     def add_incarnation(self, role: str, k: int) -> None:
-        self.readers[role].append(spool.SpoolReader(self.out / f"{role}.{k}.spool"))
+        """A restarted process's spool, ``<role>.K.spool`` (a device writes none: its report only)."""
+        if role in self.readers:
+            self.readers[role].append(spool.SpoolReader(self.out / f"{role}.{k}.spool"))
 
     def poll(self, *, final: bool = False, max_bytes: int = -1) -> int:
         """Take what the spools completed since the last call (at most ``max_bytes`` of each), and
