@@ -254,9 +254,10 @@ def _slave_loop(core: SlaveCore, pacer: pacing.Pacer, link: _Link, record: Calla
 
 
 def _final_report(core: MasterCore | SlaveCore, link: _Link, pacer: pacing.Pacer, timing: runfiles.TimingLog,
-                  rec: SpoolWriter, start: dict[str, Any]) -> dict[str, Any]:
+                  rec: SpoolWriter, start: dict[str, Any], device: DeviceLink | None) -> dict[str, Any]:
     """What a process reports of its run at the end (beside its identity and peer events)."""
-    return dict(core=_core_counts(core), sent=link.sent, src=link.src, rx=link.rx.summary(),
+    return dict(**({"device": device.summary()} if device is not None else {}),
+                core=_core_counts(core), sent=link.sent, src=link.src, rx=link.rx.summary(),
                 usage=runfiles.cpu_usage(), timing={**pacer.summary(), "record_us": timing.record_summary_us()},
                 t0_ns=int(start["t0_ns"]), dt_ns=int(start["dt_ns"]), n_ticks=int(start["n_ticks"]),
                 playout_ticks=int(start["playout_ticks"]),
@@ -307,11 +308,21 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
         runfiles.close_spool(rec, args, role, out)
 
 
-def _device_plant(scenario: Scenario) -> ExternalDevice | None:
-    """The master's plant when its device is a process of its own (``master.device = "external"``)."""
-    if scenario.master.device != "external":
+def _master_core(scenario: Scenario) -> MasterCore:
+    """The master's core; its plant a device process's when ``master.device = "external"`` (docs/devices.md)."""
+    plant = (ExternalDevice(scenario.excitation, scenario.timing.dt_s, scenario.master.device_timeout_s)
+             if scenario.master.device == "external" else None)
+    return MasterCore(scenario, control=registry.master(scenario), plant=plant)
+
+
+def _device_link(core: MasterCore | SlaveCore, session: Any, keys: transport.Keys, report: dict[str, Any],
+                 link: _Link) -> DeviceLink | None:
+    """The master's side of the device contract, when its plant is a device process's (docs/devices.md)."""
+    if not (isinstance(core, MasterCore) and isinstance(core.plant, ExternalDevice)):
         return None
-    return ExternalDevice(scenario.excitation, scenario.timing.dt_s, scenario.master.device_timeout_s)
+    not_before = link.rx.not_before_ns
+    return DeviceLink(session, keys, core.plant, report, stamp_ns=link.stamp_now_ns, src=link.src,
+                      rx_counter=lambda losses: RxCounter(not_before_ns=not_before, losses=losses))
 
 
 def _join(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, keys: transport.Keys,
@@ -363,8 +374,7 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
          stop: threading.Event, rec: SpoolWriter, report: dict[str, Any]) -> int:
     rx_key, tx_key, kind_in, kind_out = link_keys
     # built before the token: its first build loads scipy's filter, which would make it late for the grid
-    core: Any = MasterCore(scenario, control=registry.master(scenario), plant=_device_plant(scenario)) \
-        if role == "master" else None
+    core: Any = _master_core(scenario) if role == "master" else None
     inbox = transport.ChannelInbox(session, rx_key)
     ctl_sub = session.declare_subscriber(keys.ctl_start, ctl.callback)
     pub = transport.publisher(session, tx_key)
@@ -382,11 +392,8 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     rx = RxCounter(not_before_ns=t0_real - transport.STAMP_SLACK_NS, losses=lambda: watch.losses[peer])
     pacer = pacing.Pacer(t0_real - offset, dt_ns, int(start["n_ticks"]), stop=stop, first_tick=first)
     link = _Link(pub, rx, inbox, args.session, kind_in, kind_out, offset, secrets.randbits(32))
-    # the master's was built above
     core = core or SlaveCore(scenario, int(start["playout_ticks"]), control=registry.slave(scenario))
-    device = (DeviceLink(session, keys, core.plant, report, stamp_ns=link.stamp_now_ns, src=link.src,
-                         rx_counter=lambda losses: RxCounter(not_before_ns=rx.not_before_ns, losses=losses))
-              if isinstance(core, MasterCore) and isinstance(core.plant, ExternalDevice) else None)
+    device = _device_link(core, session, keys, report, link)
     loop = functools.partial(_master_loop, device=device) if role == "master" else _slave_loop
     block = pacing.block_ticks(dt_ns)
     table = rerun_writer.TickTable(rec, role, dt_ns, block, t0_ns=t0_real)
@@ -415,11 +422,8 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
         timing.queue(final=True)
         _drain(args, rec, inbox, rx, kind_in)
         counts.queue(final=True)
-        report.update(_final_report(core, link, pacer, timing, rec, start), stopped_early=stop.is_set())
-        if device is not None:
-            report["device"] = device.summary()
-            device.undeclare()
-    for declared in (token, inbox, ctl_sub):
+        report.update(_final_report(core, link, pacer, timing, rec, start, device), stopped_early=stop.is_set())
+    for declared in (token, inbox, ctl_sub, *([device] if device is not None else [])):
         declared.undeclare()
     watch.close()
     if launcher is not None:
