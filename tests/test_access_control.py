@@ -16,14 +16,18 @@ def allowed(role: str, message: str, flow: str = "ingress") -> set[str]:
 
 
 def test_each_endpoint_may_put_on_its_own_key_only():
-    assert allowed("master", "put") == {"tdpc/*/fwd/tx"}
+    assert allowed("master", "put") == {"tdpc/*/fwd/tx", "tdpc/*/device/force"}
     assert allowed("slave", "put") == {"tdpc/*/bwd/tx"}
     assert allowed("launcher", "put") == {"tdpc/*/ctl/start"}
+    assert allowed("device", "put") == {"tdpc/*/device/state"}       # docs/devices.md
+    assert allowed("operator", "put") == {"tdpc/*/operator/intent"}
 
 
 def test_each_role_subscribes_what_it_receives_and_holds_its_own_token():
-    assert allowed("master", "declare_subscriber") == {"tdpc/*/bwd/rx", "tdpc/*/ctl/start"}
+    assert allowed("master", "declare_subscriber") == {"tdpc/*/bwd/rx", "tdpc/*/ctl/start", "tdpc/*/device/state",
+                                                       "tdpc/*/operator/intent"}
     assert allowed("slave", "declare_subscriber") == {"tdpc/*/fwd/rx", "tdpc/*/ctl/start"}
+    assert allowed("device", "declare_subscriber") == {"tdpc/*/device/force", "tdpc/*/ctl/start"}
     for role in access_control.ROLES:
         assert allowed(role, "liveliness_token") == ({f"tdpc/*/alive/{r}" for r in access_control.ROLES}
                                                      if role == "relay" else {f"tdpc/*/alive/{role}"})
@@ -32,7 +36,7 @@ def test_each_role_subscribes_what_it_receives_and_holds_its_own_token():
 
 def test_only_the_launcher_answers_for_the_start_and_the_relay_forwards_everything():
     assert allowed("launcher", "declare_queryable") == allowed("launcher", "reply") == {"tdpc/*/ctl/start"}
-    for role in ("master", "slave"):
+    for role in ("master", "slave", "device", "operator"):
         assert allowed(role, "declare_queryable") == allowed(role, "reply") == set()
     every = {k for r in access_control.RULES.values() if "ingress" in r["flows"] for k in r["key_exprs"]}
     assert allowed("relay", "put") | allowed("relay", "liveliness_token") | allowed("relay", "declare_subscriber") \

@@ -75,3 +75,20 @@ def test_certs_and_a_zenoh_config_together_are_refused(demo, tmp_path, tls_confi
     rc, _ = d.finish(timeout=30)
     assert rc == 2
     assert any("leave out --zenoh-config" in line for line in d.lines)
+
+
+def test_the_emulated_device_runs_over_mutual_tls_with_its_own_role(demo, tmp_path):
+    """The device's certificate and rights: it puts its state, the master the force (docs/devices.md)."""
+    from tdpc_net.runtime import certs
+    import shutil
+    if shutil.which("openssl") is None:
+        pytest.skip("openssl is not installed: tdpc-net certs makes its certificates with it")
+    certs.make(certs.CertRequest(folder=tmp_path / "pki"))
+    d = demo("--duration", "4", "--json", "--certs", str(tmp_path / "pki"), "--set", "master.device=external")
+    d.wait_line(r"^device pid \d+ on tls/localhost:\d+")
+    rc, out = d.finish(timeout=90)
+    m = json.loads(out)
+    dev = m["device"]
+    assert rc == 0 and m["stable"] and m["passive"], m.get("events")
+    assert dev["master"]["states"] >= 0.9 * 4000 and dev["master"]["rx"]["invalid"] == 0
+    assert dev["process"]["rx"]["received"] == dev["master"]["sent"] == 400

@@ -10,6 +10,10 @@ Zenoh names it by its certificate's common name.  The run's roles are
   (a router between hosts), may forward whatever any role may send;
 * launcher (``tdpc-net demo`` or ``tdpc-net start``): puts and answers
   ``ctl/start``;
+* device (a master device's node, docs/devices.md): puts ``device/state``, subscribes
+  ``device/force`` — which the master puts, as it subscribes ``device/state``;
+* operator (a live command's source, docs/devices.md): puts ``operator/intent``, which the
+  master subscribes;
 * every role holds its own liveliness token ``alive/<role>`` and watches the others'.
 
 What a role may send is checked where the message comes in (``ingress``);
@@ -27,7 +31,7 @@ from __future__ import annotations
 from typing import Any
 
 #: the run's roles, each a certificate common name
-ROLES = ("master", "slave", "relay", "launcher")
+ROLES = ("master", "slave", "relay", "launcher", "device", "operator")
 
 _ANY = "tdpc/*"
 
@@ -45,11 +49,15 @@ def _rule(rule_id: str, messages: list[str], *keys: str, flow: str = "ingress") 
 #: rule id → the rule; a role's policy is the rules named in :data:`RIGHTS`
 RULES = {r["id"]: r for r in (
     _rule("master-sends", ["put"], "fwd/tx"),
-    _rule("master-hears", ["declare_subscriber"], "bwd/rx"),
+    _rule("master-hears", ["declare_subscriber"], "bwd/rx", "device/state", "operator/intent"),
+    _rule("master-displays", ["put"], "device/force"),
     _rule("slave-sends", ["put"], "bwd/tx"),
     _rule("slave-hears", ["declare_subscriber"], "fwd/rx"),
     _rule("relay-sends", ["put"], "fwd/rx", "bwd/rx"),
     _rule("relay-hears", ["declare_subscriber"], "fwd/tx", "bwd/tx"),
+    _rule("device-sends", ["put"], "device/state"),
+    _rule("device-hears", ["declare_subscriber"], "device/force"),
+    _rule("operator-sends", ["put"], "operator/intent"),
     _rule("waits-for-start", ["declare_subscriber", "query"], "ctl/start"),
     _rule("starts", ["put", "declare_queryable", "reply"], "ctl/start"),
     _rule("watches", ["declare_liveliness_subscriber", "liveliness_query"], "alive/*"),
@@ -58,10 +66,12 @@ RULES = {r["id"]: r for r in (
 )}
 
 _OWN = {
-    "master": ("master-sends", "master-hears", "waits-for-start"),
+    "master": ("master-sends", "master-displays", "master-hears", "waits-for-start"),
     "slave": ("slave-sends", "slave-hears", "waits-for-start"),
     "relay": ("relay-sends", "relay-hears", "waits-for-start"),
     "launcher": ("starts",),
+    "device": ("device-sends", "device-hears", "waits-for-start"),
+    "operator": ("operator-sends", "waits-for-start"),
 }
 
 #: role → the rules it is allowed; the relay forwards for everyone, so it has them all

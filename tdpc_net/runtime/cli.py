@@ -190,9 +190,6 @@ def cmd_demo(args: argparse.Namespace, scenario: Scenario) -> int:     # has sce
                                 "leave out --zenoh-config")
         from .certs import role_configs
         role_configs(args.certs)
-        if scenario.master.device == "external":
-            raise ScenarioError("demo --certs with master.device = external: the certificates have no device "
-                                "role yet (docs/devices.md, \"Not yet\"); run the device over TCP or TLS")
     elif args.protocol == "tls" and args.zenoh_config is None:
         raise ScenarioError("demo --protocol tls: give --zenoh-config FILE with the TLS certificates, "
                             "or --certs DIR (README, TLS)")
