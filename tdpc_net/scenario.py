@@ -270,7 +270,7 @@ class ControllerConfig(_Section):
 
     _section = "controller"
     name: str = field(default=catalog.DEFAULT, metadata=dict(
-        unit="-", doc="one of " + ", ".join(CONTROLLERS)))
+        unit="-", doc="one of " + ", ".join(CONTROLLERS) + ", or a plugged one (`tdpc-net controllers`)"))
     eps_v2: float = _num(1e-8, "m²/s²", min=0.0,
                          doc="guard: no master action when v_m² < eps_v2")
     eps_f2: float = _num(1e-6, "N²", min=0.0,
@@ -291,9 +291,9 @@ class ControllerConfig(_Section):
                       "controller's default (docs/design.md §3.14)"))
 
     def _validate(self) -> None:
-        if self.name not in catalog.CATALOG:
+        if not catalog.known(self.name):
             raise ScenarioError(f"controller.name: unknown controller {self.name!r}; "
-                                f"choose one of {', '.join(CONTROLLERS)}")
+                                f"choose one of {', '.join(catalog.names())}")
         if self.port_energy is not None and self.port_energy not in PORT_ENERGY_MODES:
             raise ScenarioError(f"controller.port_energy: unknown {self.port_energy!r}; "
                                 f"choose one of {', '.join(PORT_ENERGY_MODES)}")

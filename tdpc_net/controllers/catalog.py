@@ -5,12 +5,28 @@ defaults a scenario takes when it leaves a key unset and the facts the metrics
 ask (does it predict, does its slave observe).  The classes that run it are
 in :mod:`tdpc_net.controllers.registry`, which holds one entry for each name
 here (docs/design.md §3.12).
+
+Controllers from other packages are entries too: a package names a
+:class:`PluggedController` — its :class:`ControllerInfo` and how to build its two
+sides — under the entry-point group :data:`GROUP`::
+
+    [project.entry-points."tdpc_net.controllers"]
+    my-tdpc = "my_package.controller:CONTROLLER"
+
+The entry point's name is the controller's ``controller.name``.  The group is read
+once per process, the first time a name is looked up that is not built in (never
+at import: a plugged module imports this package).  An entry point that does not
+load, is not a :class:`PluggedController`, is named otherwise than its ``info`` or
+takes a taken name is a :class:`PluginError` that names it and its distribution.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
+from importlib import metadata
+from typing import Any, Callable
 
 from ..port_energy import EXACT, SAMPLED
 
@@ -59,9 +75,61 @@ NAMES = tuple(CATALOG)
 DEFAULT = "ptdpc-anchored"
 
 
+#: the entry-point group a package registers its controllers under
+GROUP = "tdpc_net.controllers"
+
+
+class PluginError(ValueError):
+    """A plugged controller that cannot be used; the text names the entry point and its package."""
+
+
+@dataclass(frozen=True)
+class PluggedController:
+    """What a package registers: its controller's catalog entry and how to build its two sides from a
+    scenario (a :class:`~tdpc_net.controllers.interface.MasterControl`, a ``SlaveControl``)."""
+
+    info: ControllerInfo
+    master: Callable[[Any], Any]
+    slave: Callable[[Any], Any]
+    #: the distribution it came from (set when it is loaded)
+    distribution: str = ""
+
+
+@functools.cache
+def plugged() -> dict[str, PluggedController]:
+    """Every controller of the entry-point group :data:`GROUP`, by name (loaded once per process)."""
+    found: dict[str, PluggedController] = {}
+    for ep in metadata.entry_points(group=GROUP):
+        dist = ep.dist.name if ep.dist is not None else "?"
+        where = f"entry point {ep.name!r} = {ep.value!r} of {dist}"
+        try:
+            obj = ep.load()
+        except Exception as exc:
+            raise PluginError(f"{where} does not load: {type(exc).__name__}: {exc}") from exc
+        if not isinstance(obj, PluggedController):
+            raise PluginError(f"{where} is a {type(obj).__name__}, not a tdpc_net PluggedController")
+        if obj.info.name != ep.name:
+            raise PluginError(f"{where}: its info names it {obj.info.name!r}")
+        if ep.name in CATALOG or ep.name in found:
+            raise PluginError(f"{where}: the name {ep.name!r} is taken")
+        found[ep.name] = PluggedController(obj.info, obj.master, obj.slave, dist)
+    return found
+
+
 def info(name: str) -> ControllerInfo:
-    """The catalog entry of ``name`` (a validated scenario's ``controller.name``)."""
-    try:
+    """The catalog entry of ``name``, built in or plugged."""
+    if name in CATALOG:
         return CATALOG[name]
-    except KeyError:
-        raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(NAMES)}") from None
+    if name in plugged():
+        return plugged()[name].info
+    raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(names())}")
+
+
+def names() -> tuple[str, ...]:
+    """Every controller's name: the built-in ones, then the plugged ones."""
+    return NAMES + tuple(plugged())
+
+
+def known(name: str) -> bool:
+    """Whether ``name`` is a controller, built in or plugged."""
+    return name in CATALOG or name in plugged()

@@ -6,7 +6,8 @@ the metrics know of it); whoever builds a core builds its side from here
 (:func:`master`, :func:`slave`) and hands it in: no core compares a name or
 imports a controller.  Adding a controller is one module with its two classes
 (the interface is :mod:`tdpc_net.controllers.interface`), one entry in the
-catalog and one line here (docs/design.md §3.12).
+catalog and one line here (docs/design.md §3.12); a controller of another package
+plugs in through an entry point instead (:func:`tdpc_net.controllers.catalog.plugged`).
 """
 
 from __future__ import annotations
@@ -47,9 +48,12 @@ if tuple(REGISTRY) != NAMES:           # one entry for each name of the catalog,
 
 
 def spec(name: str) -> ControllerSpec:
-    """The registry entry of ``name`` (a validated scenario's ``controller.name``)."""
+    """The registry entry of ``name`` (a validated scenario's ``controller.name``), built in or plugged."""
     catalog.info(name)                    # an unknown name is named there
-    return REGISTRY[name]
+    if name in REGISTRY:
+        return REGISTRY[name]
+    plug = catalog.plugged()[name]
+    return ControllerSpec(plug.master, plug.slave)
 
 
 def master(scenario: Scenario) -> MasterControl:

@@ -158,6 +158,15 @@ def cmd_profiles(args: argparse.Namespace, scenario: Scenario | None) -> int:
     return exit_status.OK
 
 
+def cmd_controllers(args: argparse.Namespace, scenario: Scenario | None) -> int:
+    from tdpc_net.controllers import catalog
+    for name in catalog.NAMES:
+        print(f"{name:<16} {catalog.info(name).summary}")
+    for name, plug in catalog.plugged().items():
+        print(f"{name:<16} {plug.info.summary}  [{plug.distribution}]")
+    return exit_status.OK
+
+
 def cmd_scenarios(args: argparse.Namespace, scenario: Scenario | None) -> int:
     from tdpc_net import scenario as scenarios
     for name in scenarios.shipped():
@@ -311,8 +320,8 @@ def _add_scenario_args(p: argparse.ArgumentParser, *, dt: bool = True, duration:
     g.add_argument("--set", metavar="KEY=VALUE", action="append", default=[],
                    help="override one scenario key, e.g. --set slave.Kp=40 (repeatable)")
     if controller == "one":
-        _mirror(g, "--controller", attr="controller", key="controller.name", choices=CONTROLLERS,
-                help="passivity controller")
+        _mirror(g, "--controller", attr="controller", key="controller.name", metavar="NAME",
+                help="passivity controller: " + ", ".join(CONTROLLERS) + " or a plugged one (`tdpc-net controllers`)")
     if dt:
         _mirror(g, "--dt", attr="dt", key="timing.dt_s", type=float, metavar="S", help="sample time ΔT [s]")
         _mirror(g, "--rt", attr="rt", key="timing.realtime_scheduling", action="store_const", const=True,
@@ -323,8 +332,9 @@ def _add_scenario_args(p: argparse.ArgumentParser, *, dt: bool = True, duration:
 
 
 def _add_controllers(p: argparse.ArgumentParser, default: Sequence[str]) -> None:
-    p.add_argument("--controller", nargs="+", choices=CONTROLLERS, metavar="NAME", default=list(default),
-                   help=f"passivity controllers, one run each; choose from {', '.join(CONTROLLERS)} "
+    p.add_argument("--controller", nargs="+", metavar="NAME", default=list(default),
+                   help=f"passivity controllers, one run each: {', '.join(CONTROLLERS)} or plugged ones "
+                        "(`tdpc-net controllers`) "
                         f"(default: {' '.join(default)})")
 
 
@@ -432,6 +442,12 @@ def build_parser() -> argparse.ArgumentParser:
         `tdpc-net scenarios` prints the name and the one-line description of every scenario that ships
         with the package (docs/scenarios.md); `--scenario NAME` runs one, and `--scenario FILE` a copy of
         one that you changed.""", common_flags, cmd_scenarios)
+
+    _subcommand(sub, "controllers", "list the passivity controllers, built in and plugged, a line each", """
+        `tdpc-net controllers` prints the name and the one-line description of every controller a scenario's
+        controller.name may be: the built-in ones, then those other installed packages register under the
+        tdpc_net.controllers entry-point group, with the package's name (docs/design.md §3.12).""",
+                common_flags, cmd_controllers)
 
     p = _subcommand(sub, "paper", "the paper's experiments (Figs. 3–6) offline, one table", """
         Runs the paper's experiments — no delay, delay without controller, ptdpc, ptdpc-deriv, both delay
