@@ -54,7 +54,7 @@ class Excitation(ABC):
     Attributes
     ----------
     name : str
-        The registry name: ``"sine"``, ``"multisine"``, ``"chirp"`` or ``"trajectory"``.
+        The registry name: ``"sine"``, ``"multisine"``, ``"chirp"``, ``"trajectory"`` or ``"live"``.
     """
 
     name: ClassVar[str]
@@ -611,6 +611,85 @@ class Trajectory(Excitation):
         return 0.5 / min(b - a for a, b in zip(self.t_s, self.t_s[1:]))
 
 
+# ----------------------------------------------------------------------------- live
+
+
+@dataclass(frozen=True)
+class Live(Excitation):
+    """A command that arrives while a run goes — a person at the operator page, a script (docs/devices.md).
+
+    What a scenario holds of it is what it declares: the command's velocity
+    bound ``amplitude_mps`` and its highest frequency ``frequency_hz``, for the
+    limits derived from the command (:mod:`tdpc_net.limits`) and the stability
+    bound.  Its values are the real-time master's: :class:`HeldLiveCommand`
+    holds each sample that arrives; with nobody there the command is rest (0).
+    """
+
+    amplitude_mps: float
+    frequency_hz: float
+    name: ClassVar[str] = "live"
+
+    def __post_init__(self) -> None:
+        _real("operator.amplitude_mps", self.amplitude_mps, positive=True)
+        _real("operator.frequency_hz", self.frequency_hz, positive=True)
+
+    def v_cmd_mps(self, t_s: float) -> float:
+        return 0.0
+
+    def x_cmd_m(self, t_s: float) -> float:
+        return 0.0
+
+    @property
+    def peak_mps(self) -> float:
+        return self.amplitude_mps
+
+    @property
+    def peak_x_m(self) -> float:
+        return self.amplitude_mps / (2.0 * math.pi * self.frequency_hz)
+
+    @property
+    def highest_hz(self) -> float:
+        return self.frequency_hz
+
+
+class HeldLiveCommand(Excitation):
+    """A live command as the master holds it: the newest sample (x_cmd, v_cmd), held until the next.
+
+    The master's plant takes a command as linear between its samples at a tick's
+    ends (:class:`tdpc_net.master_plant.HeldCommandMasterPlant`); a held one is the
+    same at both, so each tick integrates a constant command — exactly, whatever
+    rate the samples come at.  The runtime calls :meth:`hold` before a tick.
+    """
+
+    name: ClassVar[str] = "live"
+
+    def __init__(self, declared: Live):
+        self.declared = declared
+        self.x_m, self.v_mps = 0.0, 0.0
+
+    def hold(self, x_cmd_m: float, v_cmd_mps: float) -> None:
+        """The command from now on (until the next sample)."""
+        self.x_m, self.v_mps = x_cmd_m, v_cmd_mps
+
+    def v_cmd_mps(self, t_s: float) -> float:
+        return self.v_mps
+
+    def x_cmd_m(self, t_s: float) -> float:
+        return self.x_m
+
+    @property
+    def peak_mps(self) -> float:
+        return self.declared.peak_mps
+
+    @property
+    def peak_x_m(self) -> float:
+        return self.declared.peak_x_m
+
+    @property
+    def highest_hz(self) -> float:
+        return self.declared.highest_hz
+
+
 # ----------------------------------------------------------------------------- registry
 
 
@@ -636,6 +715,7 @@ BUILDERS: dict[str, Callable[[Any], Excitation]] = {
     "chirp": lambda op: Chirp(_attr(op, "amplitude_mps"), _attr(op, "f0_hz"), _attr(op, "f1_hz"),
                               _attr(op, "sweep_s")),
     "trajectory": _trajectory,
+    "live": lambda op: Live(_attr(op, "amplitude_mps"), _attr(op, "frequency_hz")),
 }
 NAMES = tuple(BUILDERS)
 

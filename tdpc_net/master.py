@@ -122,6 +122,7 @@ class MasterCore:
         self.max_horizon = cap - 4
         self.newest_n = -1                  # newest measured slot; slots < 0 are rest
         self.f_md_N = 0.0
+        self.x_s_m = 0.0                    # the newest measured slave position (for a display only)
         self.E_m_J = 0.0
         self.W_true_J = 0.0
         self.W_true_n = -1
@@ -166,6 +167,7 @@ class MasterCore:
         self._E_s_last_J = E_s
         self.newest_n = j
         self.f_md_N = pkt.f_s_N
+        self.x_s_m = pkt.x_s_m
         self.W_true_J = (self._E_m_ring[(j - 1) & self._mask] if j >= 1 else 0.0) - E_s
         self.W_true_n = j - 1
 

@@ -36,7 +36,8 @@ class BackwardPacket(NamedTuple):
     (``wave``) and ``E_out_J`` the slave-port output energy over the same slots,
     in the same ledger as ``E_in_J`` (:mod:`tdpc_net.port_energy`): the master's
     count of what the slaves took out never mixes a sampled ``E_s`` with an
-    exact ``E_in``.
+    exact ``E_in``.  ``x_s_m`` is the slave's measured position, for a display
+    of where the slave is (docs/devices.md); no controller uses it.
     """
 
     n: int
@@ -49,6 +50,7 @@ class BackwardPacket(NamedTuple):
     E_in_J: float = 0.0
     prev_v_sqrtW: float = 0.0
     E_out_J: float = 0.0
+    x_s_m: float = 0.0      #: the slave's measured position at the start of slot n (what its encoder reads)
 
 
 class DeviceState(NamedTuple):
@@ -77,3 +79,26 @@ class DeviceForce(NamedTuple):
     n: int
     f_m_N: float
     safe: bool = False
+
+
+class OperatorIntent(NamedTuple):
+    """Operator → master: a sample of the live command (docs/devices.md), held until the next.
+
+    ``stamp_ns`` is when the page (or whatever sent it) took the sample, on the
+    realtime clock: the master records its latency from there.
+    """
+
+    x_cmd_m: float
+    v_cmd_mps: float
+    stamp_ns: int
+
+
+class OperatorDisplay(NamedTuple):
+    """Master → operator: what a person at the page is shown, at master tick ``n`` (docs/devices.md)."""
+
+    n: int
+    f_m_N: float       #: the force the operator would feel at the device
+    x_m_m: float       #: the master device's position
+    x_s_m: float       #: the slave's position as it arrived (measured, a round trip late)
+    W_J: float         #: the passivity observer W⁺
+    x_cmd_m: float     #: the command the hand follows

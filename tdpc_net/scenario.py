@@ -144,8 +144,9 @@ class OperatorConfig(_Section):
     _section = "operator"
     excitation: str = field(default="sine", metadata=dict(
         unit="-", doc="the command: " + " | ".join(EXCITATIONS)))
-    amplitude_mps: float = _num(0.24, "m/s", min=0.0, doc="command velocity amplitude a (sine, chirp)")
-    frequency_hz: float = _num(2.0, "Hz", min=0.0, strict_min=True, max=1000.0, doc="command frequency f (sine)")
+    amplitude_mps: float = _num(0.24, "m/s", min=0.0, doc="command velocity amplitude a (sine, chirp; live: its bound)")
+    frequency_hz: float = _num(2.0, "Hz", min=0.0, strict_min=True, max=1000.0,
+                               doc="command frequency f (sine; live: its highest)")
     frequencies_hz: tuple[float, ...] = field(default=(), metadata=dict(
         unit="Hz", min=0.0, strict_min=True, max=1000.0, doc="the multisine's frequencies"))
     amplitudes_mps: tuple[float, ...] = field(default=(), metadata=dict(
@@ -393,6 +394,9 @@ class Scenario:
                 f"delay.playout_ticks = {self.delay.playout_ticks} is less than Tf/ΔT = {need}: "
                 f"every packet would arrive after its slot")
         check_history(self, self.round_trip_ticks)
+        if self.operator.excitation == "live" and self.master.device != "model":
+            raise ScenarioError("operator.excitation = live drives the built-in hand model (master.device = "
+                                "model); with an external device the person holds the device (docs/devices.md)")
 
     # -- derived integer timing (all time on the grid is integer nanoseconds) --
     @property

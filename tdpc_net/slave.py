@@ -131,10 +131,10 @@ class SlaveCore:
         n = m - self.playout_ticks
         if n < 0:
             return None
-        f_s, _, v_s = self._meas
+        f_s, x_s, v_s = self._meas
         return BackwardPacket(n, f_s, v_s, self.applied_n, self.v_sd_mps,
                               self.E_s_J, self.plant.E_s_cont_J, self.port.E_in_J, self.control.wave_out_sqrtW,
-                              self.port.E_out_J)
+                              self.port.E_out_J, x_s)
 
     def _sense(self) -> tuple[float, float, float]:
         """The sensors read the plant at the start of a tick, once (:mod:`tdpc_net.sensor`)."""

@@ -19,7 +19,7 @@ from typing import Any, NamedTuple
 
 import msgpack
 
-from .messages import BackwardPacket, DeviceForce, DeviceState, ForwardPacket
+from .messages import BackwardPacket, DeviceForce, DeviceState, ForwardPacket, OperatorDisplay, OperatorIntent
 
 #: physical sanity bounds of the validated fields (far above the scenario's range)
 V_MAX_MPS = 1e3
@@ -89,23 +89,24 @@ def _fwd(f: list) -> ForwardPacket:
 
 
 def _bwd(f: list) -> BackwardPacket:
-    if (len(f) == 10 and type(f[0]) is int and type(f[3]) is int and 0 <= f[0] <= N_MAX
+    if (len(f) == 11 and type(f[0]) is int and type(f[3]) is int and 0 <= f[0] <= N_MAX
             and -1 <= f[3] <= f[0] and type(f[1]) is float and type(f[2]) is float
             and type(f[4]) is float and type(f[5]) is float and type(f[6]) is float
             and type(f[7]) is float and type(f[8]) is float and type(f[9]) is float
             and -F_MAX_N <= f[1] <= F_MAX_N and -V_MAX_MPS <= f[2] <= V_MAX_MPS
             and -V_MAX_MPS <= f[4] <= V_MAX_MPS and -E_MAX_J <= f[5] <= E_MAX_J
             and -E_MAX_J <= f[6] <= E_MAX_J and 0.0 <= f[7] <= E_MAX_J
-            and -W_MAX_SQRTW <= f[8] <= W_MAX_SQRTW and 0.0 <= f[9] <= E_MAX_J):
+            and -W_MAX_SQRTW <= f[8] <= W_MAX_SQRTW and 0.0 <= f[9] <= E_MAX_J
+            and type(f[10]) is float and -X_MAX_M <= f[10] <= X_MAX_M):
         return BackwardPacket(*f)           # as _fwd: the common case in one test
-    if len(f) != 10:
-        raise InvalidMessage(f"bwd: expected 10 fields, got {len(f)}", "field count")
+    if len(f) != 11:
+        raise InvalidMessage(f"bwd: expected 11 fields, got {len(f)}", "field count")
     n = _int("n", f[0], 0)
     E_in, E_out = _monotone("E_in_J", f[7]), _monotone("E_out_J", f[9])
     return BackwardPacket(n, _float("f_s_N", f[1], F_MAX_N), _float("v_s_mps", f[2], V_MAX_MPS),
                           _int("prev_applied_n", f[3], -1, n), _float("prev_v_sd_mps", f[4], V_MAX_MPS),
                           _float("E_s_J", f[5], E_MAX_J), _float("E_s_cont_J", f[6], E_MAX_J),
-                          E_in, _float("prev_v_sqrtW", f[8], W_MAX_SQRTW), E_out)
+                          E_in, _float("prev_v_sqrtW", f[8], W_MAX_SQRTW), E_out, _float("x_s_m", f[10], X_MAX_M))
 
 
 def _monotone(name: str, v: Any) -> float:
@@ -133,6 +134,21 @@ def _dfc(f: list) -> DeviceForce:
     return DeviceForce(_int("n", f[0], 0), _float("f_m_N", f[1], F_MAX_N), f[2])
 
 
+def _opi(f: list) -> OperatorIntent:
+    if len(f) != 3:
+        raise InvalidMessage(f"opi: expected 3 fields, got {len(f)}", "field count")
+    return OperatorIntent(_float("x_cmd_m", f[0], X_MAX_M), _float("v_cmd_mps", f[1], V_MAX_MPS),
+                          _int("stamp_ns", f[2], 0, 1 << 63))
+
+
+def _opd(f: list) -> OperatorDisplay:
+    if len(f) != 6:
+        raise InvalidMessage(f"opd: expected 6 fields, got {len(f)}", "field count")
+    return OperatorDisplay(_int("n", f[0], 0), _float("f_m_N", f[1], F_MAX_N), _float("x_m_m", f[2], X_MAX_M),
+                           _float("x_s_m", f[3], X_MAX_M), _float("W_J", f[4], E_MAX_J),
+                           _float("x_cmd_m", f[5], X_MAX_M))
+
+
 _START_KEYS = {"t0_ns": (0, 1 << 63), "dt_ns": (10_000, 1_000_000_000),
                "n_ticks": (1, 20_000_000), "playout_ticks": (0, 10_000_000)}
 
@@ -152,12 +168,15 @@ def _ctl(f: list) -> dict:
 #: kind → (schema version, field encoder, field decoder)
 SCHEMAS = {
     "fwd": (3, lambda b: [b.n, b.v_m_mps, b.v_pc_mps, b.E_in_J, b.u_sqrtW], _fwd),
-    "bwd": (4, lambda b: [b.n, b.f_s_N, b.v_s_mps, b.prev_applied_n, b.prev_v_sd_mps,
-                          b.E_s_J, b.E_s_cont_J, b.E_in_J, b.prev_v_sqrtW, b.E_out_J], _bwd),
+    "bwd": (5, lambda b: [b.n, b.f_s_N, b.v_s_mps, b.prev_applied_n, b.prev_v_sd_mps,
+                          b.E_s_J, b.E_s_cont_J, b.E_in_J, b.prev_v_sqrtW, b.E_out_J, b.x_s_m], _bwd),
     "ctl": (3, lambda b: [b], _ctl),
     # the device contract (docs/devices.md): its state in, the force to display out
     "dst": (1, lambda b: [b.x_m_m, b.v_m_mps, None if b.f_h_N != b.f_h_N else b.f_h_N, b.applied_n], _dst),
     "dfc": (1, lambda b: [b.n, b.f_m_N, b.safe], _dfc),
+    # the live operator (docs/devices.md): the command's samples in, what the page shows out
+    "opi": (1, lambda b: [b.x_cmd_m, b.v_cmd_mps, b.stamp_ns], _opi),
+    "opd": (1, lambda b: [b.n, b.f_m_N, b.x_m_m, b.x_s_m, b.W_J, b.x_cmd_m], _opd),
 }
 
 

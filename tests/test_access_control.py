@@ -16,7 +16,7 @@ def allowed(role: str, message: str, flow: str = "ingress") -> set[str]:
 
 
 def test_each_endpoint_may_put_on_its_own_key_only():
-    assert allowed("master", "put") == {"tdpc/*/fwd/tx", "tdpc/*/device/force"}
+    assert allowed("master", "put") == {"tdpc/*/fwd/tx", "tdpc/*/device/force", "tdpc/*/operator/display"}
     assert allowed("slave", "put") == {"tdpc/*/bwd/tx"}
     assert allowed("launcher", "put") == {"tdpc/*/ctl/start"}
     assert allowed("device", "put") == {"tdpc/*/device/state"}       # docs/devices.md
@@ -28,6 +28,7 @@ def test_each_role_subscribes_what_it_receives_and_holds_its_own_token():
                                                        "tdpc/*/operator/intent"}
     assert allowed("slave", "declare_subscriber") == {"tdpc/*/fwd/rx", "tdpc/*/ctl/start"}
     assert allowed("device", "declare_subscriber") == {"tdpc/*/device/force", "tdpc/*/ctl/start"}
+    assert allowed("operator", "declare_subscriber") == {"tdpc/*/operator/display", "tdpc/*/ctl/start"}
     for role in access_control.ROLES:
         assert allowed(role, "liveliness_token") == ({f"tdpc/*/alive/{r}" for r in access_control.ROLES}
                                                      if role == "relay" else {f"tdpc/*/alive/{role}"})

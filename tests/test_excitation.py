@@ -12,7 +12,7 @@ import pytest
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
-from tdpc_net.excitation import (NAMES, Chirp, Excitation, ExcitationError, Multisine, Sine,
+from tdpc_net.excitation import (NAMES, Chirp, Excitation, ExcitationError, HeldLiveCommand, Live, Multisine, Sine,
                                  Trajectory, from_operator)
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "tdpc_net" / "scenarios" / "trajectory-example.csv"
@@ -163,8 +163,39 @@ def test_peak_bounds_v_and_peak_x_is_the_excursion(excitation: Excitation):
 
 
 def test_names_are_the_registry():
-    assert NAMES == ("sine", "multisine", "chirp", "trajectory")
-    assert (Sine.name, Multisine.name, Chirp.name, Trajectory.name) == NAMES
+    assert NAMES == ("sine", "multisine", "chirp", "trajectory", "live")
+    assert (Sine.name, Multisine.name, Chirp.name, Trajectory.name, Live.name) == NAMES
+
+
+# ----------------------------------------------------------------------------- live
+
+
+def test_a_live_command_declares_its_bounds_and_is_held_between_samples():
+    live = Live(0.24, 2.0)
+    assert (live.peak_mps, live.highest_hz) == (0.24, 2.0)
+    assert live.peak_x_m == pytest.approx(0.24 / (4 * math.pi))
+    assert live.v_cmd_mps(3.0) == live.x_cmd_m(3.0) == 0.0          # nobody there: rest
+    held = HeldLiveCommand(live)
+    held.hold(0.012, -0.05)
+    assert (held.x_cmd_m(1.0), held.x_cmd_m(1.01), held.v_cmd_mps(7.0)) == (0.012, 0.012, -0.05)
+    assert (held.peak_mps, held.peak_x_m) == (live.peak_mps, live.peak_x_m)
+    with pytest.raises(ExcitationError, match=r"operator.frequency_hz = 0.0: must be finite and > 0"):
+        Live(0.24, 0.0)
+
+
+def test_a_held_live_command_integrates_exactly_as_a_constant_one():
+    """Over a tick the plant sees the held sample at both ends: the exact map of a constant command."""
+    from tdpc_net.master_plant import HeldCommandMasterPlant
+    from tdpc_net.scenario import Scenario
+    sc = Scenario()
+    held = HeldLiveCommand(Live(0.24, 2.0))
+    plant = HeldCommandMasterPlant(sc.operator, sc.master, 0.01, held)
+    held.hold(0.01, 0.0)
+    for n in range(400):                             # a step of the command: the hand pulls the device there
+        plant.sample(n * 0.01)
+        plant.advance(0.0)
+    assert plant.x_m == pytest.approx(0.01, abs=1e-4) and abs(plant.v_m) < 1e-3
+    assert plant.E_m_cont_J == 0.0                   # no force displayed: no port energy
 
 
 # ----------------------------------------------------------------------------- chirp

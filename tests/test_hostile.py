@@ -77,7 +77,7 @@ def hostile_frames(session: str, rng: np.random.Generator) -> list[tuple[str, st
         ("out of range", "bwd", wire.encode("bwd", session, 0, now, bwd._replace(f_s_N=1e308))),
         ("out of range", "bwd", wire.encode("bwd", session, 0, now, bwd._replace(prev_applied_n=9))),
         ("type", "fwd", frame(["fwd", 3, session, 0, 0, now, True, 0.1, 0.0, 0.0, 0.0])),
-        ("type", "bwd", frame(["bwd", 4, session, 0, 0, now, "5", 0.1, 0.0, 4, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])),
+        ("type", "bwd", frame(["bwd", 5, session, 0, 0, now, "5", 0.1, 0.0, 4, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])),
         ("field count", "fwd", frame(["fwd", 3, session, 0, 0, now, 1, 0.1])),
     ]
     return out

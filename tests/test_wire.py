@@ -6,16 +6,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tdpc_net import wire
-from tdpc_net.messages import BackwardPacket, DeviceForce, DeviceState, ForwardPacket
+from tdpc_net.messages import BackwardPacket, DeviceForce, DeviceState, ForwardPacket, OperatorDisplay, OperatorIntent
 from tdpc_net.wire import InvalidMessage
 
 FWD = ForwardPacket(12, 0.125, -0.02, 0.5, -0.3)
-BWD = BackwardPacket(7, 0.3, -0.1, 6, 0.11, 0.02, 0.021, 0.04, 0.2)
+BWD = BackwardPacket(7, 0.3, -0.1, 6, 0.11, 0.02, 0.021, 0.04, 0.2, 0.0, 0.013)
 
 
 def test_round_trip_of_every_kind():
     for kind, body in (("fwd", FWD), ("bwd", BWD), ("ctl", {"cmd": "start", "t0_ns": 5, "dt_ns": 10_000_000, "n_ticks": 100, "playout_ticks": 20}),
-                       ("dst", DeviceState(0.01, -0.2, 0.5, 41)), ("dfc", DeviceForce(42, -0.3, False))):
+                       ("dst", DeviceState(0.01, -0.2, 0.5, 41)), ("dfc", DeviceForce(42, -0.3, False)),
+                       ("opi", OperatorIntent(0.02, 0.1, 1_797_000_000_000_000_000)),
+                       ("opd", OperatorDisplay(9, 0.4, 0.01, 0.008, 0.002, 0.011))):
         env = wire.decode(wire.encode(kind, "s1", 3, 99, body, src=77), session="s1", kind=kind)
         assert (env.kind, env.session, env.src, env.seq, env.stamp_ns, env.body) == (kind, "s1", 77, 3, 99, body)
 
@@ -46,14 +48,15 @@ def frame_of(items):
     (["fwd", 3, "s", 0, 0, 0, 1, 0.0, 0.0], r"fwd: expected 5 fields, got 3", "field count"),
     (["fwd", 3, "s", 0, 0, 0, 1, 0.0, 0.0, -0.5, 0.0], r"E_in_J = -0.5 negative", "out of range"),
     (["fwd", 3, "s", 0, 0, 0, 1, 0.0, 0.0, 0.0, math.inf], r"u_sqrtW = inf not finite", "not finite"),
-    (["bwd", 4, "s", 0, 0, 0, 4, 0.1, 0.0, 5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], r"prev_applied_n = 5 out of range \[-1, 4\]",
+    (["bwd", 5, "s", 0, 0, 0, 4, 0.1, 0.0, 5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], r"prev_applied_n = 5 out of range \[-1, 4\]",
      "out of range"),
-    (["bwd", 4, "s", 0, 0, 0, 4, 0.1, 0.0, 3, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0], r"E_in_J = -1.0 negative", "out of range"),
-    (["bwd", 4, "s", 0, 0, 0, 4, 0.1, 0.0, 3, 0.0, 0.0, 0.0, 0.0, 1e7, 0.0], r"prev_v_sqrtW = 10000000.0 beyond ±1e\+06", "out of range"),
-    (["bwd", 4, "s", 0, 0, 0, 4, 0.1, 0.0, 3, 0.0, 0.0, 0.0, 0.0, 0.0, -2.0], r"E_out_J = -2.0 negative", "out of range"),
-    (["bwd", 3, "s", 0, 0, 0, 4, 0.1, 0.0, 3, 0.0, 0.0, 0.0, 0.0, 0.0], r"bwd schema version 3, this build speaks 4",
+    (["bwd", 5, "s", 0, 0, 0, 4, 0.1, 0.0, 3, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0], r"E_in_J = -1.0 negative", "out of range"),
+    (["bwd", 5, "s", 0, 0, 0, 4, 0.1, 0.0, 3, 0.0, 0.0, 0.0, 0.0, 1e7, 0.0, 0.0], r"prev_v_sqrtW = 10000000.0 beyond ±1e\+06", "out of range"),
+    (["bwd", 5, "s", 0, 0, 0, 4, 0.1, 0.0, 3, 0.0, 0.0, 0.0, 0.0, 0.0, -2.0, 0.0], r"E_out_J = -2.0 negative", "out of range"),
+    (["bwd", 5, "s", 0, 0, 0, 4, 0.1, 0.0, 3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -5e3], r"x_s_m = -5000.0 beyond ±1000", "out of range"),
+    (["bwd", 4, "s", 0, 0, 0, 4, 0.1, 0.0, 3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], r"bwd schema version 4, this build speaks 5",
      "version"),
-    (["bwd", 4, "s", 0, 0, 0, 4, 0.1, 0.0, 3, 0.0, 0.0, 0.0, 0.0, 0.0], r"bwd: expected 10 fields, got 9", "field count"),
+    (["bwd", 5, "s", 0, 0, 0, 4, 0.1, 0.0, 3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], r"bwd: expected 11 fields, got 10", "field count"),
     ({"a": 1}, r"not a tdpc-net frame", "not a frame"),
     (["dst", 1, "s", 0, 0, 0, 0.0, 0.0, None], r"dst: expected 4 fields, got 3", "field count"),
     (["dst", 1, "s", 0, 0, 0, 2e3, 0.0, None, -1], r"x_m_m = 2000.0 beyond ±1000", "out of range"),
@@ -64,6 +67,10 @@ def frame_of(items):
     (["dfc", 1, "s", 0, 0, 0, 3, 0.1, 1], r"safe: expected true or false, got int", "type"),
     (["dfc", 1, "s", 0, 0, 0, 3, math.inf, False], r"f_m_N = inf not finite", "not finite"),
     (["dfc", 1, "s", 0, 0, 0, -3, 0.1, False], r"n = -3 out of range", "out of range"),
+    (["opi", 1, "s", 0, 0, 0, 0.01, 0.0], r"opi: expected 3 fields, got 2", "field count"),
+    (["opi", 1, "s", 0, 0, 0, 0.01, math.nan, 5], r"v_cmd_mps = nan not finite", "not finite"),
+    (["opi", 1, "s", 0, 0, 0, 0.01, 0.0, 5.0], r"stamp_ns: expected an integer, got float", "type"),
+    (["opd", 1, "s", 0, 0, 0, 1, 0.0, 0.0, 0.0, 0.0], r"opd: expected 6 fields, got 5", "field count"),
     (["fwd", 3, "s", 0, 0, 0, True, 0.0, 0.0, 0.0, 0.0], r"n: expected an integer, got bool", "type"),
 ])
 def test_invalid_content_is_named(items, match, reason):
@@ -107,7 +114,7 @@ nested = st.recursive(scalars, lambda c: st.lists(c, max_size=4) | st.dictionari
 
 
 @settings(max_examples=800, deadline=None)
-@given(kind=st.one_of(st.sampled_from(["fwd", "bwd", "ctl", "dst", "dfc"]), nested),
+@given(kind=st.one_of(st.sampled_from(["fwd", "bwd", "ctl", "dst", "dfc", "opi", "opd"]), nested),
        version=st.one_of(st.just(3), st.just(1), nested),
        rest=st.lists(nested, max_size=9))
 def test_crc_valid_frames_with_anything_in_any_field_never_crash(kind, version, rest):

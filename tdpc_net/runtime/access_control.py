@@ -13,7 +13,7 @@ Zenoh names it by its certificate's common name.  The run's roles are
 * device (a master device's node, docs/devices.md): puts ``device/state``, subscribes
   ``device/force`` — which the master puts, as it subscribes ``device/state``;
 * operator (a live command's source, docs/devices.md): puts ``operator/intent``, which the
-  master subscribes;
+  master subscribes, and subscribes ``operator/display``, which the master puts;
 * every role holds its own liveliness token ``alive/<role>`` and watches the others'.
 
 What a role may send is checked where the message comes in (``ingress``);
@@ -50,7 +50,7 @@ def _rule(rule_id: str, messages: list[str], *keys: str, flow: str = "ingress") 
 RULES = {r["id"]: r for r in (
     _rule("master-sends", ["put"], "fwd/tx"),
     _rule("master-hears", ["declare_subscriber"], "bwd/rx", "device/state", "operator/intent"),
-    _rule("master-displays", ["put"], "device/force"),
+    _rule("master-displays", ["put"], "device/force", "operator/display"),
     _rule("slave-sends", ["put"], "bwd/tx"),
     _rule("slave-hears", ["declare_subscriber"], "fwd/rx"),
     _rule("relay-sends", ["put"], "fwd/rx", "bwd/rx"),
@@ -58,6 +58,7 @@ RULES = {r["id"]: r for r in (
     _rule("device-sends", ["put"], "device/state"),
     _rule("device-hears", ["declare_subscriber"], "device/force"),
     _rule("operator-sends", ["put"], "operator/intent"),
+    _rule("operator-hears", ["declare_subscriber"], "operator/display"),
     _rule("waits-for-start", ["declare_subscriber", "query"], "ctl/start"),
     _rule("starts", ["put", "declare_queryable", "reply"], "ctl/start"),
     _rule("watches", ["declare_liveliness_subscriber", "liveliness_query"], "alive/*"),
@@ -71,7 +72,7 @@ _OWN = {
     "relay": ("relay-sends", "relay-hears", "waits-for-start"),
     "launcher": ("starts",),
     "device": ("device-sends", "device-hears", "waits-for-start"),
-    "operator": ("operator-sends", "waits-for-start"),
+    "operator": ("operator-sends", "operator-hears", "waits-for-start"),
 }
 
 #: role → the rules it is allowed; the relay forwards for everyone, so it has them all

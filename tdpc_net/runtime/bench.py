@@ -392,6 +392,47 @@ def _demo(dt_s: float, duration_s: float, tmp: Path) -> dict[str, Any]:
     }
 
 
+#: the emulated device's tracking may differ from the built-in model's by this much (docs/devices.md)
+DEVICE_TRACKING_RATIO_MAX = 1.10
+
+
+def run_device(*, duration_s: float = 20.0) -> dict[str, Any]:
+    """The master's device as the built-in model and as the emulated device process (``master.device =
+    external``), real demos of the same length at 10 ms and at 1 ms in one session: stability, both
+    energies, tracking and their ratio, and what the transport between device and master adds."""
+    out: dict[str, Any] = {"duration_s": duration_s, "tracking_ratio_max": DEVICE_TRACKING_RATIO_MAX}
+    with tempfile.TemporaryDirectory(prefix="tdpc-bench-device-") as tmp:
+        for dt_s in (0.01, 0.001):
+            row = {device: _device_demo(dt_s, duration_s, device, Path(tmp)) for device in ("model", "external")}
+            row["tracking_ratio"] = row["external"]["rms_track_mps"] / row["model"]["rms_track_mps"]
+            out[f"{dt_s * 1e3:g}ms"] = row
+    out["meets_target"] = all(out[k]["tracking_ratio"] <= DEVICE_TRACKING_RATIO_MAX
+                              and out[k]["external"]["stable"] and out[k]["external"]["passive"]
+                              for k in ("10ms", "1ms"))
+    return out
+
+
+def _device_demo(dt_s: float, duration_s: float, device: str, tmp: Path) -> dict[str, Any]:
+    """One demo with ``master.device = device``: its verdict, energies, tracking; the device contract's figures."""
+    p = subprocess.run([*command(), "demo", "--dt", repr(dt_s), "--duration", repr(duration_s), "--json",
+                        "--set", f"master.device={device}", "--save", str(tmp / f"{device}.rrd")],
+                       capture_output=True, text=True, timeout=duration_s + 120)
+    if not p.stdout:
+        raise RuntimeError(f"demo with master.device = {device} at ΔT = {dt_s} s failed ({p.returncode}):\n"
+                           f"{p.stderr[-2000:]}")
+    m = json.loads(p.stdout)
+    keys = ("stable", "passive", "min_E_cont_J", "min_W_true_J", "rms_track_mps", "rms_force_transparency_N")
+    row: dict[str, Any] = {k: m[k] for k in keys} | {"missed": {r: t["missed_deadlines"] for r, t in m["timing"].items()}}
+    if device == "external":
+        master, process = m["device"]["master"], m["device"]["process"]
+        row["device"] = {"states": master["states"], "gaps": master["gaps"], "safe_ticks": master["safe_ticks"],
+                         "state_age_us": master["state_age_us"], "force_age_us": process["force_age_us"],
+                         "E_m_cont_J": {"master": master["E_m_cont_J"], "device": process["E_m_cont_J"]},
+                         "period_error_us": process["timing"]["period_error_us"],
+                         "missed": process["timing"]["missed_deadlines"], "cpu_share": process["timing"]["cpu_share"]}
+    return row
+
+
 def run_realtime(*, duration_1ms_s: float = 20.0, duration_10ms_s: float = 60.0) -> dict[str, Any]:
     """Relay accuracy and pacing of real demos (1 kHz, then 100 Hz), as one object.
 

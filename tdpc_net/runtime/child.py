@@ -33,6 +33,8 @@ def process_command(role: str, args: argparse.Namespace, session: str, endpoints
     """A process of a demo: its role, session, endpoints, run folder and incarnation (a restart)."""
     if role == "device":
         return _device_command(args, session, endpoints, out, incarnation)
+    if role == "operator":
+        return _operator_command(args, session, endpoints, out)
     cmd = [*command(), role, "--session", session,
            "--listen", endpoints[role], "--out", str(out), "--start-timeout", str(args.start_timeout),
            "--recording-id", session, "--no-rrd", "--incarnation", str(incarnation), "--supervised",
@@ -73,4 +75,15 @@ def _device_command(args: argparse.Namespace, session: str, endpoints: dict[str,
         cmd += ["--set", s]
     if args.dt is not None:
         cmd += ["--dt", repr(args.dt)]
+    return cmd
+
+
+def _operator_command(args: argparse.Namespace, session: str, endpoints: dict[str, str], out: Path) -> list[str]:
+    """The operator page of a demo (``tdpc-net operator``): connected to the master, on loopback."""
+    cmd = [*command(), "operator", "--session", session, "--listen", endpoints["operator"],
+           "--connect", endpoints["master"], "--out", str(out), "--start-timeout", str(args.start_timeout),
+           "--supervised", *verbosity_argv(args.log_level)]
+    conf = role_zenoh_config(args, "operator")
+    if conf is not None:
+        cmd += ["--zenoh-config", str(conf)]
     return cmd

@@ -184,6 +184,11 @@ def cmd_device(args: argparse.Namespace, scenario: Scenario) -> int:     # has s
     return emulated_device.run(scenario, args)
 
 
+def cmd_operator(args: argparse.Namespace, scenario: Scenario | None) -> int:
+    from . import operator_page
+    return operator_page.run(args)
+
+
 def cmd_relay(args: argparse.Namespace, scenario: Scenario | None) -> int:
     from . import relay
     return relay.run(args)
@@ -203,6 +208,9 @@ def cmd_demo(args: argparse.Namespace, scenario: Scenario) -> int:     # has sce
         raise ScenarioError("demo --protocol tls: give --zenoh-config FILE with the TLS certificates, "
                             "or --certs DIR (README, TLS)")
     profiles.load(args.profile)          # validate before anything starts
+    if args.operator == "web" and scenario.operator.excitation != "live":   # the page's command drives the hand
+        scenario = scenario.with_overrides({"operator.excitation": "live"})
+        args.set = [*args.set, "operator.excitation=live"]
     args.rt = scenario.timing.realtime_scheduling       # the relay, which reads no scenario, is told
     status = demo.run(args, scenario)
     from tdpc_net.io import rerun_writer
@@ -258,6 +266,9 @@ def cmd_bench(args: argparse.Namespace, scenario: Scenario | None) -> int:
         if args.map_side < 2:
             raise ScenarioError(f"bench: --map-side {args.map_side}: need at least 2 values an axis")
         print(runfiles.dumps(bench.run_map(side=args.map_side, dt_s=args.map_dt, duration_s=args.duration)))
+        return exit_status.OK
+    if args.device:
+        print(runfiles.dumps(bench.run_device(duration_s=args.duration)))
         return exit_status.OK
     if args.realtime:
         print(runfiles.dumps(bench.run_realtime(duration_1ms_s=args.duration_1ms, duration_10ms_s=args.duration_10ms)))
@@ -412,6 +423,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="keep FILE.json up to date with the run's progress (time, lowest W_true so far)")
     p.add_argument("--no-restart", action="store_true",
                    help="end the run when the slave or the relay dies, instead of restarting it into the run")
+    p.add_argument("--operator", choices=["model", "web"], default="model",
+                   help="web: a person drives the run from the operator page (`tdpc-net operator`, started as "
+                        "a process of the run; operator.excitation = live), docs/devices.md")
     p.add_argument("--device", choices=["emulated", "none"], default="emulated",
                    help="with master.device = external: start the emulated device (`tdpc-net device`) as a "
                         "fourth process, or none — a device of your own joins the session (docs/devices.md)")
@@ -511,6 +525,23 @@ def build_parser() -> argparse.ArgumentParser:
                    help="end cleanly once the launcher that started this process is gone")
     transport.add_zenoh_args(p, session_required=True)
     _add_scenario_args(p, duration=False, controller=None)
+
+    p = _subcommand(sub, "operator", "serve the operator page: a person's command into a run, from a browser", """
+        Serves a page on 127.0.0.1 (its address printed at start) where a person drags a handle with the
+        mouse, a finger or the arrow keys; every sample goes to the run's master, whose hand model follows it
+        (operator.excitation = live), and the page shows the force the operator would feel, the master's
+        and the slave's positions and W.  `tdpc-net demo --operator web` starts it; for a run on several
+        hosts start it beside the master (docs/devices.md).  It serves until the run's end.""",
+                    common_flags, cmd_operator)
+    p.add_argument("--http", default="127.0.0.1:0", metavar="HOST:PORT",
+                   help="where the page listens (default: a free port of 127.0.0.1)")
+    p.add_argument("--out", default=Path("."), type=Path, metavar="DIR",
+                   help="where to write this process's report: operator.json")
+    p.add_argument("--start-timeout", type=float, default=60.0, metavar="S",
+                   help="give up (exit 3) when no start message comes within S seconds")
+    p.add_argument("--supervised", action="store_true",
+                   help="end once the launcher that started this process is gone")
+    transport.add_zenoh_args(p, session_required=True)
 
     p = _subcommand(sub, "relay", "run the delay relay (the network between master and slave)", """
         Subscribes to both directions and republishes every message at its due time according to a delay
@@ -623,6 +654,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=20.0, metavar="S", help="simulated seconds per run")
     p.add_argument("--realtime", action="store_true",
                    help="instead: relay accuracy and pacing of real demos at 1 ms and 10 ms")
+    p.add_argument("--device", action="store_true",
+                   help="instead: real demos with the built-in device model and with the emulated device "
+                        "process, at 10 and 1 ms (--duration s each; docs/devices.md)")
     p.add_argument("--dask", action="store_true",
                    help="instead: one map on a local Dask cluster of 1 worker, then 2, and on 1 and 2 local "
                         "processes (--duration s cells; needs the dask extra)")

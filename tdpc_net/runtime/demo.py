@@ -93,7 +93,7 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
     save = output_file(args.save or default_save_path(session), "--save")
     if args.out:
         out = output_folder(args.out, "--out")
-        for role in (*transport.ROLES, "device", "launcher"):   # never report an earlier run's files
+        for role in (*transport.ROLES, "device", "operator", "launcher"):   # never report an earlier run's files
             for suffix in (".json", ".spool", ".rrd"):
                 (out / f"{role}{suffix}").unlink(missing_ok=True)
     else:
@@ -132,7 +132,8 @@ class Launcher:
         self.protocol = "tls" if args.certs is not None else args.protocol
         host = "localhost" if self.protocol == "tls" else "127.0.0.1"
         #: the processes it starts: an emulated device too when the master's device is external
-        self.roles = transport.ROLES + (("device",) if emulated_device(scenario, args) else ())
+        self.roles = (transport.ROLES + (("device",) if emulated_device(scenario, args) else ())
+                      + (("operator",) if args.operator == "web" else ()))
         self.endpoints = {role: f"{self.protocol}/{host}:{port}"
                           for role, port in zip(self.roles, transport.free_ports(len(self.roles)))}
         self.events = EventLog()

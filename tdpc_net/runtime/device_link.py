@@ -16,7 +16,10 @@ from __future__ import annotations
 import time
 from typing import Any, Callable
 
+import numpy as np
+
 from tdpc_net.device import ExternalDevice
+from tdpc_net.histogram import LogHistogram
 from tdpc_net.messages import DeviceForce
 from tdpc_net import wire
 
@@ -38,6 +41,8 @@ class DeviceLink:
     src : the master's identity on the wire.
     """
 
+    name = "device"
+
     def __init__(self, zsession: Any, keys: transport.Keys, plant: ExternalDevice, report: dict[str, Any], *,
                  rx_counter: Callable[[Callable[[], int]], Any], stamp_ns: Callable[[], int], src: int):
         self.session, self.plant, self.stamp_ns, self.src = keys.session, plant, stamp_ns, src
@@ -49,15 +54,21 @@ class DeviceLink:
         self.safe_ticks = 0            # ticks in the safe state because of the device
         self.sent = 0
         self.rx = rx_counter(lambda: self.n_lost)
+        #: the newest reading's age at the tick that takes it (its stamp to the tick)
+        self.state_age = LogHistogram()
 
     def before(self, n: int) -> bool:
         """Take the states that arrived into the plant; whether tick ``n`` runs safe (the device is silent)."""
-        accept, states = self.rx.accept, []
+        accept, states, newest = self.rx.accept, [], None
         for frame in self.inbox.drain():
             env = accept(frame, self.session, "dst")
             if env is not None:
                 states.append((env.seq, env.body))
+                if newest is None or env.seq > newest.seq:
+                    newest = env
         self.plant.take(n, states)
+        if newest is not None:            # how old the reading the tick controls with is: the transport's part
+            self.state_age.add(np.array([self.stamp_ns() - newest.stamp_ns], dtype=np.int64))
         lost = self.plant.lost(n)
         if lost != self.lost:
             self.lost = lost
@@ -68,17 +79,21 @@ class DeviceLink:
         self.safe_ticks += lost
         return lost
 
-    def after(self, n: int, f_m_N: float, safe: bool) -> None:
-        """Send the force of tick ``n`` (0 and ``safe`` in the safe state)."""
-        body = DeviceForce(n, 0.0 if safe else f_m_N, safe)
+    def after(self, n: int, rec: Any) -> None:
+        """Send the force of tick ``n`` from its record (0 and ``safe`` in the safe state)."""
+        body = DeviceForce(n, 0.0 if rec.safe else rec.f_m_N, rec.safe)
         self.pub.put(wire.encode("dfc", self.session, self.sent, self.stamp_ns(), body, self.src))
         self.sent += 1
+
+    def queue(self, final: bool = False) -> None:
+        """Nothing of its own to record: the master's ticks hold the device's readings."""
 
     def summary(self) -> dict[str, Any]:
         p = self.plant
         return {"rx": self.rx.summary(), "sent": self.sent, "states": p.n_states, "stale": p.n_stale,
                 "gaps": p.n_gaps, "unknown_force": p.n_unknown_force, "lost": self.n_lost,
-                "safe_ticks": self.safe_ticks, "E_m_cont_J": p.E_m_cont_J}
+                "safe_ticks": self.safe_ticks, "E_m_cont_J": p.E_m_cont_J,
+                "state_age_us": self.state_age.summary(1e-3)}
 
     def undeclare(self) -> None:
         self.inbox.undeclare()

@@ -30,7 +30,10 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from tdpc_net import wire
+from tdpc_net.histogram import LogHistogram
 from tdpc_net.gc_pause import paused_gc
 from tdpc_net.master_plant import master_plant
 from tdpc_net.messages import DeviceForce, DeviceState
@@ -109,6 +112,7 @@ class EmulatedDevice:
         self.held: DeviceForce | None = None     # the newest force frame
         self.applied_n = -1                        # the tick of the force displayed since the last reading
         self.safe_ticks = 0
+        self.force_age = LogHistogram()
 
     def run(self, forces: transport.ChannelInbox, stop: threading.Event) -> None:
         """Until the grid's end or a stop."""
@@ -132,6 +136,8 @@ class EmulatedDevice:
             env = self.rx.accept(frame, self.session, "dfc")
             if env is not None and (self.held is None or env.body.n > self.held.n):
                 self.held = env.body
+                # the force's age when the device takes it: the transport's part of the loop
+                self.force_age.add(np.array([time.monotonic_ns() + self.offset_ns - env.stamp_ns], dtype=np.int64))
 
     def force_N(self) -> float:
         """The force displayed over the coming period: the held frame's, 0 when it says safe."""
@@ -150,4 +156,5 @@ class EmulatedDevice:
         return {"period_s": self.period_s, "sent": self.sent, "src": self.src, "rx": self.rx.summary(),
                 "safe_ticks": self.safe_ticks, "E_m_cont_J": self.plant.E_m_cont_J,
                 "final_applied_n": -1 if self.held is None else self.held.n,
+                "force_age_us": self.force_age.summary(1e-3),
                 "timing": self.pacer.summary(), "usage": runfiles.cpu_usage()}

@@ -30,13 +30,15 @@ import secrets
 import threading
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Protocol, Sequence
 
 from tdpc_net.controllers import registry
 from tdpc_net import wire
 
 from tdpc_net.io import rerun_writer
 from tdpc_net.device import ExternalDevice
+from tdpc_net.excitation import HeldLiveCommand, Live
+from tdpc_net.master_plant import HeldCommandMasterPlant
 from tdpc_net.gc_pause import paused_gc
 from tdpc_net.master import MasterCore
 from tdpc_net.scenario import Scenario, to_dict
@@ -44,6 +46,7 @@ from tdpc_net.slave import SlaveCore
 from tdpc_net.io.spool import SpoolWriter
 
 from .device_link import DeviceLink
+from .intent_link import IntentLink
 from . import exit_status, liveliness, pacing, runfiles, scheduling, signals, start_message, transport
 
 
@@ -204,7 +207,7 @@ class FaultWatch:
 
 
 def _master_loop(core: MasterCore, pacer: pacing.Pacer, link: _Link, record: Callable, idle: Callable,
-                 faults: FaultWatch, device: DeviceLink | None = None) -> None:
+                 faults: FaultWatch, links: Sequence[SideLink] = ()) -> None:
     safe = False
     while (tick := pacer.next()) is not None:
         n, skipped = tick
@@ -212,8 +215,8 @@ def _master_loop(core: MasterCore, pacer: pacing.Pacer, link: _Link, record: Cal
         for i in skipped:                 # missed deadlines: no packet, nothing charged
             record(core.safe(i) if as_safe else core.skip(i))
         safe = faults.check(n)
-        if device is not None:            # a silent device: the safe state too (docs/devices.md)
-            safe = device.before(n) or safe
+        # the device's and the operator's: a silent device is the safe state too (docs/devices.md)
+        safe = any([side.before(n) for side in links]) or safe
         if "slave" in faults.lost:        # it may come back as a new process: budget it as one
             # on the clock of the stamps, a tick on: a dead process's frames are older
             link.rx.mark_lost(link.stamp_now_ns() + faults.dt_ns)
@@ -227,8 +230,8 @@ def _master_loop(core: MasterCore, pacer: pacing.Pacer, link: _Link, record: Cal
         else:
             pkt, rec = core.step(n, received, restart_at=restart_at)
             link.send(pkt)
-        if device is not None:
-            device.after(n, rec.f_m_N, safe)
+        for side in links:
+            side.after(n, rec)
         record(rec)
         idle()
     for i in pacer.trailing_skipped:
@@ -254,9 +257,9 @@ def _slave_loop(core: SlaveCore, pacer: pacing.Pacer, link: _Link, record: Calla
 
 
 def _final_report(core: MasterCore | SlaveCore, link: _Link, pacer: pacing.Pacer, timing: runfiles.TimingLog,
-                  rec: SpoolWriter, start: dict[str, Any], device: DeviceLink | None) -> dict[str, Any]:
+                  rec: SpoolWriter, start: dict[str, Any], links: Sequence[SideLink]) -> dict[str, Any]:
     """What a process reports of its run at the end (beside its identity and peer events)."""
-    return dict(**({"device": device.summary()} if device is not None else {}),
+    return dict(**{side.name: side.summary() for side in links},
                 core=_core_counts(core), sent=link.sent, src=link.src, rx=link.rx.summary(),
                 usage=runfiles.cpu_usage(), timing={**pacer.summary(), "record_us": timing.record_summary_us()},
                 t0_ns=int(start["t0_ns"]), dt_ns=int(start["dt_ns"]), n_ticks=int(start["n_ticks"]),
@@ -309,20 +312,48 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
 
 
 def _master_core(scenario: Scenario) -> MasterCore:
-    """The master's core; its plant a device process's when ``master.device = "external"`` (docs/devices.md)."""
-    plant = (ExternalDevice(scenario.excitation, scenario.timing.dt_s, scenario.master.device_timeout_s)
-             if scenario.master.device == "external" else None)
+    """The master's core; its plant a device process's when ``master.device = "external"``, its hand's
+    command held from the live operator's samples when ``operator.excitation = "live"`` (docs/devices.md)."""
+    dt, ex = scenario.timing.dt_s, scenario.excitation
+    plant: ExternalDevice | HeldCommandMasterPlant | None = None
+    if scenario.master.device == "external":
+        plant = ExternalDevice(ex, dt, scenario.master.device_timeout_s)
+    elif isinstance(ex, Live):
+        plant = HeldCommandMasterPlant(scenario.operator, scenario.master, dt, HeldLiveCommand(ex))
     return MasterCore(scenario, control=registry.master(scenario), plant=plant)
 
 
-def _device_link(core: MasterCore | SlaveCore, session: Any, keys: transport.Keys, report: dict[str, Any],
-                 link: _Link) -> DeviceLink | None:
-    """The master's side of the device contract, when its plant is a device process's (docs/devices.md)."""
-    if not (isinstance(core, MasterCore) and isinstance(core.plant, ExternalDevice)):
-        return None
-    not_before = link.rx.not_before_ns
-    return DeviceLink(session, keys, core.plant, report, stamp_ns=link.stamp_now_ns, src=link.src,
-                      rx_counter=lambda losses: RxCounter(not_before_ns=not_before, losses=losses))
+class _Queued(Protocol):
+    def queue(self, final: bool = False) -> None: ...
+
+
+class SideLink(Protocol):
+    """What the master's loop asks of a link beside the network's: the device's, the live operator's."""
+
+    name: str
+
+    def before(self, n: int) -> bool: ...       # take what arrived for tick n; whether it runs safe
+    def after(self, n: int, rec: Any) -> None: ...
+    def queue(self, final: bool = False) -> None: ...   # into the recording, in the loop's idle time
+    def summary(self) -> dict[str, Any]: ...
+    def undeclare(self) -> None: ...
+
+
+def _side_links(core: MasterCore | SlaveCore, session: Any, keys: transport.Keys, report: dict[str, Any],
+                link: _Link, rec: SpoolWriter, start: dict[str, Any]) -> list[SideLink]:
+    """The master's links beside the network's: to a device process, to a live operator (docs/devices.md)."""
+    if not isinstance(core, MasterCore):
+        return []
+    out: list[SideLink] = []
+    if isinstance(core.plant, ExternalDevice):
+        not_before = link.rx.not_before_ns
+        out.append(DeviceLink(session, keys, core.plant, report, stamp_ns=link.stamp_now_ns, src=link.src,
+                              rx_counter=lambda losses: RxCounter(not_before_ns=not_before, losses=losses)))
+    command = getattr(core.plant, "excitation", None)
+    if isinstance(command, HeldLiveCommand):
+        out.append(IntentLink(session, keys, core, command, rec, t0_ns=int(start["t0_ns"]),
+                              dt_ns=int(start["dt_ns"]), stamp_ns=link.stamp_now_ns, src=link.src))
+    return out
 
 
 def _join(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, keys: transport.Keys,
@@ -369,6 +400,28 @@ def _drain(args: argparse.Namespace, rec: SpoolWriter, inbox: transport.ChannelI
             rx.accept(frame, args.session, kind_in)
 
 
+def _recording(rec: SpoolWriter, role: str, pacer: pacing.Pacer, link: _Link, links: Sequence[SideLink],
+               dt_ns: int, t0_real: int, incarnation: int
+               ) -> tuple[rerun_writer.TickTable, runfiles.TimingLog, tuple[_Queued, ...], Callable[[], None]]:
+    """The loop's recording: its ticks' table, its timing, what else it queues, and its idle time's work."""
+    block = pacing.block_ticks(dt_ns)
+    table = rerun_writer.TickTable(rec, role, dt_ns, block, t0_ns=t0_real)
+    timing = runfiles.TimingLog(rec, role, pacer, t0_real, block)
+    counts = runfiles.CountsLog(rec, role, link, pacer, t0_real, block, incarnation)
+    queues: tuple[_Queued, ...] = (timing, counts, *links)   # what else the idle time records, by blocks
+
+    def idle() -> None:               # after a tick's work: record in the time left
+        pacer.done()
+        t = time.monotonic_ns()
+        if t < pacer.next_deadline_ns() - 2 * runfiles.PUMP_MARGIN_NS:   # queueing a block: ~50–150 µs
+            table.poll()
+            for q in queues:
+                q.queue()
+        runfiles.pump_until(rec, pacer.next_deadline_ns())
+        timing.recorded(time.monotonic_ns() - t)
+    return table, timing, queues, idle
+
+
 def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, keys: transport.Keys,
          link_keys: tuple[str, str, str, str], ctl: transport.Inbox,
          stop: threading.Event, rec: SpoolWriter, report: dict[str, Any]) -> int:
@@ -393,24 +446,10 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     pacer = pacing.Pacer(t0_real - offset, dt_ns, int(start["n_ticks"]), stop=stop, first_tick=first)
     link = _Link(pub, rx, inbox, args.session, kind_in, kind_out, offset, secrets.randbits(32))
     core = core or SlaveCore(scenario, int(start["playout_ticks"]), control=registry.slave(scenario))
-    device = _device_link(core, session, keys, report, link)
-    loop = functools.partial(_master_loop, device=device) if role == "master" else _slave_loop
-    block = pacing.block_ticks(dt_ns)
-    table = rerun_writer.TickTable(rec, role, dt_ns, block, t0_ns=t0_real)
+    links = _side_links(core, session, keys, report, link, rec, start)
+    loop = functools.partial(_master_loop, links=links) if role == "master" else _slave_loop
     faults = FaultWatch(watch, report, dt_ns)
-    timing = runfiles.TimingLog(rec, role, pacer, t0_real, block)
-    counts = runfiles.CountsLog(rec, role, link, pacer, t0_real, block, args.incarnation)
-
-    def idle() -> None:               # after a tick's work: record in the time left
-        pacer.done()
-        t = time.monotonic_ns()
-        if t < pacer.next_deadline_ns() - 2 * runfiles.PUMP_MARGIN_NS:   # queueing a block: ~50–150 µs
-            table.poll()
-            timing.queue()
-            counts.queue()
-        runfiles.pump_until(rec, pacer.next_deadline_ns())
-        timing.recorded(time.monotonic_ns() - t)
-
+    table, timing, queues, idle = _recording(rec, role, pacer, link, links, dt_ns, t0_real, args.incarnation)
     try:
         with paused_gc(collect_first=True):
             loop(core, pacer, link, table.append, idle, faults)
@@ -421,9 +460,10 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
         table.flush()
         timing.queue(final=True)
         _drain(args, rec, inbox, rx, kind_in)
-        counts.queue(final=True)
-        report.update(_final_report(core, link, pacer, timing, rec, start, device), stopped_early=stop.is_set())
-    for declared in (token, inbox, ctl_sub, *([device] if device is not None else [])):
+        for q in queues[1:]:
+            q.queue(final=True)
+        report.update(_final_report(core, link, pacer, timing, rec, start, links), stopped_early=stop.is_set())
+    for declared in (token, inbox, ctl_sub, *links):
         declared.undeclare()
     watch.close()
     if launcher is not None:

@@ -40,6 +40,8 @@ class Keys:
         self.ctl_done = f"{base}/ctl/done"
         #: the device contract (docs/devices.md): the device's state in, the force to display out
         self.device_state, self.device_force = f"{base}/device/state", f"{base}/device/force"
+        #: the live operator (docs/devices.md): the command's samples in, what the page shows out
+        self.operator_intent, self.operator_display = f"{base}/operator/intent", f"{base}/operator/display"
 
     def alive(self, role: str) -> str:
         return f"{self.alive_prefix}/{role}"
