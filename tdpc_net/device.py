@@ -61,6 +61,7 @@ class ExternalDevice:
         self.n_stale = 0                          # readings older than the newest (reordered)
         self.n_gaps = 0                           # readings that never arrived (sequence gaps)
         self.n_unknown_force = 0                  # readings naming a force this master did not send
+        self.n_restarts = 0                       # new device processes taken over (``restarted``)
 
     def take(self, n: int, states: Iterable[tuple[int, DeviceState]]) -> None:
         """Before tick ``n``: the readings ``(seq, state)`` that arrived, booked in sequence order."""
@@ -77,6 +78,12 @@ class ExternalDevice:
             self.x_m, self.v_m, self.f_h_N = s.x_m_m, s.v_m_mps, s.f_h_N
             self._seq, self.heard_tick = seq, n
             self.n_states += 1
+
+    def restarted(self) -> None:
+        """A new device process took over: its sequence starts afresh (its first reading names no force,
+        so the travel to where it starts books nothing)."""
+        self._seq = -1
+        self.n_restarts += 1
 
     def _force(self, applied_n: int) -> float:
         """The force the master sent at tick ``applied_n`` (0 before any)."""

@@ -87,3 +87,14 @@ def test_no_reading_yet_is_rest_and_an_unmeasured_hand_force():
     x, v, v_cmd, x_cmd, f_h = d.sample(0.25)
     assert (x, v) == (0.0, 0.0) and math.isnan(f_h)
     assert v_cmd == pytest.approx(Scenario().excitation.v_cmd_mps(0.25))
+
+
+def test_a_new_device_process_starts_its_sequence_afresh():
+    d = device()
+    d.take(0, [(0, DeviceState(0.0, 0.0, 0.0, -1))])
+    d.advance(1.0)
+    d.take(1, [(500, DeviceState(0.2, 0.0, 0.0, 0))])
+    d.restarted()
+    d.take(2, [(0, DeviceState(0.0, 0.0, 0.0, -1)), (1, DeviceState(0.01, 0.0, 0.0, -1))])
+    assert (d.x_m, d.n_stale, d.n_restarts, d.heard_tick) == (0.01, 0, 1, 2)
+    assert d.E_m_cont_J == pytest.approx(1.0 * 0.2)        # the jump back to its start books nothing

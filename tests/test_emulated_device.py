@@ -73,6 +73,7 @@ def test_a_killed_device_puts_the_master_in_its_safe_state_until_the_restarted_o
     n = rec.series["/master/velocity"]["@tick"]
     span = (n >= lost["tick"]) & (n < back["tick"])
     assert span.sum() == back["tick"] - lost["tick"] == m["device"]["master"]["safe_ticks"]
+    assert m["device"]["master"]["restarts"] == 1 and m["device"]["master"]["stale"] == 0
     assert np.all(cols["safe"][span] > 0) and np.all(cols["f_m_N"][span] == 0.0)
     assert np.ptp(cols["E_m_J"][span]) == 0.0             # nothing crosses the master port
     assert back["tick"] < 900                             # resumed with the new device, well before the end
@@ -83,7 +84,7 @@ def test_frames_that_are_not_the_device_s_are_counted_and_never_applied(demo, tm
     import zenoh
 
     session = "device-hostile-" + os.urandom(3).hex()
-    d, _, _ = run(demo, tmp_path, 4, "--session", session)
+    d, t0, _ = run(demo, tmp_path, 4, "--session", session)
     endpoints = [m.group(1) for line in d.lines if (m := re.match(r"\w+ pid \d+ on (tcp/\S+)", line))]
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
@@ -99,6 +100,8 @@ def test_frames_that_are_not_the_device_s_are_counted_and_never_applied(demo, tm
         while not pub.matching_status.matching:          # a condition, not a sleep
             assert time.monotonic() < deadline, "the master's device subscriber never matched"
             threading.Event().wait(0.01)
+        # once the device is heard from (its identity pinned): a stranger then is a second source
+        threading.Event().wait(max(t0 + 1_000_000_000 - time.time_ns(), 0) / 1e9)
         for seq in range(20):
             for frame in (*bogus, wire.encode("dst", session, seq, time.time_ns(), forged, src=7)):
                 pub.put(frame)

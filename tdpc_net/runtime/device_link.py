@@ -20,7 +20,7 @@ import numpy as np
 
 from tdpc_net.device import ExternalDevice
 from tdpc_net.histogram import LogHistogram
-from tdpc_net.messages import DeviceForce
+from tdpc_net.messages import DeviceForce, DeviceState
 from tdpc_net import wire
 
 from . import transport
@@ -59,13 +59,22 @@ class DeviceLink:
 
     def before(self, n: int) -> bool:
         """Take the states that arrived into the plant; whether tick ``n`` runs safe (the device is silent)."""
-        accept, states, newest = self.rx.accept, [], None
+        accept, rx = self.rx.accept, self.rx
+        states: list[tuple[int, DeviceState]] = []
+        newest = None
         for frame in self.inbox.drain():
+            restarts = rx.restarts
             env = accept(frame, self.session, "dst")
-            if env is not None:
-                states.append((env.seq, env.body))
-                if newest is None or env.seq > newest.seq:
-                    newest = env
+            if env is None:
+                continue
+            if rx.restarts != restarts:       # a new device process: what its predecessor sent is past
+                self.plant.take(n, states)
+                self.plant.restarted()
+                states.clear()
+                newest = None
+            states.append((env.seq, env.body))
+            if newest is None or env.seq > newest.seq:
+                newest = env
         self.plant.take(n, states)
         if newest is not None:            # how old the reading the tick controls with is: the transport's part
             self.state_age.add(np.array([self.stamp_ns() - newest.stamp_ns], dtype=np.int64))
@@ -91,6 +100,7 @@ class DeviceLink:
     def summary(self) -> dict[str, Any]:
         p = self.plant
         return {"rx": self.rx.summary(), "sent": self.sent, "states": p.n_states, "stale": p.n_stale,
+                "restarts": p.n_restarts,
                 "gaps": p.n_gaps, "unknown_force": p.n_unknown_force, "lost": self.n_lost,
                 "safe_ticks": self.safe_ticks, "E_m_cont_J": p.E_m_cont_J,
                 "state_age_us": self.state_age.summary(1e-3)}

@@ -3,13 +3,14 @@
 It implements the device's half of docs/devices.md with the scenario's own
 operator and device model (:mod:`tdpc_net.master_plant`): the hand follows the
 scenario's command, the handle moves under the hand and the displayed force.  Per
-tick of its own grid — the master's ΔT (or ``--period``), half a period after the
-master's ticks, so that the two never read and write at the same instant — it:
+tick of its own grid — 1 kHz, a haptic device's servo rate (the master's ΔT if
+shorter, or ``--period``), half a period after the master's ticks, so that the two
+never read and write at the same instant — it:
 
-1. takes the newest valid force frame that arrived (a ``safe`` one displays 0);
-2. reads the handle and publishes its state: ``x_m``, ``v_m``, the hand force, and
+1. reads the handle and publishes its state: ``x_m``, ``v_m``, the hand force, and
    the tick ``n`` of the force it displayed over the interval that just ended;
-3. advances the model one period with the newest force held (a zero-order hold).
+2. takes the newest valid force frame that arrived (a ``safe`` one displays 0);
+3. advances the model one period with that force held (a zero-order hold).
 
 It never waits for the master: a force that does not arrive is held.  Its own
 exact port energy ``∫ f_m v_m dt`` goes into its report (``<out>/device.json``),
