@@ -402,8 +402,27 @@ def print_summary(m: dict[str, Any]) -> None:
         for who, lost in (x.get("died_with") or {}).items():
             print(f"  died with {who}: {lost.get('sent_never_at_relay', 0)} sent that never reached the relay, "
                   f"{lost['delivered_after_its_last_record']} delivered after its last record")
+    for line in _side_lines(m):
+        print(line)
     de = m.get("relay_delay_error_us") or {}
     if de:
         print("relay accuracy  " + ", ".join(f"{d} |applied − profile| p99 {v['p99']:.0f} µs"
                                              for d, v in de.items()))
     print(f"wall            {m['wall_s']:.1f} s")
+
+
+def _side_lines(m: dict[str, Any]) -> list[str]:
+    """The summary's lines of the device contract and the live operator, where the run had them."""
+    lines = []
+    if "device" in m:
+        dev, events = m["device"]["master"], m["device"]["events"]
+        age = dev.get("state_age_us", {}).get("p50")
+        lines.append(f"device          {dev['states']} readings, {dev['gaps']} lost, {dev['rx']['invalid']} invalid; "
+                     f"age at the master p50 {'—' if age is None else f'{age:.0f} µs'}; silent {dev['lost']}× "
+                     f"({dev['safe_ticks']} safe ticks, {len(events)} events)")
+    if "operator" in m:
+        op = m["operator"]
+        lat = op["latency_us"]["p50"]
+        lines.append(f"operator        {op['received']} samples, {op['invalid']} invalid; page → master p50 "
+                     f"{'—' if lat is None else f'{lat / 1e3:.1f} ms'}")
+    return lines
