@@ -197,6 +197,18 @@ class SlaveConfig(_Section):
     mass_kg: float = _num(0.5, "kg", min=0.0, strict_min=True, doc="arm mass m_s")
     Kp: float = _num(30.0, "N·s/m", min=0.0, doc="velocity loop proportional gain")
     Ki: float = _num(300.0, "N/m", min=0.0, doc="velocity loop integral gain")
+    plant: str = field(default="model", metadata=dict(
+        unit="-", doc="model (the exact maps of the built-in arm and environment) | mujoco (a MuJoCo model, "
+                      "slave.mujoco_model; the optional extra tdpc-net[mujoco])"))
+    mujoco_model: str | None = field(default=None, metadata=dict(
+        unit="-", doc="slave.plant = mujoco: a shipped model (mujoco-spring, mujoco-contact) or an XML file"))
+
+    def _validate(self) -> None:
+        if self.plant not in ("model", "mujoco"):
+            raise ScenarioError(f"slave.plant: unknown {self.plant!r}; choose one of model, mujoco")
+        if self.plant == "mujoco" and self.mujoco_model is None:
+            raise ScenarioError("slave.mujoco_model: slave.plant = mujoco needs a model (mujoco-spring, "
+                                "mujoco-contact or an XML file)")
 
 
 @dataclass(frozen=True)
@@ -621,7 +633,8 @@ def load(path_or_name: str | Path) -> Scenario:
     """Load a shipped scenario by name, or a scenario TOML file; errors name the file and the key.
 
     A top-level ``description = "…"`` is the file's one line for ``tdpc-net scenarios``.
-    A relative ``operator.trajectory_csv`` is relative to the scenario file's folder.
+    A relative ``operator.trajectory_csv`` or ``slave.mujoco_model`` file is relative to the scenario
+    file's folder (a shipped model's name stays a name).
     """
     path = scenario_path(path_or_name)
     data = read_toml(path, ScenarioError, "scenario file")
@@ -631,6 +644,9 @@ def load(path_or_name: str | Path) -> Scenario:
     op = data.get("operator")
     if isinstance(op, dict) and isinstance(op.get("trajectory_csv"), str):
         op["trajectory_csv"] = str((path.parent / op["trajectory_csv"]).resolve())
+    slave = data.get("slave")
+    if isinstance(slave, dict) and isinstance(slave.get("mujoco_model"), str) and slave["mujoco_model"].endswith(".xml"):
+        slave["mujoco_model"] = str((path.parent / slave["mujoco_model"]).resolve())
     return from_dict(data, source=str(path))
 
 

@@ -23,6 +23,7 @@ Both take a stiffness change between ticks (``set_K``, from ``environment.K_step
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from . import environment
 from .discretise import expm_rounded
@@ -174,7 +175,11 @@ def _free(x_m: float, v_mps: float) -> float:
     return 0.0
 
 
-def slave_plant(slave: SlaveConfig, env: EnvironmentConfig, dt_s: float) -> SlavePlant | ContactSlavePlant:
-    """The plant of the scenario's environment model: exact where it is linear."""
+def slave_plant(slave: SlaveConfig, env: EnvironmentConfig, dt_s: float) -> Any:
+    """The plant of the scenario: a MuJoCo model (``slave.plant = mujoco``, :mod:`tdpc_net.mujoco_plant`), else
+    the environment model's, exact where it is linear."""
+    if slave.plant == "mujoco":
+        from .mujoco_plant import MujocoSlavePlant      # MuJoCo is an optional extra
+        return MujocoSlavePlant(slave, env, dt_s)
     linear = environment.from_config(env).linear
     return SlavePlant(slave, env, dt_s) if linear else ContactSlavePlant(slave, env, dt_s)

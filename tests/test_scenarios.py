@@ -14,7 +14,8 @@ from tdpc_net.metrics import compute
 from tdpc_net.scenario import Scenario, ScenarioError
 from tdpc_net.simulator import simulate
 
-SHIPPED = ("identification", "noisy-sensor", "paper", "stiffness-step", "wall-contact")
+SHIPPED = ("identification", "mujoco-contact", "mujoco-spring", "noisy-sensor", "paper", "stiffness-step",
+           "wall-contact")
 
 
 def metrics_of(name: str, **overrides):
@@ -38,6 +39,9 @@ def test_each_scenario_is_the_paper_s_but_for_what_it_sets():
         "identification": {"operator.excitation", "operator.frequencies_hz", "operator.amplitudes_mps",
                            "estimator.P0", "timing.duration_s"},
         "stiffness-step": {"environment.K_steps", "timing.duration_s"},
+        "mujoco-spring": {"slave.plant", "slave.mujoco_model"},
+        "mujoco-contact": {"slave.plant", "slave.mujoco_model", "environment.model", "environment.wall_x_m",
+                           "environment.K", "environment.B"},
     }
 
 
