@@ -640,16 +640,21 @@ class Live(Excitation):
         return 0.0
 
     @property
+    def bound(self) -> Sine:
+        """The sine the command is declared to stay within: its peaks and its frequency are the command's."""
+        return Sine(self.amplitude_mps, self.frequency_hz)
+
+    @property
     def peak_mps(self) -> float:
-        return self.amplitude_mps
+        return self.bound.peak_mps
 
     @property
     def peak_x_m(self) -> float:
-        return self.amplitude_mps / (2.0 * math.pi * self.frequency_hz)
+        return self.bound.peak_x_m
 
     @property
     def highest_hz(self) -> float:
-        return self.frequency_hz
+        return self.bound.highest_hz
 
 
 class HeldLiveCommand(Excitation):

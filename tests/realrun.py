@@ -61,6 +61,18 @@ class Demo:
         return {m.group(1): int(m.group(2)) for line in self.lines
                 if (m := re.match(r"(master|slave|relay|device) pid (\d+)", line))}
 
+    def stranger_config(self):
+        """A Zenoh peer of no role, connected to every process of the run (for tests that put on its keys)."""
+        import json
+
+        import zenoh
+        conf = zenoh.Config()
+        conf.insert_json5("mode", '"peer"')
+        conf.insert_json5("scouting/multicast/enabled", "false")
+        conf.insert_json5("listen/endpoints", '["tcp/127.0.0.1:0"]')
+        conf.insert_json5("connect/endpoints", json.dumps(list(self.child_endpoints().values())))
+        return conf
+
     def child_endpoints(self) -> dict[str, str]:
         return {m.group(1): m.group(2) for line in self.lines
                 if (m := re.match(r"(master|slave|relay|device) pid \d+ on (tcp/\S+)", line))}

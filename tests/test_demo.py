@@ -298,14 +298,8 @@ def test_garbage_on_the_session_keys_is_dropped_and_counted(demo):
     session = "garbage-test-" + os.urandom(3).hex()
     d = demo("--duration", "4", "--json", "--session", session)
     d.wait_line(r"^running:")
-    endpoints = [m.group(1) for line in d.lines if (m := re.match(r"\w+ pid \d+ on (tcp/\S+)", line))]
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"peer"')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("listen/endpoints", '["tcp/127.0.0.1:0"]')
-    conf.insert_json5("connect/endpoints", json.dumps(endpoints))
     injected = 0
-    with zenoh.open(conf) as z:
+    with zenoh.open(d.stranger_config()) as z:
         pubs = [z.declare_publisher(f"tdpc/{session}/{k}") for k in ("fwd/rx", "bwd/rx", "fwd/tx")]
         deadline = time.monotonic() + 5
         while not all(p.matching_status.matching for p in pubs):   # a condition, not a sleep

@@ -85,16 +85,10 @@ def test_frames_that_are_not_the_device_s_are_counted_and_never_applied(demo, tm
 
     session = "device-hostile-" + os.urandom(3).hex()
     d, t0, _ = run(demo, tmp_path, 4, "--session", session)
-    endpoints = [m.group(1) for line in d.lines if (m := re.match(r"\w+ pid \d+ on (tcp/\S+)", line))]
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"peer"')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("listen/endpoints", '["tcp/127.0.0.1:0"]')
-    conf.insert_json5("connect/endpoints", json.dumps(endpoints))
     forged = DeviceState(0.5, 50.0, 0.0, -1)             # a handle flung at 50 m/s
     bogus = [b"\x00" * 20, wire.encode("dst", "other", 0, time.time_ns(), forged, src=7),
              wire.encode("dfc", session, 0, time.time_ns(), wire.DeviceForce(1, 1.0), src=7)]
-    with zenoh.open(conf) as z:
+    with zenoh.open(d.stranger_config()) as z:
         pub = z.declare_publisher(f"tdpc/{session}/device/state")
         deadline = time.monotonic() + 5
         while not pub.matching_status.matching:          # a condition, not a sleep

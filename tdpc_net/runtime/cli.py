@@ -379,6 +379,17 @@ def _add_process_args(p: argparse.ArgumentParser, *, drain_s: float, start_timeo
     runfiles.add_recording_args(p)
 
 
+def _add_side_process_args(p: argparse.ArgumentParser, role: str, *, start_timeout_s: float) -> None:
+    """The flags of a process beside the master (a device, the operator page): its report, its start, Zenoh."""
+    p.add_argument("--out", default=Path("."), type=Path, metavar="DIR",
+                   help=f"where to write this process's report: {role}.json")
+    p.add_argument("--start-timeout", type=float, default=start_timeout_s, metavar="S",
+                   help="give up (exit 3) when no start message comes within S seconds")
+    p.add_argument("--supervised", action="store_true",
+                   help="end cleanly once the launcher that started this process is gone")
+    transport.add_zenoh_args(p, session_required=True)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tdpc-net", formatter_class=_Help,
@@ -513,17 +524,12 @@ def build_parser() -> argparse.ArgumentParser:
         grid of its own, half a period after the master's.  `tdpc-net demo --set master.device=external`
         starts it; on another host start it by hand beside a master run with master.device = "external".
         The template of a real device's node.""", common_flags, cmd_device)
-    p.add_argument("--out", default=Path("."), type=Path, metavar="DIR",
-                   help="where to write this process's report: device.json")
-    p.add_argument("--start-timeout", type=float, default=30.0, metavar="S",
-                   help="give up (exit 3) when no start message comes within S seconds")
+    _add_side_process_args(p, "device", start_timeout_s=30.0)
     p.add_argument("--period", type=float, metavar="S",
-                   help="the device's own period (default: the scenario's ΔT)")
+                   help="the device's own period (default: 1 ms, a haptic device's servo rate, or the scenario's "
+                        "ΔT if shorter)")
     p.add_argument("--incarnation", type=int, default=0, metavar="K",
                    help="a device restarted into a running run: its report is <out>/device.K.json")
-    p.add_argument("--supervised", action="store_true",
-                   help="end cleanly once the launcher that started this process is gone")
-    transport.add_zenoh_args(p, session_required=True)
     _add_scenario_args(p, duration=False, controller=None)
 
     p = _subcommand(sub, "operator", "serve the operator page: a person's command into a run, from a browser", """
@@ -535,13 +541,7 @@ def build_parser() -> argparse.ArgumentParser:
                     common_flags, cmd_operator)
     p.add_argument("--http", default="127.0.0.1:0", metavar="HOST:PORT",
                    help="where the page listens (default: a free port of 127.0.0.1)")
-    p.add_argument("--out", default=Path("."), type=Path, metavar="DIR",
-                   help="where to write this process's report: operator.json")
-    p.add_argument("--start-timeout", type=float, default=60.0, metavar="S",
-                   help="give up (exit 3) when no start message comes within S seconds")
-    p.add_argument("--supervised", action="store_true",
-                   help="end once the launcher that started this process is gone")
-    transport.add_zenoh_args(p, session_required=True)
+    _add_side_process_args(p, "operator", start_timeout_s=60.0)
 
     p = _subcommand(sub, "relay", "run the delay relay (the network between master and slave)", """
         Subscribes to both directions and republishes every message at its due time according to a delay
