@@ -25,10 +25,11 @@ import numpy as np
 
 from .discretise import expm_rounded
 from .excitation import Excitation, Sine
+from .port_energy import HeldForceWork
 from .scenario import MasterConfig, OperatorConfig
 
 
-class MasterPlant:
+class MasterPlant(HeldForceWork):
     """Operator + master device with its continuous-time port energy.
 
     Parameters
@@ -79,12 +80,8 @@ class MasterPlant:
         self.E_m_cont_J += f_m_N * (x1 - x)
         self.x_m, self.v_m = x1, v1
 
-    def held_work_J(self, f_m_N: float, x_prev_m: float, x_m: float) -> float:
-        """The work of the force held over the last tick: ``f_m·Δx_m`` (the port's exact ledger)."""
-        return f_m_N * (x_m - x_prev_m)
 
-
-class HeldCommandMasterPlant:
+class HeldCommandMasterPlant(HeldForceWork):
     """Operator + master device for any command: ``v_cmd`` and ``x_cmd`` linear over each tick.
 
     ``z = [x_m, v_m, v_c, v̇_c, x_c, ẋ_c, f_m]``: ``v_c`` and ``x_c`` start the tick
@@ -126,10 +123,6 @@ class HeldCommandMasterPlant:
         v1 = rv[0] * x + rv[1] * v + rv[2] * vc + rv[3] * dvc + rv[4] * xc + rv[5] * dxc + rv[6] * f_m_N
         self.E_m_cont_J += f_m_N * (x1 - x)
         self.x_m, self.v_m = x1, v1
-
-    def held_work_J(self, f_m_N: float, x_prev_m: float, x_m: float) -> float:
-        """The work of the force held over the last tick: ``f_m·Δx_m`` (the port's exact ledger)."""
-        return f_m_N * (x_m - x_prev_m)
 
 
 def master_plant(operator: OperatorConfig, master: MasterConfig, dt_s: float,

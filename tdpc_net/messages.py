@@ -102,3 +102,29 @@ class OperatorDisplay(NamedTuple):
     x_s_m: float       #: the slave's position as it arrived (measured, a round trip late)
     W_J: float         #: the passivity observer W⁺
     x_cmd_m: float     #: the command the hand follows
+
+
+class RobotState(NamedTuple):
+    """Robot → slave process: the arm as the robot (or a physics engine) read it (the robot contract, docs/devices.md).
+
+    ``impulse_Ns`` is the robot's running integral of its measured contact force,
+    ``∫ f_s dt`` since it started, and ``applied_n`` the slot whose velocity command
+    it held over the interval that ended at this reading (−1: none yet), so that
+    the slave books the port's energy ``v_sd(applied_n)·ΔI`` exactly under the
+    robot's zero-order hold of the command.
+    """
+
+    x_s_m: float
+    v_s_mps: float
+    f_s_N: float
+    impulse_Ns: float
+    applied_n: int
+    contact: bool
+
+
+class RobotCommand(NamedTuple):
+    """Slave process → robot: the velocity to hold from slot ``n`` on (``safe``: come to rest)."""
+
+    n: int
+    v_sd_mps: float
+    safe: bool = False

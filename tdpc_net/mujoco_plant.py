@@ -27,6 +27,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from .port_energy import HeldVelocityWork
 from .scenario import EnvironmentConfig, ScenarioError, SlaveConfig
 
 #: the optional extra that installs MuJoCo
@@ -60,7 +61,7 @@ def _mujoco() -> Any:
     return mujoco
 
 
-class MujocoSlavePlant:
+class MujocoSlavePlant(HeldVelocityWork):
     """The slave arm as a MuJoCo slide joint; the interface of :class:`tdpc_net.slave_plant.SlavePlant`."""
 
     def __init__(self, slave: SlaveConfig, env: EnvironmentConfig, dt_s: float):

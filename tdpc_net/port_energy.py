@@ -115,3 +115,19 @@ class TdpnPort:
         self.E_diss_J += dissipated_J
         self.W_plus_J = self.E_in_remote_J - self.E_out_J
         return self.W_plus_J
+
+
+class HeldForceWork:
+    """A master plant's exact port work of a tick, as its own model knows it: the held force over the travel."""
+
+    def held_work_J(self, f_m_N: float, x_prev_m: float, x_m: float) -> float:
+        """The work of the force held over the last tick: ``f_m·Δx_m`` (the port's exact ledger)."""
+        return f_m_N * (x_m - x_prev_m)
+
+
+class HeldVelocityWork:
+    """A slave plant's exact port work of a tick, as its own model knows it: the held command against the force."""
+
+    def held_work_J(self, v_sd_mps: float, impulse_Ns: float) -> float:
+        """The work of the command held over the last tick against the force's integral: ``v_sd·∫ f_s dt``."""
+        return v_sd_mps * impulse_Ns

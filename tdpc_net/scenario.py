@@ -203,7 +203,15 @@ class SlaveConfig(_Section):
     mujoco_model: str | None = field(default=None, metadata=dict(
         unit="-", doc="slave.plant = mujoco: a shipped model (mujoco-spring, mujoco-contact) or an XML file"))
 
+    robot: str = field(default="model", metadata=dict(
+        unit="-", doc="model (the slave process steps slave.plant itself) | external (a robot process over "
+                      "the robot contract, docs/devices.md)"))
+    robot_timeout_s: float = _num(0.05, "s", min=0.0, strict_min=True,
+                                  doc="external robot: no state for this long → the slave's safe state")
+
     def _validate(self) -> None:
+        if self.robot not in ("model", "external"):
+            raise ScenarioError(f"slave.robot: unknown {self.robot!r}; choose one of model, external")
         if self.plant not in ("model", "mujoco"):
             raise ScenarioError(f"slave.plant: unknown {self.plant!r}; choose one of model, mujoco")
         if self.plant == "mujoco" and self.mujoco_model is None:

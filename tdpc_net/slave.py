@@ -37,7 +37,7 @@ No clock and no network: the caller gives ``m`` and the inbox.
 
 from __future__ import annotations
 
-from typing import Iterable, NamedTuple
+from typing import Any, Iterable, NamedTuple
 
 from .controllers.interface import SlaveCommand, SlaveControl
 from .messages import BackwardPacket, ForwardPacket
@@ -96,10 +96,14 @@ class SlaveCore:
         (:func:`tdpc_net.controllers.registry.slave`).
     """
 
-    def __init__(self, scenario: Scenario, playout_ticks: int | None = None, *, control: SlaveControl):
+    def __init__(self, scenario: Scenario, playout_ticks: int | None = None, *, control: SlaveControl,
+                 plant: Any = None):
         self.dt_s = scenario.timing.dt_s
         self.playout_ticks = scenario.playout_ticks if playout_ticks is None else playout_ticks
-        self.plant = slave_plant(scenario.slave, scenario.environment, self.dt_s)
+        # the arm: the scenario's plant, or a robot process's (an ExternalRobot, docs/devices.md)
+        self.plant = plant or slave_plant(scenario.slave, scenario.environment, self.dt_s)
+        #: a robot process's plant is read when its readings came, at the next tick's start
+        self._reads_at_start = getattr(self.plant, "reads_at_tick_start", False)
         self.stiffness = scenario.stiffness
         self.plant.set_K(self.stiffness.at(0))
         self._f_true_N = 0.0             # the plant's force at the start of the coming tick
@@ -128,6 +132,8 @@ class SlaveCore:
 
     def measure(self, m: int) -> BackwardPacket | None:
         """Sample slot ``m − D``; ``None`` before slot 0 (the arm is at rest)."""
+        if self._reads_at_start:          # a robot's readings came for this tick: read them now
+            self._meas = self._sense()
         n = m - self.playout_ticks
         if n < 0:
             return None
@@ -174,7 +180,7 @@ class SlaveCore:
         f_true, contact, K = self._f_true_N, p.in_contact, p.K
         if port.exact:                    # the last tick's held command against the force's integral
             f_prev, v_prev = self._held
-            port.settle(-v_prev * self.sensor.impulse_Ns(p.impulse_Ns, f_prev, f_s))
+            port.settle(-p.held_work_J(v_prev, self.sensor.impulse_Ns(p.impulse_Ns, f_prev, f_s)))
         if safe:                          # nothing flows
             self.v_m_mps = self.v_pc_mps = 0.0
             self.control.safe()
@@ -189,7 +195,8 @@ class SlaveCore:
         p.advance(v_sd)
         if not self.stiffness.constant:
             p.set_K(self.stiffness.at(m + 1))
-        self._meas = self._sense()
+        if not self._reads_at_start:
+            self._meas = self._sense()
         r = self._rec
         r.m, r.n, r.applied_n, r.missed, r.v_m_mps, r.v_pc_mps = m, n, self.applied_n, missed, self.v_m_mps, self.v_pc_mps
         r.v_sd_mps, r.f_s_N, r.v_s_mps, r.x_s_m, r.E_s_cont_J, r.E_s_J = v_sd, f_s, v_s, x_s, E_s_cont, self.E_s_J

@@ -27,13 +27,14 @@ from typing import Any
 
 from . import environment
 from .discretise import expm_rounded
+from .port_energy import HeldVelocityWork
 from .scenario import EnvironmentConfig, SlaveConfig
 
 #: the longest Runge–Kutta sub-step of a contact plant [s]: 0.1 ms, 10 per tick at 1 kHz
 SUBSTEP_S = 1e-4
 
 
-class SlavePlant:
+class SlavePlant(HeldVelocityWork):
     """Slave arm in contact with a linear spring–damper, with its port energy."""
 
     def __init__(self, slave: SlaveConfig, env: EnvironmentConfig, dt_s: float):
@@ -94,7 +95,7 @@ class SlavePlant:
         self.E_s_cont_J += u * I
 
 
-class ContactSlavePlant:
+class ContactSlavePlant(HeldVelocityWork):
     """Slave arm against a nonlinear environment (wall, Hunt–Crossley), sub-stepped Runge–Kutta."""
 
     def __init__(self, slave: SlaveConfig, env: EnvironmentConfig, dt_s: float):

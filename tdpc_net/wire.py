@@ -19,7 +19,8 @@ from typing import Any, NamedTuple
 
 import msgpack
 
-from .messages import BackwardPacket, DeviceForce, DeviceState, ForwardPacket, OperatorDisplay, OperatorIntent
+from .messages import (BackwardPacket, DeviceForce, DeviceState, ForwardPacket, OperatorDisplay, OperatorIntent,
+                       RobotCommand, RobotState)
 
 #: physical sanity bounds of the validated fields (far above the scenario's range)
 V_MAX_MPS = 1e3
@@ -134,6 +135,24 @@ def _dfc(f: list) -> DeviceForce:
     return DeviceForce(_int("n", f[0], 0), _float("f_m_N", f[1], F_MAX_N), f[2])
 
 
+def _rst(f: list) -> RobotState:
+    if len(f) != 6:
+        raise InvalidMessage(f"rst: expected 6 fields, got {len(f)}", "field count")
+    if type(f[5]) is not bool:
+        raise InvalidMessage(f"contact: expected true or false, got {type(f[5]).__name__}", "type")
+    return RobotState(_float("x_s_m", f[0], X_MAX_M), _float("v_s_mps", f[1], V_MAX_MPS),
+                      _float("f_s_N", f[2], F_MAX_N), _float("impulse_Ns", f[3], E_MAX_J),
+                      _int("applied_n", f[4], -1), f[5])
+
+
+def _rcm(f: list) -> RobotCommand:
+    if len(f) != 3:
+        raise InvalidMessage(f"rcm: expected 3 fields, got {len(f)}", "field count")
+    if type(f[2]) is not bool:
+        raise InvalidMessage(f"safe: expected true or false, got {type(f[2]).__name__}", "type")
+    return RobotCommand(_int("n", f[0], 0), _float("v_sd_mps", f[1], V_MAX_MPS), f[2])
+
+
 def _opi(f: list) -> OperatorIntent:
     if len(f) != 3:
         raise InvalidMessage(f"opi: expected 3 fields, got {len(f)}", "field count")
@@ -177,6 +196,9 @@ SCHEMAS = {
     # the live operator (docs/devices.md): the command's samples in, what the page shows out
     "opi": (1, lambda b: [b.x_cmd_m, b.v_cmd_mps, b.stamp_ns], _opi),
     "opd": (1, lambda b: [b.n, b.f_m_N, b.x_m_m, b.x_s_m, b.W_J, b.x_cmd_m], _opd),
+    # the robot contract (docs/devices.md): the arm's state in, the velocity command out, at the slave
+    "rst": (1, lambda b: [b.x_s_m, b.v_s_mps, b.f_s_N, b.impulse_Ns, b.applied_n, b.contact], _rst),
+    "rcm": (1, lambda b: [b.n, b.v_sd_mps, b.safe], _rcm),
 }
 
 

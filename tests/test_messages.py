@@ -1,6 +1,7 @@
 """The messages: their fields in wire order, SI units in the names, defaults for what older peers lack."""
 
-from tdpc_net.messages import BackwardPacket, DeviceForce, DeviceState, ForwardPacket, OperatorDisplay, OperatorIntent
+from tdpc_net.messages import (BackwardPacket, DeviceForce, DeviceState, ForwardPacket, OperatorDisplay, OperatorIntent,
+                               RobotCommand, RobotState)
 
 
 def test_the_fields_are_those_of_docs_design_in_wire_order():
@@ -12,13 +13,17 @@ def test_the_fields_are_those_of_docs_design_in_wire_order():
     assert DeviceForce._fields == ("n", "f_m_N", "safe")
     assert OperatorIntent._fields == ("x_cmd_m", "v_cmd_mps", "stamp_ns")
     assert OperatorDisplay._fields == ("n", "f_m_N", "x_m_m", "x_s_m", "W_J", "x_cmd_m")
+    assert RobotState._fields == ("x_s_m", "v_s_mps", "f_s_N", "impulse_Ns", "applied_n", "contact")
+    assert RobotCommand._fields == ("n", "v_sd_mps", "safe")
 
 
 def test_every_physical_field_says_its_unit():
-    units = ("_mps", "_N", "_J", "_sqrtW", "_m", "_ns")
-    for packet in (ForwardPacket, BackwardPacket, DeviceState, DeviceForce, OperatorIntent, OperatorDisplay):
+    units = ("_mps", "_N", "_J", "_sqrtW", "_m", "_ns", "_Ns")
+    for packet in (ForwardPacket, BackwardPacket, DeviceState, DeviceForce, OperatorIntent, OperatorDisplay,
+                   RobotState, RobotCommand):
         for name in packet._fields:
-            assert name in ("n", "prev_applied_n", "applied_n", "safe") or name.endswith(units), (packet.__name__, name)
+            assert name in ("n", "prev_applied_n", "applied_n", "safe", "contact") or name.endswith(units), \
+                (packet.__name__, name)
 
 
 def test_the_energies_and_waves_default_to_zero_for_controllers_that_send_none():

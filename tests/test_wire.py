@@ -6,7 +6,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tdpc_net import wire
-from tdpc_net.messages import BackwardPacket, DeviceForce, DeviceState, ForwardPacket, OperatorDisplay, OperatorIntent
+from tdpc_net.messages import (BackwardPacket, DeviceForce, DeviceState, ForwardPacket, OperatorDisplay, OperatorIntent,
+                               RobotCommand, RobotState)
 from tdpc_net.wire import InvalidMessage
 
 FWD = ForwardPacket(12, 0.125, -0.02, 0.5, -0.3)
@@ -17,7 +18,8 @@ def test_round_trip_of_every_kind():
     for kind, body in (("fwd", FWD), ("bwd", BWD), ("ctl", {"cmd": "start", "t0_ns": 5, "dt_ns": 10_000_000, "n_ticks": 100, "playout_ticks": 20}),
                        ("dst", DeviceState(0.01, -0.2, 0.5, 41)), ("dfc", DeviceForce(42, -0.3, False)),
                        ("opi", OperatorIntent(0.02, 0.1, 1_797_000_000_000_000_000)),
-                       ("opd", OperatorDisplay(9, 0.4, 0.01, 0.008, 0.002, 0.011))):
+                       ("opd", OperatorDisplay(9, 0.4, 0.01, 0.008, 0.002, 0.011)),
+                       ("rst", RobotState(0.02, 0.1, 1.5, 0.03, 40, True)), ("rcm", RobotCommand(41, -0.05, False))):
         env = wire.decode(wire.encode(kind, "s1", 3, 99, body, src=77), session="s1", kind=kind)
         assert (env.kind, env.session, env.src, env.seq, env.stamp_ns, env.body) == (kind, "s1", 77, 3, 99, body)
 
@@ -71,6 +73,9 @@ def frame_of(items):
     (["opi", 1, "s", 0, 0, 0, 0.01, math.nan, 5], r"v_cmd_mps = nan not finite", "not finite"),
     (["opi", 1, "s", 0, 0, 0, 0.01, 0.0, 5.0], r"stamp_ns: expected an integer, got float", "type"),
     (["opd", 1, "s", 0, 0, 0, 1, 0.0, 0.0, 0.0, 0.0], r"opd: expected 6 fields, got 5", "field count"),
+    (["rst", 1, "s", 0, 0, 0, 0.0, 0.0, 0.0, 0.0, -1, 1], r"contact: expected true or false, got int", "type"),
+    (["rst", 1, "s", 0, 0, 0, 0.0, 0.0, math.inf, 0.0, -1, True], r"f_s_N = inf not finite", "not finite"),
+    (["rcm", 1, "s", 0, 0, 0, 1, 2e3, False], r"v_sd_mps = 2000.0 beyond ±1000", "out of range"),
     (["fwd", 3, "s", 0, 0, 0, True, 0.0, 0.0, 0.0, 0.0], r"n: expected an integer, got bool", "type"),
 ])
 def test_invalid_content_is_named(items, match, reason):
@@ -114,7 +119,7 @@ nested = st.recursive(scalars, lambda c: st.lists(c, max_size=4) | st.dictionari
 
 
 @settings(max_examples=800, deadline=None)
-@given(kind=st.one_of(st.sampled_from(["fwd", "bwd", "ctl", "dst", "dfc", "opi", "opd"]), nested),
+@given(kind=st.one_of(st.sampled_from(["fwd", "bwd", "ctl", "dst", "dfc", "opi", "opd", "rst", "rcm"]), nested),
        version=st.one_of(st.just(3), st.just(1), nested),
        rest=st.lists(nested, max_size=9))
 def test_crc_valid_frames_with_anything_in_any_field_never_crash(kind, version, rest):

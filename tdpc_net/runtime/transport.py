@@ -42,6 +42,8 @@ class Keys:
         self.device_state, self.device_force = f"{base}/device/state", f"{base}/device/force"
         #: the live operator (docs/devices.md): the command's samples in, what the page shows out
         self.operator_intent, self.operator_display = f"{base}/operator/intent", f"{base}/operator/display"
+        #: the robot contract (docs/devices.md): the arm's state in, the velocity command out, at the slave
+        self.robot_state, self.robot_command = f"{base}/robot/state", f"{base}/robot/command"
 
     def alive(self, role: str) -> str:
         return f"{self.alive_prefix}/{role}"

@@ -1,0 +1,110 @@
+"""The slave arm as a robot process reports it: the slave's plant under the robot contract (docs/devices.md).
+
+With ``[slave] robot = "external"`` the slave core reads the arm from a robot
+process — a robot driver, a physics engine — instead of stepping its own plant.
+:class:`ExternalRobot` has the plant's interface (``advance(v_sd)`` at a tick's end,
+``x_s``, ``v_s``, ``f_s_N``, the port energy ``E_s_cont_J``) and is fed, before each
+tick, the robot states that arrived (:meth:`ExternalRobot.take`).
+
+Port energy.  The robot holds each velocity command until the next (a zero-order
+hold on its own grid) and reports, with every reading, its running ``∫ f_s dt`` and
+the slot whose command it held over the interval that ended there (``applied_n``);
+the energy through the slave port between two readings is then exactly
+``v_sd(applied_n)·(I_j − I_{j−1})``, whatever the robot's rate or the transport's
+latency.  The slave books it from the reports and the commands it sent, and its
+port's exact TDPN ledger books the same (:meth:`held_work_J`).  No clock and no
+network: the caller gives the tick and the states.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Iterable
+
+from .messages import RobotState
+
+#: commands kept for the robot's readings to name (slots); far more than a robot lags
+COMMAND_HISTORY = 4096
+
+
+class ExternalRobot:
+    """The slave's plant when the robot is a process of its own (see the module docstring).
+
+    Parameters
+    ----------
+    K : the environment's stiffness the scenario declares (recorded; the robot's is its own).
+    dt_s : the slave's tick ΔT.
+    timeout_s : no state for longer than this → :meth:`lost` (``slave.robot_timeout_s``).
+    playout_ticks : D: the slot a tick m serves is m − D.
+    """
+
+    #: the slave core reads it at a tick's start, after :meth:`take` (a model is read after it advanced)
+    reads_at_tick_start = True
+
+    def __init__(self, K: float, dt_s: float, timeout_s: float, playout_ticks: int):
+        self.K, self.dt_s, self.playout_ticks = K, dt_s, playout_ticks
+        self.timeout_ticks = max(1, math.ceil(timeout_s / dt_s - 1e-9))
+        self.x_s = self.v_s = 0.0
+        self.f_s_N = 0.0
+        self.in_contact = False
+        self.E_s_cont_J = 0.0
+        self.impulse_Ns = 0.0                     # ∫ f_s dt of the readings taken at the last tick
+        self._I = 0.0                             # the robot's running ∫ f_s dt, as last reported
+        self._work_J = 0.0                        # booked since the last held_work_J
+        self._commands = [0.0] * COMMAND_HISTORY  # v_sd sent for slot n, at n mod COMMAND_HISTORY
+        self._m = 0
+        self._seq = -1
+        self.heard_tick = 0
+        self.n_states = self.n_stale = self.n_gaps = self.n_unknown_command = self.n_restarts = 0
+
+    def take(self, m: int, states: Iterable[tuple[int, RobotState]]) -> None:
+        """Before tick ``m``: the readings ``(seq, state)`` that arrived, booked in sequence order."""
+        self._m, impulse = m, 0.0
+        for seq, s in sorted(states, key=lambda item: item[0]):
+            if seq <= self._seq:
+                self.n_stale += 1
+                continue
+            if self._seq >= 0 and seq > self._seq + 1:
+                self.n_gaps += seq - self._seq - 1
+            dI, self._I = s.impulse_Ns - self._I, s.impulse_Ns
+            work = self._command(s.applied_n) * dI           # v_sd·∫ f_s dt, exact under the robot's ZOH
+            self.E_s_cont_J += work
+            self._work_J += work
+            impulse += dI
+            self.x_s, self.v_s, self.f_s_N, self.in_contact = s.x_s_m, s.v_s_mps, s.f_s_N, s.contact
+            self._seq, self.heard_tick = seq, m
+            self.n_states += 1
+        self.impulse_Ns = impulse
+
+    def restarted(self) -> None:
+        """A new robot process took over: its sequence and its ``∫ f_s dt`` start afresh."""
+        self._seq, self._I = -1, 0.0
+        self.n_restarts += 1
+
+    def _command(self, applied_n: int) -> float:
+        n = self._m - self.playout_ticks
+        if applied_n < 0:
+            return 0.0
+        if applied_n >= n or n - applied_n > COMMAND_HISTORY:
+            self.n_unknown_command += 1
+            return 0.0
+        return self._commands[applied_n % COMMAND_HISTORY]
+
+    def lost(self, m: int) -> bool:
+        """No reading for longer than the timeout at tick ``m``."""
+        return m - self.heard_tick > self.timeout_ticks
+
+    def held_work_J(self, v_sd_mps: float, impulse_Ns: float) -> float:
+        """The port's work since the last call, from the readings (not ``v_sd·impulse``: the robot may have
+        held another command over them)."""
+        work, self._work_J = self._work_J, 0.0
+        return work
+
+    def set_K(self, K: float) -> None:
+        self.K = K
+
+    def advance(self, v_sd_mps: float) -> None:
+        """End tick ``m``: ``v_sd`` is the command the slave sends for its slot (booked as readings come)."""
+        n = self._m - self.playout_ticks
+        if n >= 0:
+            self._commands[n % COMMAND_HISTORY] = v_sd_mps
