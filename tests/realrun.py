@@ -59,7 +59,7 @@ class Demo:
     def child_pids(self) -> dict[str, int]:
         """The children's pids, the newest of each role (a restarted one replaces its predecessor)."""
         return {m.group(1): int(m.group(2)) for line in self.lines
-                if (m := re.match(r"(master|slave|relay|device) pid (\d+)", line))}
+                if (m := re.match(r"(master|slave|relay|device|robot) pid (\d+)", line))}
 
     def stranger_config(self):
         """A Zenoh peer of no role, connected to every process of the run (for tests that put on its keys)."""
@@ -75,7 +75,7 @@ class Demo:
 
     def child_endpoints(self) -> dict[str, str]:
         return {m.group(1): m.group(2) for line in self.lines
-                if (m := re.match(r"(master|slave|relay|device) pid \d+ on (tcp/\S+)", line))}
+                if (m := re.match(r"(master|slave|relay|device|robot) pid \d+ on (tcp/\S+)", line))}
 
     def finish(self, timeout: float = 120.0) -> tuple[int, str]:
         # stderr belongs to the reader thread; the summary on stdout is a few kB,

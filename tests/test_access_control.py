@@ -17,7 +17,8 @@ def allowed(role: str, message: str, flow: str = "ingress") -> set[str]:
 
 def test_each_endpoint_may_put_on_its_own_key_only():
     assert allowed("master", "put") == {"tdpc/*/fwd/tx", "tdpc/*/device/force", "tdpc/*/operator/display"}
-    assert allowed("slave", "put") == {"tdpc/*/bwd/tx"}
+    assert allowed("slave", "put") == {"tdpc/*/bwd/tx", "tdpc/*/robot/command"}
+    assert allowed("robot", "put") == {"tdpc/*/robot/state"}
     assert allowed("launcher", "put") == {"tdpc/*/ctl/start"}
     assert allowed("device", "put") == {"tdpc/*/device/state"}       # docs/devices.md
     assert allowed("operator", "put") == {"tdpc/*/operator/intent"}
@@ -26,7 +27,8 @@ def test_each_endpoint_may_put_on_its_own_key_only():
 def test_each_role_subscribes_what_it_receives_and_holds_its_own_token():
     assert allowed("master", "declare_subscriber") == {"tdpc/*/bwd/rx", "tdpc/*/ctl/start", "tdpc/*/device/state",
                                                        "tdpc/*/operator/intent"}
-    assert allowed("slave", "declare_subscriber") == {"tdpc/*/fwd/rx", "tdpc/*/ctl/start"}
+    assert allowed("slave", "declare_subscriber") == {"tdpc/*/fwd/rx", "tdpc/*/ctl/start", "tdpc/*/robot/state"}
+    assert allowed("robot", "declare_subscriber") == {"tdpc/*/robot/command", "tdpc/*/ctl/start"}
     assert allowed("device", "declare_subscriber") == {"tdpc/*/device/force", "tdpc/*/ctl/start"}
     assert allowed("operator", "declare_subscriber") == {"tdpc/*/operator/display", "tdpc/*/ctl/start"}
     for role in access_control.ROLES:
@@ -37,7 +39,7 @@ def test_each_role_subscribes_what_it_receives_and_holds_its_own_token():
 
 def test_only_the_launcher_answers_for_the_start_and_the_relay_forwards_everything():
     assert allowed("launcher", "declare_queryable") == allowed("launcher", "reply") == {"tdpc/*/ctl/start"}
-    for role in ("master", "slave", "device", "operator"):
+    for role in ("master", "slave", "device", "operator", "robot"):
         assert allowed(role, "declare_queryable") == allowed(role, "reply") == set()
     every = {k for r in access_control.RULES.values() if "ingress" in r["flows"] for k in r["key_exprs"]}
     assert allowed("relay", "put") | allowed("relay", "liveliness_token") | allowed("relay", "declare_subscriber") \

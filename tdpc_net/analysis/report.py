@@ -280,6 +280,8 @@ def realtime_summary(documents: dict[str, str], rs: RunSummary, *, recording_id:
     if "device" in reports["master"]:          # master.device = "external": the device contract's counts
         summary["device"] = {"master": reports["master"]["device"],
                              "events": reports["master"].get("device_events", [])}
+    if "robot" in reports["slave"]:            # slave.robot = "external": the robot contract's counts
+        summary["robot"] = {"slave": reports["slave"]["robot"], "events": reports["slave"].get("robot_events", [])}
     if "operator" in reports["master"]:        # operator.excitation = "live": the command's samples
         summary["operator"] = reports["master"]["operator"]
     rt = rs.round_trip_summary()

@@ -12,6 +12,8 @@ Zenoh names it by its certificate's common name.  The run's roles are
   ``ctl/start``;
 * device (a master device's node, docs/devices.md): puts ``device/state``, subscribes
   ``device/force`` — which the master puts, as it subscribes ``device/state``;
+* robot (a robot driver or physics engine at the slave, docs/devices.md): puts ``robot/state``,
+  subscribes ``robot/command`` — which the slave puts, as it subscribes ``robot/state``;
 * operator (a live command's source, docs/devices.md): puts ``operator/intent``, which the
   master subscribes, and subscribes ``operator/display``, which the master puts;
 * every role holds its own liveliness token ``alive/<role>`` and watches the others'.
@@ -31,7 +33,7 @@ from __future__ import annotations
 from typing import Any
 
 #: the run's roles, each a certificate common name
-ROLES = ("master", "slave", "relay", "launcher", "device", "operator")
+ROLES = ("master", "slave", "relay", "launcher", "device", "operator", "robot")
 
 _ANY = "tdpc/*"
 
@@ -52,12 +54,15 @@ RULES = {r["id"]: r for r in (
     _rule("master-hears", ["declare_subscriber"], "bwd/rx", "device/state", "operator/intent"),
     _rule("master-displays", ["put"], "device/force", "operator/display"),
     _rule("slave-sends", ["put"], "bwd/tx"),
-    _rule("slave-hears", ["declare_subscriber"], "fwd/rx"),
+    _rule("slave-hears", ["declare_subscriber"], "fwd/rx", "robot/state"),
+    _rule("slave-commands", ["put"], "robot/command"),
     _rule("relay-sends", ["put"], "fwd/rx", "bwd/rx"),
     _rule("relay-hears", ["declare_subscriber"], "fwd/tx", "bwd/tx"),
     _rule("device-sends", ["put"], "device/state"),
     _rule("device-hears", ["declare_subscriber"], "device/force"),
     _rule("operator-sends", ["put"], "operator/intent"),
+    _rule("robot-sends", ["put"], "robot/state"),
+    _rule("robot-hears", ["declare_subscriber"], "robot/command"),
     _rule("operator-hears", ["declare_subscriber"], "operator/display"),
     _rule("waits-for-start", ["declare_subscriber", "query"], "ctl/start"),
     _rule("starts", ["put", "declare_queryable", "reply"], "ctl/start"),
@@ -68,11 +73,12 @@ RULES = {r["id"]: r for r in (
 
 _OWN = {
     "master": ("master-sends", "master-displays", "master-hears", "waits-for-start"),
-    "slave": ("slave-sends", "slave-hears", "waits-for-start"),
+    "slave": ("slave-sends", "slave-commands", "slave-hears", "waits-for-start"),
     "relay": ("relay-sends", "relay-hears", "waits-for-start"),
     "launcher": ("starts",),
     "device": ("device-sends", "device-hears", "waits-for-start"),
     "operator": ("operator-sends", "operator-hears", "waits-for-start"),
+    "robot": ("robot-sends", "robot-hears", "waits-for-start"),
 }
 
 #: role → the rules it is allowed; the relay forwards for everyone, so it has them all

@@ -31,8 +31,8 @@ def role_zenoh_config(args: argparse.Namespace, role: str) -> Path | None:
 def process_command(role: str, args: argparse.Namespace, session: str, endpoints: dict[str, str],
                   out: Path, incarnation: int = 0) -> list[str]:
     """A process of a demo: its role, session, endpoints, run folder and incarnation (a restart)."""
-    if role == "device":
-        return _device_command(args, session, endpoints, out, incarnation)
+    if role in ("device", "robot"):
+        return _plant_command(role, args, session, endpoints, out, incarnation)
     if role == "operator":
         return _operator_command(args, session, endpoints, out)
     cmd = [*command(), role, "--session", session,
@@ -60,13 +60,15 @@ def process_command(role: str, args: argparse.Namespace, session: str, endpoints
     return cmd
 
 
-def _device_command(args: argparse.Namespace, session: str, endpoints: dict[str, str], out: Path,
-                    incarnation: int) -> list[str]:
-    """The emulated device of a demo (``tdpc-net device``): connected to the master, whose host it is on."""
-    cmd = [*command(), "device", "--session", session, "--listen", endpoints["device"],
-           "--connect", endpoints["master"], "--out", str(out), "--start-timeout", str(args.start_timeout),
+def _plant_command(role: str, args: argparse.Namespace, session: str, endpoints: dict[str, str], out: Path,
+                   incarnation: int) -> list[str]:
+    """The emulated device (``tdpc-net device``, connected to the master, whose host it is on) or robot
+    (``tdpc-net robot``, connected to the slave) of a demo."""
+    side = "master" if role == "device" else "slave"
+    cmd = [*command(), role, "--session", session, "--listen", endpoints[role],
+           "--connect", endpoints[side], "--out", str(out), "--start-timeout", str(args.start_timeout),
            "--incarnation", str(incarnation), "--supervised", *verbosity_argv(args.log_level)]
-    conf = role_zenoh_config(args, "device")
+    conf = role_zenoh_config(args, role)
     if conf is not None:
         cmd += ["--zenoh-config", str(conf)]
     if args.scenario:

@@ -184,6 +184,11 @@ def cmd_device(args: argparse.Namespace, scenario: Scenario) -> int:     # has s
     return emulated_device.run(scenario, args)
 
 
+def cmd_robot(args: argparse.Namespace, scenario: Scenario) -> int:     # has scenario flags
+    from . import emulated_robot
+    return emulated_robot.run(scenario, args)
+
+
 def cmd_operator(args: argparse.Namespace, scenario: Scenario | None) -> int:
     from . import operator_page
     return operator_page.run(args)
@@ -530,6 +535,21 @@ def build_parser() -> argparse.ArgumentParser:
                         "ΔT if shorter)")
     p.add_argument("--incarnation", type=int, default=0, metavar="K",
                    help="a device restarted into a running run: its report is <out>/device.K.json")
+    _add_scenario_args(p, duration=False, controller=None)
+
+    p = _subcommand(sub, "robot", "run the slave arm as a process of its own (the robot contract's other end)", """
+        The scenario's slave plant — the built-in arm and environment, or a MuJoCo model (--mujoco MODEL) —
+        as a process behind the robot contract of docs/devices.md: it publishes the arm's state and holds the
+        velocity command the slave sends, on a grid of its own.  `tdpc-net demo --set slave.robot=external`
+        starts it; on another host start it by hand beside a slave run with slave.robot = "external".""",
+                    common_flags, cmd_robot)
+    _add_side_process_args(p, "robot", start_timeout_s=30.0)
+    p.add_argument("--mujoco", metavar="MODEL", help="a MuJoCo model as the arm: mujoco-spring, mujoco-contact or "
+                   "an XML file (slave.plant = mujoco; the mujoco extra)")
+    p.add_argument("--period", type=float, metavar="S",
+                   help="the robot's own period (default: 1 ms, or the scenario's ΔT if shorter)")
+    p.add_argument("--incarnation", type=int, default=0, metavar="K",
+                   help="a robot restarted into a running run: its report is <out>/robot.K.json")
     _add_scenario_args(p, duration=False, controller=None)
 
     p = _subcommand(sub, "operator", "serve the operator page: a person's command into a run, from a browser", """

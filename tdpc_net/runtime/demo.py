@@ -93,7 +93,7 @@ def run(args: argparse.Namespace, scenario: Scenario) -> int:
     save = output_file(args.save or default_save_path(session), "--save")
     if args.out:
         out = output_folder(args.out, "--out")
-        for role in (*transport.ROLES, "device", "operator", "launcher"):   # never report an earlier run's files
+        for role in (*transport.ROLES, "device", "robot", "operator", "launcher"):   # never report an earlier run's files
             for suffix in (".json", ".spool", ".rrd"):
                 (out / f"{role}{suffix}").unlink(missing_ok=True)
     else:
@@ -133,6 +133,7 @@ class Launcher:
         host = "localhost" if self.protocol == "tls" else "127.0.0.1"
         #: the processes it starts: an emulated device too when the master's device is external
         self.roles = (transport.ROLES + (("device",) if emulated_device(scenario, args) else ())
+                      + (("robot",) if scenario.slave.robot == "external" else ())
                       + (("operator",) if args.operator == "web" else ()))
         self.endpoints = {role: f"{self.protocol}/{host}:{port}"
                           for role, port in zip(self.roles, transport.free_ports(len(self.roles)))}
@@ -324,8 +325,9 @@ class Launcher:
         documents = self.run_documents(wall_s=wall_s)
         self.documents_spool.close()                     # the run ended: the recording has them now
         summary = collector.summarize(documents)
-        if "device" in summary and (self.out / "device.json").exists():     # the emulated device's own report
-            summary["device"]["process"] = json.loads((self.out / "device.json").read_text(encoding="utf-8"))
+        for role in ("device", "robot"):       # the emulated device's and robot's own reports
+            if role in summary and (self.out / f"{role}.json").exists():
+                summary[role]["process"] = json.loads((self.out / f"{role}.json").read_text(encoding="utf-8"))
         if "usage" in summary:
             summary["usage"]["launcher"] = runfiles.cpu_usage()
         if self.memory is not None and "error" not in summary:

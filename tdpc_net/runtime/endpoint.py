@@ -37,6 +37,7 @@ from tdpc_net import wire
 
 from tdpc_net.io import rerun_writer
 from tdpc_net.device import ExternalDevice
+from tdpc_net.robot import ExternalRobot
 from tdpc_net.excitation import HeldLiveCommand, Live
 from tdpc_net.master_plant import HeldCommandMasterPlant
 from tdpc_net.gc_pause import paused_gc
@@ -46,6 +47,7 @@ from tdpc_net.slave import SlaveCore
 from tdpc_net.io.spool import SpoolWriter
 
 from .device_link import DeviceLink
+from .robot_link import RobotLink
 from .intent_link import IntentLink
 from . import exit_status, liveliness, pacing, runfiles, scheduling, signals, start_message, transport
 
@@ -239,7 +241,7 @@ def _master_loop(core: MasterCore, pacer: pacing.Pacer, link: _Link, record: Cal
 
 
 def _slave_loop(core: SlaveCore, pacer: pacing.Pacer, link: _Link, record: Callable, idle: Callable,
-                faults: FaultWatch) -> None:
+                faults: FaultWatch, links: Sequence[SideLink] = ()) -> None:
     safe = False
     while (tick := pacer.next()) is not None:
         m, skipped = tick
@@ -247,10 +249,14 @@ def _slave_loop(core: SlaveCore, pacer: pacing.Pacer, link: _Link, record: Calla
         for i in skipped:                 # missed deadlines: hold, no backward packet
             record(core.actuate(i, [], safe=as_safe))
         safe = faults.check(m)
+        safe = any([side.before(m) for side in links]) or safe     # a silent robot: the safe state too
         back = core.measure(m)
         if back is not None and not safe:
             link.send(back)
-        record(core.actuate(m, link.received()[0], safe=safe))
+        rec = core.actuate(m, link.received()[0], safe=safe)
+        for side in links:
+            side.after(m, rec)
+        record(rec)
         idle()
     for i in pacer.trailing_skipped:
         record(core.actuate(i, []))
@@ -311,6 +317,13 @@ def run(role: str, scenario: Scenario, args: argparse.Namespace) -> int:
         runfiles.close_spool(rec, args, role, out)
 
 
+def _slave_core(scenario: Scenario, playout_ticks: int) -> SlaveCore:
+    """The slave's core; its plant a robot process's when ``slave.robot = "external"`` (docs/devices.md)."""
+    plant = (ExternalRobot(scenario.environment.K, scenario.timing.dt_s, scenario.slave.robot_timeout_s,
+                           playout_ticks) if scenario.slave.robot == "external" else None)
+    return SlaveCore(scenario, playout_ticks, control=registry.slave(scenario), plant=plant)
+
+
 def _master_core(scenario: Scenario) -> MasterCore:
     """The master's core; its plant a device process's when ``master.device = "external"``, its hand's
     command held from the live operator's samples when ``operator.excitation = "live"`` (docs/devices.md)."""
@@ -342,12 +355,18 @@ class SideLink(Protocol):
 def _side_links(core: MasterCore | SlaveCore, session: Any, keys: transport.Keys, report: dict[str, Any],
                 link: _Link, rec: SpoolWriter, start: dict[str, Any]) -> list[SideLink]:
     """The master's links beside the network's: to a device process, to a live operator (docs/devices.md)."""
-    if not isinstance(core, MasterCore):
-        return []
+    if isinstance(core, SlaveCore):
+        if not isinstance(core.plant, ExternalRobot):
+            return []
+        not_before = link.rx.not_before_ns
+        return [RobotLink(session, keys.session, keys.robot_state, keys.robot_command, core.plant, report,
+                          stamp_ns=link.stamp_now_ns, src=link.src,
+                          rx_counter=lambda losses: RxCounter(not_before_ns=not_before, losses=losses))]
     out: list[SideLink] = []
     if isinstance(core.plant, ExternalDevice):
         not_before = link.rx.not_before_ns
-        out.append(DeviceLink(session, keys, core.plant, report, stamp_ns=link.stamp_now_ns, src=link.src,
+        out.append(DeviceLink(session, keys.session, keys.device_state, keys.device_force, core.plant, report,
+                              stamp_ns=link.stamp_now_ns, src=link.src,
                               rx_counter=lambda losses: RxCounter(not_before_ns=not_before, losses=losses)))
     command = getattr(core.plant, "excitation", None)
     if isinstance(command, HeldLiveCommand):
@@ -445,9 +464,9 @@ def _run(role: str, scenario: Scenario, args: argparse.Namespace, session: Any, 
     rx = RxCounter(not_before_ns=t0_real - transport.STAMP_SLACK_NS, losses=lambda: watch.losses[peer])
     pacer = pacing.Pacer(t0_real - offset, dt_ns, int(start["n_ticks"]), stop=stop, first_tick=first)
     link = _Link(pub, rx, inbox, args.session, kind_in, kind_out, offset, secrets.randbits(32))
-    core = core or SlaveCore(scenario, int(start["playout_ticks"]), control=registry.slave(scenario))
+    core = core or _slave_core(scenario, int(start["playout_ticks"]))
     links = _side_links(core, session, keys, report, link, rec, start)
-    loop = functools.partial(_master_loop, links=links) if role == "master" else _slave_loop
+    loop = functools.partial(_master_loop if role == "master" else _slave_loop, links=links)
     faults = FaultWatch(watch, report, dt_ns)
     table, timing, queues, idle = _recording(rec, role, pacer, link, links, dt_ns, t0_real, args.incarnation)
     try:
