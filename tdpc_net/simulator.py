@@ -98,6 +98,10 @@ class Simulation:
         if scenario.master.device != "model":
             raise ScenarioError(f"master.device = {scenario.master.device!r}: the device is a process of its own "
                                 "and the offline simulator has none; run it with `tdpc-net demo` (docs/devices.md)")
+        if scenario.slave.robot != "model":
+            raise ScenarioError(f"slave.robot = {scenario.slave.robot!r}: the robot is a process of its own and the "
+                                "offline simulator has none; run it with `tdpc-net demo`, or step a MuJoCo model "
+                                "offline with slave.plant = mujoco (docs/devices.md)")
         if scenario.operator.excitation == "live":
             raise ScenarioError("operator.excitation = live: the command arrives while a run goes, and the "
                                 "offline simulator has no one to send it; run it with `tdpc-net demo --operator web` "

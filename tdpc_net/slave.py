@@ -94,6 +94,9 @@ class SlaveCore:
     playout_ticks : D, overriding the scenario's (e.g. chosen from a delay profile).
     control : the slave side of the scenario's controller
         (:func:`tdpc_net.controllers.registry.slave`).
+    plant : the arm and what it touches; default the scenario's
+        (:func:`tdpc_net.slave_plant.slave_plant`), an :class:`~tdpc_net.robot.ExternalRobot`
+        for a robot process.
     """
 
     def __init__(self, scenario: Scenario, playout_ticks: int | None = None, *, control: SlaveControl,

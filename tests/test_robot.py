@@ -67,3 +67,9 @@ def test_bad_robot_keys_are_named():
         Scenario().with_overrides({"slave.robot": "ros"})
     with pytest.raises(ScenarioError, match=r"slave.robot_timeout_s: must be > 0"):
         Scenario().with_overrides({"slave.robot_timeout_s": 0.0})
+
+
+def test_the_offline_simulator_says_it_has_no_robot_process():
+    from tdpc_net.simulator import simulate
+    with pytest.raises(ScenarioError, match=r"slave.robot = 'external'.*slave.plant = mujoco"):
+        simulate(Scenario().with_overrides({"slave.robot": "external"}))
