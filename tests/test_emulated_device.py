@@ -56,8 +56,8 @@ def test_the_emulated_device_drives_the_master_and_both_count_the_same_port_ener
 
 
 def test_a_killed_device_puts_the_master_in_its_safe_state_until_the_restarted_one_is_heard(demo, tmp_path):
-    d, t0, save = run(demo, tmp_path, 10)
-    threading.Event().wait(max(t0 + 3 * 10**9 - time.time_ns(), 0) / 1e9)
+    d, t0, save = run(demo, tmp_path, 7)
+    threading.Event().wait(max(t0 + 2 * 10**9 - time.time_ns(), 0) / 1e9)
     os.kill(d.child_pids()["device"], signal.SIGKILL)
     kill_tick = (time.time_ns() - t0) / DT_NS
     rc, out = d.finish(timeout=60)
@@ -76,7 +76,7 @@ def test_a_killed_device_puts_the_master_in_its_safe_state_until_the_restarted_o
     assert m["device"]["master"]["restarts"] == 1 and m["device"]["master"]["stale"] == 0
     assert np.all(cols["safe"][span] > 0) and np.all(cols["f_m_N"][span] == 0.0)
     assert np.ptp(cols["E_m_J"][span]) == 0.0             # nothing crosses the master port
-    assert back["tick"] < 900                             # resumed with the new device, well before the end
+    assert back["tick"] < 600                             # resumed with the new device, before the end
     assert m["stable"] and m["min_W_true_J"] >= Bounds().passive_bound_J(m["E_in_m_J"])
 
 

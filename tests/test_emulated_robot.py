@@ -51,8 +51,8 @@ def test_the_robot_process_is_the_slave_s_arm_and_both_count_the_same_port_energ
 
 
 def test_a_killed_robot_puts_the_slave_in_its_safe_state_until_the_restarted_one_is_heard(demo, tmp_path):
-    d, t0, save = run(demo, tmp_path, 10)
-    threading.Event().wait(max(t0 + 3 * 10**9 - time.time_ns(), 0) / 1e9)
+    d, t0, save = run(demo, tmp_path, 7)
+    threading.Event().wait(max(t0 + 2 * 10**9 - time.time_ns(), 0) / 1e9)
     os.kill(d.child_pids()["robot"], signal.SIGKILL)
     kill_tick = (time.time_ns() - t0) / DT_NS
     rc, out = d.finish(timeout=60)
@@ -66,5 +66,5 @@ def test_a_killed_robot_puts_the_slave_in_its_safe_state_until_the_restarted_one
     span = (cols["m"] >= lost["tick"]) & (cols["m"] < back["tick"])
     assert np.all(cols["safe"][span] > 0) and np.all(cols["v_sd_mps"][span] == 0.0)   # it commands rest
     assert np.ptp(cols["E_s_J"][span]) == 0.0                        # and its port does no work
-    assert m["robot"]["slave"]["restarts"] == 1 and back["tick"] < 900
+    assert m["robot"]["slave"]["restarts"] == 1 and back["tick"] < 600
     assert m["stable"] and m["min_W_true_J"] >= Bounds().passive_bound_J(m["E_in_m_J"])
