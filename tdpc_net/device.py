@@ -29,12 +29,13 @@ from typing import Iterable
 
 from .excitation import Excitation
 from .messages import DeviceState
+from .readings import SequencedReadings
 
 #: forces kept for the device's readings to name (ticks); far more than a device lags
 FORCE_HISTORY = 4096
 
 
-class ExternalDevice:
+class ExternalDevice(SequencedReadings):
     """The master's plant when the device is a process of its own (see the module docstring).
 
     Parameters
@@ -45,6 +46,7 @@ class ExternalDevice:
     """
 
     def __init__(self, excitation: Excitation, dt_s: float, timeout_s: float):
+        super().__init__()
         self.excitation, self.dt_s = excitation, dt_s
         #: ticks without a state after which the device is lost
         self.timeout_ticks = max(1, math.ceil(timeout_s / dt_s - 1e-9))
@@ -55,34 +57,26 @@ class ExternalDevice:
         self._work_J = 0.0                        # booked since the last held_work_J
         self._forces = [0.0] * FORCE_HISTORY      # f_m sent at tick n, at n mod FORCE_HISTORY
         self._n = 0                               # the current tick
-        self._seq = -1                            # the newest reading's sequence number
         self.heard_tick = 0                       # the tick the newest reading was taken at
         self.n_states = 0                         # readings booked
-        self.n_stale = 0                          # readings older than the newest (reordered)
-        self.n_gaps = 0                           # readings that never arrived (sequence gaps)
         self.n_unknown_force = 0                  # readings naming a force this master did not send
         self.n_restarts = 0                       # new device processes taken over (``restarted``)
 
     def take(self, n: int, states: Iterable[tuple[int, DeviceState]]) -> None:
         """Before tick ``n``: the readings ``(seq, state)`` that arrived, booked in sequence order."""
         self._n = n
-        for seq, s in sorted(states, key=lambda item: item[0]):
-            if seq <= self._seq:
-                self.n_stale += 1
-                continue
-            if self._seq >= 0 and seq > self._seq + 1:
-                self.n_gaps += seq - self._seq - 1
+        for _, s in self.in_sequence(states):
             work = self._force(s.applied_n) * (s.x_m_m - self.x_m)    # f_m·Δx_m, exact under the device's ZOH
             self.E_m_cont_J += work
             self._work_J += work
             self.x_m, self.v_m, self.f_h_N = s.x_m_m, s.v_m_mps, s.f_h_N
-            self._seq, self.heard_tick = seq, n
+            self.heard_tick = n
             self.n_states += 1
 
     def restarted(self) -> None:
         """A new device process took over: its sequence starts afresh (its first reading names no force,
         so the travel to where it starts books nothing)."""
-        self._seq = -1
+        self.restart_sequence()
         self.n_restarts += 1
 
     def _force(self, applied_n: int) -> float:

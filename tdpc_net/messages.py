@@ -111,7 +111,9 @@ class RobotState(NamedTuple):
     ``∫ f_s dt`` since it started, and ``applied_n`` the slot whose velocity command
     it held over the interval that ended at this reading (−1: none yet), so that
     the slave books the port's energy ``v_sd(applied_n)·ΔI`` exactly under the
-    robot's zero-order hold of the command.
+    robot's zero-order hold of the command — or, where the robot reports it, ``ΔW``
+    of ``work_J``, its own running ``∫ v·f_s dt`` with the setpoint it applied (a
+    robot that cuts its setpoint within a command, ``allowance_J``, must).
     """
 
     x_s_m: float
@@ -120,11 +122,18 @@ class RobotState(NamedTuple):
     impulse_Ns: float
     applied_n: int
     contact: bool
+    work_J: float | None = None
 
 
 class RobotCommand(NamedTuple):
-    """Slave process → robot: the velocity to hold from slot ``n`` on (``safe``: come to rest)."""
+    """Slave process → robot: the velocity to hold from slot ``n`` on (``safe``: come to rest).
+
+    ``allowance_J`` (``controller.plant_rate_guard``, docs/design.md §3.16): the master's input
+    energy the slave has received, which the robot's outputs at the port — its ``work_J`` where
+    positive, netted over each command it held — must never exceed; ``None``: no guard asked.
+    """
 
     n: int
     v_sd_mps: float
     safe: bool = False
+    allowance_J: float | None = None

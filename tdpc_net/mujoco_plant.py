@@ -3,13 +3,19 @@
 With ``[slave] plant = "mujoco"`` the slave core steps a MuJoCo model instead of
 the exact maps of :mod:`tdpc_net.slave_plant`: one actuated slide joint is the arm,
 and whatever the model puts against it — the joint's own stiffness and damping
-(``mujoco-spring``), a compliant block (``mujoco-contact``) — is the environment.
+(``mujoco-spring``), a compliant block (``mujoco-contact``, ``mujoco-wrist``) — is the environment.
 Per tick, with ``v_sd`` held, the arm's velocity loop runs at MuJoCo's own
 timestep (the model's ``<option timestep>``):
 
     u = K_p (v_sd − v_s) + K_i ξ,  ξ̇ = v_sd − v_s      (applied on the joint, held over a step)
     f_s = −(qfrc_passive + qfrc_constraint)             (what the model pushes back with)
 
+or, where the model has a force sensor — a slide joint named ``wrist`` in a body
+below the arm's, whose stiffness and damping are the sensor's compliance —
+``f_s = qfrc_passive`` of that joint: the force the sensor's spring carries from
+the tip that touches to the arm (``mujoco-wrist``; docs/scenarios.md says why it
+matters: MuJoCo's constraint force on a rigid arm answers the arm's own actuator
+force within a step, a sensor's force only through its deflection);
 and the tick's slave-port energy is ``v_sd·∫ f_s dt``, the integral summed over the
 steps, each step's force as MuJoCo's (semi-implicit) Euler step computed it at the
 step's start with the step's applied force (the models set ``integrator="Euler"``:
@@ -27,15 +33,18 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .port_energy import HeldVelocityWork
 from .scenario import EnvironmentConfig, ScenarioError, SlaveConfig
 
 #: the optional extra that installs MuJoCo
 EXTRA = "mujoco"
 #: the models that ship with the package (``slave.mujoco_model``), in tdpc_net/scenarios/
-SHIPPED = ("mujoco-spring", "mujoco-contact")
+SHIPPED = ("mujoco-spring", "mujoco-contact", "mujoco-wrist")
 #: the joint that is the arm
 JOINT = "slide"
+#: the joint that is a force sensor between the arm and what touches, if the model has one
+SENSOR_JOINT = "wrist"
+#: halvings of a step's setpoint the plant-rate guard tries (its fraction to 2⁻¹⁴)
+GUARD_BISECTIONS = 14
 
 
 class MissingMujoco(ScenarioError):
@@ -61,8 +70,11 @@ def _mujoco() -> Any:
     return mujoco
 
 
-class MujocoSlavePlant(HeldVelocityWork):
+class MujocoSlavePlant:
     """The slave arm as a MuJoCo slide joint; the interface of :class:`tdpc_net.slave_plant.SlavePlant`."""
+
+    #: it can run the slave port's guard at its own steps (``advance(v_sd, allowance_J)``)
+    guards_steps = True
 
     def __init__(self, slave: SlaveConfig, env: EnvironmentConfig, dt_s: float):
         mj = self._mj = _mujoco()
@@ -79,6 +91,7 @@ class MujocoSlavePlant(HeldVelocityWork):
         if j < 0 or m.jnt_type[j] != mj.mjtJoint.mjJNT_SLIDE:
             raise ScenarioError(f"slave.mujoco_model: {self.path} has no slide joint named {JOINT!r}")
         self.dof = int(m.jnt_dofadr[j])
+        self._sensor = self._sensor_dof(j)
         m.body_mass[m.jnt_bodyid[j]] = slave.mass_kg
         self.spring = m.jnt_stiffness[j] > 0.0 or m.dof_damping[self.dof] > 0.0
         if self.spring:                        # the scenario's spring–damper, in MuJoCo's joint
@@ -94,9 +107,33 @@ class MujocoSlavePlant(HeldVelocityWork):
         self.dt_s = dt_s
         self.xi = 0.0
         self.E_s_cont_J = 0.0
+        self.E_out_J = 0.0              #: the port's outputs, each tick's net work where it is > 0
+        self.work_J = 0.0               #: the port's work over the last tick
+        self.n_cut_steps = 0            #: steps whose setpoint the plant-rate guard cut
+        self._cut = False               # the guard cut a step of the last tick
         self.impulse_Ns = 0.0           #: ∫ f_s dt over the last tick
         self.n_contacts = 0             #: contacts at the current instant
         mj.mj_forward(m, self.data)
+
+    def _sensor_dof(self, arm: int) -> int | None:
+        """The ``wrist`` joint's dof: a slide joint along the arm's axis in a body below the arm's (or None)."""
+        mj, m = self._mj, self.model
+        w = mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, SENSOR_JOINT)
+        if w < 0:
+            return None
+        body, arm_body = int(m.jnt_bodyid[w]), int(m.jnt_bodyid[arm])
+        below = body != arm_body and any(b == arm_body for b in self._ancestors(body))
+        if m.jnt_type[w] != mj.mjtJoint.mjJNT_SLIDE or not below or not (m.jnt_axis[w] == m.jnt_axis[arm]).all():
+            raise ScenarioError(f"slave.mujoco_model: {self.path}: joint {SENSOR_JOINT!r} must be a slide joint "
+                                f"along the arm's axis in a body below the arm's (the force sensor)")
+        return int(m.jnt_dofadr[w])
+
+    def _ancestors(self, body: int) -> list[int]:
+        out, m = [], self.model
+        while body > 0:
+            body = int(m.body_parentid[body])
+            out.append(body)
+        return out
 
     @property
     def x_s(self) -> float:
@@ -108,8 +145,10 @@ class MujocoSlavePlant(HeldVelocityWork):
 
     @property
     def f_s_N(self) -> float:
-        """What the model pushes back on the arm with, at the current instant."""
+        """What the model pushes back on the arm with (or what its force sensor reads), at the current instant."""
         d, i = self.data, self.dof
+        if self._sensor is not None:
+            return float(d.qfrc_passive[self._sensor])
         return -float(d.qfrc_passive[i] + d.qfrc_constraint[i])
 
     @property
@@ -124,9 +163,17 @@ class MujocoSlavePlant(HeldVelocityWork):
             self.K = K
             self.model.jnt_stiffness[self._jnt] = K
 
-    def advance(self, v_sd_mps: float) -> None:
-        """One tick with ``v_sd`` held: the velocity loop at MuJoCo's timestep; ``v_sd·∫ f_s dt`` booked."""
-        mj, m, d, i, h = self._mj, self.model, self.data, self.dof, self.h_s
+    def advance(self, v_sd_mps: float, allowance_J: float | None = None) -> None:
+        """One tick with ``v_sd`` held: the velocity loop at MuJoCo's timestep; ``v_sd·∫ f_s dt`` booked.
+
+        ``allowance_J``: the master's input energy received (``controller.plant_rate_guard``,
+        docs/design.md §3.16) — every step's setpoint is then cut so that the port's outputs, this
+        tick's net work included, never exceed it (:meth:`_guarded_step`).
+        """
+        if allowance_J is not None:
+            self._advance_guarded(v_sd_mps, allowance_J)
+            return
+        mj, m, d, i, h, w = self._mj, self.model, self.data, self.dof, self.h_s, self._sensor
         u, kp, ki, xi, impulse = v_sd_mps, self.kp, self.ki, self.xi, 0.0
         for _ in range(self.n_sub):
             v = d.qvel[i]
@@ -134,9 +181,64 @@ class MujocoSlavePlant(HeldVelocityWork):
             xi += h * (u - v)
             mj.mj_step(m, d)
             # Euler's step computes the forces once, at its start, with this step's applied force
-            impulse -= h * (d.qfrc_passive[i] + d.qfrc_constraint[i])
+            impulse += h * (d.qfrc_passive[w] if w is not None else -(d.qfrc_passive[i] + d.qfrc_constraint[i]))
         mj.mj_forward(m, d)                    # the new state's forces: f_s_N at the tick's end
         self.xi = xi
         self.impulse_Ns = float(impulse)
-        self.E_s_cont_J += u * self.impulse_Ns
+        self._book(u * self.impulse_Ns)
         self.n_contacts = int(d.ncon)
+
+    def _book(self, work_J: float) -> None:
+        """The tick's port work into the continuous ledger and, netted over the tick, the outputs."""
+        self.work_J = work_J
+        self.E_s_cont_J += work_J
+        if work_J > 0.0:                       # the slave took energy: the network's output
+            self.E_out_J += work_J
+
+    def held_work_J(self, v_sd_mps: float, impulse_Ns: float) -> float:
+        """The port's work over the last tick: ``v_sd·∫ f_s dt``, or, where the guard cut a step's
+        setpoint, the steps' own ``Σ v·f_s·h``."""
+        return self.work_J if self._cut else v_sd_mps * impulse_Ns
+
+    def _force(self, u: float, v: float, xi: float) -> float:
+        """f_s of the coming step with the setpoint ``u``: MuJoCo's forward pass with its applied force."""
+        self.data.qfrc_applied[self.dof] = self.kp * (u - v) + self.ki * xi
+        self._mj.mj_forward(self.model, self.data)
+        return self.f_s_N
+
+    def _advance_guarded(self, v_sd_mps: float, allowance_J: float) -> None:
+        """The tick's steps, each with the setpoint :meth:`_guarded_step` leaves; Euler's step integrates the
+        forces of the forward pass that chose it, so each step's work ``u·f_s·h`` is exact."""
+        mj, m, d, i, h = self._mj, self.model, self.data, self.dof, self.h_s
+        xi, impulse, net = self.xi, 0.0, 0.0
+        self._cut = False
+        for _ in range(self.n_sub):
+            v = float(d.qvel[i])
+            u, f = self._guarded_step(v_sd_mps, v, xi, allowance_J - self.E_out_J, net)
+            xi += h * (u - v)
+            mj.mj_Euler(m, d)
+            impulse += h * f
+            net += u * f * h
+        mj.mj_forward(m, d)
+        self.xi = xi
+        self.impulse_Ns = impulse
+        self._book(net)
+        self.n_contacts = int(d.ncon)
+
+    def _guarded_step(self, v_sd: float, v: float, xi: float, left_J: float, net_J: float) -> tuple[float, float]:
+        """(setpoint, f_s) of one step: ``v_sd``, or the largest fraction of it whose output keeps this tick's
+        net work within what is left of the allowance (bisection; 0 always does: no flow, no work)."""
+        h = self.h_s
+        f = self._force(v_sd, v, xi)
+        if net_J + v_sd * f * h <= max(left_J, 0.0, net_J):
+            return v_sd, f
+        self._cut = True
+        self.n_cut_steps += 1
+        lo, hi = 0.0, 1.0
+        for _ in range(GUARD_BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            if net_J + mid * v_sd * self._force(mid * v_sd, v, xi) * h <= max(left_J, 0.0, net_J):
+                lo = mid
+            else:
+                hi = mid
+        return lo * v_sd, self._force(lo * v_sd, v, xi)

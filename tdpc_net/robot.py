@@ -12,7 +12,11 @@ the slot whose command it held over the interval that ended there (``applied_n``
 the energy through the slave port between two readings is then exactly
 ``v_sd(applied_n)·(I_j − I_{j−1})``, whatever the robot's rate or the transport's
 latency.  The slave books it from the reports and the commands it sent, and its
-port's exact TDPN ledger books the same (:meth:`held_work_J`).  No clock and no
+port's exact TDPN ledger books the same (:meth:`held_work_J`).  A robot that reports
+its own running work ``∫ v·f_s dt`` (``work_J``) is booked by it instead: one that
+runs the slave port's guard at its own steps (``controller.plant_rate_guard``: each
+command carries ``allowance_J``, the master's input energy received; docs/design.md
+§3.16) applies less than the command where the guard cuts.  No clock and no
 network: the caller gives the tick and the states.
 """
 
@@ -22,12 +26,13 @@ import math
 from typing import Iterable
 
 from .messages import RobotState
+from .readings import SequencedReadings
 
 #: commands kept for the robot's readings to name (slots); far more than a robot lags
 COMMAND_HISTORY = 4096
 
 
-class ExternalRobot:
+class ExternalRobot(SequencedReadings):
     """The slave's plant when the robot is a process of its own (see the module docstring).
 
     Parameters
@@ -40,8 +45,11 @@ class ExternalRobot:
 
     #: the slave core reads it at a tick's start, after :meth:`take` (a model is read after it advanced)
     reads_at_tick_start = True
+    #: the guard at the plant's steps is the robot's: its commands carry the allowance
+    guards_steps = True
 
     def __init__(self, K: float, dt_s: float, timeout_s: float, playout_ticks: int):
+        super().__init__()
         self.K, self.dt_s, self.playout_ticks = K, dt_s, playout_ticks
         self.timeout_ticks = max(1, math.ceil(timeout_s / dt_s - 1e-9))
         self.x_s = self.v_s = 0.0
@@ -50,35 +58,35 @@ class ExternalRobot:
         self.E_s_cont_J = 0.0
         self.impulse_Ns = 0.0                     # ∫ f_s dt of the readings taken at the last tick
         self._I = 0.0                             # the robot's running ∫ f_s dt, as last reported
+        self._W = 0.0                             # the robot's running ∫ v·f_s dt, as last reported
+        self.allowance_J: float | None = None     # what the command sent last allows (None: no guard)
         self._work_J = 0.0                        # booked since the last held_work_J
         self._commands = [0.0] * COMMAND_HISTORY  # v_sd sent for slot n, at n mod COMMAND_HISTORY
         self._m = 0
-        self._seq = -1
         self.heard_tick = 0
-        self.n_states = self.n_stale = self.n_gaps = self.n_unknown_command = self.n_restarts = 0
+        self.n_states = self.n_unknown_command = self.n_restarts = 0
 
     def take(self, m: int, states: Iterable[tuple[int, RobotState]]) -> None:
         """Before tick ``m``: the readings ``(seq, state)`` that arrived, booked in sequence order."""
         self._m, impulse = m, 0.0
-        for seq, s in sorted(states, key=lambda item: item[0]):
-            if seq <= self._seq:
-                self.n_stale += 1
-                continue
-            if self._seq >= 0 and seq > self._seq + 1:
-                self.n_gaps += seq - self._seq - 1
+        for _, s in self.in_sequence(states):
             dI, self._I = s.impulse_Ns - self._I, s.impulse_Ns
-            work = self._command(s.applied_n) * dI           # v_sd·∫ f_s dt, exact under the robot's ZOH
+            if s.work_J is None:                             # v_sd·∫ f_s dt, exact under the robot's ZOH
+                work = self._command(s.applied_n) * dI
+            else:                                            # the robot's own: what it applied
+                work, self._W = s.work_J - self._W, s.work_J
             self.E_s_cont_J += work
             self._work_J += work
             impulse += dI
             self.x_s, self.v_s, self.f_s_N, self.in_contact = s.x_s_m, s.v_s_mps, s.f_s_N, s.contact
-            self._seq, self.heard_tick = seq, m
+            self.heard_tick = m
             self.n_states += 1
         self.impulse_Ns = impulse
 
     def restarted(self) -> None:
-        """A new robot process took over: its sequence and its ``∫ f_s dt`` start afresh."""
-        self._seq, self._I = -1, 0.0
+        """A new robot process took over: its sequence, its ``∫ f_s dt`` and its work start afresh."""
+        self.restart_sequence()
+        self._I, self._W = 0.0, 0.0
         self.n_restarts += 1
 
     def _command(self, applied_n: int) -> float:
@@ -103,8 +111,10 @@ class ExternalRobot:
     def set_K(self, K: float) -> None:
         self.K = K
 
-    def advance(self, v_sd_mps: float) -> None:
-        """End tick ``m``: ``v_sd`` is the command the slave sends for its slot (booked as readings come)."""
+    def advance(self, v_sd_mps: float, allowance_J: float | None = None) -> None:
+        """End tick ``m``: ``v_sd`` is the command the slave sends for its slot (booked as readings come),
+        ``allowance_J`` what it allows the robot's outputs (sent with it)."""
+        self.allowance_J = allowance_J
         n = self._m - self.playout_ticks
         if n >= 0:
             self._commands[n % COMMAND_HISTORY] = v_sd_mps

@@ -201,7 +201,8 @@ class SlaveConfig(_Section):
         unit="-", doc="model (the exact maps of the built-in arm and environment) | mujoco (a MuJoCo model, "
                       "slave.mujoco_model; the optional extra tdpc-net[mujoco])"))
     mujoco_model: str | None = field(default=None, metadata=dict(
-        unit="-", doc="slave.plant = mujoco: a shipped model (mujoco-spring, mujoco-contact) or an XML file"))
+        unit="-", doc="slave.plant = mujoco: a shipped model (mujoco-spring, mujoco-contact, mujoco-wrist) or "
+                      "an XML file"))
 
     robot: str = field(default="model", metadata=dict(
         unit="-", doc="model (the slave process steps slave.plant itself) | external (a robot process over "
@@ -216,7 +217,7 @@ class SlaveConfig(_Section):
             raise ScenarioError(f"slave.plant: unknown {self.plant!r}; choose one of model, mujoco")
         if self.plant == "mujoco" and self.mujoco_model is None:
             raise ScenarioError("slave.mujoco_model: slave.plant = mujoco needs a model (mujoco-spring, "
-                                "mujoco-contact or an XML file)")
+                                "mujoco-contact, mujoco-wrist or an XML file)")
 
 
 @dataclass(frozen=True)
@@ -310,6 +311,10 @@ class ControllerConfig(_Section):
     port_energy: str | None = field(default=None, metadata=dict(
         unit="-", doc="the TDPN ledgers count " + " | ".join(PORT_ENERGY_MODES) + " energy; unset: the "
                       "controller's default (docs/design.md §3.14)"))
+    plant_rate_guard: bool = field(default=False, metadata=dict(
+        unit="-", doc="the slave port's TDPN guard also at the plant's own steps (slave.plant = mujoco, or a "
+                      "robot process that runs it): no step's output beyond the master's input energy received "
+                      "(docs/design.md §3.16)"))
 
     def _validate(self) -> None:
         if not catalog.known(self.name):
@@ -414,6 +419,10 @@ class Scenario:
                 f"delay.playout_ticks = {self.delay.playout_ticks} is less than Tf/ΔT = {need}: "
                 f"every packet would arrive after its slot")
         check_history(self, self.round_trip_ticks)
+        if self.controller.plant_rate_guard and self.slave.plant != "mujoco" and self.slave.robot == "model":
+            raise ScenarioError("controller.plant_rate_guard: the guard runs at the plant's own steps, and the "
+                                f"built-in slave plant (slave.plant = {self.slave.plant}) has none within a tick; "
+                                "set slave.plant = mujoco, or slave.robot = external for a robot that runs it")
         if self.operator.excitation == "live" and self.master.device != "model":
             raise ScenarioError("operator.excitation = live drives the built-in hand model (master.device = "
                                 "model); with an external device the person holds the device (docs/devices.md)")

@@ -114,6 +114,9 @@ class SlaveCore:
         self._meas = self._sense()        # what the slave measures at the start of the coming tick
         self.control = control
         self.port = TdpnPort(self.dt_s, exact=scenario.exact_port_energy)   # the slave port's TDPN energies
+        #: the TDPN guard also at the plant's own steps (docs/design.md §3.16)
+        self._guard_steps = (scenario.controller.plant_rate_guard and control.guards_output
+                             and getattr(self.plant, "guards_steps", False))
         self._held = (0.0, 0.0)           # (f_s, v_sd) of the last tick: its exact energy, a tick late
         self._buffer: dict[int, ForwardPacket] = {}
         self.applied_n = -1
@@ -195,7 +198,10 @@ class SlaveCore:
         W_slave = port.book(-f_s * v_sd, self.dt_s * cmd.v_pc_slave_mps * f_s)
         self.E_s_J += self.dt_s * f_s * v_sd
         self._held = (f_s, v_sd)
-        p.advance(v_sd)
+        if self._guard_steps:             # no step's output beyond the master's input energy received
+            p.advance(v_sd, allowance_J=port.E_in_remote_J)
+        else:
+            p.advance(v_sd)
         if not self.stiffness.constant:
             p.set_K(self.stiffness.at(m + 1))
         if not self._reads_at_start:

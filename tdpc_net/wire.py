@@ -119,38 +119,46 @@ def _monotone(name: str, v: Any) -> float:
     return e
 
 
+def _bool(name: str, v: Any) -> bool:
+    if type(v) is not bool:
+        raise InvalidMessage(f"{name}: expected true or false, got {type(v).__name__}", "type")
+    return v
+
+
+def _nil_or(check: Any, name: str, v: Any, *bound: float) -> Any:
+    """``None`` for nil (a field a sender may leave out), else ``check(name, v, *bound)``."""
+    return None if v is None else check(name, v, *bound)
+
+
 def _dst(f: list) -> DeviceState:
     if len(f) != 4:
         raise InvalidMessage(f"dst: expected 4 fields, got {len(f)}", "field count")
-    f_h = math.nan if f[2] is None else _float("f_h_N", f[2], F_MAX_N)     # nil: not measured
-    return DeviceState(_float("x_m_m", f[0], X_MAX_M), _float("v_m_mps", f[1], V_MAX_MPS), f_h,
+    f_h = _nil_or(_float, "f_h_N", f[2], F_MAX_N)                          # nil: not measured
+    return DeviceState(_float("x_m_m", f[0], X_MAX_M), _float("v_m_mps", f[1], V_MAX_MPS),
+                       math.nan if f_h is None else f_h,
                        _int("applied_n", f[3], -1))
 
 
 def _dfc(f: list) -> DeviceForce:
     if len(f) != 3:
         raise InvalidMessage(f"dfc: expected 3 fields, got {len(f)}", "field count")
-    if type(f[2]) is not bool:
-        raise InvalidMessage(f"safe: expected true or false, got {type(f[2]).__name__}", "type")
-    return DeviceForce(_int("n", f[0], 0), _float("f_m_N", f[1], F_MAX_N), f[2])
+    return DeviceForce(_int("n", f[0], 0), _float("f_m_N", f[1], F_MAX_N), _bool("safe", f[2]))
 
 
 def _rst(f: list) -> RobotState:
-    if len(f) != 6:
-        raise InvalidMessage(f"rst: expected 6 fields, got {len(f)}", "field count")
-    if type(f[5]) is not bool:
-        raise InvalidMessage(f"contact: expected true or false, got {type(f[5]).__name__}", "type")
+    if len(f) != 7:
+        raise InvalidMessage(f"rst: expected 7 fields, got {len(f)}", "field count")
     return RobotState(_float("x_s_m", f[0], X_MAX_M), _float("v_s_mps", f[1], V_MAX_MPS),
                       _float("f_s_N", f[2], F_MAX_N), _float("impulse_Ns", f[3], E_MAX_J),
-                      _int("applied_n", f[4], -1), f[5])
+                      _int("applied_n", f[4], -1), _bool("contact", f[5]),
+                      _nil_or(_float, "work_J", f[6], E_MAX_J))                # nil: not reported
 
 
 def _rcm(f: list) -> RobotCommand:
-    if len(f) != 3:
-        raise InvalidMessage(f"rcm: expected 3 fields, got {len(f)}", "field count")
-    if type(f[2]) is not bool:
-        raise InvalidMessage(f"safe: expected true or false, got {type(f[2]).__name__}", "type")
-    return RobotCommand(_int("n", f[0], 0), _float("v_sd_mps", f[1], V_MAX_MPS), f[2])
+    if len(f) != 4:
+        raise InvalidMessage(f"rcm: expected 4 fields, got {len(f)}", "field count")
+    return RobotCommand(_int("n", f[0], 0), _float("v_sd_mps", f[1], V_MAX_MPS), _bool("safe", f[2]),
+                        _nil_or(_monotone, "allowance_J", f[3]))                # an input energy; nil: no guard
 
 
 def _opi(f: list) -> OperatorIntent:
@@ -197,8 +205,8 @@ SCHEMAS = {
     "opi": (1, lambda b: [b.x_cmd_m, b.v_cmd_mps, b.stamp_ns], _opi),
     "opd": (1, lambda b: [b.n, b.f_m_N, b.x_m_m, b.x_s_m, b.W_J, b.x_cmd_m], _opd),
     # the robot contract (docs/devices.md): the arm's state in, the velocity command out, at the slave
-    "rst": (1, lambda b: [b.x_s_m, b.v_s_mps, b.f_s_N, b.impulse_Ns, b.applied_n, b.contact], _rst),
-    "rcm": (1, lambda b: [b.n, b.v_sd_mps, b.safe], _rcm),
+    "rst": (2, lambda b: [b.x_s_m, b.v_s_mps, b.f_s_N, b.impulse_Ns, b.applied_n, b.contact, b.work_J], _rst),
+    "rcm": (2, lambda b: [b.n, b.v_sd_mps, b.safe, b.allowance_J], _rcm),
 }
 
 

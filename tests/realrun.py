@@ -101,3 +101,21 @@ def verified(path: Path) -> readback.Recorded:
     p = subprocess.run([RERUN, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     return readback.read(path)
+
+
+def put_as_stranger(d: Demo, key: str, t0: int, frames, rounds: int = 20) -> None:
+    """From a peer of no role, once the run's own source on ``key`` is heard (its identity pinned, 1 s
+    after the grid's start ``t0``): ``rounds`` rounds of ``frames(seq)``, each a list of raw frames."""
+    import zenoh
+
+    with zenoh.open(d.stranger_config()) as z:
+        pub = z.declare_publisher(key)
+        deadline = time.monotonic() + 5
+        while not pub.matching_status.matching:          # a condition, not a sleep
+            if time.monotonic() > deadline:
+                raise AssertionError(f"no subscriber of {key} matched within 5 s")
+            threading.Event().wait(0.01)
+        threading.Event().wait(max(t0 + 1_000_000_000 - time.time_ns(), 0) / 1e9)
+        for seq in range(rounds):
+            for frame in frames(seq):
+                pub.put(frame)

@@ -18,7 +18,7 @@ import time
 import numpy as np
 import pytest
 
-from realrun import verified
+from realrun import put_as_stranger, verified
 from tdpc_net import wire
 from tdpc_net.analysis.verdict import Bounds
 from tdpc_net.messages import DeviceState
@@ -81,24 +81,13 @@ def test_a_killed_device_puts_the_master_in_its_safe_state_until_the_restarted_o
 
 
 def test_frames_that_are_not_the_device_s_are_counted_and_never_applied(demo, tmp_path):
-    import zenoh
-
     session = "device-hostile-" + os.urandom(3).hex()
     d, t0, _ = run(demo, tmp_path, 4, "--session", session)
     forged = DeviceState(0.5, 50.0, 0.0, -1)             # a handle flung at 50 m/s
     bogus = [b"\x00" * 20, wire.encode("dst", "other", 0, time.time_ns(), forged, src=7),
              wire.encode("dfc", session, 0, time.time_ns(), wire.DeviceForce(1, 1.0), src=7)]
-    with zenoh.open(d.stranger_config()) as z:
-        pub = z.declare_publisher(f"tdpc/{session}/device/state")
-        deadline = time.monotonic() + 5
-        while not pub.matching_status.matching:          # a condition, not a sleep
-            assert time.monotonic() < deadline, "the master's device subscriber never matched"
-            threading.Event().wait(0.01)
-        # once the device is heard from (its identity pinned): a stranger then is a second source
-        threading.Event().wait(max(t0 + 1_000_000_000 - time.time_ns(), 0) / 1e9)
-        for seq in range(20):
-            for frame in (*bogus, wire.encode("dst", session, seq, time.time_ns(), forged, src=7)):
-                pub.put(frame)
+    put_as_stranger(d, f"tdpc/{session}/device/state", t0,
+                    lambda seq: [*bogus, wire.encode("dst", session, seq, time.time_ns(), forged, src=7)])
     rc, out = d.finish()
     m = json.loads(out)
     rx = m["device"]["master"]["rx"]

@@ -13,8 +13,8 @@ def test_the_fields_are_those_of_docs_design_in_wire_order():
     assert DeviceForce._fields == ("n", "f_m_N", "safe")
     assert OperatorIntent._fields == ("x_cmd_m", "v_cmd_mps", "stamp_ns")
     assert OperatorDisplay._fields == ("n", "f_m_N", "x_m_m", "x_s_m", "W_J", "x_cmd_m")
-    assert RobotState._fields == ("x_s_m", "v_s_mps", "f_s_N", "impulse_Ns", "applied_n", "contact")
-    assert RobotCommand._fields == ("n", "v_sd_mps", "safe")
+    assert RobotState._fields == ("x_s_m", "v_s_mps", "f_s_N", "impulse_Ns", "applied_n", "contact", "work_J")
+    assert RobotCommand._fields == ("n", "v_sd_mps", "safe", "allowance_J")
 
 
 def test_every_physical_field_says_its_unit():
@@ -31,3 +31,8 @@ def test_the_energies_and_waves_default_to_zero_for_controllers_that_send_none()
     assert (f.E_in_J, f.u_sqrtW) == (0.0, 0.0)
     b = BackwardPacket(3, 0.5, 0.1, 2, 0.09, 1e-3, 2e-3)
     assert (b.E_in_J, b.prev_v_sqrtW, b.E_out_J) == (0.0, 0.0, 0.0)
+
+
+def test_a_robot_s_work_and_its_allowance_are_none_where_not_reported():
+    assert RobotState(0.0, 0.0, 0.0, 0.0, -1, False).work_J is None         # the slave books v_sd·ΔI
+    assert RobotCommand(1, 0.0).allowance_J is None                          # no guard asked

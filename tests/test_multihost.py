@@ -10,6 +10,7 @@ is their only link, and they are its clients (README, "More than one machine").
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import json
 import os
@@ -86,11 +87,14 @@ def _wait_for_line(p: subprocess.Popen, line: str, *, timeout_s: float) -> None:
 
 
 def run_on_three_hosts(ns, tmp_path, session: str, endpoints: dict[str, str], *, configs=None, duration_s=6,
-                       beside=()) -> tuple[dict[str, dict], list[dict]]:
+                       beside=(), giving_up=()) -> tuple[dict[str, dict], list[dict]]:
     """Relay (a router on ``endpoints["relay_m"]`` and ``["relay_s"]``), master and slave (its clients)
     in their namespaces, begun by ``tdpc-net start`` from the relay's host; ``configs`` role → Zenoh
-    configuration.  ``beside``: (namespace, argv) of processes started with them, sent SIGTERM once
-    the run has ended; each prints one JSON object.  Returns the run's reports and those objects."""
+    configuration.  ``beside``: (namespace, argv) of processes started with them, the run begun once
+    each is ready, sent SIGTERM once it has ended; ``giving_up``: the same for processes expected to give
+    up on their own (a peer that cannot connect: it tries for its connect timeout while the run goes on),
+    waited for after the run.  Each prints one JSON object.  Returns the run's reports and those objects,
+    ``beside``'s then ``giving_up``'s."""
     conf = (lambda role: ["--zenoh-config", str(configs[role])]) if configs else (lambda role: [])
     cmds = {
         "relay": ["relay", "--mode", "router", "--listen", endpoints["relay_m"], "--listen", endpoints["relay_s"],
@@ -106,10 +110,10 @@ def run_on_three_hosts(ns, tmp_path, session: str, endpoints: dict[str, str], *,
                 ["ip", "netns", "exec", ns[role], *CLI, *cmd, *conf(role), "--session", session,
                  "--out", str(tmp_path / role)],
                 stdout=subprocess.DEVNULL, stderr=open(tmp_path / f"{role}.log", "w"), start_new_session=True)
-        for host, argv in beside:
+        for host, argv in (*beside, *giving_up):
             others.append(subprocess.Popen(["ip", "netns", "exec", ns[host], *argv], stdout=subprocess.PIPE,
                                            stderr=subprocess.PIPE, text=True, start_new_session=True))
-        for p in others:                  # each is putting, or has given up, before the run begins
+        for p in others[:len(beside)]:    # each is putting, or has given up, before the run begins
             _wait_for_line(p, "putting", timeout_s=60)
         start = subprocess.run(["ip", "netns", "exec", ns["relay"], *CLI, "start", "--session", session,
                                 "--connect", endpoints["relay_m"], "--duration", str(duration_s), "--profile", "paper",
@@ -119,8 +123,12 @@ def run_on_three_hosts(ns, tmp_path, session: str, endpoints: dict[str, str], *,
         for role, p in procs.items():
             assert p.wait(timeout=60) == 0, (tmp_path / f"{role}.log").read_text()
         printed = []
-        for p in others:
-            os.killpg(p.pid, signal.SIGTERM)
+        for i, p in enumerate(others):
+            if i >= len(beside):          # it gives up by itself; one still running is stopped, and says so
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    p.wait(timeout=30)
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
             out, err = p.communicate(timeout=60)
             assert p.returncode == 0, err
             printed.append(json.loads(out))
@@ -204,11 +212,11 @@ def test_with_mutual_tls_and_access_control_only_the_run_s_processes_get_in(host
         return [sys.executable, str(INTRUDER), "--config", str(config), "--connect", endpoints["relay_m"],
                 "--session", session, *(a for k in puts for a in ("--put", k))]
 
-    reports, (uncertified, stranger, member) = run_on_three_hosts(
+    reports, (stranger, member, uncertified) = run_on_three_hosts(
         ns, tmp_path, session, endpoints, configs=configs,
-        beside=[("master", intruder(no_certificate, "bwd/tx")),
-                ("master", intruder(stranger_config(pki, tmp_path), "bwd/tx", "bwd/rx")),
-                ("master", intruder(configs["master"], "bwd/tx"))])
+        beside=[("master", intruder(stranger_config(pki, tmp_path), "bwd/tx", "bwd/rx")),
+                ("master", intruder(configs["master"], "bwd/tx"))],
+        giving_up=[("master", intruder(no_certificate, "bwd/tx"))])
     # no client certificate: no connection
     assert uncertified["connected"] is False, uncertified
     # the certified ones were connected to the relay and put all through the run

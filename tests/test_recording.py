@@ -206,7 +206,8 @@ def test_the_blueprint_has_an_environment_tab_showing_every_environment_entity(o
     env = {p for p in rec.series if p.startswith(("/slave/environment/", "/run/environment/", "/run/estimator/"))}
     assert len(env) == 6 and env <= shown
     assert {"/slave/force", "/slave/sensor/velocity"} <= shown      # what the slave measures, beside the truth
-    assert shown <= set(rec.series)                                 # nothing shown that is not recorded
+    # nothing shown that is not recorded (a robot process's states: real-time runs with one only)
+    assert shown - {entities.ROBOT_STATE} <= set(rec.series)
 
 
 def test_an_offline_recording_is_named_and_carries_its_run_properties_and_summary(offline):

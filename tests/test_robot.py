@@ -73,3 +73,29 @@ def test_the_offline_simulator_says_it_has_no_robot_process():
     from tdpc_net.simulator import simulate
     with pytest.raises(ScenarioError, match=r"slave.robot = 'external'.*slave.plant = mujoco"):
         simulate(Scenario().with_overrides({"slave.robot": "external"}))
+
+
+def test_a_robot_that_reports_its_work_is_booked_by_it_and_its_commands_carry_the_allowance():
+    """A robot that cuts its setpoint within a command (``controller.plant_rate_guard``) applied less than the
+    command: the slave books the robot's own ∫ v·f_s dt, not v_sd·ΔI; a new process's work starts afresh."""
+    r = ExternalRobot(K=5.0, dt_s=0.01, timeout_s=0.05, playout_ticks=0)
+    r.take(0, [(0, RobotState(0.0, 0.0, 0.0, 0.0, -1, False, 0.0))])
+    r.advance(0.5, allowance_J=0.002)
+    assert r.allowance_J == 0.002
+    r.take(1, [(1, RobotState(0.0, 0.0, 1.0, 0.01, 0, True, 0.0015))])    # v_sd·ΔI would be 5 mJ
+    assert r.E_s_cont_J == pytest.approx(0.0015) and r.held_work_J(0.5, 0.01) == pytest.approx(0.0015)
+    r.restarted()
+    r.take(2, [(0, RobotState(0.0, 0.0, 1.0, 0.0, -1, True, 0.0)), (1, RobotState(0.0, 0.0, 1.0, 0.001, 0, True,
+                                                                                    0.0004))])
+    assert r.E_s_cont_J == pytest.approx(0.0019) and r.n_unknown_command == 0
+    r.advance(0.5)
+    assert r.allowance_J is None                                              # no guard asked
+
+
+def test_the_plant_rate_guard_needs_a_plant_with_steps():
+    with pytest.raises(ScenarioError, match=r"controller.plant_rate_guard: .* the built-in slave plant "
+                                            r"\(slave.plant = model\) has none within a tick; set slave.plant = mujoco"):
+        Scenario().with_overrides({"controller.plant_rate_guard": True})
+    # a robot process of one's own may run it: the slave sends the allowance (the built-in arm ignores it)
+    sc = Scenario().with_overrides({"controller.plant_rate_guard": True, "slave.robot": "external"})
+    assert sc.controller.plant_rate_guard and sc.slave.plant == "model"

@@ -200,3 +200,38 @@ def test_what_it_keeps_does_not_grow_with_the_run():
     assert max(held) <= 4 * poll + 2 * rs.chatter.block
     assert max(held[len(held) // 2:]) <= max(held[:len(held) // 2]) + poll
     assert len(out.build().series["/run/energy/W_true"]["W_true_J"]) == len(result.slave["n"]) - result.playout_ticks
+
+
+class _Events:
+    def __init__(self):
+        self.texts: list[tuple[int, str]] = []
+
+    def event(self, text: str, *, level: str, time_ns: int, wall_ns: int | None = None) -> None:
+        self.texts.append((time_ns, text))
+
+
+def test_contacts_made_and_left_are_events_and_a_chattering_contact_is_counted_past_the_cap():
+    from tdpc_net.analysis.run_summary import MAX_CONTACT_EVENTS, ContactEvents
+
+    out = _Events()
+    events = ContactEvents(out, dt_ns=10_000_000, t0_ns=None)
+    contact = np.zeros(1000, dtype=bool)
+    contact[100:300] = True                       # made at 100, left at 300 ...
+    contact[500:] = np.arange(500) % 2 == 0       # ... then chattering from tick 500: 500 changes
+    for lo in range(0, 1000, 64):                 # in blocks, as the rows come
+        events.add(np.arange(lo, min(lo + 64, 1000)), contact[lo:lo + 64])
+    events.finish()
+    assert out.texts[:2] == [(1_000_000_000, "slave: contact made at tick 100"),
+                             (3_000_000_000, "slave: contact left at tick 300")]
+    assert len(out.texts) == MAX_CONTACT_EVENTS + 1 and out.texts[2][1] == "slave: contact made at tick 500"
+    assert out.texts[-1][1] == f"slave: {502 - MAX_CONTACT_EVENTS} more contact changes, not logged one by one (502 in all)"
+
+
+def test_a_contact_from_the_first_tick_on_is_no_event():
+    out = _Events()
+    from tdpc_net.analysis.run_summary import ContactEvents
+
+    events = ContactEvents(out, dt_ns=10_000_000, t0_ns=None)
+    events.add(np.arange(100), np.ones(100))      # the spring–damper: touching throughout
+    events.finish()
+    assert out.texts == []

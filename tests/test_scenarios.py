@@ -14,8 +14,8 @@ from tdpc_net.metrics import compute
 from tdpc_net.scenario import Scenario, ScenarioError
 from tdpc_net.simulator import simulate
 
-SHIPPED = ("identification", "mujoco-contact", "mujoco-spring", "noisy-sensor", "paper", "stiffness-step",
-           "wall-contact")
+SHIPPED = ("identification", "mujoco-contact", "mujoco-spring", "mujoco-wrist", "noisy-sensor", "paper",
+           "stiffness-step", "wall-contact")
 
 
 def metrics_of(name: str, **overrides):
@@ -41,7 +41,9 @@ def test_each_scenario_is_the_paper_s_but_for_what_it_sets():
         "stiffness-step": {"environment.K_steps", "timing.duration_s"},
         "mujoco-spring": {"slave.plant", "slave.mujoco_model"},
         "mujoco-contact": {"slave.plant", "slave.mujoco_model", "environment.model", "environment.wall_x_m",
-                           "environment.K", "environment.B"},
+                           "environment.K", "environment.B", "controller.plant_rate_guard"},
+        "mujoco-wrist": {"slave.plant", "slave.mujoco_model", "environment.model", "environment.wall_x_m",
+                         "environment.K", "environment.B", "controller.plant_rate_guard"},
     }
 
 

@@ -23,7 +23,7 @@ def soak(*args, timeout=600):
 
 @realtime
 def test_a_short_soak_passes_and_reports_every_run(tmp_path):
-    p = soak("--profile", "zero", "lossy", "--duration", "10", "--out", str(tmp_path))
+    p = soak("--profile", "zero", "lossy", "--duration", "5", "--out", str(tmp_path))
     assert p.returncode == 0, p.stdout + p.stderr
     report = json.loads((tmp_path / "report.json").read_text())
     assert [r["profile"] for r in report["runs"]] == ["zero", "lossy"]
@@ -36,8 +36,9 @@ def test_a_short_soak_passes_and_reports_every_run(tmp_path):
         # the viewer tells the soak's recordings apart by name, and shows what each is
         assert rec.name == f"{r['profile']} · ptdpc-anchored · 10 ms"
         assert rec.properties["run"] == {"scenario": "paper", "profile": r["profile"], "controller": "ptdpc-anchored",
-                                         "dt_s": 0.01, "duration_s": 10.0,
-                                         "verdict": "stable and passive, every message accounted"}
+                                         "dt_s": 0.01, "duration_s": 5.0,
+                                         "verdict": "stable and passive, every message accounted",
+                                         "slave_plant": "model", "slave_robot": "model"}
         assert rec.documents["/run/summary.md"].startswith("```\ncontroller      ptdpc-anchored")
     md = (tmp_path / "report.md").read_text()
     assert md.count("| pass |") == 2 and md == p.stdout

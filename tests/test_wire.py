@@ -19,7 +19,9 @@ def test_round_trip_of_every_kind():
                        ("dst", DeviceState(0.01, -0.2, 0.5, 41)), ("dfc", DeviceForce(42, -0.3, False)),
                        ("opi", OperatorIntent(0.02, 0.1, 1_797_000_000_000_000_000)),
                        ("opd", OperatorDisplay(9, 0.4, 0.01, 0.008, 0.002, 0.011)),
-                       ("rst", RobotState(0.02, 0.1, 1.5, 0.03, 40, True)), ("rcm", RobotCommand(41, -0.05, False))):
+                       ("rst", RobotState(0.02, 0.1, 1.5, 0.03, 40, True)), ("rcm", RobotCommand(41, -0.05, False)),
+                       ("rst", RobotState(0.02, 0.1, 1.5, 0.03, 40, True, 0.0125)),
+                       ("rcm", RobotCommand(41, -0.05, False, 0.0042))):
         env = wire.decode(wire.encode(kind, "s1", 3, 99, body, src=77), session="s1", kind=kind)
         assert (env.kind, env.session, env.src, env.seq, env.stamp_ns, env.body) == (kind, "s1", 77, 3, 99, body)
 
@@ -73,9 +75,13 @@ def frame_of(items):
     (["opi", 1, "s", 0, 0, 0, 0.01, math.nan, 5], r"v_cmd_mps = nan not finite", "not finite"),
     (["opi", 1, "s", 0, 0, 0, 0.01, 0.0, 5.0], r"stamp_ns: expected an integer, got float", "type"),
     (["opd", 1, "s", 0, 0, 0, 1, 0.0, 0.0, 0.0, 0.0], r"opd: expected 6 fields, got 5", "field count"),
-    (["rst", 1, "s", 0, 0, 0, 0.0, 0.0, 0.0, 0.0, -1, 1], r"contact: expected true or false, got int", "type"),
-    (["rst", 1, "s", 0, 0, 0, 0.0, 0.0, math.inf, 0.0, -1, True], r"f_s_N = inf not finite", "not finite"),
-    (["rcm", 1, "s", 0, 0, 0, 1, 2e3, False], r"v_sd_mps = 2000.0 beyond ±1000", "out of range"),
+    (["rst", 2, "s", 0, 0, 0, 0.0, 0.0, 0.0, 0.0, -1, 1, None], r"contact: expected true or false, got int", "type"),
+    (["rst", 2, "s", 0, 0, 0, 0.0, 0.0, math.inf, 0.0, -1, True, None], r"f_s_N = inf not finite", "not finite"),
+    (["rst", 2, "s", 0, 0, 0, 0.0, 0.0, 0.0, 0.0, -1, True, "1"], r"work_J: expected a number, got str", "type"),
+    (["rst", 2, "s", 0, 0, 0, 0.0, 0.0, 0.0, 0.0, -1, True], r"rst: expected 7 fields, got 6", "field count"),
+    (["rcm", 2, "s", 0, 0, 0, 1, 2e3, False, None], r"v_sd_mps = 2000.0 beyond ±1000", "out of range"),
+    (["rcm", 2, "s", 0, 0, 0, 1, 0.1, False, -1.0],
+     r"allowance_J = -1.0 negative \(a port's input or output energy is monotone", "out of range"),
     (["fwd", 3, "s", 0, 0, 0, True, 0.0, 0.0, 0.0, 0.0], r"n: expected an integer, got bool", "type"),
 ])
 def test_invalid_content_is_named(items, match, reason):

@@ -12,7 +12,7 @@ import numpy as np
 from ..io.json_text import dumps
 from ..io.entities import FIELDS
 from ..io.rerun_writer import (FILE_FLUSH_TIMEOUT_S, RerunRecorder, Tee, TickTable, blueprint, close_stream,
-                               name_and_properties, open_stream, queue_run_events)
+                               name_and_properties, open_stream, plant_properties, queue_run_events)
 from ..scenario import to_dict
 from .run_summary import RunSummary
 from .verdict import verdict_text
@@ -43,7 +43,8 @@ def save_result(result: Any, path: str | Path, *, recording_id: str,
             rec.document("/run/summary", dumps(summary))
             verdict = verdict_text(summary)
             name_and_properties(rec, scenario=scenario_name, profile=result.profile, controller=sc.controller.name,
-                                dt_s=sc.timing.dt_s, duration_s=sc.n_ticks * sc.timing.dt_s, verdict=verdict)
+                                dt_s=sc.timing.dt_s, duration_s=sc.n_ticks * sc.timing.dt_s, verdict=verdict,
+                                plant=plant_properties(sc.slave))
             queue_run_events(rec, verdict, end_ns=sc.n_ticks * sc.dt_ns)
         if summary_md is not None:
             rec.document("/run/summary.md", summary_md, markdown=True)

@@ -100,6 +100,41 @@ class SafeEvents:
                            wall_ns=None if self.t0_ns is None else self.t0_ns + t)
 
 
+class ContactEvents:
+    """The slave's contacts as they begin and end, on the timelines (``contact`` of its ticks: a wall's,
+    MuJoCo's ``ncon > 0``, a robot's report); the first :data:`MAX_CONTACT_EVENTS` of a run, then
+    one event saying how many more there were."""
+
+    def __init__(self, out: RunRecorder | None, dt_ns: int, t0_ns: int | None):
+        self.out, self.dt_ns, self.t0_ns = out, dt_ns, t0_ns
+        self.contact: bool | None = None       # at the last row; None before the first (no event for it)
+        self.n_changes = 0
+        self.last_tick = 0
+
+    def add(self, ticks: np.ndarray, contact: np.ndarray) -> None:
+        if self.out is None or not len(contact):
+            return
+        c = contact.astype(bool)
+        first = c[0] if self.contact is None else self.contact
+        change = np.flatnonzero(np.r_[c[0] != first, c[1:] != c[:-1]])
+        self.contact, self.last_tick = bool(c[-1]), int(ticks[-1])
+        for i in change.tolist():
+            self.n_changes += 1
+            if self.n_changes <= MAX_CONTACT_EVENTS:
+                self._event(f"slave: contact {'made' if c[i] else 'left'} at tick {int(ticks[i])}", int(ticks[i]))
+
+    def finish(self) -> None:
+        if self.n_changes > MAX_CONTACT_EVENTS:
+            self._event(f"slave: {self.n_changes - MAX_CONTACT_EVENTS} more contact changes, not logged one by one "
+                        f"({self.n_changes} in all)", self.last_tick)
+
+    def _event(self, text: str, tick: int) -> None:
+        if self.out is None:
+            return
+        t = tick * self.dt_ns
+        self.out.event(text, level="INFO", time_ns=t, wall_ns=None if self.t0_ns is None else self.t0_ns + t)
+
+
 class Contact:
     """``peak_impulse_N``, ``drift_m``, ``contact_fraction``, ``contact_onsets`` (metrics._contact),
     over the served slots as they come."""
@@ -160,6 +195,8 @@ def _largest(prev: float | None, x: np.ndarray) -> float:
     return float(np.max(x) if prev is None else np.maximum(prev, np.max(x)))
 
 
+#: contact changes a run logs one by one (a chattering contact makes thousands); the rest are counted
+MAX_CONTACT_EVENTS = 200
 #: the processes' counters entities (:class:`tdpc_net.runtime.runfiles.CountsLog`) → role
 COUNTS_PATHS = {f"/{role}/network/counts": role for role in ("master", "slave")}
 
@@ -247,6 +284,7 @@ class RunSummary(NullRecorder):
         self.E_m = SeqSum()
         self.chatter = StreamingChatter(self.dt_s, self.settle_s)
         self.safe = {r: SafeEvents(r, out, self.dt_ns, t0_ns) for r in ("master", "slave")}
+        self.contact_events = ContactEvents(out, self.dt_ns, t0_ns)
         # the joins
         self.master_by_slot = Keyed()     # E_m sum, v_m, f_hat, x_m of tick n, for the slave's slot n
         self.slave_rows = Fifo()          # slave rows waiting for the master's of their slot
@@ -273,6 +311,7 @@ class RunSummary(NullRecorder):
         the relay's deliveries' run time."""
         for events in self.safe.values():
             events.t0_ns = t0_ns
+        self.contact_events.t0_ns = t0_ns
         self.processes.t0_ns = t0_ns
 
     # -- the recorder interface ------------------------------------------------------------
@@ -363,6 +402,7 @@ class RunSummary(NullRecorder):
             self.min_W_slave = _min0(self.min_W_slave, S["W_slave_J"])
         self.K_last = float(S["K_env_Npm"][-1])
         self.safe["slave"].add(S["m"], S["safe"])
+        self.contact_events.add(S["m"], S["contact"])
         n = S["n"]
         self.last_slot["slave"] = int(n[-1])
         self.slave_rows.extend({f: S[f] for f in ("n", "f_s_true_N", "v_sd_mps", "v_s_mps", "contact",
@@ -490,6 +530,7 @@ class RunSummary(NullRecorder):
     def finish(self) -> None:
         """Every row left (the children have ended, or the file is read): joins resolve with what came."""
         self._advance(final=True)
+        self.contact_events.finish()
 
     def metrics(self, *, profile: str | None, counts: dict[str, int], final_E_m_cont_J: float,
                 final_E_s_cont_J: float) -> dict[str, Any]:

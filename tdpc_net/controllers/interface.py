@@ -133,9 +133,13 @@ class SlaveControl:
     Attributes
     ----------
     n_guarded : slots on which a denominator guard vetoed the slave's own action.
+    guards_output : the slave port's output is bounded by the master's input energy (a TDPN guard), so
+        that the guard can also run at the plant's own steps (``controller.plant_rate_guard``,
+        docs/design.md §3.16).
     """
 
     n_guarded = 0
+    guards_output = False
 
     def apply(self, pkt: ForwardPacket) -> None:
         """The packet the slot applies (a missed slot holds the last one applied)."""

@@ -100,6 +100,8 @@ class TdpnSlave(SlaveControl):
     ``v_pc_max_mps`` overrides the scenario's cap.
     """
 
+    guards_output = True
+
     def __init__(self, scenario: Scenario, v_pc_max_mps: float | None = None):
         c = scenario.controller
         self.dt_s = scenario.timing.dt_s

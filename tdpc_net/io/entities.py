@@ -91,6 +91,8 @@ FILLED = {
 EVENTS = "/run/events"
 #: real-time runs: how far behind the run the launcher's stream was at each of its polls [s]
 LIVE_LAG = "/run/live/lag"
+#: a robot process's states as the slave took them (real-time runs with ``slave.robot = "external"``)
+ROBOT_STATE = "/robot/state"
 #: the run's properties (``Recorder.properties``): what it is, and how it ended
 RUN_PROPERTIES = "run"
 #: θ_true and ‖θ − θ_true‖/‖θ_true‖ per master tick, where the environment is linear

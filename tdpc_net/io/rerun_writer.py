@@ -12,12 +12,16 @@ from __future__ import annotations
 
 from collections import deque
 from pathlib import Path
-from typing import Any, Iterable
+from typing import TYPE_CHECKING, Any, Iterable
 
 import numpy as np
 
-from .entities import APPLICATION_ID, EVENTS, FIELDS, GROUPS, LIVE_LAG, RUN_PROPERTIES, TICK_FIELD, series_colors
+from .entities import (APPLICATION_ID, EVENTS, FIELDS, GROUPS, LIVE_LAG, ROBOT_STATE, RUN_PROPERTIES, TICK_FIELD,
+                       series_colors)
 from .recorder import Recorder, RunRecorder
+
+if TYPE_CHECKING:
+    from tdpc_net.scenario import SlaveConfig
 
 
 class RerunRecorder:
@@ -268,6 +272,7 @@ def blueprint() -> Any:
         ts("stiffness K [N/m]", "/slave/environment/stiffness"),
         ts("estimator θ against θ_true", "/master/estimator/theta", "/run/estimator/theta_true"),
         ts("‖θ − θ_true‖ / ‖θ_true‖", "/run/estimator/theta_error"),
+        ts("a robot process's states as it reported them (docs/devices.md)", ROBOT_STATE),
         grid_columns=2, name="environment")
     exchange = rrb.Grid(
         ts("TDPN energies at the master [J]", "/master/tdpn/energy", "/master/energy/observer"),
@@ -287,14 +292,26 @@ def run_name(*, profile: str | None, controller: str, dt_s: float) -> str:
     return f"{profile or 'constant'} · {controller} · {dt_s * 1e3:g} ms"
 
 
+def plant_properties(slave: SlaveConfig) -> dict[str, str]:
+    """What is at the slave, for the ``run`` properties: ``slave_plant`` (model, mujoco), ``slave_robot``
+    (model: stepped by the slave process; external: a robot process) and, for MuJoCo, the model's
+    file name (``mujoco_model``)."""
+    out = {"slave_plant": slave.plant, "slave_robot": slave.robot}
+    if slave.plant == "mujoco" and slave.mujoco_model is not None:
+        from tdpc_net.mujoco_plant import model_path           # the path only: MuJoCo is not imported
+        out["mujoco_model"] = model_path(slave.mujoco_model).name
+    return out
+
+
 def name_and_properties(recorder: RunRecorder, *, scenario: str, profile: str | None, controller: str,
-                        dt_s: float, duration_s: float, verdict: str) -> None:
+                        dt_s: float, duration_s: float, verdict: str, plant: dict[str, str]) -> None:
     """The recording's name and its ``run`` properties: scenario, profile, controller, ΔT, the verdict's
-    text (:func:`tdpc_net.analysis.verdict.verdict_text`)."""
+    text (:func:`tdpc_net.analysis.verdict.verdict_text`), what is at the slave (``plant``:
+    :func:`plant_properties`)."""
     recorder.name(run_name(profile=profile, controller=controller, dt_s=dt_s))
     recorder.properties(RUN_PROPERTIES, {"scenario": scenario, "profile": profile or "constant",
                                          "controller": controller, "dt_s": dt_s, "duration_s": duration_s,
-                                         "verdict": verdict})
+                                         "verdict": verdict, **plant})
 
 
 #: an event's level by how its text begins (the launcher's events, docs/faults.md)

@@ -89,6 +89,9 @@ class DaskExecutor:
             return self._client
         from distributed import Client, LocalCluster
 
+        # a connection the scheduler closed is logged at INFO with its traceback (distributed's own
+        # _background_send): a lost scheduler is said once, by ExecutorError, not as a traceback
+        logging.getLogger("distributed.batched").setLevel(logging.WARNING)
         if self.address == LOCAL:
             self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
                                          host="127.0.0.1", dashboard_address=None)

@@ -412,15 +412,18 @@ def run_device(*, duration_s: float = 20.0) -> dict[str, Any]:
     return out
 
 
+def _demo_summary(dt_s: float, duration_s: float, flags: tuple[str, ...], save: Path) -> dict[str, Any]:
+    """A demo's printed summary; a demo that printed none (not one that judged its run unstable) fails."""
+    p = subprocess.run([*command(), "demo", "--dt", repr(dt_s), "--duration", repr(duration_s), "--json", *flags,
+                        "--save", str(save)], capture_output=True, text=True, timeout=duration_s + 120)
+    if not p.stdout:
+        raise RuntimeError(f"demo {' '.join(flags)} at ΔT = {dt_s} s failed ({p.returncode}):\n{p.stderr[-2000:]}")
+    return dict(json.loads(p.stdout))
+
+
 def _device_demo(dt_s: float, duration_s: float, device: str, tmp: Path) -> dict[str, Any]:
     """One demo with ``master.device = device``: its verdict, energies, tracking; the device contract's figures."""
-    p = subprocess.run([*command(), "demo", "--dt", repr(dt_s), "--duration", repr(duration_s), "--json",
-                        "--set", f"master.device={device}", "--save", str(tmp / f"{device}.rrd")],
-                       capture_output=True, text=True, timeout=duration_s + 120)
-    if not p.stdout:
-        raise RuntimeError(f"demo with master.device = {device} at ΔT = {dt_s} s failed ({p.returncode}):\n"
-                           f"{p.stderr[-2000:]}")
-    m = json.loads(p.stdout)
+    m = _demo_summary(dt_s, duration_s, ("--set", f"master.device={device}"), tmp / f"{device}.rrd")
     keys = ("stable", "passive", "min_E_cont_J", "min_W_true_J", "rms_track_mps", "rms_force_transparency_N")
     row: dict[str, Any] = {k: m[k] for k in keys} | {"missed": {r: t["missed_deadlines"] for r, t in m["timing"].items()}}
     if device == "external":
@@ -430,6 +433,42 @@ def _device_demo(dt_s: float, duration_s: float, device: str, tmp: Path) -> dict
                          "E_m_cont_J": {"master": master["E_m_cont_J"], "device": process["E_m_cont_J"]},
                          "period_error_us": process["timing"]["period_error_us"],
                          "missed": process["timing"]["missed_deadlines"], "cpu_share": process["timing"]["cpu_share"]}
+    return row
+
+
+#: the slaves ``bench --robot`` runs side by side: (name, demo flags)
+ROBOT_RUNS = (("built-in", ()), ("robot", ("--set", "slave.robot=external")),
+              ("mujoco", ("--scenario", "mujoco-spring", "--set", "slave.robot=external")))
+
+
+def run_robot(*, duration_s: float = 20.0, dt_s: float = 0.001) -> dict[str, Any]:
+    """What a robot process costs beside the built-in slave: real demos of the same length in one session —
+    the slave stepping its own arm, the emulated robot (the built-in arm behind the robot contract) and
+    the MuJoCo robot (``mujoco-spring``, the same system) — each side's step time and CPU share, the
+    robot process's at its 1 kHz, tracking and energies; and the arm's step alone, in-process."""
+    out: dict[str, Any] = {"duration_s": duration_s, "dt_s": dt_s}
+    with tempfile.TemporaryDirectory(prefix="tdpc-bench-robot-") as tmp:
+        for name, flags in ROBOT_RUNS:
+            out[name] = _robot_demo(dt_s, duration_s, name, flags, Path(tmp))
+    out["slave_step_in_process"] = {name: _slave_step_stats(name, dt_s, duration_s)
+                                    for name in ("paper", "mujoco-spring")}
+    return out
+
+
+def _robot_demo(dt_s: float, duration_s: float, name: str, flags: tuple[str, ...], tmp: Path) -> dict[str, Any]:
+    """One demo of ``bench --robot``: its verdict, energies, tracking, the slave's and the robot's timing."""
+    m = _demo_summary(dt_s, duration_s, flags, tmp / f"{name}.rrd")
+    keys = ("stable", "passive", "min_E_cont_J", "min_W_true_J", "rms_track_mps")
+    slave = m["timing"]["slave"]
+    row: dict[str, Any] = {k: m[k] for k in keys} | {
+        "slave": {"step_us": slave["step_us"], "cpu_share": slave["cpu_share"], "missed": slave["missed_deadlines"]}}
+    if "robot" in m:
+        robot, link = m["robot"]["process"], m["robot"]["slave"]
+        row["robot"] = {"period_s": robot["period_s"], "step_us": robot["timing"]["step_us"],
+                        "cpu_share": robot["timing"]["cpu_share"], "missed": robot["timing"]["missed_deadlines"],
+                        "period_error_us": robot["timing"]["period_error_us"], "state_age_us": link["state_age_us"],
+                        "max_rss_mib": robot["usage"]["max_rss_mib"],
+                        "E_s_cont_J": {"slave": link["E_s_cont_J"], "robot": robot["E_s_cont_J"]}}
     return row
 
 

@@ -275,6 +275,9 @@ def cmd_bench(args: argparse.Namespace, scenario: Scenario | None) -> int:
     if args.device:
         print(runfiles.dumps(bench.run_device(duration_s=args.duration)))
         return exit_status.OK
+    if args.robot:
+        print(runfiles.dumps(bench.run_robot(duration_s=args.duration)))
+        return exit_status.OK
     if args.realtime:
         print(runfiles.dumps(bench.run_realtime(duration_1ms_s=args.duration_1ms, duration_10ms_s=args.duration_10ms)))
         return exit_status.OK
@@ -544,8 +547,8 @@ def build_parser() -> argparse.ArgumentParser:
         starts it; on another host start it by hand beside a slave run with slave.robot = "external".""",
                     common_flags, cmd_robot)
     _add_side_process_args(p, "robot", start_timeout_s=30.0)
-    p.add_argument("--mujoco", metavar="MODEL", help="a MuJoCo model as the arm: mujoco-spring, mujoco-contact or "
-                   "an XML file (slave.plant = mujoco; the mujoco extra)")
+    p.add_argument("--mujoco", metavar="MODEL", help="a MuJoCo model as the arm: mujoco-spring, mujoco-contact, "
+                   "mujoco-wrist or an XML file (slave.plant = mujoco; the mujoco extra)")
     p.add_argument("--period", type=float, metavar="S",
                    help="the robot's own period (default: 1 ms, or the scenario's ΔT if shorter)")
     p.add_argument("--incarnation", type=int, default=0, metavar="K",
@@ -677,6 +680,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", action="store_true",
                    help="instead: real demos with the built-in device model and with the emulated device "
                         "process, at 10 and 1 ms (--duration s each; docs/devices.md)")
+    p.add_argument("--robot", action="store_true",
+                   help="instead: real 1 ms demos with the built-in slave, the emulated robot process and the "
+                        "MuJoCo robot (mujoco-spring): each one's step time and CPU share (--duration s each; "
+                        "docs/devices.md)")
     p.add_argument("--dask", action="store_true",
                    help="instead: one map on a local Dask cluster of 1 worker, then 2, and on 1 and 2 local "
                         "processes (--duration s cells; needs the dask extra)")

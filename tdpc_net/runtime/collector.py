@@ -118,7 +118,8 @@ class RunRecording:
             rerun_writer.name_and_properties(self.rerun, scenario=scenario_name,
                                              profile=json.loads(documents["/run/info"])["profile"],
                                              controller=sc.controller.name, dt_s=sc.timing.dt_s,
-                                             duration_s=sc.timing.duration_s, verdict=verdict)
+                                             duration_s=sc.timing.duration_s, verdict=verdict,
+                                             plant=rerun_writer.plant_properties(sc.slave))
             rerun_writer.queue_run_events(self.rerun, verdict, end_ns=sc.n_ticks * sc.dt_ns,
                                           launcher_events=events, t0_ns=self.t0_ns)
             self.rerun.drain()

@@ -7,10 +7,12 @@ template.  Per tick of its own grid (:class:`~tdpc_net.runtime.plant_process.Pla
 1 kHz, or ``--period``, half a period after the slave's ticks) it:
 
 1. reads the arm and publishes its state: position, velocity, contact force, its
-   running ``∫ f_s dt`` and the slot whose command it held over the interval that
-   just ended;
+   running ``∫ f_s dt`` and ``∫ v·f_s dt``, and the slot whose command it held over
+   the interval that just ended;
 2. takes the newest valid command (a ``safe`` one commands rest);
-3. advances the plant one period with that command held.
+3. advances the plant one period with that command held — where the command
+   carries an allowance and the plant has steps of its own (MuJoCo), with the
+   slave port's guard at each step (docs/design.md §3.16).
 
 It never waits for the slave: a command that does not arrive is held.  Its own
 exact port energy goes into its report (``<out>/robot.json``).
@@ -49,6 +51,8 @@ class EmulatedRobot(PlantGrid):
         super().__init__(period_s, start, pub=pub, session=session)
         self.plant = plant
         self.impulse_Ns = 0.0                      # ∫ f_s dt since the start
+        #: the plant runs the slave port's guard at its own steps when a command asks (MuJoCo's does)
+        self.guards = getattr(plant, "guards_steps", False)
 
     def run(self, commands: transport.ChannelInbox, stop: threading.Event) -> None:
         """Until the grid's end or a stop."""
@@ -59,13 +63,17 @@ class EmulatedRobot(PlantGrid):
             for _ in tick[1]:                      # late: the arm moved on under the held command
                 self.step(v_sd)
             self.publish(RobotState(plant.x_s, plant.v_s, plant.f_s_N, self.impulse_Ns, self.applied_n,
-                                    bool(plant.in_contact)))
+                                    bool(plant.in_contact), plant.E_s_cont_J))
             self.take(commands.drain())
             v_sd = self.hold(lambda held: held.v_sd_mps)
             self.step(v_sd)
 
     def step(self, v_sd: float) -> None:
-        self.plant.advance(v_sd)
+        allowance = None if self.held is None else self.held.allowance_J
+        if allowance is not None and self.guards:
+            self.plant.advance(v_sd, allowance_J=allowance)
+        else:
+            self.plant.advance(v_sd)
         self.impulse_Ns += self.plant.impulse_Ns
 
     def summary(self) -> dict[str, Any]:

@@ -360,7 +360,7 @@ def _side_links(core: MasterCore | SlaveCore, session: Any, keys: transport.Keys
             return []
         not_before = link.rx.not_before_ns
         return [RobotLink(session, keys.session, keys.robot_state, keys.robot_command, core.plant, report,
-                          stamp_ns=link.stamp_now_ns, src=link.src,
+                          stamp_ns=link.stamp_now_ns, src=link.src, recorder=rec, t0_ns=int(start["t0_ns"]),
                           rx_counter=lambda losses: RxCounter(not_before_ns=not_before, losses=losses))]
     out: list[SideLink] = []
     if isinstance(core.plant, ExternalDevice):

@@ -59,6 +59,9 @@ class StateLink:
         """The command frame's body of tick ``n`` from its record, or None (nothing to send)."""
         raise NotImplementedError
 
+    def took(self, n: int, env: wire.Envelope) -> None:
+        """A valid state arrived for tick ``n`` (a subclass may record it)."""
+
     def before(self, n: int) -> bool:
         """Take the states that arrived into the plant; whether tick ``n`` runs safe (the plant is silent)."""
         accept, rx = self.rx.accept, self.rx
@@ -75,6 +78,7 @@ class StateLink:
                 states.clear()
                 newest = None
             states.append((env.seq, env.body))
+            self.took(n, env)
             if newest is None or env.seq > newest.seq:
                 newest = env
         self.plant.take(n, states)
