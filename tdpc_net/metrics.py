@@ -47,8 +47,11 @@ from .simulator import SimResult
 
 
 def _rms(x: np.ndarray) -> float:
-    """RMS; NaN for an empty window (e.g. a run shorter than ``settle_s``)."""
-    return float(np.sqrt(np.mean(np.square(x)))) if x.size else math.nan
+    """RMS; NaN for an empty window (e.g. a run shorter than ``settle_s``), inf for a diverged one."""
+    if not x.size:
+        return math.nan
+    with np.errstate(over="ignore"):
+        return float(np.sqrt(np.mean(np.square(x))))
 
 
 def _min0(x: np.ndarray) -> float:

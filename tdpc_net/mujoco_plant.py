@@ -29,6 +29,8 @@ MuJoCo run and the built-in one are the same system, integrated two ways
 
 from __future__ import annotations
 
+import logging
+import math
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -45,6 +47,8 @@ JOINT = "slide"
 SENSOR_JOINT = "wrist"
 #: halvings of a step's setpoint the plant-rate guard tries (its fraction to 2⁻¹⁴)
 GUARD_BISECTIONS = 14
+
+log = logging.getLogger(__name__)
 
 
 class MissingMujoco(ScenarioError):
@@ -67,7 +71,14 @@ def _mujoco() -> Any:
         import mujoco
     except ImportError as exc:
         raise MissingMujoco(f"slave.plant = mujoco needs MuJoCo: pip install 'tdpc-net[{EXTRA}]'") from exc
+    if mujoco.get_mju_user_warning() is None:  # MuJoCo's own handler appends to MUJOCO_LOG.TXT in the cwd
+        mujoco.set_mju_user_warning(_engine_warning)
     return mujoco
+
+
+def _engine_warning(text: str) -> None:
+    """MuJoCo's warnings (a model's first non-finite acceleration among them) into this process's log."""
+    log.warning("MuJoCo: %s", text)
 
 
 class MujocoSlavePlant:
@@ -87,6 +98,9 @@ class MujocoSlavePlant:
         except ValueError as exc:
             raise ScenarioError(f"slave.mujoco_model: {self.path}: {exc}") from None
         m = self.model
+        # a diverging model's state goes non-finite, as the built-in plant's does, and the run reads unstable
+        # (docs/scenarios.md): MuJoCo's automatic reset would put the arm back at rest as if nothing had happened
+        m.opt.disableflags |= int(mj.mjtDisableBit.mjDSBL_AUTORESET)
         j = mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, JOINT)
         if j < 0 or m.jnt_type[j] != mj.mjtJoint.mjJNT_SLIDE:
             raise ScenarioError(f"slave.mujoco_model: {self.path} has no slide joint named {JOINT!r}")
@@ -113,6 +127,7 @@ class MujocoSlavePlant:
         self._cut = False               # the guard cut a step of the last tick
         self.impulse_Ns = 0.0           #: ∫ f_s dt over the last tick
         self.n_contacts = 0             #: contacts at the current instant
+        self.diverged = False           #: the model's state has gone non-finite
         mj.mj_forward(m, self.data)
 
     def _sensor_dof(self, arm: int) -> int | None:
@@ -186,7 +201,14 @@ class MujocoSlavePlant:
         self.xi = xi
         self.impulse_Ns = float(impulse)
         self._book(u * self.impulse_Ns)
-        self.n_contacts = int(d.ncon)
+        self._end_tick()
+
+    def _end_tick(self) -> None:
+        self.n_contacts = int(self.data.ncon)
+        if not self.diverged and not math.isfinite(self.x_s + self.v_s):
+            self.diverged = True
+            log.warning("MuJoCo model %s diverged at t = %.4f s: its state is non-finite from here",
+                        self.path.name, self.data.time)
 
     def _book(self, work_J: float) -> None:
         """The tick's port work into the continuous ledger and, netted over the tick, the outputs."""
@@ -223,7 +245,7 @@ class MujocoSlavePlant:
         self.xi = xi
         self.impulse_Ns = impulse
         self._book(net)
-        self.n_contacts = int(d.ncon)
+        self._end_tick()
 
     def _guarded_step(self, v_sd: float, v: float, xi: float, left_J: float, net_J: float) -> tuple[float, float]:
         """(setpoint, f_s) of one step: ``v_sd``, or the largest fraction of it whose output keeps this tick's

@@ -116,6 +116,23 @@ def test_the_guard_keeps_every_tick_s_output_within_the_allowance_and_without_on
     assert held.x_s < free.x_s                            # it pressed less
 
 
+@pytest.mark.parametrize("guarded", [False, True])
+def test_a_model_that_diverges_stays_diverged_and_says_so_in_the_log_not_in_a_file(guarded, tmp_path, monkeypatch,
+                                                                                   caplog):
+    """A velocity loop far too stiff for MuJoCo's 0.5 ms Euler steps: the run reads unstable, MuJoCo's automatic
+    reset does not put the arm back at rest, and the divergence is said in the log (MuJoCo's own warnings too),
+    not in a MUJOCO_LOG.TXT in the cwd."""
+    monkeypatch.chdir(tmp_path)
+    sc = load("mujoco-contact" if guarded else "mujoco-spring").with_overrides(
+        {"slave.Kp": 1e5, "timing.duration_s": 1.0})
+    with caplog.at_level("WARNING", logger="tdpc_net.mujoco_plant"):
+        result = simulate(sc)
+    m = metrics.compute(result)
+    assert not m["stable"] and not np.isfinite(result.slave["v_s_mps"][-1])
+    assert f"MuJoCo model {sc.slave.mujoco_model}.xml diverged at t = " in caplog.text
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
 @pytest.mark.parametrize("xml, match", [
     ('<mujoco><worldbody><body><joint name="hinge" type="hinge"/><geom size="0.1" mass="1"/></body></worldbody>'
      '</mujoco>', r"has no slide joint named 'slide'"),
