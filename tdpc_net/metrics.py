@@ -48,10 +48,7 @@ from .simulator import SimResult
 
 def _rms(x: np.ndarray) -> float:
     """RMS; NaN for an empty window (e.g. a run shorter than ``settle_s``), inf for a diverged one."""
-    if not x.size:
-        return math.nan
-    with np.errstate(over="ignore"):
-        return float(np.sqrt(np.mean(np.square(x))))
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else math.nan
 
 
 def _min0(x: np.ndarray) -> float:
@@ -236,6 +233,7 @@ def run_keys(sc: Any, *, profile: str | None, playout_ticks: int) -> dict[str, A
             "duration_s": sc.n_ticks * sc.timing.dt_s, "profile": profile, "playout_ticks": playout_ticks}
 
 
+@np.errstate(over="ignore", invalid="ignore")   # a diverged run's figures are inf or NaN: said, not warned
 def compute(result: SimResult) -> dict[str, Any]:
     """The summary of ``tdpc-net simulate --json`` (without ``wall_s``)."""
     sc = result.scenario

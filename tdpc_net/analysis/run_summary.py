@@ -419,6 +419,7 @@ class RunSummary(NullRecorder):
             self.round_trip.delivered(direction, time_ns, applied)
 
     # -- the joins --------------------------------------------------------------------------
+    @np.errstate(over="ignore", invalid="ignore")   # a diverged run's figures are inf or NaN: said, not warned
     def _resolve(self, *, final: bool) -> None:
         self._by_slot(final)
         self._force(final)
