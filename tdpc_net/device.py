@@ -29,13 +29,9 @@ from typing import Iterable
 
 from .excitation import Excitation
 from .messages import DeviceState
-from .readings import SequencedReadings
+from .readings import ReportedPlant
 
-#: forces kept for the device's readings to name (ticks); far more than a device lags
-FORCE_HISTORY = 4096
-
-
-class ExternalDevice(SequencedReadings):
+class ExternalDevice(ReportedPlant):
     """The master's plant when the device is a process of its own (see the module docstring).
 
     Parameters
@@ -46,57 +42,34 @@ class ExternalDevice(SequencedReadings):
     """
 
     def __init__(self, excitation: Excitation, dt_s: float, timeout_s: float):
-        super().__init__()
-        self.excitation, self.dt_s = excitation, dt_s
-        #: ticks without a state after which the device is lost
-        self.timeout_ticks = max(1, math.ceil(timeout_s / dt_s - 1e-9))
+        super().__init__(dt_s, timeout_s)
+        self.excitation = excitation
         self.x_m = 0.0
         self.v_m = 0.0
         self.f_h_N = math.nan
         self.E_m_cont_J = 0.0
-        self._work_J = 0.0                        # booked since the last held_work_J
-        self._forces = [0.0] * FORCE_HISTORY      # f_m sent at tick n, at n mod FORCE_HISTORY
         self._n = 0                               # the current tick
-        self.heard_tick = 0                       # the tick the newest reading was taken at
-        self.n_states = 0                         # readings booked
-        self.n_unknown_force = 0                  # readings naming a force this master did not send
-        self.n_restarts = 0                       # new device processes taken over (``restarted``)
+
+    @property
+    def n_unknown_force(self) -> int:
+        """Readings naming a force this master did not send."""
+        return self.sent.n_unknown
 
     def take(self, n: int, states: Iterable[tuple[int, DeviceState]]) -> None:
         """Before tick ``n``: the readings ``(seq, state)`` that arrived, booked in sequence order."""
         self._n = n
         for _, s in self.in_sequence(states):
-            work = self._force(s.applied_n) * (s.x_m_m - self.x_m)    # f_m·Δx_m, exact under the device's ZOH
+            # f_m·Δx_m, exact under the device's ZOH (0 before any force: the travel to where a new device
+            # starts books nothing)
+            work = self.sent.named(s.applied_n, n) * (s.x_m_m - self.x_m)
             self.E_m_cont_J += work
-            self._work_J += work
             self.x_m, self.v_m, self.f_h_N = s.x_m_m, s.v_m_mps, s.f_h_N
-            self.heard_tick = n
-            self.n_states += 1
-
-    def restarted(self) -> None:
-        """A new device process took over: its sequence starts afresh (its first reading names no force,
-        so the travel to where it starts books nothing)."""
-        self.restart_sequence()
-        self.n_restarts += 1
-
-    def _force(self, applied_n: int) -> float:
-        """The force the master sent at tick ``applied_n`` (0 before any)."""
-        if applied_n < 0:
-            return 0.0
-        if applied_n >= self._n or self._n - applied_n > FORCE_HISTORY:
-            self.n_unknown_force += 1
-            return 0.0
-        return self._forces[applied_n % FORCE_HISTORY]
+            self._heard(n, work)
 
     def held_work_J(self, f_m_N: float, x_prev_m: float, x_m: float) -> float:
         """The port's work since the last call, from the readings: the forces the device says it displayed
         (not ``f_m_N``, which it may have displayed later), over the travel it reported."""
-        work, self._work_J = self._work_J, 0.0
-        return work
-
-    def lost(self, n: int) -> bool:
-        """No reading for longer than the timeout at tick ``n``."""
-        return n - self.heard_tick > self.timeout_ticks
+        return self._drain_work_J()
 
     def sample(self, t_s: float) -> tuple[float, float, float, float, float]:
         """Start the tick: (x_m, v_m, v_cmd, x_cmd, f_h) — the newest reading, the scenario's command."""
@@ -105,4 +78,4 @@ class ExternalDevice(SequencedReadings):
 
     def advance(self, f_m_N: float) -> None:
         """End the tick: ``f_m`` is what the master sends for tick n (its energy is booked as readings come)."""
-        self._forces[self._n % FORCE_HISTORY] = f_m_N
+        self.sent.put(self._n, f_m_N)

@@ -22,17 +22,13 @@ network: the caller gives the tick and the states.
 
 from __future__ import annotations
 
-import math
 from typing import Iterable
 
 from .messages import RobotState
-from .readings import SequencedReadings
-
-#: commands kept for the robot's readings to name (slots); far more than a robot lags
-COMMAND_HISTORY = 4096
+from .readings import ReportedPlant
 
 
-class ExternalRobot(SequencedReadings):
+class ExternalRobot(ReportedPlant):
     """The slave's plant when the robot is a process of its own (see the module docstring).
 
     Parameters
@@ -49,9 +45,8 @@ class ExternalRobot(SequencedReadings):
     guards_steps = True
 
     def __init__(self, K: float, dt_s: float, timeout_s: float, playout_ticks: int):
-        super().__init__()
-        self.K, self.dt_s, self.playout_ticks = K, dt_s, playout_ticks
-        self.timeout_ticks = max(1, math.ceil(timeout_s / dt_s - 1e-9))
+        super().__init__(dt_s, timeout_s)
+        self.K, self.playout_ticks = K, playout_ticks
         self.x_s = self.v_s = 0.0
         self.f_s_N = 0.0
         self.in_contact = False
@@ -60,11 +55,12 @@ class ExternalRobot(SequencedReadings):
         self._I = 0.0                             # the robot's running ∫ f_s dt, as last reported
         self._W = 0.0                             # the robot's running ∫ v·f_s dt, as last reported
         self.allowance_J: float | None = None     # what the command sent last allows (None: no guard)
-        self._work_J = 0.0                        # booked since the last held_work_J
-        self._commands = [0.0] * COMMAND_HISTORY  # v_sd sent for slot n, at n mod COMMAND_HISTORY
         self._m = 0
-        self.heard_tick = 0
-        self.n_states = self.n_unknown_command = self.n_restarts = 0
+
+    @property
+    def n_unknown_command(self) -> int:
+        """Readings naming a command this slave did not send."""
+        return self.sent.n_unknown
 
     def take(self, m: int, states: Iterable[tuple[int, RobotState]]) -> None:
         """Before tick ``m``: the readings ``(seq, state)`` that arrived, booked in sequence order."""
@@ -72,41 +68,24 @@ class ExternalRobot(SequencedReadings):
         for _, s in self.in_sequence(states):
             dI, self._I = s.impulse_Ns - self._I, s.impulse_Ns
             if s.work_J is None:                             # v_sd·∫ f_s dt, exact under the robot's ZOH
-                work = self._command(s.applied_n) * dI
+                work = self.sent.named(s.applied_n, m - self.playout_ticks) * dI
             else:                                            # the robot's own: what it applied
                 work, self._W = s.work_J - self._W, s.work_J
             self.E_s_cont_J += work
-            self._work_J += work
             impulse += dI
             self.x_s, self.v_s, self.f_s_N, self.in_contact = s.x_s_m, s.v_s_mps, s.f_s_N, s.contact
-            self.heard_tick = m
-            self.n_states += 1
+            self._heard(m, work)
         self.impulse_Ns = impulse
 
     def restarted(self) -> None:
         """A new robot process took over: its sequence, its ``∫ f_s dt`` and its work start afresh."""
-        self.restart_sequence()
+        super().restarted()
         self._I, self._W = 0.0, 0.0
-        self.n_restarts += 1
-
-    def _command(self, applied_n: int) -> float:
-        n = self._m - self.playout_ticks
-        if applied_n < 0:
-            return 0.0
-        if applied_n >= n or n - applied_n > COMMAND_HISTORY:
-            self.n_unknown_command += 1
-            return 0.0
-        return self._commands[applied_n % COMMAND_HISTORY]
-
-    def lost(self, m: int) -> bool:
-        """No reading for longer than the timeout at tick ``m``."""
-        return m - self.heard_tick > self.timeout_ticks
 
     def held_work_J(self, v_sd_mps: float, impulse_Ns: float) -> float:
         """The port's work since the last call, from the readings (not ``v_sd·impulse``: the robot may have
         held another command over them)."""
-        work, self._work_J = self._work_J, 0.0
-        return work
+        return self._drain_work_J()
 
     def set_K(self, K: float) -> None:
         self.K = K
@@ -117,4 +96,4 @@ class ExternalRobot(SequencedReadings):
         self.allowance_J = allowance_J
         n = self._m - self.playout_ticks
         if n >= 0:
-            self._commands[n % COMMAND_HISTORY] = v_sd_mps
+            self.sent.put(n, v_sd_mps)

@@ -62,8 +62,10 @@ class EmulatedRobot(PlantGrid):
         while (tick := pacer.next()) is not None:
             for _ in tick[1]:                      # late: the arm moved on under the held command
                 self.step(v_sd)
+            # the contract's minimum where the arm applies every command as sent (the slave books v_sd·ΔI);
+            # its own work where it may apply less (a guard at its steps)
             self.publish(RobotState(plant.x_s, plant.v_s, plant.f_s_N, self.impulse_Ns, self.applied_n,
-                                    bool(plant.in_contact), plant.E_s_cont_J))
+                                    bool(plant.in_contact), plant.E_s_cont_J if self.guards else None))
             self.take(commands.drain())
             v_sd = self.hold(lambda held: held.v_sd_mps)
             self.step(v_sd)
