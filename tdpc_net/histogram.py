@@ -49,6 +49,17 @@ class LogHistogram:
         self.n += v.size
         self.max = max(self.max, float(v.max()))
 
+    def add_one(self, value: float) -> None:
+        """Count one value: :meth:`add` of a single value without building an array (a tick's latency)."""
+        v = float(value)
+        if not (0.0 <= v < math.inf):
+            raise ValueError("LogHistogram counts finite values ≥ 0 only")
+        i = 0 if v < self.lo else min(math.floor(math.log10(v / self.lo) * self.per_decade) + 1, self.n_bins - 1)
+        self.counts[i] += 1
+        self.n += 1
+        if v > self.max:
+            self.max = v
+
     def merged(self, others: "list[LogHistogram]") -> "LogHistogram":
         """A new histogram counting what this one and ``others`` (of the same bins) counted."""
         out = LogHistogram.__new__(LogHistogram)

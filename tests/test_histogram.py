@@ -30,3 +30,16 @@ def test_empty_single_and_bad_input():
         h.add(np.array([-1.0]))
     with pytest.raises(ValueError, match="need 0 < lo < hi"):
         LogHistogram(lo=0.0)
+
+
+def test_one_value_at_a_time_counts_as_a_batch_does():
+    rng = np.random.default_rng(5)
+    x = np.r_[np.zeros(100), rng.lognormal(8, 3, 20_000).astype(np.int64), 10**13]    # below lo, spread, above hi
+    batch, single = LogHistogram(), LogHistogram()
+    batch.add(x)
+    for v in x:
+        single.add_one(int(v))
+    assert np.array_equal(single.counts, batch.counts) and (single.n, single.max) == (batch.n, batch.max)
+    for bad in (-1, math.nan, math.inf):
+        with pytest.raises(ValueError, match="finite values ≥ 0"):
+            single.add_one(bad)

@@ -85,7 +85,7 @@ class IntentLink:
                 continue
             self.received += 1
             lat = now - s.stamp_ns
-            self.latency.add(np.array([lat], dtype=np.int64))
+            self.latency.add_one(lat)
             for key, value in (("x", s.x_cmd_m), ("v", s.v_cmd_mps), ("latency_s", lat / 1e9)):
                 self.log[key].append(value)
             self.log_stamp.append(s.stamp_ns)

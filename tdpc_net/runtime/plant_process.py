@@ -19,8 +19,6 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
-import numpy as np
-
 from tdpc_net import wire
 from tdpc_net.gc_pause import paused_gc
 from tdpc_net.histogram import LogHistogram
@@ -71,7 +69,7 @@ class PlantGrid:
             env = self.rx.accept(frame, self.session, self.kind_in)
             if env is not None and (self.held is None or env.body.n > self.held.n):
                 self.held = env.body
-                self.command_age.add(np.array([time.monotonic_ns() + self.offset_ns - env.stamp_ns], dtype=np.int64))
+                self.command_age.add_one(time.monotonic_ns() + self.offset_ns - env.stamp_ns)
 
     def hold(self, value: Callable[[Any], float]) -> float:
         """The held command's value over the coming period (0 when none yet or ``safe``); it becomes the applied one."""

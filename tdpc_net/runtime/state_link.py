@@ -15,8 +15,6 @@ from __future__ import annotations
 import time
 from typing import Any, Callable
 
-import numpy as np
-
 from tdpc_net import wire
 from tdpc_net.histogram import LogHistogram
 
@@ -83,7 +81,7 @@ class StateLink:
                 newest = env
         self.plant.take(n, states)
         if newest is not None:            # how old the reading the tick uses is: the transport's part
-            self.state_age.add(np.array([self.stamp_ns() - newest.stamp_ns], dtype=np.int64))
+            self.state_age.add_one(self.stamp_ns() - newest.stamp_ns)
         lost = self.plant.lost(n)
         if lost != self.lost:
             self.lost = lost
