@@ -174,7 +174,9 @@ def test_a_map_interrupted_halfway_resumes_with_only_the_missing_cells_and_the_s
     whole = _map(*args, "--out", str(tmp_path / "whole"))
     assert whole.returncode == 0, whole.stderr
     out = tmp_path / "cut"
+    # Ctrl-C at a terminal: SIGINT at its default, even where this test runs with it ignored (a background job)
     p = subprocess.Popen([*command(), "map", *args, "--out", str(out)], start_new_session=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
