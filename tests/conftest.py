@@ -4,11 +4,14 @@
 * ``realtime`` (``pytest -q -m realtime``): real processes over real Zenoh, the
   real-time demos — every test that uses the ``demo`` fixture is one;
 * ``netns`` (``pytest -q -m netns``): needs root and network namespaces;
-* ``pytest -q --all-tiers``: all of them (what ``.ci/run`` runs).
+* ``pytest -q --all-tiers``: all of them in one process; ``.ci/run`` runs the fast
+  tier on every core (``-n auto``, pytest-xdist), then ``-m 'realtime or netns'``
+  one test at a time.
 
 A ``-m`` expression given on the command line selects as pytest does; without one
 (and without ``--all-tiers``) only the fast tier runs, and the summary says how
-many tests of the other tiers were left out.
+many tests of the other tiers were left out (not under ``-n``: there the workers
+collect, and the summary is the controller's).
 """
 
 from pathlib import Path

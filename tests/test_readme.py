@@ -10,9 +10,10 @@ def test_ci_runs_the_readme_test_command():
     commands = [line.strip() for line in readme.splitlines() if line.startswith("    python3 -m venv")]
     assert len(commands) == 2, commands
     assert commands[0].endswith("tdpc-net demo")
-    assert commands[1].endswith("pytest -q --all-tiers")
+    # every tier: the fast one on every core, then the timed ones one test at a time
+    assert commands[1].endswith("pytest -q -n auto && .venv/bin/python -m pytest -q -m 'realtime or netns'")
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
-    assert commands[1] in ci.splitlines()
+    assert f"{commands[1]} || exit $?" in ci.splitlines()      # set -e does not stop inside an && list
 
 
 def test_the_exit_status_table_is_the_codes_one():
