@@ -13,7 +13,8 @@ def test_ci_runs_the_readme_test_command():
     # every tier: the fast one on every core, then the timed ones one test at a time
     assert commands[1].endswith("pytest -q -n auto && .venv/bin/python -m pytest -q -m 'realtime or netns'")
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
-    assert f"{commands[1]} || exit $?" in ci.splitlines()      # set -e does not stop inside an && list
+    # run as it stands, a failure anywhere in it failing CI (set -e does not stop inside an && list)
+    assert any(line.startswith(f"{commands[1]} || {{ status=$?;") for line in ci.splitlines())
 
 
 def test_the_exit_status_table_is_the_codes_one():
